@@ -1,0 +1,64 @@
+"""The ``flexvehicle`` command line: one module per subcommand in this package.
+
+Each subcommand module defines ``COMMAND`` (its name), ``HELP`` (one line) and
+``register(parser)`` that adds its arguments and sets ``handler`` (a function of the parsed
+arguments returning the exit code). Modules are discovered automatically. Heavy imports stay
+inside the handlers so that ``flexvehicle --help`` is fast.
+
+Bad input (any :class:`flexvehicle.errors.InputError`) prints one line
+``flexvehicle <command>: error: <reason>`` to standard error and exits with code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+
+from ..errors import InputError
+
+
+def _command_modules():
+    modules = []
+    for info in pkgutil.iter_modules(__path__):
+        if info.name.startswith("_"):
+            continue
+        module = importlib.import_module(f"{__name__}.{info.name}")
+        if hasattr(module, "register") and hasattr(module, "COMMAND"):
+            modules.append(module)
+    return sorted(modules, key=lambda module: getattr(module, "ORDER", 100))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every discovered subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="flexvehicle",
+        description="Aeroelastic analysis of flexible supersonic flight vehicles (GANAM aerodynamics).",
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module in _command_modules():
+        sub = subparsers.add_parser(module.COMMAND, help=module.HELP, description=module.HELP)
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``flexvehicle`` command; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "handler", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.handler(args) or 0)
+    except InputError as error:
+        print(f"flexvehicle {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"flexvehicle {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
