@@ -1,0 +1,77 @@
+"""``flexvehicle simulate``: monolithic flight simulation of a scenario, rigid against elastic."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+COMMAND = "simulate"
+HELP = "simulate a flight (scenario A by default), rigid and elastic; CSV, plots, summary"
+ORDER = 30
+
+
+def register(parser) -> None:
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--scenario", choices=["A"], default="A", help="built-in scenario (default A)")
+    source.add_argument("--config", metavar="FILE", help="scenario JSON file instead of a built-in one")
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument("--rigid", dest="runs", action="store_const", const=("rigid",), help="rigid vehicle only")
+    which.add_argument("--elastic", dest="runs", action="store_const", const=("elastic",), help="elastic vehicle only")
+    which.add_argument("--both", dest="runs", action="store_const", const=("rigid", "elastic"),
+                       help="rigid and elastic (default)")
+    parser.set_defaults(runs=("rigid", "elastic"))
+    parser.add_argument("--step", type=float, default=2.5e-4, metavar="S", help="RK4 step [s] (default 2.5e-4)")
+    parser.add_argument("--stop", type=float, default=None, metavar="S", help="end time [s] (default: the scenario's, 10)")
+    parser.add_argument("--output-interval", type=float, default=0.01, metavar="S",
+                        help="recording interval [s] (default 0.01)")
+    parser.add_argument("--modes", type=int, default=3, help="bending modes per plane (default 3)")
+    parser.add_argument("--torsion-modes", type=int, default=1, help="torsion modes (default 1)")
+    parser.add_argument("--alpha-limit", type=float, default=None, metavar="DEG",
+                        help="divergence limit on |alpha| and |beta| [deg] (default: the scenario's, 10)")
+    parser.add_argument("--input-hold", type=float, default=None, metavar="S",
+                        help="hold atmosphere and thrust over intervals of this length [s] (co-simulation mode)")
+    parser.add_argument("--out", default="results/simulate", metavar="DIR", help="output folder (default results/simulate)")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.set_defaults(handler=run)
+
+
+def run(args) -> int:
+    from dataclasses import replace
+
+    from ..dynamics import ModelOptions
+    from ..errors import InputError
+    from ..output import atomic_output_dir
+    from ..progress import ProgressBar
+    from ..simulate import format_summary, load_scenario, scenario_a, simulate
+
+    scenario = load_scenario(args.config) if args.config else scenario_a()
+    if args.alpha_limit is not None:
+        scenario = replace(scenario, alpha_limit_deg=args.alpha_limit)
+    scenario = scenario.validated()
+    if args.step <= 0 or (args.stop is not None and args.stop <= 0):
+        raise InputError(f"--step {args.step} and --stop {args.stop} must be > 0")
+    stop_s = scenario.duration_s if args.stop is None else args.stop
+    runs = {}
+    with atomic_output_dir(args.out) as staging:
+        for label in args.runs:
+            options = ModelOptions(elastic=(label == "elastic"), n_bending_modes=args.modes,
+                                   n_torsion_modes=args.torsion_modes)
+            with ProgressBar(stop_s, label=f"{label:8s}") as progress:
+                result = simulate(scenario, options, step_s=args.step, output_interval_s=args.output_interval,
+                                  input_hold_s=args.input_hold, stop_s=stop_s, label=label, progress=progress)
+            result.write_csv(staging / f"{label}.csv")
+            runs[label] = result
+        from ..plots.flight import plot_flight_comparison
+
+        plot_flight_comparison({label: r.table for label, r in runs.items()}, staging,
+                               title=f"scenario {scenario.name}: ")
+        summary = {"runs": {label: r.summary() for label, r in runs.items()},
+                   "settings": {label: r.settings for label, r in runs.items()}}
+        (staging / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    if args.json:
+        print(json.dumps({"runs": summary["runs"]}, indent=2))
+    else:
+        print(f"scenario {scenario.name}, RK4 step {args.step:g} s, {stop_s:g} s")
+        print(format_summary(summary["runs"]))
+        print(f"results in {args.out}", file=sys.stderr)
+    return 0

@@ -1,0 +1,822 @@
+"""Equations of motion of the flexible vehicle (SPEC section 4; paper eqs. 20-37 and 60-76).
+
+The vehicle is a rigid 6-DOF body (NED position, inertial velocity, Euler parameters, body
+rates) with, in mean axes, ``n`` free-free bending modes in each of the two lateral planes and
+``n_t`` torsion modes. Everything the right-hand side needs is precomputed by
+:class:`FlexibleVehicleModel`; :meth:`FlexibleVehicleModel.rhs` is a pure function of
+``(t, state, inputs)`` for fixed parameters.
+
+Loads (SPEC section 4)
+----------------------
+* Global aerodynamics from the GANAM model at the CG's (alpha, beta, Mach) (eqs. 77-83):
+  ``Fx = -qbar S CA``, ``Fy = qbar S CY``, ``Fz = -qbar S CN``, moments ``qbar S D (Cl, Cm, Cn)``.
+* Strip-theory increments: the distributed load ``f_z(s) = -qbar S c_na(s) alpha(s)`` with the
+  local angle (eq. 36, yaw-rate sign corrected)::
+
+      alpha(s) = alpha + d(delta_z)/ds + (d(delta_z)/dt) / V - q x(s) / V
+      beta(s)  = beta  + d(delta_y)/ds + (d(delta_y)/dt) / V + r x(s) / V
+
+  whose part beyond the rigid (alpha, beta) is added to the rigid-body forces and moments
+  (``dFz = int f_z' ds``, ``dMy = -int x f_z' ds``, ``dFy = int f_y' ds``, ``dMz = int x f_y' ds``)
+  and whose whole is the generalized force of the bending modes (eqs. 17-18, 34-35).
+  The lift-slope distribution ``c_na(s) = sum_p w_p g_p(s)`` [1/(m rad)] has its part weights
+  set at every call from the aerodynamic model's CN_alpha(M) and static margin SM(M)
+  (SPEC section 6), so that strip theory and the global model agree at the current Mach number.
+* Follower thrust ``T`` at the nozzle along the deformed tangent, and (option
+  ``axial_force_follower``) the axial aerodynamic force at its station, with their moment arms
+  and generalized forces; geometric stiffness of the axial load (option ``geometric_stiffness``)
+  from d'Alembert equilibrium with the axial inertia.
+* Fin roll damping ``Mx = qbar S D Clp (p + sum gamma_dot_j theta_j(s_fin)) D / (2 V)``; the roll
+  moment and the damping load the torsion modes at the fin station.
+* Gravity along +z of the NED frame.
+
+Rigid body: ``m dV_I/dt = C_B^I F_B + m g`` (eqs. 26, 60-66) and
+``I domega/dt + omega x (I omega) = M_B`` with ``I = diag(I_x, I, I)`` about the CG. The paper's
+second-order elastic inertia terms of eqs. (23)-(25) (products of modal coordinates with the
+rates) are neglected, as SPEC section 4 says. Elastic modes (eqs. 20-22, the typo
+"2 p p_dot_i" read as ``2 p eta_dot_i``)::
+
+    zeta_dd + 2 mu w zeta_d + 2 p eta_d + (w^2 - p^2 - q^2) zeta + (q r + p_dot) eta = Q_zeta / M
+    eta_dd  + 2 mu w eta_d  - 2 p zeta_d + (w^2 - p^2 - r^2) eta + (q r - p_dot) zeta = Q_eta / M
+    gamma_dd + 2 nu psi gamma_d + (psi^2 - p^2 - (q^2 + r^2)/2) gamma = Q_gamma / J
+
+How a call is organised
+-----------------------
+Every elastic and strip-theory term is a scalar coefficient (``qbar S w_p``, ``qbar S w_p / V``,
+``T``, ``Fx``, ``p``, ``p^2 + q^2``, ...) times a constant matrix times the vector
+``y = [zeta, zeta_d, eta, eta_d, gamma, gamma_d, alpha, beta, q, r, 1]``. The constant matrices
+are stacked once (:attr:`FlexibleVehicleModel.term_matrices`); a call forms the coefficient
+vector ``c`` and evaluates ``c @ (stack @ y)``: the modal accelerations and the four strip and
+follower increments (Fy, Fz, My, Mz) in two small matrix products.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import NamedTuple
+
+import numpy as np
+
+from . import quaternion as quat
+from .constants import STANDARD_GRAVITY_M_S2
+from .errors import InputError
+from .integrate import renormalize_quaternion, rk4_step
+
+#: Largest mode counts the FMU interface carries (SPEC section 8).
+MAX_BENDING_MODES = 6
+MAX_TORSION_MODES = 3
+
+
+# ---------------------------------------------------------------------------------------------
+# State layout
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StateLayout:
+    """Names and positions of the state vector (SPEC section 4), length ``13 + 4 n + 2 n_t``.
+
+    Order: ``north, east, down`` [m] (NED position), ``v_north, v_east, v_down`` [m/s] (inertial
+    velocity), ``quat_a .. quat_d`` (Euler parameters), ``p, q, r`` [rad/s], then
+    ``zeta_1..n`` [m], ``zeta_dot_1..n`` [m/s] (pitch-plane bending, deflection along +z),
+    ``eta_1..n``, ``eta_dot_1..n`` (yaw plane, along +y), ``gamma_1..n_t`` [rad],
+    ``gamma_dot_1..n_t`` [rad/s] (torsion). Modal coordinates are nose deflections (modes have
+    unit nose value) in metres, or nose twist in radians.
+    """
+
+    n_bending: int = 0
+    n_torsion: int = 0
+
+    POSITION = slice(0, 3)
+    VELOCITY = slice(3, 6)
+    QUATERNION = slice(6, 10)
+    RATES = slice(10, 13)
+    RIGID_SIZE = 13
+
+    @property
+    def size(self) -> int:
+        """Length of the state vector."""
+        return 13 + 4 * self.n_bending + 2 * self.n_torsion
+
+    def _block(self, index: int, length: int) -> slice:
+        start = 13 + index * self.n_bending
+        return slice(start, start + length)
+
+    @property
+    def zeta(self) -> slice:
+        return self._block(0, self.n_bending)
+
+    @property
+    def zeta_dot(self) -> slice:
+        return self._block(1, self.n_bending)
+
+    @property
+    def eta(self) -> slice:
+        return self._block(2, self.n_bending)
+
+    @property
+    def eta_dot(self) -> slice:
+        return self._block(3, self.n_bending)
+
+    @property
+    def gamma(self) -> slice:
+        start = 13 + 4 * self.n_bending
+        return slice(start, start + self.n_torsion)
+
+    @property
+    def gamma_dot(self) -> slice:
+        start = 13 + 4 * self.n_bending + self.n_torsion
+        return slice(start, start + self.n_torsion)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Name of every state element, in order."""
+        rigid = ("north", "east", "down", "v_north", "v_east", "v_down",
+                 "quat_a", "quat_b", "quat_c", "quat_d", "p", "q", "r")
+        n, nt = self.n_bending, self.n_torsion
+        modes = [f"{base}_{i + 1}" for base in ("zeta", "zeta_dot", "eta", "eta_dot") for i in range(n)]
+        torsion = [f"{base}_{j + 1}" for base in ("gamma", "gamma_dot") for j in range(nt)]
+        return rigid + tuple(modes) + tuple(torsion)
+
+    @property
+    def units(self) -> dict[str, str]:
+        """Unit of every state element."""
+        units = {"north": "m", "east": "m", "down": "m"}
+        return {name: units.get(name) or output_unit(name) for name in self.names}
+
+    def unpack(self, state) -> dict[str, np.ndarray]:
+        """Views of the state by block: position, velocity, quaternion, rates, zeta, ..."""
+        state = np.asarray(state)
+        return {
+            "position": state[self.POSITION],
+            "velocity": state[self.VELOCITY],
+            "quaternion": state[self.QUATERNION],
+            "rates": state[self.RATES],
+            "zeta": state[self.zeta],
+            "zeta_dot": state[self.zeta_dot],
+            "eta": state[self.eta],
+            "eta_dot": state[self.eta_dot],
+            "gamma": state[self.gamma],
+            "gamma_dot": state[self.gamma_dot],
+        }
+
+
+#: Units of the derived outputs of :meth:`FlexibleVehicleModel.outputs` (SPEC section 8).
+OUTPUT_UNITS = {
+    "north": "m", "east": "m", "altitude": "m",
+    "v_north": "m/s", "v_east": "m/s", "v_down": "m/s",
+    "u": "m/s", "v": "m/s", "w": "m/s",
+    "p": "rad/s", "q": "rad/s", "r": "rad/s",
+    "quat_a": "1", "quat_b": "1", "quat_c": "1", "quat_d": "1",
+    "roll": "rad", "pitch": "rad", "yaw": "rad",
+    "alpha": "rad", "beta": "rad", "mach": "1",
+    "dynamic_pressure": "Pa", "airspeed": "m/s",
+    "nose_deflection_y": "m", "nose_deflection_z": "m", "nose_twist": "rad",
+    "static_margin": "1",
+    "aero_force_x": "N", "aero_force_y": "N", "aero_force_z": "N",
+    "aero_moment_x": "N.m", "aero_moment_y": "N.m", "aero_moment_z": "N.m",
+}
+
+
+def output_unit(name: str) -> str:
+    """Unit of a derived output or state element name (modal coordinates included)."""
+    if name in OUTPUT_UNITS:
+        return OUTPUT_UNITS[name]
+    if name.startswith(("zeta_dot_", "eta_dot_")):
+        return "m/s"
+    if name.startswith(("zeta_", "eta_")):
+        return "m"
+    if name.startswith("gamma_dot_"):
+        return "rad/s"
+    if name.startswith("gamma_"):
+        return "rad"
+    raise KeyError(name)
+
+
+# ---------------------------------------------------------------------------------------------
+# Inputs, options, initial conditions
+# ---------------------------------------------------------------------------------------------
+class FlightInputs(NamedTuple):
+    """The inputs the environment feeds the vehicle (the FlexibleVehicle FMU's inputs).
+
+    Attributes
+    ----------
+    thrust_n : float
+        Motor thrust [N], along the deformed tangent at the nozzle.
+    motor_on : bool
+        Selects the motor-on or motor-off axial-force model (eqs. 77-78).
+    air_density_kg_m3 : float
+        Air density [kg/m^3].
+    speed_of_sound_m_s : float
+        Speed of sound [m/s].
+    wind_north_m_s, wind_east_m_s, wind_down_m_s : float
+        Wind velocity in the NED frame [m/s].
+    """
+
+    thrust_n: float
+    motor_on: bool
+    air_density_kg_m3: float
+    speed_of_sound_m_s: float
+    wind_north_m_s: float = 0.0
+    wind_east_m_s: float = 0.0
+    wind_down_m_s: float = 0.0
+
+
+def check_inputs(inputs: FlightInputs) -> None:
+    """Raise :class:`InputError` naming the first input that is non-finite or impossible."""
+    for name, value in zip(FlightInputs._fields, inputs):
+        if name == "motor_on":
+            continue
+        if not math.isfinite(float(value)):
+            raise InputError(f"input {name} = {value} is not finite")
+    if inputs.air_density_kg_m3 <= 0.0:
+        raise InputError(f"input air_density_kg_m3 = {inputs.air_density_kg_m3} must be > 0")
+    if inputs.speed_of_sound_m_s <= 0.0:
+        raise InputError(f"input speed_of_sound_m_s = {inputs.speed_of_sound_m_s} must be > 0")
+
+
+@dataclass(frozen=True)
+class ModelOptions:
+    """Modelling choices of :class:`FlexibleVehicleModel`.
+
+    Attributes
+    ----------
+    elastic : bool
+        False gives the rigid vehicle from the same code: no elastic states, the strip-theory
+        rate terms (pitch and yaw damping) kept.
+    n_bending_modes, n_torsion_modes : int
+        Modes per bending plane and torsion modes (ignored when ``elastic`` is False).
+    bending_damping_ratio, torsion_damping_ratio : float or None
+        Modal damping ratios mu_i, nu_j; None takes the vehicle file's values.
+    stiffness_scale : float
+        Factor on EI and GJ.
+    n_elements : int
+        Finite elements of the modal analysis.
+    paper_diagonal : bool
+        Use only the diagonals of the modal coupling matrices (the paper's I_1..I_6, eq. 37)
+        instead of the full matrices.
+    axial_force_follower : bool
+        The axial aerodynamic force acts as a follower force at its station (moment arm and
+        generalized forces); otherwise it acts along the body x axis at the CG.
+    geometric_stiffness : bool
+        Geometric stiffness of the axial load of thrust, axial aerodynamic force and axial
+        inertia (SPEC section 4).
+    gravity : bool
+        Gravity on (off in the stability analysis).
+    """
+
+    elastic: bool = True
+    n_bending_modes: int = 3
+    n_torsion_modes: int = 1
+    bending_damping_ratio: float | None = None
+    torsion_damping_ratio: float | None = None
+    stiffness_scale: float = 1.0
+    n_elements: int = 200
+    paper_diagonal: bool = False
+    axial_force_follower: bool = True
+    geometric_stiffness: bool = True
+    gravity: bool = True
+
+    def validated(self) -> "ModelOptions":
+        """Return self after checking every value; :class:`InputError` names a bad one."""
+        for name in ("n_bending_modes", "n_torsion_modes", "n_elements"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or int(value) != value:
+                raise InputError(f"{name} = {value!r} must be an integer")
+        if not 0 <= self.n_bending_modes <= 20:
+            raise InputError(f"n_bending_modes = {self.n_bending_modes} must be within 0..20")
+        if not 0 <= self.n_torsion_modes <= 10:
+            raise InputError(f"n_torsion_modes = {self.n_torsion_modes} must be within 0..10")
+        if self.n_elements < 10:
+            raise InputError(f"n_elements = {self.n_elements} must be at least 10")
+        for name in ("bending_damping_ratio", "torsion_damping_ratio"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and 0.0 <= value < 1.0):
+                raise InputError(f"{name} = {value} must be within [0, 1)")
+        if not (math.isfinite(self.stiffness_scale) and self.stiffness_scale > 0.0):
+            raise InputError(f"stiffness_scale = {self.stiffness_scale} must be > 0")
+        return self
+
+    @property
+    def modes(self) -> tuple[int, int]:
+        """(bending modes per plane, torsion modes) actually carried."""
+        if not self.elastic:
+            return 0, 0
+        return int(self.n_bending_modes), int(self.n_torsion_modes)
+
+
+@dataclass(frozen=True)
+class InitialConditions:
+    """Initial flight condition (SPEC section 6, scenario A).
+
+    The flight path angle and heading are those of the air-relative velocity; the attitude is
+    the 3-2-1 sequence ``yaw = heading - beta0``, ``pitch = flight path angle + alpha0``,
+    ``roll = roll0``, which gives alpha0 and beta0 exactly for roll0 = 0. The speed is
+    ``mach0`` times the speed of sound given to :meth:`FlexibleVehicleModel.initial_state`.
+    Elastic coordinates start at zero.
+    """
+
+    altitude_m: float = 1000.0
+    mach: float = 3.0
+    flight_path_angle_rad: float = 0.0
+    heading_rad: float = 0.0
+    alpha_rad: float = 0.0
+    beta_rad: float = 0.0
+    roll_rad: float = 0.0
+    p_rad_s: float = 0.0
+    q_rad_s: float = 0.0
+    r_rad_s: float = 0.0
+    north_m: float = 0.0
+    east_m: float = 0.0
+
+    def validated(self) -> "InitialConditions":
+        """Return self after checking that every value is finite and the speed positive."""
+        for name, value in self.__dict__.items():
+            if not math.isfinite(float(value)):
+                raise InputError(f"initial condition {name} = {value} is not finite")
+        if self.mach <= 0.0:
+            raise InputError(f"initial condition mach = {self.mach} must be > 0")
+        return self
+
+
+# ---------------------------------------------------------------------------------------------
+# The model
+# ---------------------------------------------------------------------------------------------
+class AirData(NamedTuple):
+    """Air-relative flight condition at the CG."""
+
+    u_m_s: float
+    v_m_s: float
+    w_m_s: float
+    airspeed_m_s: float
+    alpha_rad: float
+    beta_rad: float
+    mach: float
+    dynamic_pressure_pa: float
+
+
+@dataclass
+class FlexibleVehicleModel:
+    """The flexible vehicle's parameters, precomputed for fast right-hand-side calls.
+
+    Build it with :func:`build_model`. Attributes are read-only by convention: the model is a
+    parameter set, and :meth:`rhs` has no side effects.
+    """
+
+    vehicle: object
+    aero: object
+    modal: object
+    options: ModelOptions
+    layout: StateLayout = field(init=False)
+
+    def __post_init__(self):
+        n, nt = self.options.modes
+        self.layout = StateLayout(n, nt)
+        modal = self.modal
+        vehicle = self.vehicle
+        self.mass_kg = float(modal.mass_kg)
+        self.cg_station_m = float(modal.cg_station_m)
+        self.inertia_roll_kg_m2 = float(modal.inertia_roll_kg_m2)
+        self.inertia_pitch_kg_m2 = float(modal.inertia_pitch_kg_m2)
+        self.reference_area_m2 = float(vehicle.reference_area_m2)
+        self.reference_length_m = float(vehicle.diameter_m)
+        self.gravity_m_s2 = STANDARD_GRAVITY_M_S2 if self.options.gravity else 0.0
+        self.roll_damping_clp = float(vehicle.roll_damping_clp)
+        self._init_lift_parts()
+        self._init_term_matrices()
+
+    # -- lift-slope distribution ---------------------------------------------------------------
+    def _init_lift_parts(self):
+        parts = tuple(self.vehicle.lift_parts)
+        free = [index for index, part in enumerate(parts) if part.fixed_fraction is None]
+        if len(free) != 2:
+            raise InputError(f"lift_parts: exactly two parts need a free weight, found {len(free)}")
+        self.lift_parts = parts
+        self._free_parts = tuple(free)
+        self._fixed = tuple((index, float(part.fixed_fraction)) for index, part in enumerate(parts)
+                            if part.fixed_fraction is not None)
+        self._fixed_fraction_sum = sum(fraction for _, fraction in self._fixed)
+        self._fixed_centroid_moment = sum(fraction * parts[index].centroid_m for index, fraction in self._fixed)
+        self._centroid_1 = parts[free[0]].centroid_m
+        self._centroid_2 = parts[free[1]].centroid_m
+
+    def lift_part_weights(self, mach: float) -> list[float]:
+        """Weights w_p [1/rad] of the lift-shape parts at a Mach number (SPEC section 6).
+
+        The weights sum to CN_alpha(M) and put the centre of pressure at
+        ``s_cg + SM(M) D``, both from the aerodynamic model's linear derivatives; parts with a
+        fixed fraction keep ``fraction * CN_alpha``, the two free parts take the rest.
+        """
+        cn_alpha, static_margin = self.aero.lift_slope_and_margin(mach)
+        cp_station = self.cg_station_m + static_margin * self.reference_length_m
+        free_total = cn_alpha * (1.0 - self._fixed_fraction_sum)
+        free_moment = cn_alpha * (cp_station - self._fixed_centroid_moment)
+        w2 = (free_moment - free_total * self._centroid_1) / (self._centroid_2 - self._centroid_1)
+        weights = [0.0] * len(self.lift_parts)
+        weights[self._free_parts[0]] = free_total - w2
+        weights[self._free_parts[1]] = w2
+        for index, fraction in self._fixed:
+            weights[index] = fraction * cn_alpha
+        return weights
+
+    # -- constant matrices ---------------------------------------------------------------------
+    def _init_term_matrices(self):
+        n, nt = self.layout.n_bending, self.layout.n_torsion
+        modal = self.modal
+        options = self.options
+        vehicle = self.vehicle
+        P = len(self.lift_parts)
+        if n or nt:
+            omega = np.asarray(modal.bending_omega_rad_s[:n], dtype=float)
+            gen_mass = np.asarray(modal.bending_generalized_mass_kg[:n], dtype=float)
+            psi = np.asarray(modal.torsion_omega_rad_s[:nt], dtype=float)
+            gen_inertia = np.asarray(modal.torsion_generalized_inertia_kg_m2[:nt], dtype=float)
+        else:
+            omega = gen_mass = psi = gen_inertia = np.zeros(0)
+        mu = vehicle.bending_damping_ratio if options.bending_damping_ratio is None else options.bending_damping_ratio
+        nu = vehicle.torsion_damping_ratio if options.torsion_damping_ratio is None else options.torsion_damping_ratio
+        self.bending_damping_ratio = float(mu)
+        self.torsion_damping_ratio = float(nu)
+        inv_mass = 1.0 / gen_mass if n else np.zeros(0)
+
+        # Output rows and input columns of every term matrix.
+        self.n_out = 2 * n + nt + 4
+        rz, re, rg = np.arange(n), n + np.arange(n), 2 * n + np.arange(nt)
+        r_fy, r_fz, r_my, r_mz = 2 * n + nt, 2 * n + nt + 1, 2 * n + nt + 2, 2 * n + nt + 3
+        cz, czd, ce, ced = np.arange(n), n + np.arange(n), 2 * n + np.arange(n), 3 * n + np.arange(n)
+        cg, cgd = 4 * n + np.arange(nt), 4 * n + nt + np.arange(nt)
+        c_alpha, c_beta, c_q, c_r, c_one = 4 * n + 2 * nt + np.arange(5)
+        self.n_y = 4 * n + 2 * nt + 5
+        shape = (self.n_out, self.n_y)
+
+        def diagonal_only(matrix):
+            return np.diag(np.diag(matrix)) if options.paper_diagonal else matrix
+
+        def block(matrix, rows, cols, values):
+            matrix[np.ix_(rows, cols)] += values
+
+        terms = []
+        # 0: structure (coefficient 1)
+        structure = np.zeros(shape)
+        block(structure, rz, cz, -np.diag(omega ** 2))
+        block(structure, rz, czd, -np.diag(2.0 * mu * omega))
+        block(structure, re, ce, -np.diag(omega ** 2))
+        block(structure, re, ced, -np.diag(2.0 * mu * omega))
+        block(structure, rg, cg, -np.diag(psi ** 2))
+        block(structure, rg, cgd, -np.diag(2.0 * nu * psi))
+        terms.append(structure)
+
+        # lift parts: stiffness terms (coefficient qbar S w_p), then rate terms (qbar S w_p / V)
+        part_data = [modal.part_integrals(part) for part in self.lift_parts]
+        for pi_ in part_data:
+            A = diagonal_only(np.asarray(pi_.phi_dphi, dtype=float).reshape(n, n))
+            b = np.asarray(pi_.phi, dtype=float)
+            dphi = np.asarray(pi_.dphi, dtype=float)
+            x_dphi = np.asarray(pi_.x_dphi, dtype=float)
+            term = np.zeros(shape)
+            block(term, rz, cz, -inv_mass[:, None] * A)
+            block(term, re, ce, -inv_mass[:, None] * A)
+            term[rz, c_alpha] = -inv_mass * b
+            term[re, c_beta] = -inv_mass * b
+            term[r_fz, cz] = -dphi
+            term[r_fy, ce] = -dphi
+            term[r_my, cz] = x_dphi
+            term[r_mz, ce] = -x_dphi
+            terms.append(term)
+        for pi_ in part_data:
+            B = diagonal_only(np.asarray(pi_.phi_phi, dtype=float).reshape(n, n))
+            phi = np.asarray(pi_.phi, dtype=float)
+            x_phi = np.asarray(pi_.x_phi, dtype=float)
+            term = np.zeros(shape)
+            block(term, rz, czd, -inv_mass[:, None] * B)
+            block(term, re, ced, -inv_mass[:, None] * B)
+            term[rz, c_q] = inv_mass * x_phi
+            term[re, c_r] = -inv_mass * x_phi
+            term[r_fz, czd] = -phi
+            term[r_fz, c_q] = float(pi_.x)
+            term[r_my, czd] = x_phi
+            term[r_my, c_q] = -float(pi_.xx)
+            term[r_fy, ced] = -phi
+            term[r_fy, c_r] = -float(pi_.x)
+            term[r_mz, ced] = -x_phi
+            term[r_mz, c_r] = -float(pi_.xx)
+            terms.append(term)
+
+        # follower forces: thrust at the nozzle (coefficient T), axial aero force (coefficient Fx)
+        def follower_term(station_m, follower, geometric):
+            term = np.zeros(shape)
+            if n == 0:
+                return term
+            phi_s, dphi_s = (np.asarray(v, dtype=float)[:, 0] for v in modal.bending_at(np.array([station_m])))
+            x_s = self.cg_station_m - station_m
+            coupling = np.zeros((n, n))
+            if follower:
+                coupling += np.outer(phi_s, dphi_s)
+                term[r_fz, cz] = -dphi_s
+                term[r_fy, ce] = -dphi_s
+                term[r_my, cz] = phi_s + x_s * dphi_s
+                term[r_mz, ce] = -(phi_s + x_s * dphi_s)
+            if geometric:
+                coupling += np.asarray(modal.geometric_stiffness(modal.unit_axial_load(station_m)), dtype=float)
+            coupling = diagonal_only(coupling)
+            block(term, rz, cz, -inv_mass[:, None] * coupling)
+            block(term, re, ce, -inv_mass[:, None] * coupling)
+            return term
+
+        terms.append(follower_term(vehicle.nozzle_station_m, True, options.geometric_stiffness))
+        terms.append(follower_term(vehicle.axial_force_station_m, options.axial_force_follower,
+                                   options.geometric_stiffness))
+
+        # gyroscopic coupling of the modes (coefficients p, p^2+q^2, p^2+r^2, qr+p_dot, qr-p_dot,
+        # p^2+(q^2+r^2)/2)
+        eye_n = np.eye(n)
+        gyro_p = np.zeros(shape)
+        block(gyro_p, rz, ced, -2.0 * eye_n)
+        block(gyro_p, re, czd, 2.0 * eye_n)
+        gyro_pq = np.zeros(shape)
+        block(gyro_pq, rz, cz, eye_n)
+        gyro_pr = np.zeros(shape)
+        block(gyro_pr, re, ce, eye_n)
+        gyro_plus = np.zeros(shape)
+        block(gyro_plus, rz, ce, -eye_n)
+        gyro_minus = np.zeros(shape)
+        block(gyro_minus, re, cz, -eye_n)
+        gyro_torsion = np.zeros(shape)
+        block(gyro_torsion, rg, cg, np.eye(nt))
+        terms += [gyro_p, gyro_pq, gyro_pr, gyro_plus, gyro_minus, gyro_torsion]
+
+        # torsion forcing: the roll moment at the fins (coefficient Mx_total)
+        if nt:
+            theta_fin = np.asarray(modal.torsion_at(np.array([vehicle.fin_station_m])), dtype=float)[:, 0]
+            theta_nose = np.asarray(modal.torsion_at(np.array([0.0])), dtype=float)[:, 0]
+        else:
+            theta_fin = theta_nose = np.zeros(0)
+        self.theta_fin = theta_fin
+        self._theta_fin_list = theta_fin.tolist()
+        self.theta_nose = theta_nose
+        roll_forcing = np.zeros(shape)
+        roll_forcing[rg, c_one] = theta_fin / gen_inertia if nt else 0.0
+        terms.append(roll_forcing)
+
+        self.n_parts = P
+        self.term_matrices = np.array(terms)  # (K, n_out, n_y)
+        self._n_terms = len(terms)
+        # The right-hand side evaluates the same terms with their rows placed where the elastic
+        # derivative wants them ([zeta_d, zeta_dd, eta_d, eta_dd, gamma_d, gamma_dd], then the four
+        # increments), and with the kinematic identities zeta_d = d(zeta)/dt added to the
+        # structure term, so that one product gives the whole elastic derivative.
+        n_el = 4 * n + 2 * nt
+        placed_rows = np.concatenate([n + np.arange(n), 3 * n + np.arange(n), 4 * n + nt + np.arange(nt),
+                                      n_el + np.arange(4)]).astype(int)
+        placed = np.zeros((self._n_terms, n_el + 4, self.n_y))
+        placed[:, placed_rows, :] = self.term_matrices
+        placed[0, np.arange(n), czd] = 1.0
+        placed[0, 2 * n + np.arange(n), ced] = 1.0
+        placed[0, 4 * n + np.arange(nt), cgd] = 1.0
+        self._n_rows = n_el + 4
+        self._stack = placed.reshape(-1, self.n_y)
+        if n:
+            phi_nose, _ = modal.bending_at(np.array([0.0]))
+            self.phi_nose = np.asarray(phi_nose, dtype=float)[:, 0]
+        else:
+            self.phi_nose = np.zeros(0)
+
+    # -- evaluation ----------------------------------------------------------------------------
+    def air_data(self, state, inputs: FlightInputs) -> AirData:
+        """Air-relative velocity, alpha, beta, Mach number and dynamic pressure at the CG."""
+        x = state[:10].tolist() if isinstance(state, np.ndarray) else list(state[:10])
+        return self._air_data(x, inputs)
+
+    @staticmethod
+    def _air_data(x, inputs):
+        a, b, c, d = x[6], x[7], x[8], x[9]
+        vn = x[3] - inputs.wind_north_m_s
+        ve = x[4] - inputs.wind_east_m_s
+        vd = x[5] - inputs.wind_down_m_s
+        # v_body = C_B^I^T v_inertial (eq. 61 transposed)
+        u = (a * a + b * b - c * c - d * d) * vn + 2.0 * (a * d + b * c) * ve + 2.0 * (b * d - a * c) * vd
+        v = 2.0 * (b * c - a * d) * vn + (a * a - b * b + c * c - d * d) * ve + 2.0 * (a * b + c * d) * vd
+        w = 2.0 * (a * c + b * d) * vn + 2.0 * (c * d - a * b) * ve + (a * a - b * b - c * c + d * d) * vd
+        speed = math.sqrt(u * u + v * v + w * w)
+        alpha = math.atan2(w, u)
+        beta = math.asin(v / speed) if speed > 0.0 else 0.0
+        mach = speed / inputs.speed_of_sound_m_s
+        qbar = 0.5 * inputs.air_density_kg_m3 * speed * speed
+        return AirData(u, v, w, speed, alpha, beta, mach, qbar)
+
+    def _loads(self, x_list, state, inputs):
+        """Air data, the rigid-body forces and moments, and the elastic accelerations."""
+        air = self._air_data(x_list, inputs)
+        alpha, beta, speed, mach, qbar = air.alpha_rad, air.beta_rad, air.airspeed_m_s, air.mach, air.dynamic_pressure_pa
+        p, q, r = x_list[10], x_list[11], x_list[12]
+        ca, cy, cn, cl, cm, cnn = self.aero.coefficients(alpha, beta, mach, inputs.motor_on)
+        qs = qbar * self.reference_area_m2
+        qsd = qs * self.reference_length_m
+        fx_aero = -qs * ca
+        layout = self.layout
+        twist_rate_fin = 0.0
+        if layout.n_torsion:
+            first = layout.gamma_dot.start
+            for j, theta in enumerate(self._theta_fin_list):
+                twist_rate_fin += theta * float(state[first + j])
+        inv_speed = 1.0 / speed
+        roll_damping = qsd * self.roll_damping_clp * (p + twist_rate_fin) * self.reference_length_m * 0.5 * inv_speed
+        mx = qsd * cl + roll_damping
+        p_dot = mx / self.inertia_roll_kg_m2
+        weights = self.lift_part_weights(mach)
+        qr = q * r
+        coefficients = [1.0]
+        coefficients += [qs * weight for weight in weights]
+        coefficients += [qs * weight * inv_speed for weight in weights]
+        coefficients += [inputs.thrust_n, fx_aero, p, p * p + q * q, p * p + r * r, qr + p_dot, qr - p_dot,
+                         p * p + 0.5 * (q * q + r * r), mx]
+        n_el = layout.size - 13
+        y = np.empty(self.n_y)
+        y[:n_el] = state[13:]
+        y[n_el:] = (alpha, beta, q, r, 1.0)
+        out = np.asarray(coefficients) @ (self._stack @ y).reshape(self._n_terms, self._n_rows)
+        d_fy, d_fz, d_my, d_mz = out[-4:].tolist()
+        forces = (inputs.thrust_n + fx_aero, qs * cy + d_fy, -qs * cn + d_fz)
+        moments = (mx, qsd * cm + d_my, qsd * cnn + d_mz)
+        return air, forces, moments, p_dot, out, (ca, cy, cn, cl, cm, cnn), fx_aero
+
+    def rhs(self, t: float, state: np.ndarray, inputs: FlightInputs) -> np.ndarray:
+        """Time derivative of the state (SPEC section 4).
+
+        Parameters
+        ----------
+        t : float
+            Time [s] (the equations are autonomous; kept for the integrator contract).
+        state : numpy.ndarray, shape (layout.size,)
+            State vector, see :class:`StateLayout`.
+        inputs : FlightInputs
+            Thrust, motor state, air density, speed of sound and wind, held by the caller.
+
+        Returns
+        -------
+        numpy.ndarray, shape (layout.size,)
+        """
+        x = state[:13].tolist()
+        air, forces, moments, p_dot, out, _, _ = self._loads(x, state, inputs)
+        a, b, c, d = x[6], x[7], x[8], x[9]
+        p, q, r = x[10], x[11], x[12]
+        fx, fy, fz = forces
+        _, my, mz = moments
+        inv_m = 1.0 / self.mass_kg
+        # C_B^I F_B / m + g (eqs. 60, 64)
+        an = ((a * a + b * b - c * c - d * d) * fx + 2.0 * (b * c - a * d) * fy + 2.0 * (a * c + b * d) * fz) * inv_m
+        ae = (2.0 * (a * d + b * c) * fx + (a * a - b * b + c * c - d * d) * fy + 2.0 * (c * d - a * b) * fz) * inv_m
+        ad = (2.0 * (b * d - a * c) * fx + 2.0 * (a * b + c * d) * fy + (a * a - b * b - c * c + d * d) * fz) * inv_m
+        ad += self.gravity_m_s2
+        inertia = self.inertia_pitch_kg_m2
+        delta_inertia = self.inertia_roll_kg_m2 - inertia
+        q_dot = (my - delta_inertia * p * r) / inertia
+        r_dot = (mz + delta_inertia * p * q) / inertia
+        derivative = np.empty(self.layout.size)
+        derivative[0:3] = state[3:6]
+        derivative[3:13] = (
+            an, ae, ad,
+            -0.5 * (b * p + c * q + d * r), 0.5 * (a * p + c * r - d * q),
+            0.5 * (a * q - b * r + d * p), 0.5 * (a * r + b * q - c * p),
+            p_dot, q_dot, r_dot,
+        )
+        derivative[13:] = out[:-4]
+        return derivative
+
+    def outputs(self, state: np.ndarray, inputs: FlightInputs) -> dict[str, float]:
+        """Derived outputs of SPEC section 8 for a state (the FMU's outputs).
+
+        Returns a dict with position (``north``, ``east``, ``altitude``), inertial velocity,
+        body velocity ``u, v, w``, rates, quaternion, Euler angles ``roll, pitch, yaw``, air
+        data (``alpha, beta, mach, dynamic_pressure, airspeed``), the modal coordinates of the
+        modes carried, ``nose_deflection_y/z`` [m], ``nose_twist`` [rad], ``static_margin``
+        (rigid, calibres), and the aerodynamic loads in body axes about the CG
+        (``aero_force_x/y/z`` [N], ``aero_moment_x/y/z`` [N m]: global model, strip-theory
+        increments and fin roll damping; thrust excluded).
+        """
+        state = np.asarray(state, dtype=float)
+        x = state[:13].tolist()
+        air, forces, moments, _, out, coefficients, fx_aero = self._loads(x, state, inputs)
+        layout = self.layout
+        yaw, pitch, roll = quat.to_euler_321(x[6:10])
+        n = layout.n_bending
+        result = {
+            "north": x[0], "east": x[1], "altitude": -x[2],
+            "v_north": x[3], "v_east": x[4], "v_down": x[5],
+            "u": air.u_m_s, "v": air.v_m_s, "w": air.w_m_s,
+            "p": x[10], "q": x[11], "r": x[12],
+            "quat_a": x[6], "quat_b": x[7], "quat_c": x[8], "quat_d": x[9],
+            "roll": roll, "pitch": pitch, "yaw": yaw,
+            "alpha": air.alpha_rad, "beta": air.beta_rad, "mach": air.mach,
+            "dynamic_pressure": air.dynamic_pressure_pa, "airspeed": air.airspeed_m_s,
+        }
+        for name, value in zip(layout.names[13:], state[13:].tolist()):
+            result[name] = value
+        result["nose_deflection_z"] = float(self.phi_nose @ state[layout.zeta]) if n else 0.0
+        result["nose_deflection_y"] = float(self.phi_nose @ state[layout.eta]) if n else 0.0
+        result["nose_twist"] = float(self.theta_nose @ state[layout.gamma]) if layout.n_torsion else 0.0
+        result["static_margin"] = self.aero.lift_slope_and_margin(air.mach)[1]
+        result["aero_force_x"] = fx_aero
+        result["aero_force_y"] = forces[1] - self._thrust_lateral(state, inputs, 1)
+        result["aero_force_z"] = forces[2] - self._thrust_lateral(state, inputs, 2)
+        thrust_my, thrust_mz = self._thrust_moments(state, inputs)
+        result["aero_moment_x"] = moments[0]
+        result["aero_moment_y"] = moments[1] - thrust_my
+        result["aero_moment_z"] = moments[2] - thrust_mz
+        return result
+
+    def _thrust_lateral(self, state, inputs, axis):
+        """Lateral body force of the follower thrust (axis 1: y, 2: z) [N]."""
+        thrust_term = self.term_matrices[1 + 2 * self.n_parts]
+        row = self.n_out - 4 + (axis - 1)
+        return inputs.thrust_n * float(thrust_term[row, : self.layout.size - 13] @ state[13:])
+
+    def _thrust_moments(self, state, inputs):
+        """Pitch and yaw moments of the follower thrust about the CG [N m]."""
+        thrust_term = self.term_matrices[1 + 2 * self.n_parts]
+        elastic = state[13:]
+        n_el = self.layout.size - 13
+        my = inputs.thrust_n * float(thrust_term[self.n_out - 2, :n_el] @ elastic)
+        mz = inputs.thrust_n * float(thrust_term[self.n_out - 1, :n_el] @ elastic)
+        return my, mz
+
+    def initial_state(self, conditions: InitialConditions, speed_of_sound_m_s: float,
+                      wind_ned_m_s=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """The state vector of an initial flight condition (elastic coordinates zero).
+
+        Parameters
+        ----------
+        conditions : InitialConditions
+        speed_of_sound_m_s : float
+            Speed of sound at the initial altitude [m/s]; the airspeed is ``mach * a``.
+        wind_ned_m_s : sequence of 3 floats
+            Wind in NED [m/s]; the inertial velocity is the air-relative velocity plus wind.
+        """
+        conditions = conditions.validated()
+        if not (math.isfinite(speed_of_sound_m_s) and speed_of_sound_m_s > 0.0):
+            raise InputError(f"speed_of_sound_m_s = {speed_of_sound_m_s} must be > 0")
+        speed = conditions.mach * speed_of_sound_m_s
+        gamma, chi = conditions.flight_path_angle_rad, conditions.heading_rad
+        state = np.zeros(self.layout.size)
+        state[0:3] = (conditions.north_m, conditions.east_m, -conditions.altitude_m)
+        state[3:6] = (
+            speed * math.cos(gamma) * math.cos(chi) + wind_ned_m_s[0],
+            speed * math.cos(gamma) * math.sin(chi) + wind_ned_m_s[1],
+            -speed * math.sin(gamma) + wind_ned_m_s[2],
+        )
+        state[6:10] = quat.from_euler_321(
+            chi - conditions.beta_rad, gamma + conditions.alpha_rad, conditions.roll_rad
+        )
+        state[10:13] = (conditions.p_rad_s, conditions.q_rad_s, conditions.r_rad_s)
+        return state
+
+    def step(self, t: float, state: np.ndarray, h: float, inputs: FlightInputs) -> np.ndarray:
+        """One RK4 step of length ``h`` [s] with the inputs held, quaternion renormalized.
+
+        This is the step the FlexibleVehicle FMU takes ``round(H / internal_step)`` times per
+        communication step ``H``, and the monolithic simulation in its input-hold mode.
+        """
+        rhs = self.rhs
+        new_state = rk4_step(lambda time, y: rhs(time, y, inputs), t, state, h)
+        return renormalize_quaternion(new_state, self.layout.QUATERNION)
+
+    def with_options(self, **changes) -> "FlexibleVehicleModel":
+        """A model with some options changed (reuses the vehicle and aerodynamic model)."""
+        return build_model(self.vehicle, self.aero, replace(self.options, **changes))
+
+
+def build_model(vehicle=None, aero=None, options: ModelOptions | None = None, modal=None) -> FlexibleVehicleModel:
+    """Build a :class:`FlexibleVehicleModel`: modal analysis and every constant matrix.
+
+    Parameters
+    ----------
+    vehicle : flexvehicle.vehicle.Vehicle, optional
+        Vehicle data; the embedded vehicle A by default.
+    aero : flexvehicle.aero.AeroModel, optional
+        Aerodynamic model set; the vehicle's ``aero_model_file``, or the embedded vehicle A
+        model (the paper's eqs. 77-83) when the vehicle names none.
+    options : ModelOptions, optional
+    modal : flexvehicle.structure.ModalModel, optional
+        A modal model to reuse (it must carry at least the modes the options ask for and the
+        same stiffness scale); computed when omitted.
+    """
+    from . import aero as aero_module
+    from . import structure
+    from . import vehicle as vehicle_module
+
+    options = (options or ModelOptions()).validated()
+    if vehicle is None:
+        vehicle = vehicle_module.vehicle_a()
+    if aero is None:
+        aero = (aero_module.AeroModel.from_json(vehicle.aero_model_file) if vehicle.aero_model_file
+                else aero_module.vehicle_a_model())
+    n, nt = options.modes
+    if modal is None:
+        modal = structure.modal_analysis(vehicle, n_bending=max(n, 1), n_torsion=max(nt, 1),
+                                         n_elements=options.n_elements,
+                                         stiffness_scale=options.stiffness_scale)
+    if modal.n_bending < n or modal.n_torsion < nt:
+        raise InputError(f"modal model carries {modal.n_bending} + {modal.n_torsion} modes, "
+                         f"the options ask for {n} + {nt}")
+    if (modal.n_bending, modal.n_torsion) != (n, nt):
+        modal = modal.truncated(n, nt)
+    return FlexibleVehicleModel(vehicle, aero, modal, options)

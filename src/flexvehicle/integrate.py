@@ -1,0 +1,126 @@
+"""Fixed-step classical fourth-order Runge-Kutta (paper section 3) and a guarded driver.
+
+The contract is small, in the manner of scipy's ``integrate._ivp`` solvers: :func:`rk4_step`
+advances ``y' = fun(t, y)`` by one step; :func:`integrate_fixed_step` repeats it on the grid
+``t_k = t0 + k h`` (no accumulated drift), applies a post-step projection (the quaternion
+renormalization of eq. 63), asks a ``check`` callable after every step whether to stop, and
+reports ``status`` (0: reached the end, 1: stopped by the check) and ``message``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def rk4_step(fun: Callable[[float, np.ndarray], np.ndarray], t: float, y: np.ndarray, h: float) -> np.ndarray:
+    """One classical RK4 step of ``y' = fun(t, y)`` from ``t`` to ``t + h``.
+
+    Parameters
+    ----------
+    fun : callable
+        Right-hand side ``fun(t, y) -> dy/dt``; it must not modify ``y``.
+    t : float
+        Time at the start of the step [s].
+    y : numpy.ndarray
+        State at ``t``.
+    h : float
+        Step [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        State at ``t + h`` (a new array).
+    """
+    half = 0.5 * h
+    k1 = fun(t, y)
+    k2 = fun(t + half, y + half * k1)
+    k3 = fun(t + half, y + half * k2)
+    k4 = fun(t + h, y + h * k3)
+    return y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+
+def renormalize_quaternion(state: np.ndarray, quaternion_slice: slice = slice(6, 10)) -> np.ndarray:
+    """Divide the quaternion block of ``state`` by its norm, in place (eq. 63); returns state."""
+    block = state[quaternion_slice]
+    block /= math.sqrt(float(block @ block))
+    return state
+
+
+@dataclass
+class FixedStepResult:
+    """Outcome of :func:`integrate_fixed_step`.
+
+    Attributes
+    ----------
+    t : float
+        Time reached [s].
+    y : numpy.ndarray
+        State at ``t``.
+    n_steps : int
+        Steps taken.
+    status : int
+        0 when the end was reached, 1 when ``check`` stopped the run.
+    message : str
+        Why the run ended.
+    """
+
+    t: float
+    y: np.ndarray
+    n_steps: int
+    status: int
+    message: str
+
+
+def integrate_fixed_step(
+    fun: Callable[[float, np.ndarray], np.ndarray],
+    t0: float,
+    y0: np.ndarray,
+    h: float,
+    n_steps: int,
+    *,
+    post_step: Callable[[np.ndarray], np.ndarray] | None = renormalize_quaternion,
+    check: Callable[[float, np.ndarray], str | None] | None = None,
+    on_step: Callable[[int, float, np.ndarray], None] | None = None,
+) -> FixedStepResult:
+    """Integrate ``n_steps`` RK4 steps on the grid ``t0 + k h``.
+
+    Parameters
+    ----------
+    fun : callable
+        Right-hand side ``fun(t, y)``.
+    t0, y0 : float, numpy.ndarray
+        Initial time [s] and state.
+    h : float
+        Step [s] (> 0).
+    n_steps : int
+        Number of steps.
+    post_step : callable, optional
+        Applied to the new state after every step (default: quaternion renormalization).
+    check : callable, optional
+        ``check(t, y)`` after every step; a non-empty string stops the run with that reason.
+        A non-finite state always stops it.
+    on_step : callable, optional
+        ``on_step(k, t, y)`` after every step (recording, progress).
+    """
+    if not (h > 0.0 and math.isfinite(h)):
+        raise ValueError(f"step h = {h} must be a positive finite number")
+    y = np.array(y0, dtype=float)
+    t = t0
+    for k in range(1, n_steps + 1):
+        y = rk4_step(fun, t, y, h)
+        if post_step is not None:
+            y = post_step(y)
+        t = t0 + k * h
+        if not np.all(np.isfinite(y)):
+            return FixedStepResult(t, y, k, 1, f"state became non-finite at t = {t:.6g} s")
+        if on_step is not None:
+            on_step(k, t, y)
+        if check is not None:
+            reason = check(t, y)
+            if reason:
+                return FixedStepResult(t, y, k, 1, reason)
+    return FixedStepResult(t, y, n_steps, 0, "reached the end time")

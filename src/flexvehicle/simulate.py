@@ -1,0 +1,452 @@
+"""Monolithic flight simulation: the in-process reference for the FMUs (SPEC sections 4 and 6).
+
+A :class:`Scenario` names the vehicle, the motor, the atmosphere and the initial condition;
+:func:`simulate` builds the model, integrates it with fixed-step RK4 and records the derived
+outputs. Two ways to feed the environment:
+
+* default: the atmosphere (at the current altitude) and the thrust (at the current time) are
+  evaluated at every RK4 stage;
+* input hold (``input_hold_s = H``): they are evaluated at ``t_n = n H`` from the state at
+  ``t_n`` and held over ``[t_n, t_n + H]``, exactly as a co-simulation master feeds the
+  FlexibleVehicle FMU, which sub-steps ``H`` with ``round(H / step_s)`` RK4 steps. Runs in
+  this mode reproduce the FMU bit for bit.
+
+The run stops with the reason when ``|alpha|`` or ``|beta|`` exceeds the scenario's limit
+(10 deg by default, SPEC section 6) or the state becomes non-finite.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+
+import numpy as np
+
+from . import atmosphere
+from .constants import RAD_PER_DEG, rad_to_deg
+from .dynamics import FlexibleVehicleModel, FlightInputs, InitialConditions, ModelOptions, build_model, output_unit
+from .errors import InputError
+from .integrate import renormalize_quaternion, rk4_step
+from .thrust import ThrustCurve
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A flight to simulate.
+
+    Attributes
+    ----------
+    name : str
+        Label used in file names and reports.
+    initial : InitialConditions
+        Initial flight condition (angles in rad).
+    duration_s : float
+        Simulated time [s].
+    vehicle_file : str or None
+        Vehicle JSON; None is the embedded vehicle A.
+    aero_model_file : str or None
+        Aerodynamic model-set JSON; None takes the vehicle's.
+    thrust_curve_file : str or None
+        Thrust curve (CSV ``time_s,thrust_N`` or RASP .eng); None takes the vehicle's motor.
+    thrust_scale : float
+        Factor on the thrust curve.
+    ignition_time_s : float
+        Time of motor ignition [s].
+    temperature_offset_k : float
+        ISA + dT temperature offset [K].
+    alpha_limit_deg : float
+        Divergence criterion on |alpha| and |beta| [deg].
+    wind_ned_m_s : tuple of 3 floats
+        Constant wind in NED [m/s].
+    """
+
+    name: str = "A"
+    initial: InitialConditions = field(default_factory=InitialConditions)
+    duration_s: float = 10.0
+    vehicle_file: str | None = None
+    aero_model_file: str | None = None
+    thrust_curve_file: str | None = None
+    thrust_scale: float = 1.0
+    ignition_time_s: float = 0.0
+    temperature_offset_k: float = 0.0
+    alpha_limit_deg: float = 10.0
+    wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def validated(self) -> "Scenario":
+        """Return self after checking every value (:class:`InputError` names a bad one)."""
+        self.initial.validated()
+        for name in ("duration_s", "alpha_limit_deg"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise InputError(f"scenario {name} = {value} must be > 0")
+        if not (math.isfinite(self.thrust_scale) and self.thrust_scale >= 0.0):
+            raise InputError(f"scenario thrust_scale = {self.thrust_scale} must be >= 0")
+        for name in ("ignition_time_s", "temperature_offset_k"):
+            if not math.isfinite(getattr(self, name)):
+                raise InputError(f"scenario {name} = {getattr(self, name)} is not finite")
+        if len(self.wind_ned_m_s) != 3 or not all(math.isfinite(v) for v in self.wind_ned_m_s):
+            raise InputError(f"scenario wind_ned_m_s = {self.wind_ned_m_s} must be 3 finite numbers")
+        return self
+
+
+def scenario_a() -> Scenario:
+    """The paper's reference flight, scenario A (SPEC section 6).
+
+    Vehicle A at 1000 m, Mach 3.0, level flight heading north, alpha0 = 1.0 deg,
+    beta0 = 0.5 deg, rates and elastic coordinates zero, 90 kN for 4 s, 10 s.
+    """
+    return Scenario(
+        name="A",
+        initial=InitialConditions(altitude_m=1000.0, mach=3.0, alpha_rad=1.0 * RAD_PER_DEG,
+                                  beta_rad=0.5 * RAD_PER_DEG),
+        duration_s=10.0,
+    )
+
+
+_INITIAL_KEYS_DEG = {"flight_path_angle_deg", "heading_deg", "alpha_deg", "beta_deg", "roll_deg",
+                     "p_deg_s", "q_deg_s", "r_deg_s"}
+
+
+def load_scenario(path: str | os.PathLike) -> Scenario:
+    """Read a scenario from JSON.
+
+    The file holds the :class:`Scenario` fields; ``initial`` holds ``altitude_m``, ``mach``,
+    ``north_m``, ``east_m`` and the angles either in radians (``alpha_rad``, ...) or in degrees
+    (``alpha_deg``, ``p_deg_s``, ...). Relative file paths are relative to the scenario file.
+    Unknown keys are errors.
+    """
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"scenario file {path} does not exist") from None
+    except json.JSONDecodeError as error:
+        raise InputError(f"scenario file {path}: line {error.lineno}: {error.msg}") from None
+    if not isinstance(data, dict):
+        raise InputError(f"scenario file {path}: the top level must be an object")
+    known = {f.name for f in fields(Scenario)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise InputError(f"scenario file {path}: unknown key {unknown[0]!r}")
+    initial_data = dict(data.pop("initial", {}))
+    initial_kwargs = {}
+    initial_fields = {f.name for f in fields(InitialConditions)}
+    for key, value in initial_data.items():
+        if key in _INITIAL_KEYS_DEG:
+            target = key.replace("_deg_s", "_rad_s").replace("_deg", "_rad")
+            initial_kwargs[target] = float(value) * RAD_PER_DEG
+        elif key in initial_fields:
+            initial_kwargs[key] = float(value)
+        else:
+            raise InputError(f"scenario file {path}: unknown initial-condition key {key!r}")
+    for key in ("vehicle_file", "aero_model_file", "thrust_curve_file"):
+        if data.get(key):
+            data[key] = str((path.parent / data[key]).resolve())
+    if "wind_ned_m_s" in data:
+        data["wind_ned_m_s"] = tuple(float(v) for v in data["wind_ned_m_s"])
+    try:
+        scenario = Scenario(initial=InitialConditions(**initial_kwargs), **data)
+    except TypeError as error:
+        raise InputError(f"scenario file {path}: {error}") from None
+    return scenario.validated()
+
+
+class Environment:
+    """Atmosphere and motor as seen by the vehicle: ``inputs(t, altitude_m) -> FlightInputs``.
+
+    Parameters
+    ----------
+    thrust_curve : ThrustCurve
+        Motor thrust against time (scale and ignition time applied by the curve).
+    temperature_offset_k : float
+        ISA + dT [K].
+    wind_ned_m_s : tuple of 3 floats
+        Constant wind [m/s].
+    """
+
+    def __init__(self, thrust_curve: ThrustCurve, temperature_offset_k: float = 0.0,
+                 wind_ned_m_s=(0.0, 0.0, 0.0)):
+        self.thrust_curve = thrust_curve
+        self.temperature_offset_k = float(temperature_offset_k)
+        self.wind_ned_m_s = tuple(float(v) for v in wind_ned_m_s)
+
+    def inputs(self, t_s: float, altitude_m: float) -> FlightInputs:
+        """The vehicle's inputs at time ``t_s`` and altitude ``altitude_m``."""
+        air = atmosphere.us1976_scalar(altitude_m, self.temperature_offset_k)
+        thrust_n = self.thrust_curve.thrust_n_scalar(t_s)
+        return FlightInputs(thrust_n, thrust_n > 0.0, air.density, air.speed_of_sound, *self.wind_ned_m_s)
+
+
+def scenario_environment(scenario: Scenario, vehicle) -> Environment:
+    """The :class:`Environment` of a scenario (its motor, or the vehicle's)."""
+    if scenario.thrust_curve_file:
+        curve = ThrustCurve.from_file(scenario.thrust_curve_file)
+    else:
+        base_dir = Path(vehicle.source_path).parent if vehicle.source_path else None
+        curve = ThrustCurve.from_spec(vehicle.motor, base_dir)
+    curve = curve.with_options(thrust_scale=scenario.thrust_scale, ignition_time_s=scenario.ignition_time_s)
+    return Environment(curve, scenario.temperature_offset_k, scenario.wind_ned_m_s)
+
+
+def scenario_model(scenario: Scenario, options: ModelOptions) -> FlexibleVehicleModel:
+    """Build the vehicle model of a scenario."""
+    from . import aero as aero_module
+    from . import vehicle as vehicle_module
+
+    vehicle = vehicle_module.load_vehicle(scenario.vehicle_file) if scenario.vehicle_file else vehicle_module.vehicle_a()
+    aero = aero_module.AeroModel.from_json(scenario.aero_model_file) if scenario.aero_model_file else None
+    return build_model(vehicle, aero, options)
+
+
+#: Columns recorded besides the model's derived outputs.
+_EXTRA_COLUMNS = {"time": "s", "thrust": "N", "motor_on": "1", "air_density": "kg/m3", "speed_of_sound": "m/s"}
+
+
+def flight_summary(table: np.ndarray, diverged: bool, t_end_s: float, reason: str) -> dict:
+    """Summary of a flight (JSON-ready), the same for monolithic and co-simulation runs.
+
+    Parameters
+    ----------
+    table : numpy.ndarray
+        Structured array with at least ``alpha``, ``beta``, ``q``, ``r`` [rad, rad/s],
+        ``mach`` and ``dynamic_pressure`` [Pa]; its last row is the state at ``t_end_s``.
+    diverged : bool
+        Whether the divergence criterion stopped the run.
+    t_end_s : float
+        Time reached [s].
+    reason : str
+        Why the run ended.
+
+    Returns
+    -------
+    dict
+        ``diverged``, ``t_divergence`` [s] (None when it did not diverge), ``reason``,
+        ``mach_at_divergence``, ``dynamic_pressure_at_divergence`` [Pa], ``t_end`` [s],
+        ``max_abs_alpha``, ``max_abs_beta`` [deg], ``max_abs_q``, ``max_abs_r`` [deg/s],
+        ``max_mach``, ``max_dynamic_pressure`` [Pa], and ``units`` naming these units.
+    """
+    last = table[-1]
+    return {
+        "diverged": bool(diverged),
+        "t_divergence": float(t_end_s) if diverged else None,
+        "reason": reason,
+        "mach_at_divergence": float(last["mach"]) if diverged else None,
+        "dynamic_pressure_at_divergence": float(last["dynamic_pressure"]) if diverged else None,
+        "t_end": float(t_end_s),
+        "max_abs_alpha": float(rad_to_deg(np.max(np.abs(table["alpha"])))),
+        "max_abs_beta": float(rad_to_deg(np.max(np.abs(table["beta"])))),
+        "max_abs_q": float(rad_to_deg(np.max(np.abs(table["q"])))),
+        "max_abs_r": float(rad_to_deg(np.max(np.abs(table["r"])))),
+        "max_mach": float(np.max(table["mach"])),
+        "max_dynamic_pressure": float(np.max(table["dynamic_pressure"])),
+        "units": {
+            "t_divergence": "s", "t_end": "s", "dynamic_pressure_at_divergence": "Pa",
+            "max_abs_alpha": "deg", "max_abs_beta": "deg", "max_abs_q": "deg/s",
+            "max_abs_r": "deg/s", "max_dynamic_pressure": "Pa",
+        },
+    }
+
+
+def format_summary(summaries: dict[str, dict]) -> str:
+    """A readable table of :func:`flight_summary` results, one column per run."""
+    labels = list(summaries)
+    rows = [
+        ("diverged", lambda s: "yes" if s["diverged"] else "no"),
+        ("t_divergence [s]", lambda s: "-" if s["t_divergence"] is None else f"{s['t_divergence']:.4f}"),
+        ("Mach at divergence", lambda s: "-" if s["mach_at_divergence"] is None else f"{s['mach_at_divergence']:.4f}"),
+        ("qbar at divergence [Pa]", lambda s: "-" if s["dynamic_pressure_at_divergence"] is None
+            else f"{s['dynamic_pressure_at_divergence']:.4e}"),
+        ("t_end [s]", lambda s: f"{s['t_end']:.4f}"),
+        ("max |alpha| [deg]", lambda s: f"{s['max_abs_alpha']:.4f}"),
+        ("max |beta| [deg]", lambda s: f"{s['max_abs_beta']:.4f}"),
+        ("max |q| [deg/s]", lambda s: f"{s['max_abs_q']:.4f}"),
+        ("max |r| [deg/s]", lambda s: f"{s['max_abs_r']:.4f}"),
+        ("max Mach", lambda s: f"{s['max_mach']:.4f}"),
+        ("max qbar [Pa]", lambda s: f"{s['max_dynamic_pressure']:.4e}"),
+    ]
+    width = max(len(name) for name, _ in rows)
+    columns = [max(12, len(label)) for label in labels]
+    lines = [" " * width + "  " + "  ".join(label.rjust(c) for label, c in zip(labels, columns))]
+    for name, cell in rows:
+        lines.append(name.ljust(width) + "  " + "  ".join(cell(summaries[label]).rjust(c)
+                                                        for label, c in zip(labels, columns)))
+    for label in labels:
+        lines.append(f"{label}: {summaries[label]['reason']}")
+    return "\n".join(lines)
+
+
+@dataclass
+class SimulationRun:
+    """Result of one simulated flight.
+
+    Attributes
+    ----------
+    label : str
+        e.g. ``"rigid"`` or ``"elastic"``.
+    table : numpy.ndarray
+        Structured array: ``time`` and every derived output, at the output interval (and at
+        the last step).
+    units : dict
+        Unit of every column.
+    diverged : bool
+        True when the divergence criterion or a non-finite state stopped the run.
+    t_end_s : float
+        Time reached [s].
+    reason : str
+        Why the run ended.
+    settings : dict
+        Step, output interval, input hold, model options.
+    """
+
+    label: str
+    table: np.ndarray
+    units: dict
+    diverged: bool
+    t_end_s: float
+    reason: str
+    settings: dict
+
+    def summary(self) -> dict:
+        """Whether and when the run diverged, Mach and qbar then, and maxima; see :func:`flight_summary`."""
+        return flight_summary(self.table, self.diverged, self.t_end_s, self.reason)
+
+    def write_csv(self, path) -> None:
+        """Write the table as CSV with units in the header."""
+        from .results import write_csv
+
+        write_csv(path, self.table, self.units)
+
+
+def simulate(
+    scenario: Scenario | None = None,
+    options: ModelOptions | None = None,
+    *,
+    step_s: float = 2.5e-4,
+    output_interval_s: float = 0.01,
+    input_hold_s: float | None = None,
+    stop_s: float | None = None,
+    label: str | None = None,
+    model: FlexibleVehicleModel | None = None,
+    progress=None,
+) -> SimulationRun:
+    """Simulate a scenario with fixed-step RK4.
+
+    Parameters
+    ----------
+    scenario : Scenario, optional
+        Scenario A by default.
+    options : ModelOptions, optional
+        Model options (elastic by default).
+    step_s : float
+        RK4 step [s] (the internal step in input-hold mode).
+    output_interval_s : float
+        Recording interval [s]; rounded to a whole number of steps (communication steps in
+        input-hold mode).
+    input_hold_s : float, optional
+        Hold the environment inputs over intervals of this length [s] (co-simulation
+        communication step); it is split into ``round(input_hold_s / step_s)`` equal RK4 steps.
+    stop_s : float, optional
+        End time [s]; the scenario's duration by default.
+    label : str, optional
+        Name of the run; ``"elastic"`` or ``"rigid"`` by default.
+    model : FlexibleVehicleModel, optional
+        A prebuilt model of the scenario (skips the modal analysis).
+    progress : ProgressBar, optional
+        Updated with the simulated time.
+
+    Returns
+    -------
+    SimulationRun
+    """
+    scenario = (scenario or scenario_a()).validated()
+    options = options or ModelOptions()
+    model = model or scenario_model(scenario, options)
+    label = label or ("elastic" if model.options.elastic else "rigid")
+    stop_s = scenario.duration_s if stop_s is None else float(stop_s)
+    for name, value in (("step_s", step_s), ("output_interval_s", output_interval_s), ("stop_s", stop_s)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise InputError(f"{name} = {value} must be > 0")
+    environment = scenario_environment(scenario, model.vehicle)
+    start_air = atmosphere.us1976_scalar(scenario.initial.altitude_m, scenario.temperature_offset_k)
+    state = model.initial_state(scenario.initial, start_air.speed_of_sound, scenario.wind_ned_m_s)
+    limit_rad = scenario.alpha_limit_deg * RAD_PER_DEG
+
+    if input_hold_s is None:
+        interval_s, substeps = step_s, 1
+    else:
+        if not (math.isfinite(input_hold_s) and input_hold_s > 0.0):
+            raise InputError(f"input_hold_s = {input_hold_s} must be > 0")
+        interval_s = float(input_hold_s)
+        substeps = max(1, int(round(interval_s / step_s)))
+    n_intervals = int(round(stop_s / interval_s))
+    record_every = max(1, int(round(output_interval_s / interval_s)))
+
+    rhs = model.rhs
+    inputs_at = environment.inputs
+
+    def staged_rhs(t, y):
+        return rhs(t, y, inputs_at(t, -y[2]))
+
+    rows = []
+    outputs_at = model.outputs
+
+    def record(t, y, inputs):
+        row = outputs_at(y, inputs)
+        row["time"] = t
+        row["thrust"] = inputs.thrust_n
+        row["motor_on"] = float(inputs.motor_on)
+        row["air_density"] = inputs.air_density_kg_m3
+        row["speed_of_sound"] = inputs.speed_of_sound_m_s
+        rows.append(row)
+        return row
+
+    t = 0.0
+    record(t, state, inputs_at(t, -state[2]))
+    diverged, reason = False, f"reached the end time {stop_s:g} s"
+    wind_only = FlightInputs(0.0, False, 1.0, 1.0, *scenario.wind_ned_m_s)
+    for n in range(1, n_intervals + 1):
+        t_start, t_next = (n - 1) * interval_s, n * interval_s
+        try:
+            if input_hold_s is None:
+                state = renormalize_quaternion(rk4_step(staged_rhs, t_start, state, t_next - t_start))
+            else:
+                held = inputs_at(t_start, -state[2])
+                sub_h = (t_next - t_start) / substeps
+                for k in range(substeps):
+                    state = model.step(t_start + k * sub_h, state, sub_h, held)
+        except InputError as error:  # e.g. the altitude left the atmosphere model
+            diverged, reason = True, f"t = {t_start:.6g} s: {error}"
+            t = t_start
+            break
+        t = t_next
+        if not np.all(np.isfinite(state)):
+            diverged, reason = True, f"state became non-finite at t = {t:.6g} s"
+            break
+        air = model.air_data(state, wind_only)
+        if abs(air.alpha_rad) > limit_rad or abs(air.beta_rad) > limit_rad:
+            which = "alpha" if abs(air.alpha_rad) >= abs(air.beta_rad) else "beta"
+            value = air.alpha_rad if which == "alpha" else air.beta_rad
+            diverged = True
+            reason = (f"|{which}| = {abs(rad_to_deg(value)):.3f} deg exceeded the limit "
+                      f"{scenario.alpha_limit_deg:g} deg at t = {t:.6g} s")
+            record(t, state, inputs_at(t, -state[2]))
+            break
+        if n % record_every == 0 or n == n_intervals:
+            record(t, state, inputs_at(t, -state[2]))
+        if progress is not None and n % 200 == 0:
+            progress.update(t)
+    if progress is not None:
+        progress.update(t)
+
+    names = ["time"] + [name for name in rows[0] if name != "time"]
+    table = np.array([tuple(row[name] for name in names) for row in rows], dtype=[(name, "f8") for name in names])
+    units = {name: _EXTRA_COLUMNS.get(name) or output_unit(name) for name in names}
+    settings = {
+        "step_s": step_s, "output_interval_s": record_every * interval_s,
+        "input_hold_s": input_hold_s, "stop_s": stop_s,
+        "options": asdict(model.options), "scenario": scenario.name,
+    }
+    return SimulationRun(label, table, units, diverged, t, reason, settings)
