@@ -1,0 +1,194 @@
+"""``flexvehicle fit``: GANAM models of an aerodynamic database (paper section 2.9, SPEC section 5).
+
+Example::
+
+    flexvehicle fit examples/vehicle_a_synthetic_aero.csv --inputs alpha_deg,beta_deg,mach \\
+        --responses CA,CY,CN,Cl,Cm,Cn --out results/fit
+
+For each response it writes ``<name>_model.json`` (GANAM model file), ``<name>_table.md`` and
+``<name>_table.csv`` (the paper's table), ``<name>_pse.png`` (MSE, OFP, PSE versus the number of
+terms), and ``aero_model.json`` (a model set for :class:`flexvehicle.aero.AeroModel`) when the
+inputs are alpha, beta, mach and the responses cover CY, CN, Cl, Cm, Cn and CA (or both
+CA_motor_on and CA_motor_off). Files land only when every fit succeeded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+
+from ..errors import InputError
+
+COMMAND = "fit"
+HELP = "fit GANAM polynomial models (orthogonal functions, PSE) to an aerodynamic database CSV"
+ORDER = 10
+
+
+def _names(text: str, option: str) -> list[str]:
+    names = [part.strip() for part in str(text).split(",") if part.strip()]
+    if not names:
+        raise InputError(f"{option}: give at least one name (comma-separated)")
+    if len(set(names)) != len(names):
+        raise InputError(f"{option}: duplicate names in {text!r}")
+    return names
+
+
+def _max_degree(text: str | None) -> dict[str, int]:
+    result: dict[str, int] = {}
+    if not text:
+        return result
+    for part in text.split(","):
+        name, sep, value = part.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            result[name.strip()] = int(value)
+        except ValueError:
+            raise InputError(f"--max-degree: {part.strip()!r} is not NAME=INTEGER") from None
+    return result
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``flexvehicle fit``."""
+    parser.add_argument("data", metavar="DATA.csv", help="aerodynamic database, header 'name' or 'name [unit]'")
+    parser.add_argument("--inputs", required=True, help="explanatory variables, e.g. alpha_deg,beta_deg,mach "
+                        "(columns ending in _deg are converted to radians and named without the suffix)")
+    parser.add_argument("--responses", required=True, help="coefficients to model, e.g. CA,CY,CN,Cl,Cm,Cn")
+    parser.add_argument("--max-order", type=int, default=3, help="maximum total degree of the candidates (default 3)")
+    parser.add_argument("--max-degree", default=None, metavar="NAME=N,...",
+                        help="per-variable maximum exponent, e.g. mach=2 (model names, without _deg)")
+    parser.add_argument("--k", type=float, default=1.0, help="OFP weight k in PSE = MSE + k sigma0^2 n/m (default 1)")
+    parser.add_argument("--sigma", choices=("variance", "mean-square"), default="variance",
+                        help="sigma0^2: variance of y (default) or mean square y'y/m (the paper's tables)")
+    parser.add_argument("--ranking", choices=("oneshot", "greedy"), default="oneshot",
+                        help="one-shot DERR ranking (default) or greedy forward selection")
+    parser.add_argument("--coefficients", choices=("refit", "exact"), default="refit",
+                        help="least squares on the selected monomials (default) or the exact orthogonal mapping")
+    parser.add_argument("--include", default="", help="extra candidate terms, e.g. alpha^5,alpha^4*mach")
+    parser.add_argument("--exclude", default="", help="candidate terms to drop, e.g. alpha*beta")
+    parser.add_argument("--table-rows", type=int, default=10,
+                        help="rows of the printed and markdown tables (default 10)")
+    parser.add_argument("--out", default="results/fit", metavar="DIR", help="output folder (default results/fit)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+    parser.set_defaults(handler=run)
+
+
+def _file_stem(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+
+
+def _aero_model_set(models: dict, inputs: list[str]):
+    """The models as an AeroModel when the responses make a complete set, else None."""
+    from ..aero import AeroModel
+
+    if sorted(inputs) != ["alpha", "beta", "mach"]:
+        return None
+    ca_on = models.get("CA_motor_on", models.get("CA"))
+    ca_off = models.get("CA_motor_off", models.get("CA"))
+    keys = ("CY", "CN", "Cl", "Cm", "Cn")
+    if ca_on is None or ca_off is None or any(key not in models for key in keys):
+        return None
+    chosen = {"CA_motor_on": ca_on, "CA_motor_off": ca_off, **{key: models[key] for key in keys}}
+    return AeroModel(chosen, vehicle="fitted", description="GANAM models fitted by flexvehicle fit")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Fit every response, write the reports atomically, print the summary or JSON."""
+    from ..ganam import fit
+    from ..ganam.dataio import CsvTable, fit_columns
+    from ..ganam.report import table_markdown, table_rows, write_table_csv, write_table_markdown
+    from ..output import atomic_output_dir
+    from ..plots.ganam import plot_pse
+    from ..progress import ProgressBar
+
+    inputs = _names(args.inputs, "--inputs")
+    responses = _names(args.responses, "--responses")
+    if args.max_order < 1:
+        raise InputError(f"--max-order must be >= 1, got {args.max_order}")
+    if args.table_rows < 1:
+        raise InputError(f"--table-rows must be >= 1, got {args.table_rows}")
+    include = [t for t in (p.strip() for p in args.include.split(",")) if t]
+    exclude = [t for t in (p.strip() for p in args.exclude.split(",")) if t]
+    max_degree = _max_degree(args.max_degree)
+
+    table = CsvTable(args.data)
+    data, model_inputs, units = fit_columns(table, inputs, responses)
+    models = {}
+    progress = ProgressBar(len(responses), label="fit", enabled=sys.stderr.isatty())
+    for index, response in enumerate(responses):
+        try:
+            models[response] = fit(
+                data, response, model_inputs, max_order=args.max_order, k=args.k, sigma=args.sigma,
+                ranking=args.ranking, coefficients=args.coefficients, include=include, exclude=exclude,
+                max_degree=max_degree, units=units,
+            )
+        except InputError as error:
+            raise InputError(f"{args.data}: {response}: {error}") from None
+        progress.update(index + 1)
+    progress.close()
+
+    aero = _aero_model_set(models, model_inputs)
+    written = {}
+    with atomic_output_dir(args.out) as stage:
+        for response, model in models.items():
+            stem = _file_stem(response)
+            files = {
+                "model": f"{stem}_model.json",
+                "table_md": f"{stem}_table.md",
+                "table_csv": f"{stem}_table.csv",
+                "plot": f"{stem}_pse.png",
+            }
+            model.to_json(stage / files["model"])
+            write_table_markdown(model, stage / files["table_md"], rows=args.table_rows)
+            write_table_csv(model, stage / files["table_csv"])
+            plot_pse(model, stage / files["plot"])
+            written[response] = files
+        if aero is not None:
+            aero.to_json(stage / "aero_model.json")
+
+    if args.json:
+        report = {
+            "data": str(args.data),
+            "m": len(table),
+            "inputs": model_inputs,
+            "out": str(args.out),
+            "aero_model": "aero_model.json" if aero is not None else None,
+            "responses": {
+                response: {
+                    "terms": model.terms,
+                    "coefficients": [float(c) for c in model.coefficients],
+                    "n_selected": model.n_selected,
+                    "equation": model.equation(),
+                    "pse": model.statistics["pse"],
+                    "dependent": model.dependent,
+                    "files": written[response],
+                    "table": table_rows(model, args.table_rows),
+                }
+                for response, model in models.items()
+            },
+        }
+        print(json.dumps(report, indent=2))
+        return 0
+
+    units_text = ", ".join(f"{name} [{units[name]}]" if units.get(name) else name for name in model_inputs)
+    first = next(iter(models.values()))
+    print(
+        f"GANAM fit of {args.data}: m = {len(table)} points; inputs {units_text}; max order {args.max_order} "
+        f"({first.settings['n_candidates']} candidates); sigma0^2 {args.sigma}, k = {args.k:g}; "
+        f"ranking {args.ranking}; coefficients {args.coefficients}"
+    )
+    for response, model in models.items():
+        print()
+        print(f"{response}: {model.n_selected} term(s) selected ({', '.join(model.terms[: model.n_selected])}), "
+              f"PSE = {model.statistics['pse']:.6g}, residual rms = {model.statistics['residual_rms']:.4g}")
+        print(f"  {model.equation()}")
+        if model.dependent:
+            print(f"  dependent candidates skipped: {', '.join(model.dependent)}")
+    print()
+    if len(models) == 1:
+        print(table_markdown(first, rows=args.table_rows))
+    tail = " and aero_model.json" if aero is not None else ""
+    print(f"Wrote model JSON, table (md, csv) and PSE plot per response{tail} to {args.out}")
+    return 0

@@ -1,0 +1,122 @@
+"""Reading an aerodynamic database (CSV) for a fit, with one-line errors that name the problem.
+
+Format: a header row of column names, each ``name`` or ``name [unit]`` (the house format of
+:mod:`flexvehicle.results`), then one row per data point; lines starting with ``#`` are
+comments. Columns named ``*_deg`` used as inputs are converted to radians and named without
+the suffix (SPEC section 2: degrees only at the edges).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import re
+from collections.abc import Sequence
+
+import numpy as np
+
+from .candidates import closest_name
+from .errors import GanamInputError
+
+_HEADER_CELL = re.compile(r"^\s*(?P<name>[^\[\]]+?)\s*(\[(?P<unit>[^\]]*)\])?\s*$")
+
+
+class CsvTable:
+    """Columns of a CSV file as text, converted on demand.
+
+    Attributes
+    ----------
+    path : str
+    names : list of str
+    units : dict of str to str
+    """
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = str(path)
+        try:
+            with open(path, newline="", encoding="utf-8") as handle:
+                lines = [(number, row) for number, row in enumerate(csv.reader(handle), start=1)]
+        except FileNotFoundError:
+            raise GanamInputError(f"{path}: no such file") from None
+        except (OSError, UnicodeDecodeError, csv.Error) as error:
+            raise GanamInputError(f"{path}: cannot read as CSV ({error})") from None
+        lines = [
+            (n, row) for n, row in lines if any(c.strip() for c in row) and not row[0].lstrip().startswith("#")
+        ]
+        if not lines:
+            raise GanamInputError(f"{path}: no header row (empty file)")
+        header_line, header = lines[0]
+        self.names, self.units = [], {}
+        for cell in header:
+            match = _HEADER_CELL.match(cell)
+            if not match:
+                raise GanamInputError(f"{path}: line {header_line}: bad header cell {cell!r}")
+            name = match.group("name")
+            if name in self.units:
+                raise GanamInputError(f"{path}: line {header_line}: duplicate column {name!r}")
+            self.names.append(name)
+            self.units[name] = (match.group("unit") or "").strip()
+        self._rows = lines[1:]
+        if not self._rows:
+            raise GanamInputError(f"{path}: no data rows after the header")
+        for number, row in self._rows:
+            if len(row) != len(self.names):
+                raise GanamInputError(f"{path}: line {number}: {len(row)} cells, the header has {len(self.names)}")
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def column(self, name: str, role: str = "") -> np.ndarray:
+        """The column as float64; non-numeric, empty, NaN or infinite cells raise GanamInputError."""
+        if name not in self.units:
+            close = closest_name(name, self.names)
+            hint = f"; did you mean {close!r}?" if close else f"; columns: {', '.join(self.names)}"
+            raise GanamInputError(f"{self.path}: {role + ' ' if role else ''}column {name!r} not found{hint}")
+        index = self.names.index(name)
+        values = np.empty(len(self._rows))
+        for position, (number, row) in enumerate(self._rows):
+            text = row[index].strip()
+            try:
+                value = float(text)
+            except ValueError:
+                what = "empty cell" if not text else f"non-numeric value {text!r}"
+                raise GanamInputError(f"{self.path}: line {number}, column {name!r}: {what}") from None
+            if not math.isfinite(value):
+                raise GanamInputError(
+                    f"{self.path}: line {number}, column {name!r}: {text} (NaN or infinite rows are not allowed)"
+                )
+            values[position] = value
+        return values
+
+
+def fit_columns(table: CsvTable, inputs: Sequence[str], responses: Sequence[str]):
+    """Fit data from a CSV table: ``*_deg`` inputs in radians, named without the suffix.
+
+    Returns
+    -------
+    data : dict of str to numpy.ndarray
+        Model input names and response names -> values (angles in radians).
+    input_names : list of str
+        The model's input names (``alpha_deg`` -> ``alpha``).
+    units : dict
+        Unit of each model input and response (``rad`` for converted angles).
+    """
+    data, names, units = {}, [], {}
+    for column in inputs:
+        values = table.column(column, "input")
+        if column.endswith("_deg") and len(column) > 4:
+            name, values, unit = column[: -len("_deg")], np.radians(values), "rad"
+        else:
+            name, unit = column, table.units.get(column, "")
+        if name in data:
+            raise GanamInputError(f"inputs: {column!r} gives the name {name!r} twice")
+        data[name] = values
+        names.append(name)
+        units[name] = unit
+    for column in responses:
+        if column in data:
+            raise GanamInputError(f"response {column!r} is also an input")
+        data[column] = table.column(column, "response")
+        units[column] = table.units.get(column, "")
+    return data, names, units
