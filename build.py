@@ -1,0 +1,573 @@
+"""Build the project's FMI 2.0 co-simulation FMUs with pythonfmu 0.7.0.
+
+Usage::
+
+    python build.py [--out build] [--skip-validate]
+
+builds ``build/FlexibleVehicle.fmu`` and ``build/ThrustAtmosphere.fmu``, prints what it built,
+and exits 1 with the problems listed when a build or the fmpy validation fails. Files land in
+the output folder only when every FMU built and validated (a failed build leaves it as it was).
+:func:`build_fmus` does the same from Python (the tests build into a temporary folder with it).
+
+Design
+------
+:data:`FMU_DEFINITIONS` lists one :class:`FmuDefinition` per FMU: its name (the slave class
+name, which pythonfmu uses as model identifier and file name), its slave script in ``fmu/``
+and the unique module name under which the FMU bundles its copy of the ``flexvehicle`` package.
+Adding an FMU is adding an entry. An entry with ``skip_if_missing=True`` is skipped with a
+printed notice while its script does not exist yet.
+
+For each FMU:
+
+1. Copy ``src/flexvehicle`` (``.py`` files and the package data of ``pyproject.toml``, no
+   ``__pycache__``) to a staging folder under the FMU's module name, e.g.
+   ``flexvehicle_thrustatmosphere``, and the slaves' base class ``fmu/fmi_guard.py`` as
+   ``<that name>_guard.py``. All pythonfmu FMUs in one process share one Python
+   interpreter, so each FMU needs its own module names; the package's imports are relative, so
+   the renamed copy works as it is. The slave script imports that name (and falls back to
+   ``flexvehicle`` when run from the source tree).
+2. ``pythonfmu.FmuBuilder.build_FMU(script, dest=..., project_files=[copy],
+   canGetAndSetFMUstate=True, canSerializeFMUstate=True)``; the copy lands in ``resources/``,
+   which pythonfmu puts on ``sys.path``.
+3. Post-process ``modelDescription.xml`` (pythonfmu 0.7.0 writes no units and no
+   InitialUnknowns, so a raw build fails ``fmpy validate``):
+
+   - ``UnitDefinitions`` and a ``unit`` on every Real;
+   - ``variability="discrete"`` on Integer, Boolean and String inputs/outputs/locals that have
+     none (FMI forbids "continuous" for them), ``"fixed"`` on parameters that have none;
+   - ``ModelStructure`` rebuilt: ``Outputs`` (with the declared dependencies) and
+     ``InitialUnknowns`` (every output with initial calculated/approx and every calculated
+     parameter; no dependencies attribute, i.e. on all knowns, which is always correct);
+   - ``DefaultExperiment`` from the declaration;
+   - the FMU-state capability flags ``canGetAndSetFMUstate`` and ``canSerializeFMUstate``;
+   - determinism: ``generationDateAndTime`` dropped and the GUID derived from a SHA-256 of the
+     build inputs (this file, the slave script, every bundled file, the pythonfmu version), so
+     the same sources give the same modelDescription.xml. The archive is rewritten with sorted
+     entries and fixed timestamps, so the whole ``.fmu`` is byte-identical too.
+
+4. Validate with ``fmpy.validation.validate_fmu``.
+
+Declarations in the slave module
+--------------------------------
+build.py imports the slave module (as pythonfmu's builder does) and reads three module-level
+names:
+
+``UNITS`` (required)
+    ``{variable name: unit}`` for every Real variable, e.g. ``{"thrust": "N", "alpha": "rad"}``;
+    dimensionless Reals use ``"1"``. A Real without a unit, a unit for a variable that does not
+    exist, or a unit missing from :data:`UNIT_BASE_EXPONENTS` fails the build (add new units to
+    that table with their SI base-unit exponents).
+``OUTPUT_DEPENDENCIES`` (optional)
+    ``{output name: [input names]}``: the inputs an output depends on directly at a
+    communication point (``[]`` for none: no direct feedthrough, e.g. outputs that depend on
+    the state only). Outputs not listed get no ``dependencies`` attribute (FMI: they depend on
+    all inputs).
+``DEFAULT_EXPERIMENT`` (required)
+    ``{"startTime": .., "stopTime": .., "stepSize": ..}`` (any of FMI's four attributes,
+    also ``"tolerance"``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import hashlib
+import importlib
+import importlib.util
+import math
+import shutil
+import sys
+import tempfile
+import tomllib
+import uuid
+import xml.etree.ElementTree as ET
+import zipfile
+from collections.abc import Callable, Iterable, Mapping
+from fnmatch import fnmatch
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+PACKAGE_DIR = ROOT / "src" / "flexvehicle"
+FMU_DIR = ROOT / "fmu"
+#: The slaves' shared base class (fmu/fmi_guard.py), bundled into every FMU as
+#: ``<package_alias>_guard``.
+GUARD_MODULE = FMU_DIR / "fmi_guard.py"
+
+
+@dataclasses.dataclass(frozen=True)
+class FmuDefinition:
+    """One FMU to build.
+
+    Attributes
+    ----------
+    name : str
+        Model identifier and file name (``<name>.fmu``); must equal the slave class name.
+    script : str
+        Slave script, relative to the project root (its module name must be unique).
+    package_alias : str
+        Module name of the bundled ``flexvehicle`` copy (unique per FMU).
+    skip_if_missing : bool
+        Skip with a notice, instead of failing, while the script does not exist.
+    """
+
+    name: str
+    script: str
+    package_alias: str
+    skip_if_missing: bool = False
+
+    @property
+    def script_path(self) -> Path:
+        return ROOT / self.script
+
+    @property
+    def guard_alias(self) -> str:
+        """Module name of the bundled copy of fmu/fmi_guard.py (unique per FMU)."""
+        return f"{self.package_alias}_guard"
+
+
+#: The FMUs of the project (SPEC section 8).
+FMU_DEFINITIONS: tuple[FmuDefinition, ...] = (
+    FmuDefinition("FlexibleVehicle", "fmu/flexiblevehicle_fmu.py", "flexvehicle_flexiblevehicle",
+                  skip_if_missing=True),  # until the vehicle slave exists; then drop this line
+    FmuDefinition("ThrustAtmosphere", "fmu/thrustatmosphere_fmu.py",
+                  "flexvehicle_thrustatmosphere"),
+)
+
+#: Units that may appear in ``UNITS``: exponents of the SI base units (FMI 2.0 BaseUnit).
+UNIT_BASE_EXPONENTS: dict[str, dict[str, int]] = {
+    "1": {},
+    "m": {"m": 1},
+    "s": {"s": 1},
+    "kg": {"kg": 1},
+    "K": {"K": 1},
+    "rad": {"rad": 1},
+    "Hz": {"s": -1},
+    "1/s": {"s": -1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "rad/s": {"rad": 1, "s": -1},
+    "rad/s2": {"rad": 1, "s": -2},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N.m2": {"kg": 1, "m": 3, "s": -2},
+    "Pa": {"kg": 1, "m": -1, "s": -2},
+    "kg/m": {"kg": 1, "m": -1},
+    "kg/m3": {"kg": 1, "m": -3},
+    "kg.m2": {"kg": 1, "m": 2},
+    "kg.m2/m": {"kg": 1, "m": 1},
+}
+#: Display units offered with a unit: (name, factor) with display = factor * value.
+DISPLAY_UNITS: dict[str, tuple[tuple[str, float], ...]] = {
+    "rad": (("deg", 180.0 / math.pi),),
+    "rad/s": (("deg/s", 180.0 / math.pi),),
+    "m": (("km", 1.0e-3),),
+}
+_BASE_UNIT_ORDER = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+_DEFAULT_EXPERIMENT_KEYS = ("startTime", "stopTime", "tolerance", "stepSize")
+_FIXED_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+
+
+class BuildError(Exception):
+    """A build failed; ``problems`` lists why (one line each)."""
+
+    def __init__(self, problems: Iterable[str]):
+        self.problems = list(problems)
+        super().__init__("; ".join(self.problems))
+
+
+@dataclasses.dataclass(frozen=True)
+class BuiltFmu:
+    """Result of building one FMU."""
+
+    name: str
+    path: Path
+    guid: str
+    n_variables: int
+    problems: tuple[str, ...]
+    validated: bool
+
+
+# ----------------------------------------------------------------------------- inputs
+def package_data_patterns() -> list[str]:
+    """The ``[tool.setuptools.package-data]`` patterns of ``flexvehicle`` in pyproject.toml."""
+    with open(ROOT / "pyproject.toml", "rb") as handle:
+        config = tomllib.load(handle)
+    data = config.get("tool", {}).get("setuptools", {}).get("package-data", {})
+    return list(data.get("flexvehicle", []))
+
+
+def package_files() -> list[Path]:
+    """Files of the flexvehicle package to bundle (relative paths, sorted): .py and data."""
+    patterns = package_data_patterns()
+    files = []
+    for path in sorted(PACKAGE_DIR.rglob("*")):
+        relative = path.relative_to(PACKAGE_DIR)
+        if not path.is_file() or "__pycache__" in relative.parts:
+            continue
+        if path.suffix == ".py" or any(fnmatch(relative.as_posix(), p) for p in patterns):
+            files.append(relative)
+    return files
+
+
+def _pythonfmu_version() -> str:
+    from importlib.metadata import version
+    return version("pythonfmu")
+
+
+def source_digest(definition: FmuDefinition) -> str:
+    """SHA-256 (hex) of everything an FMU is built from; the same inputs, the same FMU."""
+    digest = hashlib.sha256()
+
+    def add(label: str, data: bytes) -> None:
+        digest.update(f"{label}\0{len(data)}\0".encode())
+        digest.update(data)
+
+    add("definition", repr(dataclasses.astuple(definition)).encode())
+    add("pythonfmu", _pythonfmu_version().encode())
+    add("build.py", Path(__file__).read_bytes())
+    add("script", definition.script_path.read_bytes())
+    add("guard", GUARD_MODULE.read_bytes())
+    add("pyproject", repr(package_data_patterns()).encode())
+    for relative in package_files():
+        add(f"package/{relative.as_posix()}", (PACKAGE_DIR / relative).read_bytes())
+    return digest.hexdigest()
+
+
+def guid_for(definition: FmuDefinition) -> str:
+    """The GUID an FMU gets: a UUID made of its :func:`source_digest`."""
+    return str(uuid.UUID(bytes=bytes.fromhex(source_digest(definition))[:16], version=5))
+
+
+def copy_package(destination: Path) -> None:
+    """Copy the flexvehicle package files (see :func:`package_files`) into ``destination``."""
+    for relative in package_files():
+        target = destination / relative
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(PACKAGE_DIR / relative, target)
+
+
+def load_declarations(definition: FmuDefinition) -> dict:
+    """``UNITS``, ``OUTPUT_DEPENDENCIES`` and ``DEFAULT_EXPERIMENT`` of the slave module."""
+    script = definition.script_path
+    if str(script.parent) not in sys.path:
+        sys.path.insert(0, str(script.parent))
+    if importlib.util.find_spec("flexvehicle") is None:  # not installed: use the source tree
+        sys.path.insert(0, str(ROOT / "src"))
+    try:
+        module = importlib.import_module(script.stem)
+    except Exception as error:  # noqa: BLE001 -- reported as a build problem
+        raise BuildError([f"{definition.script}: import failed: {type(error).__name__}: "
+                          f"{error}"]) from error
+    problems = []
+    units = getattr(module, "UNITS", None)
+    if not isinstance(units, Mapping):
+        problems.append(f"{definition.script}: no module-level UNITS dict")
+    dependencies = getattr(module, "OUTPUT_DEPENDENCIES", {})
+    if not isinstance(dependencies, Mapping):
+        problems.append(f"{definition.script}: OUTPUT_DEPENDENCIES must be a dict")
+    experiment = getattr(module, "DEFAULT_EXPERIMENT", None)
+    if not isinstance(experiment, Mapping):
+        problems.append(f"{definition.script}: no module-level DEFAULT_EXPERIMENT dict")
+    if problems:
+        raise BuildError(problems)
+    return {"units": dict(units), "output_dependencies": dict(dependencies),
+            "default_experiment": dict(experiment)}
+
+
+# ----------------------------------------------------------------------------- modelDescription
+def _format_number(value: float) -> str:
+    return repr(float(value))
+
+
+def _unit_definitions(units: Iterable[str]) -> ET.Element:
+    node = ET.Element("UnitDefinitions")
+    for name in sorted(set(units)):
+        unit = ET.SubElement(node, "Unit", {"name": name})
+        exponents = UNIT_BASE_EXPONENTS[name]
+        ET.SubElement(unit, "BaseUnit", {key: str(exponents[key]) for key in _BASE_UNIT_ORDER
+                                         if exponents.get(key)})
+        for display, factor in DISPLAY_UNITS.get(name, ()):
+            ET.SubElement(unit, "DisplayUnit", {"name": display, "factor": repr(factor)})
+    return node
+
+
+def postprocess_model_description(xml_bytes: bytes, declarations: Mapping, guid: str) -> bytes:
+    """Complete pythonfmu's modelDescription.xml (see the module docstring); pure function.
+
+    Parameters
+    ----------
+    xml_bytes : bytes
+        modelDescription.xml as pythonfmu wrote it.
+    declarations : mapping
+        ``units``, ``output_dependencies``, ``default_experiment`` (:func:`load_declarations`).
+    guid : str
+        The GUID to write.
+
+    Returns
+    -------
+    bytes
+        The new modelDescription.xml (UTF-8, indented, deterministic).
+
+    Raises
+    ------
+    BuildError
+        Listing every declaration problem (missing or unknown units, bad dependencies, ...).
+    """
+    root = ET.fromstring(xml_bytes)
+    problems: list[str] = []
+    units: Mapping[str, str] = declarations["units"]
+    output_dependencies: Mapping[str, list] = declarations["output_dependencies"]
+    experiment: Mapping[str, float] = declarations["default_experiment"]
+
+    root.attrib.pop("generationDateAndTime", None)
+    root.set("guid", guid)
+    cosimulation = root.find("CoSimulation")
+    if cosimulation is None:
+        raise BuildError(["modelDescription.xml has no CoSimulation element"])
+    cosimulation.set("canGetAndSetFMUstate", "true")
+    cosimulation.set("canSerializeFMUstate", "true")
+
+    model_variables = root.find("ModelVariables")
+    variables = list(model_variables) if model_variables is not None else []
+    index_of: dict[str, int] = {}
+    used_units = set()
+    for index, variable in enumerate(variables, start=1):
+        name = variable.get("name")
+        index_of[name] = index
+        type_node = variable[0]
+        causality = variable.get("causality", "local")
+        if type_node.tag == "Real":
+            unit = units.get(name)
+            if unit is None:
+                problems.append(f"Real variable {name!r} has no unit in UNITS")
+            elif unit not in UNIT_BASE_EXPONENTS:
+                problems.append(f"unit {unit!r} of {name!r} is not in build.py's "
+                                "UNIT_BASE_EXPONENTS")
+            else:
+                type_node.set("unit", unit)
+                used_units.add(unit)
+        if "variability" not in variable.attrib:
+            if causality in ("parameter", "calculatedParameter"):
+                variable.set("variability", "fixed")
+            elif type_node.tag != "Real":
+                variable.set("variability", "discrete")
+    for name in sorted(set(units) - set(index_of)):
+        problems.append(f"UNITS names {name!r}, which is not a variable")
+    for name in sorted(set(units) & set(index_of)):
+        if variables[index_of[name] - 1][0].tag != "Real":
+            problems.append(f"UNITS gives a unit to {name!r}, which is not a Real")
+
+    causality_of = {v.get("name"): v.get("causality", "local") for v in variables}
+    outputs = [v for v in variables if v.get("causality") == "output"]
+    for name in sorted(set(output_dependencies)):
+        if causality_of.get(name) != "output":
+            problems.append(f"OUTPUT_DEPENDENCIES names {name!r}, which is not an output")
+        for known in output_dependencies[name]:
+            if causality_of.get(known) != "input":
+                problems.append(f"OUTPUT_DEPENDENCIES[{name!r}] names {known!r}, "
+                                "which is not an input")
+    bad_keys = sorted(set(experiment) - set(_DEFAULT_EXPERIMENT_KEYS))
+    if bad_keys:
+        problems.append(f"DEFAULT_EXPERIMENT has unknown keys {bad_keys}")
+    if problems:
+        raise BuildError(problems)
+
+    # UnitDefinitions directly after CoSimulation (FMI 2.0 element order).
+    for old in root.findall("UnitDefinitions"):
+        root.remove(old)
+    if used_units:
+        root.insert(list(root).index(cosimulation) + 1, _unit_definitions(used_units))
+
+    # DefaultExperiment just before ModelVariables (after LogCategories).
+    for old in root.findall("DefaultExperiment"):
+        root.remove(old)
+    default = ET.Element("DefaultExperiment", {key: _format_number(experiment[key])
+                                               for key in _DEFAULT_EXPERIMENT_KEYS
+                                               if key in experiment})
+    position = list(root).index(model_variables) if model_variables is not None else len(root)
+    root.insert(position, default)
+
+    # ModelStructure: Outputs and InitialUnknowns.
+    for old in root.findall("ModelStructure"):
+        root.remove(old)
+    structure = ET.SubElement(root, "ModelStructure")
+    if outputs:
+        outputs_node = ET.SubElement(structure, "Outputs")
+        for variable in outputs:
+            attributes = {"index": str(index_of[variable.get("name")])}
+            if variable.get("name") in output_dependencies:
+                attributes["dependencies"] = " ".join(
+                    str(i) for i in sorted(index_of[k]
+                                           for k in output_dependencies[variable.get("name")]))
+            ET.SubElement(outputs_node, "Unknown", attributes)
+    initial_unknowns = [
+        v for v in variables
+        if (v.get("causality") == "output"
+            and v.get("initial", "calculated") in ("calculated", "approx"))
+        or v.get("causality") == "calculatedParameter"]
+    if initial_unknowns:
+        initial_node = ET.SubElement(structure, "InitialUnknowns")
+        for variable in initial_unknowns:
+            ET.SubElement(initial_node, "Unknown", {"index": str(index_of[variable.get("name")])})
+
+    ET.indent(root, space="  ")
+    text = ET.tostring(root, encoding="unicode")
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n' + text + "\n").encode("utf-8")
+
+
+def rewrite_fmu(path: Path, model_description: bytes) -> None:
+    """Rewrite the FMU archive: new modelDescription.xml, sorted entries, fixed timestamps."""
+    with zipfile.ZipFile(path) as archive:
+        entries = {info.filename: archive.read(info) for info in archive.infolist()
+                   if not info.is_dir() and "__pycache__" not in info.filename
+                   and not info.filename.endswith(".pyc")}
+    entries["modelDescription.xml"] = model_description
+    names = ["modelDescription.xml"] + sorted(n for n in entries if n != "modelDescription.xml")
+    temporary = path.with_suffix(".fmu.tmp")
+    with zipfile.ZipFile(temporary, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        for name in names:
+            info = zipfile.ZipInfo(name, date_time=_FIXED_ZIP_TIME)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            archive.writestr(info, entries[name])
+    temporary.replace(path)
+
+
+def read_model_description(path: Path) -> bytes:
+    """The modelDescription.xml of an FMU file."""
+    with zipfile.ZipFile(path) as archive:
+        return archive.read("modelDescription.xml")
+
+
+# ----------------------------------------------------------------------------- building
+def build_one(definition: FmuDefinition, out_dir: Path, validate: bool = True) -> BuiltFmu:
+    """Build, post-process and (optionally) validate one FMU into ``out_dir``."""
+    from pythonfmu import FmuBuilder
+
+    script = definition.script_path
+    declarations = load_declarations(definition)
+    guid = guid_for(definition)
+    destination = Path(out_dir) / f"{definition.name}.fmu"
+    with tempfile.TemporaryDirectory(prefix=f"build-{definition.name}-") as staging:
+        bundle = Path(staging) / definition.package_alias
+        copy_package(bundle)
+        guard = Path(staging) / f"{definition.guard_alias}.py"
+        shutil.copyfile(GUARD_MODULE, guard)
+        try:
+            FmuBuilder.build_FMU(script, dest=destination, project_files=[bundle, guard],
+                                 canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        except Exception as error:  # noqa: BLE001 -- reported as a build problem
+            raise BuildError([f"{definition.name}: pythonfmu build failed: "
+                              f"{type(error).__name__}: {error}"]) from error
+    raw = read_model_description(destination)
+    identifier = ET.fromstring(raw).find("CoSimulation").get("modelIdentifier")
+    if identifier != definition.name:
+        raise BuildError([f"{definition.name}: the slave class in {definition.script} is "
+                          f"{identifier!r}; it must be named {definition.name!r}"])
+    try:
+        model_description = postprocess_model_description(raw, declarations, guid)
+    except BuildError as error:
+        raise BuildError([f"{definition.name}: {p}" for p in error.problems]) from None
+    rewrite_fmu(destination, model_description)
+    n_variables = len(ET.fromstring(model_description).find("ModelVariables"))
+    problems: tuple[str, ...] = ()
+    if validate:
+        from fmpy.validation import validate_fmu
+        problems = tuple(validate_fmu(str(destination)))
+    return BuiltFmu(definition.name, destination, guid, n_variables, problems, validate)
+
+
+def build_fmus(out_dir: str | Path = "build", *, validate: bool = True,
+               names: Iterable[str] | None = None,
+               definitions: Iterable[FmuDefinition] = FMU_DEFINITIONS,
+               echo: Callable[[str], None] = print) -> list[BuiltFmu]:
+    """Build the FMUs into ``out_dir``; files land only if every FMU built and validated.
+
+    Parameters
+    ----------
+    out_dir : path
+        Output folder (created if missing).
+    validate : bool
+        Run ``fmpy.validation.validate_fmu`` on each FMU and fail on any problem.
+    names : iterable of str, optional
+        Build only these definitions (default: all).
+    definitions : iterable of FmuDefinition
+        The FMU list (default :data:`FMU_DEFINITIONS`).
+    echo : callable
+        Receives one line per FMU built or skipped.
+
+    Returns
+    -------
+    list of BuiltFmu
+        With paths inside ``out_dir``.
+
+    Raises
+    ------
+    BuildError
+        With every problem found (missing script, declaration errors, validation problems).
+    """
+    try:
+        from flexvehicle.output import atomic_output_dir
+    except ImportError:  # not installed: use the source tree
+        sys.path.insert(0, str(ROOT / "src"))
+        from flexvehicle.output import atomic_output_dir
+    wanted = set(names) if names is not None else None
+    selected = [d for d in definitions if wanted is None or d.name in wanted]
+    if wanted is not None and len(selected) != len(wanted):
+        unknown = sorted(wanted - {d.name for d in selected})
+        raise BuildError([f"unknown FMU name(s): {', '.join(unknown)}"])
+    out_dir = Path(out_dir)
+    built: list[BuiltFmu] = []
+    problems: list[str] = []
+    lines: list[str] = []
+    with atomic_output_dir(out_dir) as staging:
+        for definition in selected:
+            if not definition.script_path.exists():
+                if definition.skip_if_missing:
+                    lines.append(f"skipped {definition.name}: {definition.script} does not "
+                                 "exist yet")
+                    continue
+                problems.append(f"{definition.name}: {definition.script} does not exist")
+                continue
+            try:
+                result = build_one(definition, Path(staging), validate=validate)
+            except BuildError as error:
+                problems.extend(error.problems)
+                continue
+            problems.extend(f"{definition.name}: fmpy validation: {p}" for p in result.problems)
+            built.append(result)
+        if problems:
+            raise BuildError(problems)
+    for line in lines:
+        echo(line)
+    final = []
+    for result in built:
+        path = out_dir / result.path.name
+        final.append(dataclasses.replace(result, path=path))
+        checked = "validated by fmpy, no problems" if result.validated else "not validated"
+        echo(f"built {path}: {result.n_variables} variables, guid {result.guid}, {checked}")
+    return final
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: ``python build.py [--out build] [--skip-validate]``."""
+    parser = argparse.ArgumentParser(description="Build the project's FMI 2.0 FMUs.")
+    parser.add_argument("--out", default=str(ROOT / "build"),
+                        help="output folder (default: build/ in the project)")
+    parser.add_argument("--skip-validate", action="store_true",
+                        help="do not run fmpy's validation")
+    parser.add_argument("--only", action="append", metavar="NAME",
+                        help="build only this FMU (repeatable)")
+    args = parser.parse_args(argv)
+    try:
+        build_fmus(args.out, validate=not args.skip_validate, names=args.only)
+    except BuildError as error:
+        print("build.py: error: the build failed:", file=sys.stderr)
+        for problem in error.problems:
+            print(f"  - {problem}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

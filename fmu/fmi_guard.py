@@ -1,0 +1,216 @@
+"""GuardedSlave: the pythonfmu 0.7.0 base class of the project's slaves.
+
+No exception may leave a pythonfmu callback. What pythonfmu 0.7.0 does with one (read from its
+C++ wrapper, ``pythonfmu-export/src/pythonfmu/{fmi2.cpp,PySlaveInstance.cpp}``, and measured
+here):
+
+- A Python exception escaping ANY callback (setters, getters, setup_experiment,
+  enter/exit_initialization_mode, do_step, terminate, the FMU-state calls) becomes fmi2Fatal.
+  The wrapper then releases its references to the slave instance, its class and its log queue
+  although it keeps using them: the next exception, or later calls, can segfault the host
+  (measured: a second exception in do_step killed the process with SIGSEGV).
+- There is no way to return fmi2Error (or fmi2Warning) from Python: every normal return gives
+  fmi2OK, whatever was logged. The only other status is fmi2Discard, from do_step returning
+  False.
+- ``self.log(msg, Fmi2Status.error)`` reaches the host's logger only when the host enabled
+  logging (``loggingOn`` in fmi2Instantiate, or fmi2SetDebugLogging).
+
+So a slave derived from :class:`GuardedSlave` implements the hooks :meth:`initialize`,
+:meth:`advance`, :meth:`state_dict` and :meth:`load_state_dict`; the base class calls them
+inside guards, logs every problem with status error (naming the variable and the value), and
+reports a problem the only way pythonfmu allows: the next doStep returns fmi2Discard with the
+message. Getters and setters are guarded too (pythonfmu raises on an unknown value reference).
+
+build.py bundles this module into every FMU under a unique name (``<package alias>_guard``),
+because all pythonfmu FMUs of a process share one interpreter.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+from pythonfmu import Fmi2Slave
+from pythonfmu.enums import Fmi2Status
+
+
+class GuardedSlave(Fmi2Slave):
+    """Fmi2Slave whose callbacks never raise; problems make doStep return fmi2Discard.
+
+    Subclasses set :attr:`STATE_FORMAT` and implement the four hooks. A problem that makes the
+    instance unusable (an invalid parameter) goes into :attr:`problem`; while it is set every
+    doStep returns fmi2Discard with it. :meth:`advance` may return a message to refuse one step
+    (fmi2Discard) without poisoning the instance.
+    """
+
+    #: Identifies the FMU state layout; a state of another format is rejected.
+    STATE_FORMAT = "GuardedSlave/1"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.problem: str | None = None
+        self.initialized = False
+        self.time_s = 0.0
+
+    # ------------------------------------------------------------------ hooks
+    def initialize(self) -> None:
+        """Apply the parameters (exit_initialization_mode); raise ``ValueError`` to refuse them."""
+
+    def advance(self, current_time_s: float, step_s: float) -> str | None:
+        """Advance from ``current_time_s`` by ``step_s``; return a message to discard the step."""
+        return None
+
+    def state_dict(self) -> dict:
+        """The whole internal state, JSON-able (lists, floats, strings)."""
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict` output; raise to reject it (the state then stays as it was)."""
+
+    def refresh_outputs(self) -> None:
+        """Recompute the output variables from the internal state."""
+
+    # ------------------------------------------------------------------ logging
+    def log_error(self, message: str) -> None:
+        self.log(message, Fmi2Status.error)
+
+    def _guard(self, call: str, error: Exception) -> None:
+        self.log_error(f"{self.instance_name}: internal error in {call}: {type(error).__name__}: {error}")
+
+    def fixed_parameter_setter(self, name: str):
+        """A setter that stores a parameter before initialization and refuses it afterwards."""
+        def setter(value):
+            if self.initialized:
+                self.log(f"{name} = {value!r} ignored: {name} is a fixed parameter and cannot "
+                         "change after initialization", Fmi2Status.warning)
+                return
+            setattr(self, name, value)
+        return setter
+
+    # ------------------------------------------------------------------ FMI callbacks
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        try:
+            start = float(start_time)
+            if math.isfinite(start):
+                self.time_s = start
+            else:
+                self.log_error(f"startTime = {start!r} s is not finite; using 0 s")
+        except Exception as error:  # noqa: BLE001 -- nothing may escape (module docstring)
+            self._guard("setup_experiment", error)
+
+    def exit_initialization_mode(self):
+        try:
+            self.problem = None
+            try:
+                self.initialize()
+            except ValueError as error:
+                self.problem = f"invalid parameter: {error}"
+                self.log_error(self.problem)
+            self.initialized = True
+            self.refresh_outputs()
+        except Exception as error:  # noqa: BLE001
+            self.problem = f"initialization failed: {type(error).__name__}: {error}"
+            self._guard("exit_initialization_mode", error)
+
+    def do_step(self, current_time, step_size):
+        try:
+            if self.problem is not None:
+                self.log(self.problem, Fmi2Status.discard)
+                return False
+            current, step = float(current_time), float(step_size)
+            if not (math.isfinite(current) and math.isfinite(step) and step >= 0.0):
+                self.log(f"doStep(currentCommunicationPoint = {current_time!r} s, "
+                         f"communicationStepSize = {step_size!r} s) rejected", Fmi2Status.discard)
+                return False
+            refusal = self.advance(current, step)
+            if refusal:
+                self.log(refusal, Fmi2Status.discard)
+                return False
+            return True
+        except Exception as error:  # noqa: BLE001
+            self._guard("do_step", error)
+            return False
+
+    def _guarded_get(self, call, vrs, neutral):
+        try:
+            return call(vrs)
+        except Exception as error:  # noqa: BLE001
+            self._guard(f"get of value references {list(vrs)}", error)
+            return [neutral] * len(vrs)
+
+    def _guarded_set(self, call, vrs, values):
+        try:
+            call(vrs, values)
+        except Exception as error:  # noqa: BLE001
+            self._guard(f"set of value references {list(vrs)}", error)
+
+    def get_real(self, vrs):
+        return self._guarded_get(super().get_real, vrs, math.nan)
+
+    def get_integer(self, vrs):
+        return self._guarded_get(super().get_integer, vrs, 0)
+
+    def get_boolean(self, vrs):
+        return self._guarded_get(super().get_boolean, vrs, False)
+
+    def get_string(self, vrs):
+        return self._guarded_get(super().get_string, vrs, "")
+
+    def set_real(self, vrs, values):
+        self._guarded_set(super().set_real, vrs, values)
+
+    def set_integer(self, vrs, values):
+        self._guarded_set(super().set_integer, vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._guarded_set(super().set_boolean, vrs, values)
+
+    def set_string(self, vrs, values):
+        self._guarded_set(super().set_string, vrs, values)
+
+    # ------------------------------------------------------------------ FMU state
+    def _get_fmu_state(self):
+        try:
+            return {"format": self.STATE_FORMAT, "time_s": self.time_s, "initialized": self.initialized,
+                    "problem": self.problem, "model": self.state_dict()}
+        except Exception as error:  # noqa: BLE001
+            self._guard("fmi2GetFMUstate", error)
+            return {"format": "invalid"}
+
+    # pythonfmu calls these two on the class for fmi2(De)SerializeFMUstate; bytes that are not
+    # a state of this slave must not raise (fmi2Fatal), so they become a state that
+    # _set_fmu_state rejects with a logged error.
+    @staticmethod
+    def _fmu_state_to_bytes(state) -> bytes:
+        try:
+            return json.dumps(state).encode("utf-8")
+        except Exception as error:  # noqa: BLE001
+            return json.dumps({"format": "unserializable",
+                               "error": f"{type(error).__name__}: {error}"}).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes):
+        try:
+            return json.loads(bytes(state).decode("utf-8"))
+        except Exception as error:  # noqa: BLE001
+            return {"format": "undecodable", "error": f"{type(error).__name__}: {error}"}
+
+    def _set_fmu_state(self, state):
+        try:
+            if not isinstance(state, dict) or state.get("format") != self.STATE_FORMAT:
+                found = state.get("format") if isinstance(state, dict) else type(state).__name__
+                detail = state.get("error") if isinstance(state, dict) else None
+                self.log_error(f"FMU state of format {found!r} rejected (expected "
+                               f"{self.STATE_FORMAT!r}{'; ' + detail if detail else ''}); "
+                               "the state is unchanged")
+                return
+            time_s = float(state["time_s"])
+            initialized = bool(state["initialized"])
+            problem = state["problem"]
+            if problem is not None and not isinstance(problem, str):
+                raise TypeError(f"problem = {problem!r} is not a string")
+            self.load_state_dict(state["model"])  # raises before changing anything if malformed
+            self.time_s, self.initialized, self.problem = time_s, initialized, problem
+            self.refresh_outputs()
+        except Exception as error:  # noqa: BLE001
+            self._guard("fmi2SetFMUstate", error)

@@ -1,0 +1,19 @@
+"""Shared pytest fixtures."""
+
+from __future__ import annotations
+
+import pytest
+
+from fmu_support import FmuProvider
+
+
+@pytest.fixture(scope="session")
+def fmu_provider(tmp_path_factory) -> FmuProvider:
+    """Built FMUs: ``build/*.fmu`` when up to date with the sources, else built once per session."""
+    return FmuProvider(tmp_path_factory.mktemp("fmus"))
+
+
+@pytest.fixture(scope="session")
+def thrust_atmosphere_fmu(fmu_provider) -> str:
+    """Path of an up-to-date ThrustAtmosphere.fmu."""
+    return str(fmu_provider.path("ThrustAtmosphere"))
