@@ -127,8 +127,7 @@ class FmuDefinition:
 
 #: The FMUs of the project (SPEC section 8).
 FMU_DEFINITIONS: tuple[FmuDefinition, ...] = (
-    FmuDefinition("FlexibleVehicle", "fmu/flexiblevehicle_fmu.py", "flexvehicle_flexiblevehicle",
-                  skip_if_missing=True),  # until the vehicle slave exists; then drop this line
+    FmuDefinition("FlexibleVehicle", "fmu/flexiblevehicle_fmu.py", "flexvehicle_flexiblevehicle"),
     FmuDefinition("ThrustAtmosphere", "fmu/thrustatmosphere_fmu.py",
                   "flexvehicle_thrustatmosphere"),
 )

@@ -25,6 +25,7 @@ plain Python arithmetic on floats (no numpy per call).
 from __future__ import annotations
 
 import functools
+import json
 import math
 import os
 import re
@@ -43,6 +44,9 @@ AERO_INPUTS = ("alpha", "beta", "mach")
 _ANGLE_UNITS = ("", "rad")
 _MACH_UNITS = ("", "1", "-")
 _DATA_FILE = Path(__file__).resolve().parent / "data" / "aero_vehicle_a.json"
+#: Read when the module is imported, so that a bundled copy of the package (inside an FMU) keeps
+#: working after its files are removed (see flexvehicle.vehicle).
+_DATA_TEXT = _DATA_FILE.read_text(encoding="utf-8")
 
 
 class AeroModel:
@@ -246,7 +250,7 @@ def vehicle_a_model() -> AeroModel:
     CA motor-on (77), CA motor-off (78), CY (79), CN = the paper's C_Z (80), Cl (81), Cm (82),
     Cn (83), alpha and beta in radians, with the paper's Tables 1-7 as fit statistics.
     """
-    return AeroModel.from_json(_DATA_FILE)
+    return AeroModel.from_dict(json.loads(_DATA_TEXT), where=str(_DATA_FILE))
 
 
 def vehicle_a_model_path() -> Path:

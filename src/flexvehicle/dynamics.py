@@ -58,7 +58,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import aero as aero_module
 from . import quaternion as quat
+from . import structure
+from . import vehicle as vehicle_module
 from .constants import STANDARD_GRAVITY_M_S2
 from .errors import InputError
 from .integrate import renormalize_quaternion, rk4_step
@@ -221,17 +224,22 @@ class FlightInputs(NamedTuple):
     wind_down_m_s: float = 0.0
 
 
-def check_inputs(inputs: FlightInputs) -> None:
-    """Raise :class:`InputError` naming the first input that is non-finite or impossible."""
-    for name, value in zip(FlightInputs._fields, inputs):
-        if name == "motor_on":
-            continue
-        if not math.isfinite(float(value)):
+def check_inputs(inputs: FlightInputs, names=FlightInputs._fields) -> None:
+    """Raise :class:`InputError` naming the first input that is non-finite or impossible.
+
+    Parameters
+    ----------
+    inputs : FlightInputs
+    names : sequence of str, optional
+        The names to use in the message, one per field (e.g. the FMU's variable names).
+    """
+    for name, value in zip(names, inputs):
+        if not isinstance(value, (bool, np.bool_)) and not math.isfinite(float(value)):
             raise InputError(f"input {name} = {value} is not finite")
-    if inputs.air_density_kg_m3 <= 0.0:
-        raise InputError(f"input air_density_kg_m3 = {inputs.air_density_kg_m3} must be > 0")
-    if inputs.speed_of_sound_m_s <= 0.0:
-        raise InputError(f"input speed_of_sound_m_s = {inputs.speed_of_sound_m_s} must be > 0")
+    if not inputs.air_density_kg_m3 > 0.0:
+        raise InputError(f"input {names[2]} = {inputs.air_density_kg_m3} must be > 0")
+    if not inputs.speed_of_sound_m_s > 0.0:
+        raise InputError(f"input {names[3]} = {inputs.speed_of_sound_m_s} must be > 0")
 
 
 @dataclass(frozen=True)
@@ -799,10 +807,6 @@ def build_model(vehicle=None, aero=None, options: ModelOptions | None = None, mo
         A modal model to reuse (it must carry at least the modes the options ask for and the
         same stiffness scale); computed when omitted.
     """
-    from . import aero as aero_module
-    from . import structure
-    from . import vehicle as vehicle_module
-
     options = (options or ModelOptions()).validated()
     if vehicle is None:
         vehicle = vehicle_module.vehicle_a()

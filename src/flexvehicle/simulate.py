@@ -25,7 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
+from . import aero as aero_module
 from . import atmosphere
+from . import vehicle as vehicle_module
 from .constants import RAD_PER_DEG, rad_to_deg
 from .dynamics import FlexibleVehicleModel, FlightInputs, InitialConditions, ModelOptions, build_model, output_unit
 from .errors import InputError
@@ -193,9 +195,6 @@ def scenario_environment(scenario: Scenario, vehicle) -> Environment:
 
 def scenario_model(scenario: Scenario, options: ModelOptions) -> FlexibleVehicleModel:
     """Build the vehicle model of a scenario."""
-    from . import aero as aero_module
-    from . import vehicle as vehicle_module
-
     vehicle = vehicle_module.load_vehicle(scenario.vehicle_file) if scenario.vehicle_file else vehicle_module.vehicle_a()
     aero = aero_module.AeroModel.from_json(scenario.aero_model_file) if scenario.aero_model_file else None
     return build_model(vehicle, aero, options)

@@ -39,7 +39,8 @@ Structural stations ``s`` are measured from the nose tip, positive aft, ``s`` in
       "lift_parts": [                            lift-slope shape parts (SPEC section 6)
         {"name": "nose", "shape": "ramp_up", "start_m": 0.0, "end_m": 1.5},
         {"name": "fins", "shape": "uniform", "start_m": 9.4, "end_m": 10.0},
-        {"name": "...", "shape": "...", "start_m": .., "end_m": .., "fixed_fraction": 0.1}
+        {"name": "...", "shape": "...", "start_m": .., "end_m": .., "fixed_fraction": 0.1},
+        {"name": "tail", "shape": "point", "start_m": 10.0, "end_m": 10.0}
       ],                                         exactly two parts without fixed_fraction
       "fin_station_m": 9.7,                      roll damping and torsion input station
       "nozzle_station_m": 10.0,                  thrust station s_T
@@ -59,7 +60,11 @@ existence is checked.
 Lift-part shapes ``g(s)`` [1/m] have unit integral on [start, end] and vanish outside:
 ``ramp_up`` g = 2 (s - start) / l^2 (centroid at 2/3 of the part), ``ramp_down``
 g = 2 (end - s) / l^2 (centroid at 1/3), ``uniform`` g = 1 / l (centroid at 1/2), with
-l = end - start. The lift-slope distribution is c_na(s) = sum_p w_p g_p(s) [1/(m rad)]; the
+l = end - start. ``point`` is a concentrated lift slope at the station ``start_m = end_m``
+(a Dirac density of unit weight, centroid at the station; it is meant for analytic checks such as
+SPEC section 7's free-free beam with point lift slopes at nose and tail): its modal integrals
+are the mode values at the station, and :meth:`LiftPart.density` reads zero everywhere, since
+a Dirac density has no finite value to plot or tabulate. The lift-slope distribution is c_na(s) = sum_p w_p g_p(s) [1/(m rad)]; the
 equations of motion hold the weights of the parts with a ``fixed_fraction`` at
 ``fixed_fraction * CN_alpha(M)`` and solve the two free weights from CN_alpha(M) and the centre
 of pressure (SPEC section 6; the paper's eq. 37 integrals are built on it).
@@ -67,6 +72,7 @@ of pressure (SPEC section 6; the paper's eq. 37 integrals are built on it).
 
 from __future__ import annotations
 
+import copy
 import functools
 import json
 import math
@@ -87,7 +93,7 @@ PROPERTY_KEYS = (
 )
 
 #: Lift-part shapes and the position of their centroid as a fraction of the part length.
-LIFT_SHAPES = {"ramp_up": 2.0 / 3.0, "ramp_down": 1.0 / 3.0, "uniform": 0.5}
+LIFT_SHAPES = {"ramp_up": 2.0 / 3.0, "ramp_down": 1.0 / 3.0, "uniform": 0.5, "point": 0.0}
 
 #: Motor file suffixes understood by :mod:`flexvehicle.thrust`.
 MOTOR_FILE_SUFFIXES = (".csv", ".eng")
@@ -129,9 +135,10 @@ class LiftPart:
     name : str
         Unique name of the part (``"nose"``, ``"fins"``).
     shape : str
-        ``"ramp_up"``, ``"ramp_down"`` or ``"uniform"`` (see the module docstring).
+        ``"ramp_up"``, ``"ramp_down"``, ``"uniform"`` or ``"point"`` (see the module docstring).
     start_m, end_m : float
-        Stations [m] of the part's ends, 0 <= start < end <= L.
+        Stations [m] of the part's ends, 0 <= start < end <= L; for a ``"point"`` part both
+        are the station of the concentrated lift slope.
     fixed_fraction : float or None
         Share of CN_alpha held constant; None for the two free parts whose weights the
         equations of motion solve from CN_alpha(M) and the centre of pressure.
@@ -149,6 +156,11 @@ class LiftPart:
         return self.end_m - self.start_m
 
     @property
+    def is_point(self) -> bool:
+        """True for a concentrated lift slope (shape ``"point"``) at ``start_m``."""
+        return self.shape == "point"
+
+    @property
     def centroid_m(self) -> float:
         """Station of the centroid of g(s), int s g ds [m] (g has unit integral)."""
         return self.start_m + LIFT_SHAPES[self.shape] * self.length_m
@@ -164,10 +176,13 @@ class LiftPart:
         Returns
         -------
         numpy.ndarray
-            g at the stations (same shape as ``s_m``), ends included.
+            g at the stations (same shape as ``s_m``), ends included; zeros for a ``"point"``
+            part (a Dirac density has no finite value).
         """
         s = np.asarray(s_m, dtype=float)
         length = self.length_m
+        if self.shape == "point":
+            return np.zeros_like(s)
         if self.shape == "ramp_up":
             g = 2.0 * (s - self.start_m) / length**2
         elif self.shape == "ramp_down":
@@ -421,10 +436,17 @@ def vehicle_from_dict(data: dict, base_dir=None) -> Vehicle:
     return _build_vehicle(data, base.resolve(), "vehicle", None)
 
 
+#: Vehicle A's description, read when the module is imported: a bundled copy of the package
+#: (inside an FMU) keeps working after its files are removed, e.g. when a host frees the
+#: instance that extracted them while another instance still runs.
+_VEHICLE_A_DATA = json.loads(VEHICLE_A_PATH.read_text(encoding="utf-8"))
+
+
 @functools.lru_cache(maxsize=1)
 def vehicle_a() -> Vehicle:
     """The embedded reference vehicle A (SPEC section 6, a reconstruction), cached."""
-    return load_vehicle(VEHICLE_A_PATH)
+    return _build_vehicle(copy.deepcopy(_VEHICLE_A_DATA), VEHICLE_A_PATH.parent,
+                          f"vehicle file {str(VEHICLE_A_PATH)!r}", str(VEHICLE_A_PATH))
 
 
 class _Context:
@@ -627,7 +649,11 @@ def _build_lift_parts(ctx: _Context, value, length_m: float) -> tuple:
             ctx.fail(f"{where}.shape", shape, f"must be one of {', '.join(LIFT_SHAPES)}")
         start = ctx.station(raw["start_m"], f"{where}.start_m", length_m)
         end = ctx.station(raw["end_m"], f"{where}.end_m", length_m)
-        if end <= start + tolerance:
+        if shape == "point":
+            if abs(end - start) > tolerance:
+                ctx.fail(f"{where}.end_m", raw["end_m"], f"a point part must end where it starts (start_m = {start:g})")
+            end = start
+        elif end <= start + tolerance:
             ctx.fail(f"{where}.end_m", raw["end_m"], f"must be greater than start_m = {start:g}")
         fixed = raw.get("fixed_fraction")
         if fixed is not None:

@@ -1,0 +1,366 @@
+"""FlexibleVehicle: FMI 2.0 co-simulation slave (pythonfmu 0.7.0) of the flexible vehicle.
+
+The slave only maps FMI variables onto :mod:`flexvehicle.dynamics` (the copy bundled into the
+FMU as ``flexvehicle_flexiblevehicle``): no physics is written here. Variable names are those
+of SPEC section 8.
+
+Variables
+---------
+parameters (fixed; applied in exit_initialization_mode)
+    ``elastic`` (Boolean, true), ``n_bending_modes`` (0..6, 3), ``n_torsion_modes`` (0..3, 1),
+    ``bending_damping_ratio``, ``torsion_damping_ratio`` (0.02), ``stiffness_scale`` (1, scales
+    EI and GJ), ``internal_step`` (s, 2.5e-4: the RK4 sub-step inside doStep),
+    ``altitude0`` (m), ``mach0``, ``flight_path_angle0``, ``heading0``, ``alpha0``, ``beta0``,
+    ``roll0`` (rad), ``p0``, ``q0``, ``r0`` (rad/s) -- scenario A by default --,
+    ``vehicle_file``, ``aero_model_file`` (String; empty = the embedded vehicle A and its model),
+    and the modelling options ``axial_force_follower``, ``geometric_stiffness`` (Boolean, true)
+    and ``n_elements`` (Integer, 200). The initial airspeed is ``mach0`` times the speed of sound
+    of the U.S. Standard Atmosphere 1976 at ``altitude0``.
+inputs
+    ``thrust`` (N), ``motor_on`` (Boolean), ``air_density`` (kg/m3), ``speed_of_sound`` (m/s),
+    ``wind_north``, ``wind_east``, ``wind_down`` (m/s).
+outputs
+    position, velocities, rates, quaternion, Euler angles, air data, the modal coordinates
+    ``zeta_1..6``, ``zeta_dot_1..6``, ``eta_1..6``, ``eta_dot_1..6``, ``gamma_1..3``,
+    ``gamma_dot_1..3`` (modes not carried read 0), nose deflections and twist, the rigid static
+    margin, and the aerodynamic loads (:meth:`flexvehicle.dynamics.FlexibleVehicleModel.outputs`).
+
+Timing: doStep(t, H) holds the inputs over [t, t + H] and takes ``round(H / internal_step)``
+equal RK4 steps (:meth:`FlexibleVehicleModel.step`), exactly as the monolithic simulation does
+in its input-hold mode. The outputs are functions of the state and of the inputs held over the
+last step (no direct feedthrough): they change only at initialization and in doStep, and are
+valid right after initialization.
+
+Errors (see :mod:`fmi_guard`: pythonfmu 0.7.0 cannot return fmi2Error): an invalid parameter is
+logged with status error at exit_initialization_mode, naming it and its value, and every doStep
+then returns fmi2Discard with that message; a NaN, infinite or impossible input (density or
+speed of sound <= 0) makes that doStep return fmi2Discard naming the input and value; a state
+that turns non-finite makes the doStep return fmi2Discard and leaves the state at the start of
+the step. FMU state (get/set/serialize) holds the whole internal state: parameters, the state
+vector, the time and the held inputs; a rolled-back step reproduces the original bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real, String
+
+try:  # the renamed copies bundled in the FMU (build.py)
+    from flexvehicle_flexiblevehicle import __version__ as _PACKAGE_VERSION
+    from flexvehicle_flexiblevehicle import aero, dynamics, vehicle
+    from flexvehicle_flexiblevehicle.atmosphere import us1976_scalar
+    from flexvehicle_flexiblevehicle.errors import InputError
+    from flexvehicle_flexiblevehicle_guard import GuardedSlave
+except ModuleNotFoundError as _error:  # run from the source tree (build.py, tests)
+    if _error.name not in ("flexvehicle_flexiblevehicle", "flexvehicle_flexiblevehicle_guard"):
+        raise
+    from fmi_guard import GuardedSlave
+    from flexvehicle import __version__ as _PACKAGE_VERSION
+    from flexvehicle import aero, dynamics, vehicle
+    from flexvehicle.atmosphere import us1976_scalar
+    from flexvehicle.errors import InputError
+
+_DEG = math.pi / 180.0
+
+#: (name, start, unit, description) of the Real parameters; the start values are scenario A.
+REAL_PARAMETERS = (
+    ("bending_damping_ratio", 0.02, "1", "Modal damping ratio of the bending modes"),
+    ("torsion_damping_ratio", 0.02, "1", "Modal damping ratio of the torsion modes"),
+    ("stiffness_scale", 1.0, "1", "Factor on EI and GJ"),
+    ("internal_step", 2.5e-4, "s", "RK4 sub-step inside doStep"),
+    ("altitude0", 1000.0, "m", "Initial altitude"),
+    ("mach0", 3.0, "1", "Initial Mach number (standard-day speed of sound at altitude0)"),
+    ("flight_path_angle0", 0.0, "rad", "Initial flight path angle of the air-relative velocity"),
+    ("heading0", 0.0, "rad", "Initial heading of the air-relative velocity"),
+    ("alpha0", 1.0 * _DEG, "rad", "Initial angle of attack"),
+    ("beta0", 0.5 * _DEG, "rad", "Initial sideslip angle"),
+    ("roll0", 0.0, "rad", "Initial roll angle"),
+    ("p0", 0.0, "rad/s", "Initial roll rate"),
+    ("q0", 0.0, "rad/s", "Initial pitch rate"),
+    ("r0", 0.0, "rad/s", "Initial yaw rate"),
+)
+INTEGER_PARAMETERS = (
+    ("n_bending_modes", 3, "Bending modes per plane (0..6)"),
+    ("n_torsion_modes", 1, "Torsion modes (0..3)"),
+    ("n_elements", 200, "Finite elements of the modal analysis"),
+)
+BOOLEAN_PARAMETERS = (
+    ("elastic", True, "Elastic vehicle (false: rigid, same code without modes)"),
+    ("axial_force_follower", True, "Axial aerodynamic force as a follower force at its station"),
+    ("geometric_stiffness", True, "Geometric stiffness of the axial load"),
+)
+STRING_PARAMETERS = (
+    ("vehicle_file", "Vehicle JSON; empty: the embedded vehicle A"),
+    ("aero_model_file", "Aerodynamic model-set JSON; empty: the vehicle's (vehicle A: eqs. 77-83)"),
+)
+#: (name, start, unit, description) of the Real inputs, in FlightInputs order (motor_on apart).
+REAL_INPUTS = (
+    ("thrust", 0.0, "N", "Motor thrust, along the deformed tangent at the nozzle"),
+    ("air_density", 1.225, "kg/m3", "Air density"),
+    ("speed_of_sound", 340.294, "m/s", "Speed of sound"),
+    ("wind_north", 0.0, "m/s", "Wind velocity, north component"),
+    ("wind_east", 0.0, "m/s", "Wind velocity, east component"),
+    ("wind_down", 0.0, "m/s", "Wind velocity, down component"),
+)
+#: The FMU's names of the FlightInputs fields, for messages.
+INPUT_NAMES = ("thrust", "motor_on", "air_density", "speed_of_sound", "wind_north", "wind_east", "wind_down")
+
+_MODAL_OUTPUTS = tuple(
+    [f"{base}_{i + 1}" for base in ("zeta", "zeta_dot", "eta", "eta_dot") for i in range(dynamics.MAX_BENDING_MODES)]
+    + [f"{base}_{j + 1}" for base in ("gamma", "gamma_dot") for j in range(dynamics.MAX_TORSION_MODES)]
+)
+#: Every output, in modelDescription order.
+OUTPUTS = tuple(dynamics.OUTPUT_UNITS) + _MODAL_OUTPUTS
+
+UNITS = {name: unit for name, _, unit, _ in REAL_PARAMETERS}
+UNITS.update({name: unit for name, _, unit, _ in REAL_INPUTS})
+UNITS.update({name: dynamics.output_unit(name) for name in OUTPUTS})
+
+#: No output depends directly on an input within a communication point.
+OUTPUT_DEPENDENCIES = {name: [] for name in OUTPUTS}
+
+#: Scenario A: 10 s with 1 ms communication steps.
+DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 10.0, "stepSize": 1.0e-3}
+
+_STATE_FORMAT = "FlexibleVehicle/1"
+_PARAMETERS = (tuple(p[0] for p in REAL_PARAMETERS) + tuple(p[0] for p in INTEGER_PARAMETERS)
+               + tuple(p[0] for p in BOOLEAN_PARAMETERS) + tuple(p[0] for p in STRING_PARAMETERS))
+
+
+def build_vehicle_model(parameters: dict):
+    """The model and initial state of a parameter set; ``InputError`` names a bad parameter.
+
+    Parameters
+    ----------
+    parameters : dict
+        Values of every FMU parameter by name.
+
+    Returns
+    -------
+    (FlexibleVehicleModel, numpy.ndarray)
+    """
+    for name, _, _, _ in REAL_PARAMETERS:
+        value = parameters[name]
+        if isinstance(value, bool) or not math.isfinite(float(value)):
+            raise InputError(f"{name} = {value!r} must be a finite number")
+    step = float(parameters["internal_step"])
+    if not step > 0.0:
+        raise InputError(f"internal_step = {step!r} s must be > 0")
+    if not 0 <= int(parameters["n_bending_modes"]) <= dynamics.MAX_BENDING_MODES:
+        raise InputError(f"n_bending_modes = {parameters['n_bending_modes']!r} must be within "
+                         f"0..{dynamics.MAX_BENDING_MODES}")
+    if not 0 <= int(parameters["n_torsion_modes"]) <= dynamics.MAX_TORSION_MODES:
+        raise InputError(f"n_torsion_modes = {parameters['n_torsion_modes']!r} must be within "
+                         f"0..{dynamics.MAX_TORSION_MODES}")
+    vehicle_file = str(parameters["vehicle_file"]).strip()
+    aero_file = str(parameters["aero_model_file"]).strip()
+    try:
+        vehicle_data = vehicle.load_vehicle(vehicle_file) if vehicle_file else vehicle.vehicle_a()
+    except InputError as error:
+        raise InputError(f"vehicle_file = {vehicle_file!r}: {error}") from None
+    try:
+        aero_model = aero.AeroModel.from_json(aero_file) if aero_file else None
+    except InputError as error:
+        raise InputError(f"aero_model_file = {aero_file!r}: {error}") from None
+    options = dynamics.ModelOptions(
+        elastic=bool(parameters["elastic"]),
+        n_bending_modes=int(parameters["n_bending_modes"]),
+        n_torsion_modes=int(parameters["n_torsion_modes"]),
+        bending_damping_ratio=float(parameters["bending_damping_ratio"]),
+        torsion_damping_ratio=float(parameters["torsion_damping_ratio"]),
+        stiffness_scale=float(parameters["stiffness_scale"]),
+        n_elements=int(parameters["n_elements"]),
+        axial_force_follower=bool(parameters["axial_force_follower"]),
+        geometric_stiffness=bool(parameters["geometric_stiffness"]),
+    )
+    model = dynamics.build_model(vehicle_data, aero_model, options)
+    conditions = dynamics.InitialConditions(
+        altitude_m=float(parameters["altitude0"]), mach=float(parameters["mach0"]),
+        flight_path_angle_rad=float(parameters["flight_path_angle0"]),
+        heading_rad=float(parameters["heading0"]), alpha_rad=float(parameters["alpha0"]),
+        beta_rad=float(parameters["beta0"]), roll_rad=float(parameters["roll0"]),
+        p_rad_s=float(parameters["p0"]), q_rad_s=float(parameters["q0"]), r_rad_s=float(parameters["r0"]))
+    try:
+        speed_of_sound = us1976_scalar(conditions.altitude_m).speed_of_sound
+    except InputError as error:
+        raise InputError(f"altitude0 = {conditions.altitude_m!r} m: {error}") from None
+    return model, model.initial_state(conditions, speed_of_sound)
+
+
+class FlexibleVehicle(GuardedSlave):
+    """The flexible flight vehicle (rigid 6-DOF, bending in two planes, torsion), RK4 inside doStep."""
+
+    author = "flexvehicle developers"
+    description = ("Flexible supersonic flight vehicle: rigid 6-DOF with quaternions, free-free "
+                   "bending in two planes and torsion, GANAM aerodynamics with strip-theory "
+                   "increments, follower thrust; RK4 sub-steps inside doStep")
+    version = _PACKAGE_VERSION
+    license = "MIT"
+    STATE_FORMAT = _STATE_FORMAT
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        fixed = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed)
+        for name, start, _, text in REAL_PARAMETERS:
+            setattr(self, name, start)
+            self.register_variable(Real(name, **fixed, setter=self.fixed_parameter_setter(name), description=text))
+        for name, start, text in INTEGER_PARAMETERS:
+            setattr(self, name, start)
+            self.register_variable(Integer(name, **fixed, setter=self.fixed_parameter_setter(name), description=text))
+        for name, start, text in BOOLEAN_PARAMETERS:
+            setattr(self, name, start)
+            self.register_variable(Boolean(name, **fixed, setter=self.fixed_parameter_setter(name), description=text))
+        for name, text in STRING_PARAMETERS:
+            setattr(self, name, "")
+            self.register_variable(String(name, **fixed, setter=self.fixed_parameter_setter(name), description=text))
+        for name, start, _, text in REAL_INPUTS:
+            setattr(self, name, start)
+            self.register_variable(Real(name, causality=Fmi2Causality.input, description=text))
+        self.motor_on = False
+        self.register_variable(Boolean("motor_on", causality=Fmi2Causality.input,
+                                       description="Motor burning: selects the motor-on axial-force model"))
+        for name in OUTPUTS:
+            self.register_variable(Real(name, causality=Fmi2Causality.output,
+                                        getter=self._output_getter(name), description=_describe(name)))
+        self._model = None
+        self._model_parameters = None
+        self._state_index: dict[str, int] = {}
+        self._state = None
+        self._held_inputs = None
+        self._outputs: dict | None = None
+
+    # ------------------------------------------------------------------ inputs and outputs
+    def _current_inputs(self):
+        return dynamics.FlightInputs(self.thrust, bool(self.motor_on), self.air_density, self.speed_of_sound,
+                                     self.wind_north, self.wind_east, self.wind_down)
+
+    def _output_getter(self, name: str):
+        def getter():
+            if self.problem is not None:
+                return math.nan
+            index = self._state_index.get(name)
+            if index is not None:  # a state element: no need to evaluate the loads
+                return -float(self._state[2]) if name == "altitude" else float(self._state[index])
+            if self._outputs is None:
+                self._outputs = self._compute_outputs()
+            return self._outputs.get(name, 0.0)
+        return getter
+
+    def _compute_outputs(self) -> dict:
+        """Outputs of the state with the inputs held over the last step (0 before initialization)."""
+        if self._model is None or self._state is None:
+            return {}
+        inputs = self._held_inputs or self._current_inputs()
+        try:
+            dynamics.check_inputs(inputs, INPUT_NAMES)
+        except InputError:  # the air-data outputs read NaN until the inputs are valid
+            inputs = inputs._replace(air_density_kg_m3=math.nan, speed_of_sound_m_s=math.nan)
+        return self._model.outputs(self._state, inputs)
+
+    def refresh_outputs(self) -> None:
+        self._outputs = None
+
+    # ------------------------------------------------------------------ hooks
+    def _parameters(self) -> dict:
+        return {name: getattr(self, name) for name in _PARAMETERS}
+
+    def initialize(self) -> None:
+        parameters = self._parameters()
+        self._model, self._state = build_vehicle_model(parameters)
+        self._model_parameters = parameters
+        self._held_inputs = None
+        self._index_state()
+
+    def _index_state(self) -> None:
+        """Outputs that are state elements, by position in the state vector."""
+        names = list(self._model.layout.names)
+        names[2] = "altitude"
+        self._state_index = {name: index for index, name in enumerate(names) if name in OUTPUTS}
+
+    def advance(self, current_time_s: float, step_s: float) -> str | None:
+        if self._model is None:
+            return "doStep before a successful initialization"
+        inputs = self._current_inputs()
+        try:
+            dynamics.check_inputs(inputs, INPUT_NAMES)
+        except InputError as error:
+            return f"doStep at t = {current_time_s!r} s rejected: {error}"
+        n_substeps = max(1, int(round(step_s / float(self.internal_step))))
+        h = step_s / n_substeps
+        state = self._state
+        step = self._model.step
+        for k in range(n_substeps):
+            state = step(current_time_s + k * h, state, h, inputs)
+        if not all(map(math.isfinite, state.tolist())):
+            return (f"state became non-finite in the step from t = {current_time_s!r} s "
+                    f"(h = {step_s!r} s); the state stays at the start of the step")
+        self._state = state
+        self._held_inputs = inputs
+        self.time_s = current_time_s + step_s
+        self._outputs = None
+        return None
+
+    def state_dict(self) -> dict:
+        return {
+            "parameters": self._parameters(),
+            "model_parameters": self._model_parameters,
+            "state": None if self._state is None else self._state.tolist(),
+            "held_inputs": None if self._held_inputs is None else list(self._held_inputs),
+            "inputs": list(self._current_inputs()),
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        import numpy as np
+
+        parameters = {name: state["parameters"][name] for name in _PARAMETERS}
+        model_parameters = state["model_parameters"]
+        vector = None if state["state"] is None else np.array(state["state"], dtype=float)
+        held = None if state["held_inputs"] is None else dynamics.FlightInputs(*state["held_inputs"])
+        inputs = dynamics.FlightInputs(*state["inputs"])
+        model = self._model
+        if model_parameters is not None and model_parameters != self._model_parameters:
+            model, _ = build_vehicle_model(model_parameters)
+        if vector is not None and (model is None or len(vector) != model.layout.size):
+            raise ValueError(f"state vector of length {len(vector)} does not fit the model")
+        for name, value in parameters.items():
+            setattr(self, name, value)
+        self._model, self._model_parameters = model, model_parameters
+        self._state, self._held_inputs = vector, held
+        if model is not None:
+            self._index_state()
+        for name, value in zip(INPUT_NAMES, inputs):
+            setattr(self, name, value)
+
+
+def _describe(name: str) -> str:
+    """Description of an output variable."""
+    texts = {
+        "north": "Position north of the origin", "east": "Position east of the origin",
+        "altitude": "Altitude (-down)", "v_north": "Inertial velocity, north",
+        "v_east": "Inertial velocity, east", "v_down": "Inertial velocity, down",
+        "u": "Air-relative velocity, body x", "v": "Air-relative velocity, body y",
+        "w": "Air-relative velocity, body z", "p": "Roll rate", "q": "Pitch rate", "r": "Yaw rate",
+        "quat_a": "Euler parameter a (scalar)", "quat_b": "Euler parameter b",
+        "quat_c": "Euler parameter c", "quat_d": "Euler parameter d",
+        "roll": "Roll angle (3-2-1)", "pitch": "Pitch angle (3-2-1)", "yaw": "Yaw angle (3-2-1)",
+        "alpha": "Angle of attack at the CG", "beta": "Sideslip angle at the CG",
+        "mach": "Mach number", "dynamic_pressure": "Dynamic pressure", "airspeed": "Airspeed",
+        "nose_deflection_y": "Elastic nose deflection along +y",
+        "nose_deflection_z": "Elastic nose deflection along +z",
+        "nose_twist": "Elastic twist of the nose",
+        "static_margin": "Rigid static margin in calibres at the current Mach number",
+    }
+    if name in texts:
+        return texts[name]
+    if name.startswith("aero_force_"):
+        return f"Aerodynamic force, body {name[-1]} (global model, strip increments)"
+    if name.startswith("aero_moment_"):
+        return f"Aerodynamic moment about the CG, body {name[-1]} (incl. fin roll damping)"
+    base, index = name.rsplit("_", 1)
+    kinds = {"zeta": "pitch-plane bending coordinate (nose deflection)",
+             "zeta_dot": "rate of the pitch-plane bending coordinate",
+             "eta": "yaw-plane bending coordinate (nose deflection)",
+             "eta_dot": "rate of the yaw-plane bending coordinate",
+             "gamma": "torsion coordinate (nose twist)", "gamma_dot": "rate of the torsion coordinate"}
+    return f"Mode {index}: {kinds[base]} (0 when the mode is not carried)"
