@@ -110,6 +110,10 @@ _MODAL_OUTPUTS = tuple(
     [f"{base}_{i + 1}" for base in ("zeta", "zeta_dot", "eta", "eta_dot") for i in range(dynamics.MAX_BENDING_MODES)]
     + [f"{base}_{j + 1}" for base in ("gamma", "gamma_dot") for j in range(dynamics.MAX_TORSION_MODES)]
 )
+#: Outputs taken from the air data alone (FlexibleVehicleModel.air_data), by AirData field.
+_AIR_DATA_OUTPUTS = {"u": "u_m_s", "v": "v_m_s", "w": "w_m_s", "airspeed": "airspeed_m_s",
+                     "alpha": "alpha_rad", "beta": "beta_rad", "mach": "mach",
+                     "dynamic_pressure": "dynamic_pressure_pa"}
 #: Every output, in modelDescription order.
 OUTPUTS = tuple(dynamics.OUTPUT_UNITS) + _MODAL_OUTPUTS
 
@@ -229,6 +233,7 @@ class FlexibleVehicle(GuardedSlave):
         self._state = None
         self._held_inputs = None
         self._outputs: dict | None = None
+        self._air = None
 
     # ------------------------------------------------------------------ inputs and outputs
     def _current_inputs(self):
@@ -242,24 +247,36 @@ class FlexibleVehicle(GuardedSlave):
             index = self._state_index.get(name)
             if index is not None:  # a state element: no need to evaluate the loads
                 return -float(self._state[2]) if name == "altitude" else float(self._state[index])
+            if name in _AIR_DATA_OUTPUTS and self._state is not None:  # cheap: no loads either
+                return getattr(self._air_data(), _AIR_DATA_OUTPUTS[name])
             if self._outputs is None:
                 self._outputs = self._compute_outputs()
             return self._outputs.get(name, 0.0)
         return getter
 
-    def _compute_outputs(self) -> dict:
-        """Outputs of the state with the inputs held over the last step (0 before initialization)."""
-        if self._model is None or self._state is None:
-            return {}
+    def _output_inputs(self):
+        """The inputs the outputs are computed with: those held over the last step."""
         inputs = self._held_inputs or self._current_inputs()
         try:
             dynamics.check_inputs(inputs, INPUT_NAMES)
         except InputError:  # the air-data outputs read NaN until the inputs are valid
             inputs = inputs._replace(air_density_kg_m3=math.nan, speed_of_sound_m_s=math.nan)
-        return self._model.outputs(self._state, inputs)
+        return inputs
+
+    def _air_data(self):
+        if self._air is None:
+            self._air = self._model.air_data(self._state, self._output_inputs())
+        return self._air
+
+    def _compute_outputs(self) -> dict:
+        """Outputs of the state with the inputs held over the last step (0 before initialization)."""
+        if self._model is None or self._state is None:
+            return {}
+        return self._model.outputs(self._state, self._output_inputs())
 
     def refresh_outputs(self) -> None:
         self._outputs = None
+        self._air = None
 
     # ------------------------------------------------------------------ hooks
     def _parameters(self) -> dict:
@@ -298,7 +315,7 @@ class FlexibleVehicle(GuardedSlave):
         self._state = state
         self._held_inputs = inputs
         self.time_s = current_time_s + step_s
-        self._outputs = None
+        self.refresh_outputs()
         return None
 
     def state_dict(self) -> dict:
