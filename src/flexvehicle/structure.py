@@ -508,19 +508,26 @@ class ModalModel:
         """Modal integrals of a lift part's shape g(s) (eq. 37 generalized; cached per part).
 
         The integrals are exact (4-point Gauss on every piece of [start, end] between mesh
-        nodes), also for a part whose ends are not mesh nodes.
+        nodes), also for a part whose ends are not mesh nodes. A ``"point"`` part (a
+        concentrated lift slope of unit weight at ``start_m``) gives the values at its station:
+        ``phi = phi(s_0)``, ``phi_dphi = phi(s_0) phi'(s_0)^T`` and so on (the Hermite modes are
+        continuous with continuous slopes, so the station may be a node).
         """
         cached = self._part_cache.get(part)
         if cached is not None:
             return cached
-        start = max(part.start_m, 0.0)
-        end = min(part.end_m, self.vehicle.length_m)
-        inner = self.nodes_m[(self.nodes_m > start) & (self.nodes_m < end)]
-        edges = np.concatenate([[start], inner, [end]])
-        lengths = np.diff(edges)
-        s = (edges[:-1, None] + lengths[:, None] * _GAUSS_POINTS_01[None, :]).ravel()
-        weights = (lengths[:, None] * _GAUSS_WEIGHTS_01[None, :]).ravel()
-        gw = part.density(s) * weights
+        if getattr(part, "is_point", False):
+            s = self._stations(part.start_m)
+            gw = np.ones(1)
+        else:
+            start = max(part.start_m, 0.0)
+            end = min(part.end_m, self.vehicle.length_m)
+            inner = self.nodes_m[(self.nodes_m > start) & (self.nodes_m < end)]
+            edges = np.concatenate([[start], inner, [end]])
+            lengths = np.diff(edges)
+            s = (edges[:-1, None] + lengths[:, None] * _GAUSS_POINTS_01[None, :]).ravel()
+            weights = (lengths[:, None] * _GAUSS_WEIGHTS_01[None, :]).ravel()
+            gw = part.density(s) * weights
         x = self.cg_station_m - s
         phi, dphi = self.bending_at(s)
         result = PartIntegrals(
