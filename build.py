@@ -1,13 +1,14 @@
-"""Build the project's FMI 2.0 co-simulation FMUs with pythonfmu 0.7.0.
+"""Build the project's FMI 2.0 co-simulation FMUs with pythonfmu 0.7.0, and the SSP of scenario A.
 
 Usage::
 
-    python build.py [--out build] [--skip-validate]
+    python build.py [--out build] [--skip-validate] [--only NAME]
 
-builds ``build/FlexibleVehicle.fmu`` and ``build/ThrustAtmosphere.fmu``, prints what it built,
-and exits 1 with the problems listed when a build or the fmpy validation fails. Files land in
-the output folder only when every FMU built and validated (a failed build leaves it as it was).
-:func:`build_fmus` does the same from Python (the tests build into a temporary folder with it).
+builds ``build/FlexibleVehicle.fmu``, ``build/ThrustAtmosphere.fmu`` and ``build/VehicleA.ssp``
+(the system of ``ssp/`` with both FMUs), prints what it built, and exits 1 with the problems
+listed when a build or a validation fails. Files land in the output folder only when every
+FMU and SSP built and validated (a failed build leaves it as it was). :func:`build_fmus` does
+the same from Python (the tests build into a temporary folder with it).
 
 Design
 ------
@@ -46,6 +47,17 @@ For each FMU:
      entries and fixed timestamps, so the whole ``.fmu`` is byte-identical too.
 
 4. Validate with ``fmpy.validation.validate_fmu``.
+
+SSP archives
+------------
+:data:`SSP_DEFINITIONS` lists one :class:`SspDefinition` per ``.ssp``: its SSD and parameter
+files in ``ssp/``. After the FMUs, :func:`build_fmus` packs each SSP whose FMUs (the
+``resources/<name>.fmu`` sources of its components) were all built in the same call, with
+:func:`flexcosim.ssp.pack_ssp` (sorted entries, fixed timestamps: byte-identical for the same
+inputs), and validates it with :func:`flexcosim.ssp.read_system`: the SSD and ``.ssv`` files
+against the SSP 1.0 schema (fmpy), every connector, connection and parameter against the
+FMUs' model descriptions (names, causalities, types, units). A build of only some FMUs
+(``--only``) skips the SSPs that need the others.
 
 Declarations in the slave module
 --------------------------------
@@ -132,6 +144,37 @@ FMU_DEFINITIONS: tuple[FmuDefinition, ...] = (
                   "flexvehicle_thrustatmosphere"),
 )
 
+@dataclasses.dataclass(frozen=True)
+class SspDefinition:
+    """One SSP archive to pack.
+
+    Attributes
+    ----------
+    name : str
+        File name without ``.ssp``.
+    ssd : str
+        The system structure, relative to the project root (stored as ``SystemStructure.ssd``).
+    files : tuple of str
+        More files for the archive root (parameter sets), relative to the project root.
+    """
+
+    name: str
+    ssd: str
+    files: tuple[str, ...] = ()
+
+    def fmu_sources(self) -> list[str]:
+        """The component sources of the SSD (``resources/<name>.fmu``), in SSD order."""
+        namespace = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
+        root = ET.parse(ROOT / self.ssd).getroot()
+        return [component.get("source") for component in root.iter(f"{namespace}Component")]
+
+
+#: The SSP archives of the project: scenario A (SPEC sections 6 and 8).
+SSP_DEFINITIONS: tuple[SspDefinition, ...] = (
+    SspDefinition("VehicleA", "ssp/SystemStructure.ssd",
+                  ("ssp/VehicleA_elastic.ssv", "ssp/VehicleA_rigid.ssv")),
+)
+
 #: Units that may appear in ``UNITS``: exponents of the SI base units (FMI 2.0 BaseUnit).
 UNIT_BASE_EXPONENTS: dict[str, dict[str, int]] = {
     "1": {},
@@ -172,6 +215,17 @@ class BuildError(Exception):
     def __init__(self, problems: Iterable[str]):
         self.problems = list(problems)
         super().__init__("; ".join(self.problems))
+
+
+@dataclasses.dataclass(frozen=True)
+class BuiltSsp:
+    """Result of packing one SSP."""
+
+    name: str
+    path: Path
+    components: tuple[str, ...]
+    n_connections: int
+    runs: tuple[str, ...]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -479,8 +533,9 @@ def build_one(definition: FmuDefinition, out_dir: Path, validate: bool = True) -
 def build_fmus(out_dir: str | Path = "build", *, validate: bool = True,
                names: Iterable[str] | None = None,
                definitions: Iterable[FmuDefinition] = FMU_DEFINITIONS,
+               ssps: Iterable[SspDefinition] = SSP_DEFINITIONS,
                echo: Callable[[str], None] = print) -> list[BuiltFmu]:
-    """Build the FMUs into ``out_dir``; files land only if every FMU built and validated.
+    """Build the FMUs (and SSPs) into ``out_dir``; files land only if everything built and validated.
 
     Parameters
     ----------
@@ -492,6 +547,9 @@ def build_fmus(out_dir: str | Path = "build", *, validate: bool = True,
         Build only these definitions (default: all).
     definitions : iterable of FmuDefinition
         The FMU list (default :data:`FMU_DEFINITIONS`).
+    ssps : iterable of SspDefinition
+        SSPs to pack after the FMUs (default :data:`SSP_DEFINITIONS`); an SSP is packed only
+        when every FMU it needs is among the FMUs built in this call.
     echo : callable
         Receives one line per FMU built or skipped.
 
@@ -537,6 +595,17 @@ def build_fmus(out_dir: str | Path = "build", *, validate: bool = True,
             built.append(result)
         if problems:
             raise BuildError(problems)
+        packed = []
+        fmus = {f"resources/{result.path.name}": result.path for result in built}
+        for ssp in ssps:
+            if not all(source in fmus for source in ssp.fmu_sources()):
+                continue
+            try:
+                packed.append(build_ssp(ssp, fmus, Path(staging), validate=validate))
+            except BuildError as error:
+                problems.extend(error.problems)
+        if problems:
+            raise BuildError(problems)
     for line in lines:
         echo(line)
     final = []
@@ -545,7 +614,42 @@ def build_fmus(out_dir: str | Path = "build", *, validate: bool = True,
         final.append(dataclasses.replace(result, path=path))
         checked = "validated by fmpy, no problems" if result.validated else "not validated"
         echo(f"built {path}: {result.n_variables} variables, guid {result.guid}, {checked}")
+    for result in packed:
+        checked = "checked against the FMUs" if validate else "not validated"
+        echo(f"built {out_dir / result.path.name}: {len(result.components)} components "
+             f"({', '.join(result.components)}), {result.n_connections} connections, runs "
+             f"{', '.join(result.runs) or 'none'}, {checked}")
     return final
+
+
+def build_ssp(definition: SspDefinition, fmus: dict[str, Path], out_dir: Path,
+              validate: bool = True) -> BuiltSsp:
+    """Pack one SSP into ``out_dir`` with the FMUs ``{"resources/<name>.fmu": path}``; check it.
+
+    Raises
+    ------
+    BuildError
+        If a file is missing or the SSP does not validate (schema, FMU variables, units).
+    """
+    try:
+        from flexcosim.ssp import pack_ssp, read_system
+        from flexvehicle.errors import InputError
+    except ImportError:  # not installed: use the source tree
+        sys.path.insert(0, str(ROOT / "src"))
+        from flexcosim.ssp import pack_ssp, read_system
+        from flexvehicle.errors import InputError
+    missing = [name for name in (definition.ssd, *definition.files) if not (ROOT / name).is_file()]
+    if missing:
+        raise BuildError([f"{definition.name}.ssp: {name} does not exist" for name in missing])
+    destination = Path(out_dir) / f"{definition.name}.ssp"
+    resources = {source: fmus[source] for source in definition.fmu_sources()}
+    pack_ssp(destination, ROOT / definition.ssd, [ROOT / name for name in definition.files], resources)
+    try:
+        with read_system(destination, check=validate) as system:
+            return BuiltSsp(definition.name, destination, tuple(system.components),
+                            len(system.connections), tuple(system.runs))
+    except InputError as error:
+        raise BuildError([f"{definition.name}.ssp: {error}"]) from None
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -12,6 +12,10 @@ Parts
     date (its GUID is the one ``build.py`` would give the current sources), else built once into
     a temporary folder by ``python build.py --out <tmp> --only <name>`` (in a subprocess too).
     ``tests/conftest.py`` makes one per session (fixture ``fmu_provider``).
+    :meth:`FmuProvider.ssp_path` packs ``VehicleA.ssp`` from the current ``ssp/`` files and
+    those FMUs (build.py's ``build_ssp``), once per session.
+:func:`edited_ssp_dir`
+    Extracts an ``.ssp`` into an SSD directory with text edits (bad or changed systems).
 :func:`run_snippet`
     Runs Python code in a fresh interpreter with ``ARGS`` (a JSON-able dict) and the helpers of
     this module imported; the code calls ``emit(result)`` once; returns ``result``.
@@ -22,6 +26,7 @@ Parts
 :func:`release_pythonfmu_libraries`
     A workaround for a crash of the HOST at process exit, which pythonfmu 0.7.0 causes in any
     Python process that loaded one of its FMUs (see below). Every snippet calls it at its end.
+    The implementation lives in :mod:`flexcosim.component` (the master needs it too).
 
 The exit crash (pythonfmu 0.7.0, Linux). The FMU library keeps its Python-interpreter state
 in a static ``std::shared_ptr`` and resets it in a library destructor
@@ -35,6 +40,10 @@ with valgrind (invalid read in ``finalizePythonInterpreter`` from ``_dl_fini`` o
 in ``__run_exit_handlers``). Calling the library's exported ``finalizePythonInterpreter()``
 once all its instances are freed empties the shared_ptr in time, and the exit is clean (0 of 12).
 Any Python host of these FMUs (the flexcosim master too) should do the same before it exits.
+
+Log messages (pythonfmu 0.7.0): all instances in one process log through the callbacks of the
+instance created last, so :class:`FmuDriver` may see the messages of another driver that was
+created after it; :class:`flexcosim.component.FmuComponent` routes them by instance name.
 """
 
 from __future__ import annotations
@@ -46,6 +55,7 @@ import subprocess
 import sys
 import zipfile
 from pathlib import Path
+
 
 TESTS_DIR = Path(__file__).resolve().parent
 ROOT = TESTS_DIR.parent
@@ -114,6 +124,51 @@ class FmuProvider:
         self._paths[name] = candidate
         return candidate
 
+    def ssp_path(self, name: str = "VehicleA") -> Path:
+        """An ``.ssp`` of the current ``ssp/`` files with up-to-date FMUs (packed once per session).
+
+        Packed with build.py's :func:`build_ssp` from :meth:`path` of every FMU it needs, and
+        checked like build.py checks it (schema, variables, units).
+        """
+        key = f"{name}.ssp"
+        if key in self._paths:
+            return self._paths[key]
+        definition = next(d for d in self._build.SSP_DEFINITIONS if d.name == name)
+        fmus = {source: self.path(Path(source).stem) for source in definition.fmu_sources()}
+        out = self.work_dir / "ssp"
+        out.mkdir(parents=True, exist_ok=True)
+        built = self._build.build_ssp(definition, fmus, out)
+        self._paths[key] = built.path
+        return built.path
+
+
+def edited_ssp_dir(ssp: Path, destination: Path, edits: dict | None = None,
+                   remove: tuple[str, ...] = ()) -> Path:
+    """Extract an ``.ssp`` into ``destination`` (an SSD directory) and edit its text files.
+
+    Parameters
+    ----------
+    edits : dict, optional
+        ``{file name: [(old, new), ...]}``: each ``old`` must occur in the file; all
+        occurrences are replaced.
+    remove : tuple of str
+        Archive names to delete after extraction (e.g. ``resources/FlexibleVehicle.fmu``).
+    """
+    destination = Path(destination)
+    with zipfile.ZipFile(ssp) as archive:
+        archive.extractall(destination)
+    for name, replacements in (edits or {}).items():
+        path = destination / name
+        text = path.read_text(encoding="utf-8")
+        for old, new in replacements:
+            if old not in text:
+                raise AssertionError(f"{name}: {old!r} not found")
+            text = text.replace(old, new)
+        path.write_text(text, encoding="utf-8")
+    for name in remove:
+        (destination / name).unlink()
+    return destination
+
 
 # ----------------------------------------------------------------------------- subprocesses
 _PRELUDE = f"""
@@ -131,39 +186,14 @@ release_pythonfmu_libraries()
 def release_pythonfmu_libraries() -> list[str]:
     """Call ``finalizePythonInterpreter()`` of every pythonfmu library loaded in this process.
 
-    Call it after the last FMU instance is freed (the module docstring says why). It looks up
-    the loaded FMU libraries in ``/proc/self/maps`` (they may already be deleted from disk, as
-    ``simulate_fmu`` removes its extraction folder) and opens them with ``RTLD_NOLOAD``, so it
-    never loads anything. Only for Python hosts: in a host that is not Python the same call
-    would finalize the embedded interpreter. Returns the library paths it released.
+    The one implementation is :func:`flexcosim.component.release_pythonfmu_libraries` (the
+    master needs it too); it is imported only when called, so that a snippet's process loads
+    neither flexcosim nor flexvehicle before it asks for them (some tests check that an FMU
+    runs on its bundled copy of the package alone).
     """
-    import ctypes
-    try:
-        with open("/proc/self/maps", encoding="utf-8", errors="replace") as handle:
-            lines = handle.read().splitlines()
-    except OSError:
-        return []
-    paths = []
-    for line in lines:
-        fields = line.split(None, 5)
-        if len(fields) < 6:
-            continue
-        path = fields[5].strip()
-        if path.endswith(" (deleted)"):
-            path = path[: -len(" (deleted)")]
-        if "/binaries/" in path and path.endswith(".so") and path not in paths:
-            paths.append(path)
-    released = []
-    for path in paths:
-        try:
-            library = ctypes.CDLL(path, mode=os.RTLD_NOLOAD)
-        except OSError:
-            continue
-        finalize = getattr(library, "finalizePythonInterpreter", None)
-        if finalize is not None:
-            finalize()
-            released.append(path)
-    return released
+    from flexcosim.component import release_pythonfmu_libraries as release
+
+    return release()
 
 
 def emit(result) -> None:

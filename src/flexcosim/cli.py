@@ -1,0 +1,204 @@
+"""The ``flexcosim`` command: ``flexcosim run [SYSTEM.ssp] ...``.
+
+``flexcosim run`` with no arguments co-simulates scenario A through the built FMUs
+(``build/VehicleA.ssp``, made by ``python build.py``), rigid and elastic, shows a progress bar
+on standard error, writes ``rigid.csv``, ``elastic.csv``, the paper's Figs. 11-15 (rigid
+against elastic), ``altitude_mach.png`` and ``summary.json`` into ``--out`` (default
+``results/cosim``), and prints a summary: for each run whether and when it diverged, Mach and
+dynamic pressure then, and the maxima of alpha, beta, q and r. ``--json`` prints
+``{"runs": {"rigid": {...}, "elastic": {...}}}`` with the fields of ``flexvehicle simulate
+--json`` instead.
+
+Runs: the runs the system names (the SSD's ``org.flexvehicle.runs`` annotation, see
+:mod:`flexcosim.ssp`) -- ``--rigid``, ``--elastic`` or ``--both`` (default: all of them) --, or
+the system's own bindings when it names none.
+
+Errors: bad input (a missing system, an SSP that does not validate, an unknown variable, a unit
+mismatch, a bad ``--param``) prints one line ``flexcosim run: error: ...`` and exits with 2;
+an FMU that fails (e.g. refuses a parameter, or discards a step that cannot be made smaller)
+prints the same kind of line, naming the component, the FMI call and the FMU's message, and
+exits with 1. Either way nothing is written into ``--out`` (:func:`flexvehicle.output.atomic_output_dir`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+PROG = "flexcosim"
+DEFAULT_SYSTEM = Path("build") / "VehicleA.ssp"
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line: ``flexcosim run: error: ...``, exit 2."""
+
+    def error(self, message: str):  # noqa: D401 -- argparse's hook
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``flexcosim`` argument parser."""
+    parser = _Parser(prog=PROG, description="Co-simulation of the flexvehicle FMUs (fmpy master, SSP).")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    run = commands.add_parser("run", help="co-simulate a system (default: scenario A, rigid and elastic)",
+                              description="Co-simulate an SSP system through its FMUs: scenario A of "
+                                          "build/VehicleA.ssp, rigid and elastic, by default.")
+    run.add_argument("system", nargs="?", metavar="SYSTEM",
+                     help="an .ssp file or a directory with SystemStructure.ssd (default build/VehicleA.ssp)")
+    which = run.add_mutually_exclusive_group()
+    which.add_argument("--rigid", dest="runs", action="store_const", const=("rigid",), help="the rigid run only")
+    which.add_argument("--elastic", dest="runs", action="store_const", const=("elastic",),
+                       help="the elastic run only")
+    which.add_argument("--both", dest="runs", action="store_const", const=None,
+                       help="every run the system names: rigid and elastic (default)")
+    run.add_argument("--step", type=float, default=None, metavar="S",
+                     help="communication step [s] (default: the system's, 1e-3)")
+    run.add_argument("--stop", type=float, default=None, metavar="S",
+                     help="end time [s] (default: the system's DefaultExperiment, 10)")
+    run.add_argument("--param", action="extend", nargs="+", default=[], metavar="NAME=VALUE",
+                     help="override a parameter binding, e.g. FlexibleVehicle.stiffness_scale=0.8 "
+                          "(repeatable; give SYSTEM before --param)")
+    run.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default="gauss-seidel",
+                     help="order of the exchange (default gauss-seidel; jacobi is libcosim's)")
+    run.add_argument("--output-interval", type=float, default=0.01, metavar="S",
+                     help="recording interval [s] (default 0.01)")
+    run.add_argument("--alpha-limit", type=float, default=10.0, metavar="DEG",
+                     help="divergence limit on |alpha| and |beta| [deg] (default 10)")
+    run.add_argument("--out", default=os.path.join("results", "cosim"), metavar="DIR",
+                     help="output folder (default results/cosim)")
+    run.add_argument("--json", action="store_true", help="print the summary as JSON (only JSON on stdout)")
+    run.set_defaults(handler=run_command)
+    return parser
+
+
+def parse_parameters(items) -> dict[str, str]:
+    """``["Component.variable=value", ...]`` -> ``{"Component.variable": "value"}``."""
+    from flexvehicle.errors import InputError
+
+    parameters = {}
+    for item in items:
+        name, equals, value = str(item).partition("=")
+        name = name.strip()
+        if not equals or "." not in name or not value.strip():
+            hint = " (give SYSTEM before --param)" if not equals else ""
+            raise InputError(f"--param {item!r} must be Component.variable=value{hint}")
+        parameters[name] = value.strip()
+    return parameters
+
+
+def default_system() -> Path:
+    """``build/VehicleA.ssp`` of the current folder (``InputError`` saying how to make it)."""
+    from flexvehicle.errors import InputError
+
+    if DEFAULT_SYSTEM.is_file():
+        return DEFAULT_SYSTEM
+    raise InputError(f"{DEFAULT_SYSTEM} not found: run `python build.py` in the project folder first "
+                     "(it builds the FMUs and the SSP), or give an .ssp file")
+
+
+def run_command(args) -> int:
+    """``flexcosim run``: see the module docstring."""
+    from flexvehicle.errors import InputError
+    from flexvehicle.output import atomic_output_dir
+    from flexvehicle.progress import ProgressBar
+    from flexvehicle.simulate import format_summary
+
+    from .runner import flight_component, run_system
+    from .ssp import read_system
+
+    overrides = parse_parameters(args.param)
+    if args.step is not None and not args.step > 0:
+        raise InputError(f"--step {args.step} must be > 0")
+    if args.stop is not None and not args.stop > 0:
+        raise InputError(f"--stop {args.stop} must be > 0")
+    if not args.output_interval > 0:
+        raise InputError(f"--output-interval {args.output_interval} must be > 0")
+    if not args.alpha_limit > 0:
+        raise InputError(f"--alpha-limit {args.alpha_limit} must be > 0")
+    system_path = Path(args.system) if args.system else default_system()
+    with read_system(system_path) as system:
+        if args.runs is not None:
+            for name in args.runs:
+                if name not in system.runs:
+                    known = ", ".join(system.runs) or "none"
+                    raise InputError(f"{system_path}: the system defines no run {name!r} (runs: {known})")
+            runs = list(args.runs)
+        else:
+            runs = list(system.runs) or [None]
+        for name in runs:  # every parameter checked before the first FMU runs
+            system.parameters(name, overrides)
+        flight = flight_component(system) is not None
+        results = {}
+        with atomic_output_dir(args.out) as staging:
+            for name in runs:
+                label = name or system.name
+                stop = args.stop if args.stop is not None else system.stop_time_s
+                with ProgressBar(stop or 1.0, label=f"{label:8s}") as progress:
+                    result = run_system(
+                        system, name, overrides=overrides, step_s=args.step, stop_s=args.stop,
+                        algorithm=args.algorithm, output_interval_s=args.output_interval,
+                        alpha_limit_deg=args.alpha_limit if flight else None, label=label,
+                        progress=progress,
+                        on_retry=lambda retry, label=label: print(f"{PROG} run: {label}: {retry}",
+                                                                  file=sys.stderr))
+                result.write_csv(staging / f"{label}.csv")
+                results[label] = result
+            summaries = {label: r.summary() for label, r in results.items()} if flight else {
+                label: {"t_end": r.t_end_s, "reason": r.reason, "stopped_early": r.diverged}
+                for label, r in results.items()}
+            if flight:
+                from flexvehicle.plots.flight import plot_flight_comparison
+
+                plot_flight_comparison({label: r.table for label, r in results.items()}, staging,
+                                       title=f"{system.name} (co-simulation): ")
+            document = {"runs": summaries, "settings": {label: r.settings for label, r in results.items()}}
+            (staging / "summary.json").write_text(json.dumps(document, indent=2) + "\n", encoding="utf-8")
+    if args.json:
+        print(json.dumps({"runs": summaries}, indent=2))
+    else:
+        first = next(iter(results.values()))
+        print(f"system {system.name} ({system_path}), {args.algorithm}, communication step "
+              f"{first.settings['step_s']:g} s, {first.settings['stop_s']:g} s")
+        if flight:
+            print(format_summary(summaries))
+        else:
+            for label, summary in summaries.items():
+                print(f"{label}: {summary['reason']}")
+        print(f"results in {args.out}", file=sys.stderr)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``flexcosim``; returns the exit code (2 bad input, 1 an FMU failed)."""
+    from flexvehicle.errors import InputError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "handler", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.handler(args) or 0)
+    except InputError as error:
+        print(f"{PROG} {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{PROG} {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as error:  # noqa: BLE001 -- FmuError, CosimError: one line, exit 1
+        from .errors import CosimError, one_line
+
+        if not isinstance(error, CosimError):
+            raise
+        print(f"{PROG} {args.command}: error: {one_line(error)}", file=sys.stderr)
+        return 1
+    finally:
+        if "flexcosim.component" in sys.modules:
+            sys.modules["flexcosim.component"].close_all_components()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
