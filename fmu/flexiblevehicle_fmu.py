@@ -19,7 +19,7 @@ parameters (fixed; applied in exit_initialization_mode)
 inputs
     ``thrust`` (N), ``motor_on`` (Boolean), ``air_density`` (kg/m3), ``speed_of_sound`` (m/s),
     ``wind_north``, ``wind_east``, ``wind_down`` (m/s).
-outputs
+outputs (valid from initialization mode on, for the parameters set so far)
     position, velocities, rates, quaternion, Euler angles, air data, the modal coordinates
     ``zeta_1..6``, ``zeta_dot_1..6``, ``eta_1..6``, ``eta_dot_1..6``, ``gamma_1..3``,
     ``gamma_dot_1..3`` (modes not carried read 0), nose deflections and twist, the rigid static
@@ -244,6 +244,12 @@ class FlexibleVehicle(GuardedSlave):
         def getter():
             if self.problem is not None:
                 return math.nan
+            if not self.initialized:  # initialization mode: the outputs of the current parameters
+                try:
+                    self._ensure_model()
+                except ValueError as error:  # reported again by exitInitializationMode
+                    self.log_error(f"invalid parameter: {error}")
+                    return math.nan
             index = self._state_index.get(name)
             if index is not None:  # a state element: no need to evaluate the loads
                 return -float(self._state[2]) if name == "altitude" else float(self._state[index])
@@ -283,10 +289,17 @@ class FlexibleVehicle(GuardedSlave):
         return {name: getattr(self, name) for name in _PARAMETERS}
 
     def initialize(self) -> None:
+        self._ensure_model()
+
+    def _ensure_model(self) -> None:
+        """Model and initial state of the current parameters (rebuilt when they changed)."""
         parameters = self._parameters()
+        if self._model is not None and parameters == self._model_parameters:
+            return
         self._model, self._state = build_vehicle_model(parameters)
         self._model_parameters = parameters
         self._held_inputs = None
+        self.refresh_outputs()
         self._index_state()
 
     def _index_state(self) -> None:
