@@ -21,7 +21,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from flexvehicle import atmosphere
-from flexvehicle.dynamics import FlightInputs, ModelOptions
+from flexvehicle.dynamics import ModelOptions
 from flexvehicle.integrate import integrate_fixed_step
 from flexvehicle.simulate import scenario_a, scenario_environment, scenario_model, simulate
 
@@ -58,7 +58,7 @@ def main() -> None:
 
     lifted = scenario.__class__(**{**scenario.__dict__, "alpha_limit_deg": 90.0})
     start = time.perf_counter()
-    full = simulate(lifted, model=model, output_interval_s=0.01)
+    simulate(lifted, model=model, output_interval_s=0.01)
     full_s = time.perf_counter() - start
 
     # RK4 against DOP853 at equal final-state accuracy, same right-hand side, same span.

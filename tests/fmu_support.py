@@ -250,6 +250,11 @@ class FmuDriver:
         Passed to fmi2Instantiate; pythonfmu forwards log messages only when it is True.
     unzip_dir : str, optional
         Reuse an extracted FMU (several instances of one FMU).
+
+    It deliberately does not use :class:`flexcosim.component.FmuComponent`: the FMU tests run
+    in interpreters that have not imported ``flexvehicle``, which proves that the FMUs use
+    their bundled copies. Unlike FmuComponent it does not route pythonfmu's log messages by
+    instance name, so with two drivers alive a message may land in the newer driver's list.
     """
 
     def __init__(self, path: str, instance_name: str = "instance", logging_on: bool = True,

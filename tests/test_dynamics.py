@@ -156,8 +156,6 @@ def test_mirror_symmetry_of_pitch_and_yaw(modal6):
     model = make_model(modal6, gravity=False)
     speed = 3.3 * 340.294
     alpha0, beta0 = math.radians(1.0), math.radians(0.5)
-    body_velocity = speed * np.array([math.cos(alpha0) * math.cos(beta0), math.sin(beta0),
-                                      math.sin(alpha0) * math.cos(beta0)])
     inputs = FlightInputs(50e3, True, 0.8, 340.294)
     rigid_and_elastic = np.r_[3:6, 10:model.layout.size]
 

@@ -173,28 +173,12 @@ def run_command(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Run ``flexcosim``; returns the exit code (2 bad input, 1 an FMU failed)."""
-    from flexvehicle.errors import InputError
+    from flexvehicle.cli import run_handler
 
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "handler", None):
-        parser.print_help()
-        return 2
+    from .errors import CosimError
+
     try:
-        return int(args.handler(args) or 0)
-    except InputError as error:
-        print(f"{PROG} {args.command}: error: {error}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"{PROG} {args.command}: interrupted", file=sys.stderr)
-        return 130
-    except Exception as error:  # noqa: BLE001 -- FmuError, CosimError: one line, exit 1
-        from .errors import CosimError, one_line
-
-        if not isinstance(error, CosimError):
-            raise
-        print(f"{PROG} {args.command}: error: {one_line(error)}", file=sys.stderr)
-        return 1
+        return run_handler(PROG, build_parser(), argv, failures=((CosimError, 1),))
     finally:
         if "flexcosim.component" in sys.modules:
             sys.modules["flexcosim.component"].close_all_components()

@@ -11,11 +11,11 @@ summary as the monolithic simulation (:func:`flexvehicle.simulate.flight_summary
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
-import numpy as np
+
+from flexvehicle.simulate import SimulationRun
 
 from .component import FmuComponent
 from .errors import InputError
@@ -31,53 +31,18 @@ DEFAULT_STEP_S = 1e-3
 
 
 @dataclass
-class CosimRun:
-    """Result of one co-simulation run.
+class CosimRun(SimulationRun):
+    """Result of one co-simulation run: a :class:`flexvehicle.simulate.SimulationRun` (same
+    table, summary and CSV) whose ``settings`` hold the system, run, algorithm, steps,
+    parameters applied and notes, plus the steps the master had to retry.
 
     Attributes
     ----------
-    label : str
-        The run's name (``rigid``, ``elastic``).
-    table : numpy.ndarray
-        Structured array: ``time`` [s] and the recorded variables, at the output interval,
-        the last point and the point where a stop condition ended the run.
-    units : dict
-        Unit of every column.
-    diverged : bool
-        True when the divergence criterion (or a non-finite value) stopped the run.
-    t_end_s : float
-        Time reached [s].
-    reason : str
-        Why the run ended.
-    settings : dict
-        System, run, algorithm, steps, parameters applied, retries, notes (JSON-able).
     retries : list of StepRetry
+        Steps an FMU discarded and the master rolled back and retried with sub-steps.
     """
 
-    label: str
-    table: np.ndarray
-    units: dict
-    diverged: bool
-    t_end_s: float
-    reason: str
-    settings: dict
     retries: list[StepRetry] = field(default_factory=list)
-
-    def summary(self) -> dict:
-        """:func:`flexvehicle.simulate.flight_summary` of the run (needs the flight columns)."""
-        from flexvehicle.simulate import flight_summary
-
-        missing = [name for name in ("alpha", "beta", "q", "r", "mach", "dynamic_pressure")
-                   if name not in (self.table.dtype.names or ())]
-        if missing:
-            raise InputError(f"run {self.label}: no flight summary without the columns {', '.join(missing)}")
-        return flight_summary(self.table, self.diverged, self.t_end_s, self.reason)
-
-    def write_csv(self, path: str | os.PathLike) -> None:
-        """Write the table as CSV with ``name [unit]`` headers."""
-        from flexvehicle.results import write_csv
-
-        write_csv(path, self.table, self.units)
 
 
 def flight_component(system: SystemDescription) -> str | None:

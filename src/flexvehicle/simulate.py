@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -204,6 +204,10 @@ def scenario_model(scenario: Scenario, options: ModelOptions) -> FlexibleVehicle
 _EXTRA_COLUMNS = {"time": "s", "thrust": "N", "motor_on": "1", "air_density": "kg/m3", "speed_of_sound": "m/s"}
 
 
+#: Columns :func:`flight_summary` needs.
+_SUMMARY_COLUMNS = ("alpha", "beta", "q", "r", "mach", "dynamic_pressure")
+
+
 def flight_summary(table: np.ndarray, diverged: bool, t_end_s: float, reason: str) -> dict:
     """Summary of a flight (JSON-ready), the same for monolithic and co-simulation runs.
 
@@ -227,6 +231,10 @@ def flight_summary(table: np.ndarray, diverged: bool, t_end_s: float, reason: st
         ``max_abs_alpha``, ``max_abs_beta`` [deg], ``max_abs_q``, ``max_abs_r`` [deg/s],
         ``max_mach``, ``max_dynamic_pressure`` [Pa], and ``units`` naming these units.
     """
+    names = table.dtype.names or ()
+    missing = [name for name in _SUMMARY_COLUMNS if name not in names]
+    if missing:
+        raise InputError(f"no flight summary without the columns {', '.join(missing)}")
     last = table[-1]
     return {
         "diverged": bool(diverged),

@@ -44,9 +44,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the ``flexvehicle`` command; returns the exit code."""
-    parser = build_parser()
+def run_handler(prog: str, parser: argparse.ArgumentParser, argv: list[str] | None,
+                failures: tuple = ()) -> int:
+    """Parse ``argv`` and run the chosen subcommand's handler; returns the exit code.
+
+    The error contract of every command line of the project: an :class:`InputError` prints
+    ``<prog> <command>: error: <reason>`` (one line) and gives 2; an exception of a class in
+    ``failures`` (``(class, exit code)`` pairs, e.g. an FMU that failed) prints the same line
+    and gives its code; Ctrl-C gives 130; a closed pipe on standard output stops quietly.
+    """
     args = parser.parse_args(argv)
     if not getattr(args, "handler", None):
         parser.print_help()
@@ -54,15 +60,26 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.handler(args) or 0)
     except InputError as error:
-        print(f"flexvehicle {args.command}: error: {error}", file=sys.stderr)
+        print(f"{prog} {args.command}: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"flexvehicle {args.command}: interrupted", file=sys.stderr)
+        print(f"{prog} {args.command}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # e.g. `flexvehicle fit ... | head`: stop quietly
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
+    except Exception as error:  # noqa: BLE001 -- only the listed failure classes are handled
+        for kind, code in failures:
+            if isinstance(error, kind):
+                print(f"{prog} {args.command}: error: {' '.join(str(error).split())}", file=sys.stderr)
+                return code
+        raise
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``flexvehicle`` command; returns the exit code."""
+    return run_handler("flexvehicle", build_parser(), argv)
 
 
 if __name__ == "__main__":  # pragma: no cover
