@@ -255,6 +255,12 @@ def test_follower_thrust_and_geometric_stiffness_enter_only_with_deflection(moda
     loads_off = model.rhs(0.0, deflected, with_thrust._replace(thrust_n=0.0))
     # the follower force of a deflected nozzle pitches the vehicle
     assert loads_on[11] != loads_off[11]
+    # and it is not an aerodynamic load: without air the aerodynamic outputs stay zero
+    outputs = model.outputs(deflected, with_thrust)
+    thrust_moment = model.inertia_pitch_kg_m2 * abs(loads_on[11] - loads_off[11])
+    assert thrust_moment > 1.0
+    assert abs(outputs["aero_moment_y"]) < 1e-12 * thrust_moment
+    assert abs(outputs["aero_force_z"]) < 1e-12 * thrust_moment
 
 
 def test_bad_inputs_are_named():

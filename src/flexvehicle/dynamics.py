@@ -566,6 +566,7 @@ class FlexibleVehicleModel:
         terms.append(roll_forcing)
 
         self.n_parts = P
+        self._thrust_term = 1 + 2 * P
         self.term_matrices = np.array(terms)  # (K, n_out, n_y)
         self._n_terms = len(terms)
         # The right-hand side evaluates the same terms with their rows placed where the elastic
@@ -612,7 +613,8 @@ class FlexibleVehicleModel:
         return AirData(u, v, w, speed, alpha, beta, mach, qbar)
 
     def _loads(self, x_list, state, inputs):
-        """Air data, the rigid-body forces and moments, and the elastic accelerations."""
+        """Air data, rigid-body forces and moments, p_dot, the elastic derivative (with the four
+        increments Fy, Fz, My, Mz last), the vector y of the term matrices, and Fx."""
         air = self._air_data(x_list, inputs)
         alpha, beta, speed, mach, qbar = air.alpha_rad, air.beta_rad, air.airspeed_m_s, air.mach, air.dynamic_pressure_pa
         p, q, r = x_list[10], x_list[11], x_list[12]
@@ -645,7 +647,7 @@ class FlexibleVehicleModel:
         d_fy, d_fz, d_my, d_mz = out[-4:].tolist()
         forces = (inputs.thrust_n + fx_aero, qs * cy + d_fy, -qs * cn + d_fz)
         moments = (mx, qsd * cm + d_my, qsd * cnn + d_mz)
-        return air, forces, moments, p_dot, out, (ca, cy, cn, cl, cm, cnn), fx_aero
+        return air, forces, moments, p_dot, out, y, fx_aero
 
     def rhs(self, t: float, state: np.ndarray, inputs: FlightInputs) -> np.ndarray:
         """Time derivative of the state (SPEC section 4).
@@ -703,7 +705,7 @@ class FlexibleVehicleModel:
         """
         state = np.asarray(state, dtype=float)
         x = state[:13].tolist()
-        air, forces, moments, _, out, coefficients, fx_aero = self._loads(x, state, inputs)
+        air, forces, moments, _, _, y, fx_aero = self._loads(x, state, inputs)
         layout = self.layout
         yaw, pitch, roll = quat.to_euler_321(x[6:10])
         n = layout.n_bending
@@ -723,29 +725,16 @@ class FlexibleVehicleModel:
         result["nose_deflection_y"] = float(self.phi_nose @ state[layout.eta]) if n else 0.0
         result["nose_twist"] = float(self.theta_nose @ state[layout.gamma]) if layout.n_torsion else 0.0
         result["static_margin"] = self.aero.lift_slope_and_margin(air.mach)[1]
+        # the loads without the follower thrust's lateral force and moments
+        thrust_increments = inputs.thrust_n * (self.term_matrices[self._thrust_term, -4:] @ y)
+        thrust_fy, thrust_fz, thrust_my, thrust_mz = thrust_increments.tolist()
         result["aero_force_x"] = fx_aero
-        result["aero_force_y"] = forces[1] - self._thrust_lateral(state, inputs, 1)
-        result["aero_force_z"] = forces[2] - self._thrust_lateral(state, inputs, 2)
-        thrust_my, thrust_mz = self._thrust_moments(state, inputs)
+        result["aero_force_y"] = forces[1] - thrust_fy
+        result["aero_force_z"] = forces[2] - thrust_fz
         result["aero_moment_x"] = moments[0]
         result["aero_moment_y"] = moments[1] - thrust_my
         result["aero_moment_z"] = moments[2] - thrust_mz
         return result
-
-    def _thrust_lateral(self, state, inputs, axis):
-        """Lateral body force of the follower thrust (axis 1: y, 2: z) [N]."""
-        thrust_term = self.term_matrices[1 + 2 * self.n_parts]
-        row = self.n_out - 4 + (axis - 1)
-        return inputs.thrust_n * float(thrust_term[row, : self.layout.size - 13] @ state[13:])
-
-    def _thrust_moments(self, state, inputs):
-        """Pitch and yaw moments of the follower thrust about the CG [N m]."""
-        thrust_term = self.term_matrices[1 + 2 * self.n_parts]
-        elastic = state[13:]
-        n_el = self.layout.size - 13
-        my = inputs.thrust_n * float(thrust_term[self.n_out - 2, :n_el] @ elastic)
-        mz = inputs.thrust_n * float(thrust_term[self.n_out - 1, :n_el] @ elastic)
-        return my, mz
 
     def initial_state(self, conditions: InitialConditions, speed_of_sound_m_s: float,
                       wind_ned_m_s=(0.0, 0.0, 0.0)) -> np.ndarray:
