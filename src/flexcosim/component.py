@@ -529,18 +529,22 @@ class FmuComponent:
         size = len(names)
         component = self._fmu.component
 
+        def fetch(function, references, count, buffer, kind, positions) -> None:
+            """One fmi2Get<kind> into ``buffer``; a failure or an error logged raises FmuError."""
+            logged = len(self.messages)
+            try:
+                function(component, references, count, buffer)
+                status = FMI_OK
+            except FMICallException as error:
+                status = int(error.status)
+            if status or len(self.messages) > logged:
+                self._check(f"fmi2Get{kind}({', '.join(names[i] for i in positions)})", status, logged)
+
         if len(groups) == 1 and groups[0][0] == list(range(size)):
-            _, function, references, count, buffer, kind = groups[0]
+            positions, function, references, count, buffer, kind = groups[0]
 
             def read_one_type() -> list:
-                logged = len(self.messages)
-                try:
-                    function(component, references, count, buffer)
-                    status = FMI_OK
-                except FMICallException as error:
-                    status = int(error.status)
-                if status or len(self.messages) > logged:  # an error logged during the get
-                    self._check(f"fmi2Get{kind}({', '.join(names)})", status, logged)
+                fetch(function, references, count, buffer, kind, positions)
                 return buffer[:] if kind == "Real" else [float(v) for v in buffer]
 
             return read_one_type
@@ -548,15 +552,7 @@ class FmuComponent:
         def read() -> list:
             values = [0.0] * size
             for positions, function, references, count, buffer, kind in groups:
-                logged = len(self.messages)
-                try:
-                    function(component, references, count, buffer)
-                    status = FMI_OK
-                except FMICallException as error:
-                    status = int(error.status)
-                if status or len(self.messages) > logged:  # an error logged during the get
-                    self._check(f"fmi2Get{kind}({', '.join(names[i] for i in positions)})",
-                                status, logged)
+                fetch(function, references, count, buffer, kind, positions)
                 for position, value in zip(positions, buffer):
                     values[position] = float(value)
             return values
