@@ -110,6 +110,7 @@ _MODAL_OUTPUTS = tuple(
     [f"{base}_{i + 1}" for base in ("zeta", "zeta_dot", "eta", "eta_dot") for i in range(dynamics.MAX_BENDING_MODES)]
     + [f"{base}_{j + 1}" for base in ("gamma", "gamma_dot") for j in range(dynamics.MAX_TORSION_MODES)]
 )
+_MODAL_OUTPUT_SET = frozenset(_MODAL_OUTPUTS)
 #: Outputs taken from the air data alone (FlexibleVehicleModel.air_data), by AirData field.
 _AIR_DATA_OUTPUTS = {"u": "u_m_s", "v": "v_m_s", "w": "w_m_s", "airspeed": "airspeed_m_s",
                      "alpha": "alpha_rad", "beta": "beta_rad", "mach": "mach",
@@ -253,6 +254,8 @@ class FlexibleVehicle(GuardedSlave):
             index = self._state_index.get(name)
             if index is not None:  # a state element: no need to evaluate the loads
                 return -float(self._state[2]) if name == "altitude" else float(self._state[index])
+            if name in _MODAL_OUTPUT_SET:  # a mode this model does not carry (carried ones are state)
+                return 0.0
             if name in _AIR_DATA_OUTPUTS and self._state is not None:  # cheap: no loads either
                 return getattr(self._air_data(), _AIR_DATA_OUTPUTS[name])
             if self._outputs is None:
