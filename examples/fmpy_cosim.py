@@ -1,0 +1,202 @@
+"""Scenario A co-simulated with fmpy alone: the two FMUs of ``build/``, Gauss-Seidel at 1 ms.
+
+A template for users who script fmpy themselves instead of using ``flexcosim``. It uses only
+fmpy's public API (``read_model_description``, ``extract``, ``FMU2Slave``) and reproduces
+``flexcosim run --elastic`` bit for bit (divergence at t = 4.307 s). Run ``python build.py``
+first, then::
+
+    python examples/fmpy_cosim.py                   # elastic; writes fmpy_cosim.csv and .png
+    python examples/fmpy_cosim.py --rigid --stop 10 --out results/fmpy_rigid
+
+What a master has to do with these FMUs (and what fmpy's ``simulate_ssp`` does not do):
+
+1. set the parameters by name before initialization (here scenario A, as in ``ssp/*.ssv``);
+2. propagate the initial values: the vehicle's altitude output is valid in initialization
+   mode, so the atmosphere is evaluated at the initial altitude (1000 m) and its air data
+   and thrust are given to the vehicle *before* the first step (an input left at 0.0 would be
+   an air density of zero, which the vehicle rightly refuses with fmi2Discard);
+3. per communication step [t_n, t_n+1] (Gauss-Seidel): the atmosphere has direct feedthrough
+   (altitude -> air data), the vehicle has none (its outputs depend on its state only), so set
+   the atmosphere's altitude from the vehicle's current altitude, read the air data and
+   thrust at t_n, set them as the vehicle's inputs, and step both FMUs;
+4. stop when |alpha| or |beta| exceeds 10 deg (SPEC section 6's divergence criterion).
+
+The time grid is t_n = n h computed as a product (never accumulated), and every step is
+``doStep(t_n, t_n+1 - t_n)``, exactly as flexcosim's master does: that is what makes the two
+agree bit for bit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import shutil
+import sys
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+#: Scenario A (SPEC section 6; the values of ssp/VehicleA_elastic.ssv).
+VEHICLE_PARAMETERS = {
+    "elastic": True, "n_bending_modes": 3, "n_torsion_modes": 1,
+    "altitude0": 1000.0, "mach0": 3.0, "flight_path_angle0": 0.0, "heading0": 0.0,
+    "alpha0": math.radians(1.0), "beta0": math.radians(0.5), "roll0": 0.0,
+    "p0": 0.0, "q0": 0.0, "r0": 0.0, "internal_step": 2.5e-4,
+}
+ATMOSPHERE_PARAMETERS = {"thrust_scale": 1.0, "ignition_time": 0.0, "temperature_offset": 0.0}
+#: ThrustAtmosphere output -> FlexibleVehicle input (the connections of ssp/SystemStructure.ssd).
+ENVIRONMENT = ("thrust", "motor_on", "air_density", "speed_of_sound")
+#: Recorded vehicle outputs.
+RECORDED = ("alpha", "beta", "q", "r", "mach", "dynamic_pressure", "altitude")
+
+
+class Fmu:
+    """One FMI 2.0 co-simulation instance with get/set by variable name."""
+
+    def __init__(self, path: Path, instance_name: str):
+        description = read_model_description(str(path))
+        self.unzip_dir = extract(str(path))
+        self.variables = {v.name: v for v in description.modelVariables}
+        self.fmu = FMU2Slave(guid=description.guid, unzipDirectory=self.unzip_dir,
+                             modelIdentifier=description.coSimulation.modelIdentifier,
+                             instanceName=instance_name)
+        self.fmu.instantiate(loggingOn=True)   # fmpy prints the FMU's messages (errors) to stdout
+
+    def set(self, name: str, value) -> None:
+        variable = self.variables[name]
+        setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger,
+                  "Boolean": self.fmu.setBoolean, "String": self.fmu.setString}[variable.type]
+        setter([variable.valueReference], [value])
+
+    def get(self, name: str):
+        variable = self.variables[name]
+        getter = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger,
+                  "Boolean": self.fmu.getBoolean, "String": self.fmu.getString}[variable.type]
+        return getter([variable.valueReference])[0]
+
+    def close(self) -> None:
+        """terminate, freeInstance, remove the extracted files."""
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+        shutil.rmtree(self.unzip_dir, ignore_errors=True)
+
+
+def release_pythonfmu(paths) -> None:
+    """Call pythonfmu's ``finalizePythonInterpreter()`` in each FMU library, once all are freed.
+
+    pythonfmu 0.7.0 FMUs can abort a Python host at exit (a double free in their library
+    destructor) unless this runs first (README, "FMUs"). ``RTLD_NOLOAD``: only libraries that
+    are still loaded; it never loads one.
+    """
+    import ctypes
+    import os
+
+    for path in paths:
+        try:
+            library = ctypes.CDLL(path, mode=os.RTLD_NOLOAD)
+        except OSError:
+            continue
+        finalize = getattr(library, "finalizePythonInterpreter", None)
+        if finalize is not None:
+            finalize()
+
+
+def exchange(vehicle: Fmu, atmosphere: Fmu) -> None:
+    """Gauss-Seidel exchange at a communication point: altitude to the air, air data back."""
+    atmosphere.set("altitude", vehicle.get("altitude"))
+    for name in ENVIRONMENT:
+        vehicle.set(name, atmosphere.get(name))
+
+
+def run(build: Path, elastic: bool = True, stop_s: float = 10.0, step_s: float = 1e-3,
+        alpha_limit_deg: float = 10.0):
+    """Co-simulate scenario A; returns (rows, reason). Each row: time and RECORDED [SI units]."""
+    vehicle = Fmu(build / "FlexibleVehicle.fmu", "FlexibleVehicle")
+    atmosphere = Fmu(build / "ThrustAtmosphere.fmu", "ThrustAtmosphere")
+    try:
+        for fmu, parameters in ((vehicle, {**VEHICLE_PARAMETERS, "elastic": elastic}),
+                                (atmosphere, ATMOSPHERE_PARAMETERS)):
+            for name, value in parameters.items():
+                fmu.set(name, value)
+            fmu.fmu.setupExperiment(startTime=0.0, stopTime=stop_s)
+            fmu.fmu.enterInitializationMode()
+        exchange(vehicle, atmosphere)            # the air at the initial altitude, before step 1
+        for fmu in (vehicle, atmosphere):
+            fmu.fmu.exitInitializationMode()
+        exchange(vehicle, atmosphere)            # the same values, now for t = 0
+
+        limit_rad = math.radians(alpha_limit_deg)
+        rows = [[0.0] + [vehicle.get(name) for name in RECORDED]]
+        reason = f"reached the end time {stop_s:g} s"
+        n_steps = int(round(stop_s / step_s))
+        for n in range(1, n_steps + 1):
+            t_start, t = (n - 1) * step_s, n * step_s
+            for fmu in (atmosphere, vehicle):   # any order: the inputs are set already
+                fmu.fmu.doStep(currentCommunicationPoint=t_start, communicationStepSize=t - t_start)
+            exchange(vehicle, atmosphere)
+            rows.append([t] + [vehicle.get(name) for name in RECORDED])
+            alpha, beta = rows[-1][1], rows[-1][2]
+            worst = max(abs(alpha), abs(beta))
+            if worst > limit_rad:
+                angle = "alpha" if abs(alpha) >= abs(beta) else "beta"
+                reason = (f"|{angle}| = {math.degrees(worst):.3f} deg exceeded the limit "
+                          f"{alpha_limit_deg:g} deg at t = {t:.6g} s")
+                break
+        return rows, reason
+    finally:
+        libraries = [fmu.fmu.dll._name for fmu in (vehicle, atmosphere)]
+        vehicle.close()
+        atmosphere.close()
+        release_pythonfmu(libraries)
+
+
+def plot(rows, path: Path, title: str, limit_deg: float = 10.0) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    time = [row[0] for row in rows]
+    figure, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+    for axis, index, name in ((axes[0], 1, "alpha"), (axes[1], 2, "beta")):
+        axis.plot(time, [math.degrees(row[index]) for row in rows], label=name)
+        axis.axhline(limit_deg, color="k", linestyle="--", linewidth=0.8, label="divergence limit")
+        axis.set_ylabel(f"{name} [deg]")
+        axis.legend(loc="upper left")
+        axis.grid(True)
+    axes[1].set_xlabel("time [s]")
+    axes[0].set_title(title)
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--build", type=Path, default=Path("build"),
+                        help="folder with FlexibleVehicle.fmu and ThrustAtmosphere.fmu (build)")
+    parser.add_argument("--rigid", action="store_true", help="rigid vehicle (default elastic)")
+    parser.add_argument("--stop", type=float, default=10.0, help="stop time [s] (10)")
+    parser.add_argument("--step", type=float, default=1e-3, help="communication step [s] (1e-3)")
+    parser.add_argument("--out", type=Path, default=Path("fmpy_cosim"),
+                        help="output path without suffix: writes OUT.csv and OUT.png (fmpy_cosim)")
+    args = parser.parse_args(argv)
+    for name in ("FlexibleVehicle.fmu", "ThrustAtmosphere.fmu"):
+        if not (args.build / name).is_file():
+            parser.error(f"{args.build / name} not found: run python build.py first")
+    rows, reason = run(args.build, elastic=not args.rigid, stop_s=args.stop, step_s=args.step)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    with open(args.out.with_suffix(".csv"), "w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["time [s]", "alpha [rad]", "beta [rad]", "q [rad/s]", "r [rad/s]", "mach [1]",
+                         "dynamic_pressure [Pa]", "altitude [m]"])
+        writer.writerows([[repr(value) for value in row] for row in rows])   # repr: exact floats
+    label = "rigid" if args.rigid else "elastic"
+    plot(rows, args.out.with_suffix(".png"), f"Scenario A, {label}, fmpy Gauss-Seidel at {args.step:g} s")
+    print(f"{label}: {reason}; wrote {args.out.with_suffix('.csv')} and {args.out.with_suffix('.png')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

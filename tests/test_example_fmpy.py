@@ -1,0 +1,78 @@
+"""examples/fmpy_cosim.py (fmpy's public API only) against ``flexcosim run``: bit for bit.
+
+Both run in subprocesses, as users run them. The example writes every communication point;
+flexcosim records every 10 ms and at the stop: at every time flexcosim recorded, alpha, beta,
+q, r, Mach, dynamic pressure and altitude must be the same floats, and both runs must stop at
+the same step (scenario A, elastic: |alpha| > 10 deg at t = 4.307 s).
+"""
+
+import csv
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from fmu_support import ROOT
+from flexvehicle.results import read_csv
+
+EXAMPLE = ROOT / "examples" / "fmpy_cosim.py"
+COMPARED = ("alpha", "beta", "q", "r", "mach", "dynamic_pressure", "altitude")
+
+
+def read_example_csv(path):
+    with open(path, newline="", encoding="utf-8") as handle:
+        rows = list(csv.reader(handle))
+    names = [cell.split(" [")[0] for cell in rows[0]]
+    values = np.array([[float(cell) for cell in row] for row in rows[1:]])
+    return {name: values[:, index] for index, name in enumerate(names)}
+
+
+@pytest.fixture(scope="module")
+def both_runs(fmu_provider, tmp_path_factory):
+    work = tmp_path_factory.mktemp("fmpy_example")
+    build = work / "build"
+    build.mkdir()
+    for name in ("FlexibleVehicle", "ThrustAtmosphere"):
+        (build / f"{name}.fmu").symlink_to(fmu_provider.path(name))
+    example = subprocess.run([sys.executable, str(EXAMPLE), "--build", str(build), "--out",
+                              str(work / "example" / "elastic")], capture_output=True, text=True,
+                             cwd=work, timeout=600)
+    assert example.returncode == 0, example.stdout + example.stderr
+    cosim = subprocess.run([sys.executable, "-m", "flexcosim.cli", "run", str(fmu_provider.ssp_path()),
+                            "--elastic", "--out", str(work / "cosim")], capture_output=True, text=True,
+                           cwd=work, timeout=600)
+    assert cosim.returncode == 0, cosim.stderr
+    table, _ = read_csv(work / "cosim" / "elastic.csv")
+    return example.stdout, read_example_csv(work / "example" / "elastic.csv"), table, work
+
+
+def test_the_example_reproduces_flexcosim_bit_for_bit(both_runs):
+    stdout, example, cosim, _ = both_runs
+    step = {int(round(t / 1e-3)): i for i, t in enumerate(example["time"])}
+    rows = [step[int(round(t / 1e-3))] for t in cosim["time"]]
+    assert len(rows) == len(cosim) > 400
+    np.testing.assert_array_equal(example["time"][rows], cosim["time"])
+    for name in COMPARED:
+        np.testing.assert_array_equal(example[name][rows], cosim[name], err_msg=name)
+    # the same last step: 4.307 s, where |alpha| first exceeds 10 deg (SPEC section 6: 4.29 s)
+    assert example["time"][-1] == cosim["time"][-1] == pytest.approx(4.307, abs=1e-12)
+    assert np.degrees(max(abs(example["alpha"][-1]), abs(example["beta"][-1]))) > 10.0
+    assert np.degrees(np.max(np.abs(np.r_[example["alpha"][:-1], example["beta"][:-1]]))) <= 10.0
+    assert "exceeded the limit 10 deg at t = 4.307 s" in stdout
+
+
+def test_the_example_starts_at_scenario_a_and_plots(both_runs):
+    _, example, _, work = both_runs
+    assert example["mach"][0] == pytest.approx(3.0, rel=1e-12)        # air at 1000 m before step 1
+    assert example["altitude"][0] == 1000.0
+    assert np.degrees(example["alpha"][0]) == pytest.approx(1.0, rel=1e-12)
+    assert np.degrees(example["beta"][0]) == pytest.approx(0.5, rel=1e-12)
+    assert (work / "example" / "elastic.png").stat().st_size > 10000
+
+
+def test_the_example_names_a_missing_build(tmp_path):
+    completed = subprocess.run([sys.executable, str(EXAMPLE), "--build", str(tmp_path)],
+                               capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert completed.returncode == 2
+    assert "FlexibleVehicle.fmu not found: run python build.py first" in completed.stderr
