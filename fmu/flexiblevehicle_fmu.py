@@ -62,6 +62,14 @@ except ModuleNotFoundError as _error:  # run from the source tree (build.py, tes
     from flexvehicle.errors import InputError
 
 _DEG = math.pi / 180.0
+#: Default initial altitude (scenario A) [m]. The default air-data inputs are the U.S. Standard
+#: Atmosphere 1976 there, so that the FMU used standalone starts at mach0; modelDescription start
+#: values are fixed numbers, computed here at build time from this default, and rounded to the
+#: 16 significant digits pythonfmu writes so that the XML and the FMU's own defaults agree exactly.
+ALTITUDE0_DEFAULT_M = 1000.0
+_AIR_AT_ALTITUDE0 = us1976_scalar(ALTITUDE0_DEFAULT_M)
+_DENSITY_AT_ALTITUDE0 = float(f"{_AIR_AT_ALTITUDE0.density:.16g}")
+_SPEED_OF_SOUND_AT_ALTITUDE0 = float(f"{_AIR_AT_ALTITUDE0.speed_of_sound:.16g}")
 
 #: (name, start, unit, description) of the Real parameters; the start values are scenario A.
 REAL_PARAMETERS = (
@@ -69,7 +77,7 @@ REAL_PARAMETERS = (
     ("torsion_damping_ratio", 0.02, "1", "Modal damping ratio of the torsion modes"),
     ("stiffness_scale", 1.0, "1", "Factor on EI and GJ"),
     ("internal_step", 2.5e-4, "s", "RK4 sub-step inside doStep"),
-    ("altitude0", 1000.0, "m", "Initial altitude"),
+    ("altitude0", ALTITUDE0_DEFAULT_M, "m", "Initial altitude"),
     ("mach0", 3.0, "1", "Initial Mach number (standard-day speed of sound at altitude0)"),
     ("flight_path_angle0", 0.0, "rad", "Initial flight path angle of the air-relative velocity"),
     ("heading0", 0.0, "rad", "Initial heading of the air-relative velocity"),
@@ -97,8 +105,8 @@ STRING_PARAMETERS = (
 #: (name, start, unit, description) of the Real inputs, in FlightInputs order (motor_on apart).
 REAL_INPUTS = (
     ("thrust", 0.0, "N", "Motor thrust, along the deformed tangent at the nozzle"),
-    ("air_density", 1.225, "kg/m3", "Air density"),
-    ("speed_of_sound", 340.294, "m/s", "Speed of sound"),
+    ("air_density", _DENSITY_AT_ALTITUDE0, "kg/m3", "Air density (default: US 1976 at the default altitude0)"),
+    ("speed_of_sound", _SPEED_OF_SOUND_AT_ALTITUDE0, "m/s", "Speed of sound (default: US 1976 at the default altitude0)"),
     ("wind_north", 0.0, "m/s", "Wind velocity, north component"),
     ("wind_east", 0.0, "m/s", "Wind velocity, east component"),
     ("wind_down", 0.0, "m/s", "Wind velocity, down component"),
