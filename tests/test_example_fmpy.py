@@ -9,11 +9,12 @@ the same step (scenario A, elastic: |alpha| > 10 deg at t = 4.307 s).
 import csv
 import subprocess
 import sys
+import textwrap
 
 import numpy as np
 import pytest
 
-from fmu_support import ROOT
+from fmu_support import ROOT, run_snippet
 from flexvehicle.results import read_csv
 
 EXAMPLE = ROOT / "examples" / "fmpy_cosim.py"
@@ -76,3 +77,22 @@ def test_the_example_names_a_missing_build(tmp_path):
                                capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert completed.returncode == 2
     assert "FlexibleVehicle.fmu not found: run python build.py first" in completed.stderr
+
+
+def test_fmpy_simulate_ssp_stops_at_the_first_step_as_the_readme_says(fmu_provider):
+    """fmpy 0.3.x's simulate_ssp sets every connector to 0.0 and passes it before the first
+    doStep: the vehicle receives air_density = 0 and refuses the step (fmi2Discard). The same
+    SSP runs in flexcosim (test above) and libcosim (test_cosim_libcosim.py)."""
+    code = textwrap.dedent("""
+        import fmpy
+        from fmpy.ssp.simulation import simulate_ssp
+        try:
+            simulate_ssp(ARGS["ssp"], stop_time=0.01, step_size=1e-3)
+            emit({"error": None, "version": fmpy.__version__})
+        except Exception as error:
+            emit({"error": str(error), "version": fmpy.__version__})
+    """)
+    result = run_snippet(code, {"ssp": str(fmu_provider.ssp_path())}, timeout=300)
+    if not result["version"].startswith("0.3."):
+        pytest.skip(f"fmpy {result['version']}: the README describes fmpy 0.3.x")
+    assert result["error"] == "fmi2DoStep failed with status 2 (discard)."
