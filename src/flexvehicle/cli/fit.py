@@ -68,6 +68,11 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="least squares on the selected monomials (default) or the exact orthogonal mapping")
     parser.add_argument("--include", default="", help="extra candidate terms, e.g. alpha^5,alpha^4*mach")
     parser.add_argument("--exclude", default="", help="candidate terms to drop, e.g. alpha*beta")
+    parser.add_argument("--symmetry", choices=("none", "cruciform"), default="none",
+                        help="restrict the candidates to the terms each coefficient may have for a vehicle "
+                             "symmetric about both body planes (cruciform; see flexvehicle.symmetry)")
+    parser.add_argument("--check-symmetry", choices=("cruciform",), default=None,
+                        help="report the selected terms that break this symmetry (implied by --symmetry)")
     parser.add_argument("--table-rows", type=int, default=10,
                         help="rows of the printed and markdown tables (default 10)")
     parser.add_argument("--out", default="results/fit", metavar="DIR", help="output folder (default results/fit)")
@@ -92,6 +97,16 @@ def _aero_model_set(models: dict, inputs: list[str]):
         return None
     chosen = {"CA_motor_on": ca_on, "CA_motor_off": ca_off, **{key: models[key] for key in keys}}
     return AeroModel(chosen, vehicle="fitted", description="GANAM models fitted by flexvehicle fit")
+
+
+def _candidate_count(args, inputs, include, exclude, max_degree, first) -> str:
+    """"20 candidates", or with a symmetry "20 candidates, of which each coefficient's conform"."""
+    if args.symmetry == "none":
+        return f"{first.settings['n_candidates']} candidates"
+    from ..ganam import candidate_exponents
+
+    total = len(candidate_exponents(inputs, args.max_order, max_degree, include, exclude))
+    return f"{total} candidates before the symmetry restriction"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -122,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
             models[response] = fit(
                 data, response, model_inputs, max_order=args.max_order, k=args.k, sigma=args.sigma,
                 ranking=args.ranking, coefficients=args.coefficients, include=include, exclude=exclude,
-                max_degree=max_degree, units=units,
+                max_degree=max_degree, units=units, symmetry=args.symmetry,
             )
         except InputError as error:
             raise InputError(f"{args.data}: {response}: {error}") from None
@@ -130,6 +145,10 @@ def run(args: argparse.Namespace) -> int:
     progress.close()
 
     aero = _aero_model_set(models, model_inputs)
+    checked = args.check_symmetry or (args.symmetry if args.symmetry != "none" else None)
+    if checked:
+        from ..symmetry import check_model
+        violations = {response: check_model(model, checked) for response, model in models.items()}
     written = {}
     with atomic_output_dir(args.out) as stage:
         for response, model in models.items():
@@ -165,6 +184,9 @@ def run(args: argparse.Namespace) -> int:
                     "dependent": model.dependent,
                     "files": written[response],
                     "table": table_rows(model, args.table_rows),
+                    **({"symmetry": {"checked": checked, "breaking_terms": [
+                        {"term": v.term, "coefficient": v.coefficient, "planes": list(v.planes)}
+                        for v in violations[response]]}} if checked else {}),
                 }
                 for response, model in models.items()
             },
@@ -176,8 +198,10 @@ def run(args: argparse.Namespace) -> int:
     first = next(iter(models.values()))
     print(
         f"GANAM fit of {args.data}: m = {len(table)} points; inputs {units_text}; max order {args.max_order} "
-        f"({first.settings['n_candidates']} candidates); sigma0^2 {args.sigma}, k = {args.k:g}; "
+        f"({_candidate_count(args, model_inputs, include, exclude, max_degree, first)}); "
+        f"sigma0^2 {args.sigma}, k = {args.k:g}; "
         f"ranking {args.ranking}; coefficients {args.coefficients}"
+        + (f"; symmetry {args.symmetry} (candidates restricted per coefficient)" if args.symmetry != "none" else "")
     )
     for response, model in models.items():
         print()
@@ -186,6 +210,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {model.equation()}")
         if model.dependent:
             print(f"  dependent candidates skipped: {', '.join(model.dependent)}")
+        if checked:
+            breaking = ", ".join(f"{v.term} ({' and '.join(v.planes)})" for v in violations[response])
+            kept = f" ({model.settings['n_candidates']} conforming candidates)" if args.symmetry != "none" else ""
+            print(f"  {checked} symmetry{kept}: " + (f"broken by {breaking}" if breaking else "every term conforms"))
     print()
     if len(models) == 1:
         print(table_markdown(first, rows=args.table_rows))
