@@ -38,8 +38,9 @@ def test_parity_rules_of_single_terms():
     assert broken_planes("Cm", (0, 1, 0), INPUTS, "none") == ()
     with pytest.raises(InputError, match="no known parity for the coefficient 'CL'"):
         broken_planes("CL", (1, 0, 0), INPUTS)
-    with pytest.raises(InputError, match="no known parity for the variable 'elevator'"):
-        broken_planes("Cm", (1, 1), ["alpha", "elevator"])
+    with pytest.raises(InputError, match="no known parity for the variable 'flap'"):
+        broken_planes("Cm", (1, 1), ["alpha", "flap"])
+    assert broken_planes("Cm", (0, 1), ["alpha", "elevator"]) == ()          # like fin_pitch
 
 
 def aero_loads(aero, alpha_deg, beta_deg, mach=3.0):

@@ -8,9 +8,9 @@ forward, y right, z down):
 reflection                   variables that change sign   coefficients that change sign
 ===========================  ===========================  ===========================
 x-z plane (y -> -y)          beta, p, r, fin_yaw,         CY, Cl, Cn
-                             fin_roll
+                             fin_roll (rudder, aileron)
 x-y plane (z -> -z)          alpha, p, q, fin_pitch,      CN, Cl, Cm
-                             fin_roll
+                             fin_roll (elevator, aileron)
 ===========================  ===========================  ===========================
 
 (forces are vectors; moments and rates are pseudo-vectors, so a reflection in the x-z plane
@@ -77,6 +77,7 @@ VARIABLE_PARITY = {
     "alpha": (1, -1), "beta": (-1, 1), "mach": (1, 1),
     "p": (-1, -1), "q": (1, -1), "r": (-1, 1),
     "fin_pitch": (1, -1), "fin_yaw": (-1, 1), "fin_roll": (-1, -1),
+    "elevator": (1, -1), "rudder": (-1, 1), "aileron": (-1, -1),
 }
 #: Sign of each known coefficient under the reflections of :data:`PLANES` (the paper's C_X and
 #: C_Z are our CA and CN).
