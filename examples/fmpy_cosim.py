@@ -182,6 +182,9 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=Path("fmpy_cosim"),
                         help="output path without suffix: writes OUT.csv and OUT.png (fmpy_cosim)")
     args = parser.parse_args(argv)
+    n_steps = round(args.stop / args.step) if args.step > 0 else 0
+    if not (args.step > 0 and n_steps >= 1 and abs(n_steps * args.step - args.stop) <= 1e-9 * args.stop):
+        parser.error(f"--stop {args.stop:g} s must be a whole number (>= 1) of steps --step {args.step:g} s > 0")
     for name in ("FlexibleVehicle.fmu", "ThrustAtmosphere.fmu"):
         if not (args.build / name).is_file():
             parser.error(f"{args.build / name} not found: run python build.py first")
