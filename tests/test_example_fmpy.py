@@ -98,7 +98,7 @@ def test_fmpy_simulate_ssp_stops_at_the_first_step_as_the_readme_says(fmu_provid
     assert result["error"] == "fmi2DoStep failed with status 2 (discard)."
 
 
-@pytest.mark.parametrize("arguments", [["--step", "0"], ["--stop", "1.0005"], ["--step", "-1e-3"]])
+@pytest.mark.parametrize("arguments", [["--step", "0"], ["--stop", "1.0005"], ["--step=-1e-3"]])
 def test_the_example_refuses_a_stop_time_off_the_grid(tmp_path, arguments):
     completed = subprocess.run([sys.executable, str(EXAMPLE), "--build", str(tmp_path), *arguments],
                                capture_output=True, text=True, cwd=tmp_path, timeout=120)
