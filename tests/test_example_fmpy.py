@@ -63,6 +63,27 @@ def test_the_example_reproduces_flexcosim_bit_for_bit(both_runs):
     assert "exceeded the limit 10 deg at t = 4.307 s" in stdout
 
 
+def test_the_rigid_example_reproduces_flexcosim_bit_for_bit(fmu_provider, tmp_path):
+    build = tmp_path / "build"
+    build.mkdir()
+    for name in ("FlexibleVehicle", "ThrustAtmosphere"):
+        (build / f"{name}.fmu").symlink_to(fmu_provider.path(name))
+    example = subprocess.run([sys.executable, str(EXAMPLE), "--build", str(build), "--rigid", "--stop", "2",
+                              "--out", str(tmp_path / "rigid")], capture_output=True, text=True, cwd=tmp_path,
+                             timeout=600)
+    assert example.returncode == 0, example.stdout + example.stderr
+    assert "rigid: reached the end time 2 s" in example.stdout
+    cosim = subprocess.run([sys.executable, "-m", "flexcosim.cli", "run", str(fmu_provider.ssp_path()), "--rigid",
+                            "--stop", "2", "--out", str(tmp_path / "cosim")], capture_output=True, text=True,
+                           cwd=tmp_path, timeout=600)
+    assert cosim.returncode == 0, cosim.stderr
+    mine, (table, _) = read_example_csv(tmp_path / "rigid.csv"), read_csv(tmp_path / "cosim" / "rigid.csv")
+    rows = np.rint(table["time"] / 1e-3).astype(int)
+    assert len(rows) == 201 and len(mine["time"]) == 2001
+    for name in COMPARED:
+        np.testing.assert_array_equal(mine[name][rows], table[name], err_msg=name)
+
+
 def test_the_example_starts_at_scenario_a_and_plots(both_runs):
     _, example, _, work = both_runs
     assert example["mach"][0] == pytest.approx(3.0, rel=1e-12)        # air at 1000 m before step 1
