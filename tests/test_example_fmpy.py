@@ -116,7 +116,10 @@ def test_fmpy_simulate_ssp_stops_at_the_first_step_as_the_readme_says(fmu_provid
     result = run_snippet(code, {"ssp": str(fmu_provider.ssp_path())}, timeout=300)
     if not result["version"].startswith("0.3."):
         pytest.skip(f"fmpy {result['version']}: the README describes fmpy 0.3.x")
-    assert result["error"] == "fmi2DoStep failed with status 2 (discard)."
+    # discard with pythonfmu's own binaries; a native front layer may answer the zero density
+    # with fmi2Error instead (issue 10): either way the first step is refused
+    assert result["error"] in ("fmi2DoStep failed with status 2 (discard).",
+                               "fmi2DoStep failed with status 3 (error).")
 
 
 @pytest.mark.parametrize("arguments", [["--step", "0"], ["--stop", "1.0005"], ["--step=-1e-3"]])
