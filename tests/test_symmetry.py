@@ -16,8 +16,8 @@ from flexvehicle.dynamics import FlightInputs, InitialConditions, ModelOptions, 
 from flexvehicle.errors import InputError
 from flexvehicle.ganam import fit
 from flexvehicle.ganam.dataio import CsvTable, fit_columns
-from flexvehicle.symmetry import (broken_planes, check_model_set, symmetric_variant, vehicle_a_symmetric_model,
-                                  vehicle_a_symmetric_model_path)
+from flexvehicle.symmetry import (broken_planes, check_model_set, symmetric_fit, symmetric_variant,
+                                  vehicle_a_symmetric_model, vehicle_a_symmetric_model_path)
 
 from fmu_support import ROOT
 
@@ -128,10 +128,11 @@ def test_a_symmetric_fit_has_only_conforming_candidates(synthetic):
     data, inputs = synthetic
     for response, count in SYMMETRIC_CANDIDATES.items():
         free = fit(data, response, inputs)
-        model = fit(data, response, inputs, symmetry="cruciform")
+        model = symmetric_fit(data, response, inputs, "cruciform")
         assert model.settings["n_candidates"] == count and model.settings["symmetry"] == "cruciform"
         assert len(model.table) == count
         assert all(not broken_planes(response, e, inputs) for e in model.exponents)
+        assert model.settings["exclude"] == [] and len(model.settings["symmetry_excluded"]) == 20 - count
         # the database has the printed cross terms: dropping them costs fit error where they exist
         worse = model.statistics["residual_rms"] / free.statistics["residual_rms"]
         assert (worse > 5.0) == (response in PRINTED_BREAKING), (response, worse)
@@ -140,11 +141,11 @@ def test_a_symmetric_fit_has_only_conforming_candidates(synthetic):
 def test_symmetry_options_are_checked(synthetic):
     data, inputs = synthetic
     with pytest.raises(InputError, match="include: term 'beta' breaks the cruciform symmetry of Cm"):
-        fit(data, "Cm", inputs, symmetry="cruciform", include=["beta"])
+        symmetric_fit(data, "Cm", inputs, "cruciform", include=["beta"])
     with pytest.raises(InputError, match="symmetry 'planar' must be one of none, cruciform"):
-        fit(data, "Cm", inputs, symmetry="planar")
+        symmetric_fit(data, "Cm", inputs, "planar")
     with pytest.raises(InputError, match="no candidate term of Cl conforms"):
-        fit(data, "Cl", inputs, max_order=1, symmetry="cruciform")
+        symmetric_fit(data, "Cl", inputs, "cruciform", max_order=1)
 
 
 def run(*args):

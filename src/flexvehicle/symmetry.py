@@ -54,6 +54,9 @@ pairs has the same stiffness in every plane, so it cannot have c != 0 in any rol
 :func:`symmetric_variant` removes the breaking terms; vehicle A's symmetric variant ships as
 ``data/aero_vehicle_a_symmetric.json`` (:func:`vehicle_a_symmetric_model_path`).
 
+Fitting: :func:`symmetric_fit` (``flexvehicle fit --symmetry cruciform``) is
+:func:`flexvehicle.ganam.fit` on the candidates :func:`symmetric_candidates` keeps.
+
 Command line: ``python -m flexvehicle.symmetry AERO.json [--symmetry cruciform] [--json]``
 lists the terms of a model set (or of one GANAM model file) that break the symmetry; exit 1 if
 there are any, 2 on bad input.
@@ -194,6 +197,39 @@ def symmetric_candidates(response: str, inputs: Sequence[str], candidates: Itera
         raise GanamInputError(f"no candidate term of {response} conforms to the {symmetry} symmetry "
                               "(raise max_order)")
     return kept
+
+
+def symmetric_fit(data, response: str, inputs: Sequence[str], symmetry: str = "cruciform", **options):
+    """:func:`flexvehicle.ganam.fit` with the candidates restricted to what ``symmetry`` allows.
+
+    The candidate set that ``fit`` would make from ``max_order``, ``max_degree``, ``include``
+    and ``exclude`` loses the terms that break the symmetry (:func:`symmetric_candidates`; an
+    included term that breaks it is an error), then ``fit`` runs on the rest with its other
+    ``options`` unchanged. The model's settings record ``symmetry`` and the terms it removed
+    (``symmetry_excluded``); ``n_candidates`` is the restricted count.
+
+    Parameters
+    ----------
+    data, response, inputs, **options
+        As for :func:`flexvehicle.ganam.fit`.
+    symmetry : {"none", "cruciform"}
+    """
+    from .ganam import fit
+    from .ganam.candidates import candidate_exponents
+
+    if isinstance(inputs, str):
+        inputs = [name.strip() for name in inputs.split(",")]
+    inputs = [str(name) for name in inputs]
+    if _check_symmetry(symmetry) == "none":
+        return fit(data, response, inputs, **options)
+    include, exclude = list(options.get("include") or ()), list(options.get("exclude") or ())
+    candidates = candidate_exponents(inputs, options.get("max_order", 3), options.get("max_degree"), include,
+                                     exclude)
+    kept = set(symmetric_candidates(response, inputs, candidates, symmetry, include))
+    removed = [term_name(e, inputs) for e in candidates if e not in kept]
+    model = fit(data, response, inputs, **{**options, "exclude": exclude + removed})
+    model.settings.update(exclude=exclude, symmetry=symmetry, symmetry_excluded=removed)
+    return model
 
 
 def check_model(model, symmetry: str = "cruciform", response: str | None = None) -> list[SymmetryViolation]:

@@ -99,16 +99,6 @@ def _aero_model_set(models: dict, inputs: list[str]):
     return AeroModel(chosen, vehicle="fitted", description="GANAM models fitted by flexvehicle fit")
 
 
-def _candidate_count(args, inputs, include, exclude, max_degree, first) -> str:
-    """"20 candidates", or with a symmetry "20 candidates, of which each coefficient's conform"."""
-    if args.symmetry == "none":
-        return f"{first.settings['n_candidates']} candidates"
-    from ..ganam import candidate_exponents
-
-    total = len(candidate_exponents(inputs, args.max_order, max_degree, include, exclude))
-    return f"{total} candidates before the symmetry restriction"
-
-
 def run(args: argparse.Namespace) -> int:
     """Fit every response, write the reports atomically, print the summary or JSON."""
     from ..ganam import fit
@@ -127,6 +117,11 @@ def run(args: argparse.Namespace) -> int:
     include = [t for t in (p.strip() for p in args.include.split(",")) if t]
     exclude = [t for t in (p.strip() for p in args.exclude.split(",")) if t]
     max_degree = _max_degree(args.max_degree)
+    if args.symmetry != "none":  # the candidates each coefficient may have (flexvehicle.symmetry)
+        import functools
+
+        from ..symmetry import symmetric_fit
+        fit = functools.partial(symmetric_fit, symmetry=args.symmetry)
 
     table = CsvTable(args.data)
     data, model_inputs, units = fit_columns(table, inputs, responses)
@@ -137,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
             models[response] = fit(
                 data, response, model_inputs, max_order=args.max_order, k=args.k, sigma=args.sigma,
                 ranking=args.ranking, coefficients=args.coefficients, include=include, exclude=exclude,
-                max_degree=max_degree, units=units, symmetry=args.symmetry,
+                max_degree=max_degree, units=units,
             )
         except InputError as error:
             raise InputError(f"{args.data}: {response}: {error}") from None
@@ -198,11 +193,13 @@ def run(args: argparse.Namespace) -> int:
     first = next(iter(models.values()))
     print(
         f"GANAM fit of {args.data}: m = {len(table)} points; inputs {units_text}; max order {args.max_order} "
-        f"({_candidate_count(args, model_inputs, include, exclude, max_degree, first)}); "
-        f"sigma0^2 {args.sigma}, k = {args.k:g}; "
+        f"({first.settings['n_candidates']} candidates); sigma0^2 {args.sigma}, k = {args.k:g}; "
         f"ranking {args.ranking}; coefficients {args.coefficients}"
-        + (f"; symmetry {args.symmetry} (candidates restricted per coefficient)" if args.symmetry != "none" else "")
     )
+    if args.symmetry != "none":
+        counts = ", ".join(f"{response} {model.settings['n_candidates']}" for response, model in models.items())
+        print(f"symmetry {args.symmetry}: the candidates of each coefficient restricted to its conforming terms "
+              f"({counts})")
     for response, model in models.items():
         print()
         print(f"{response}: {model.n_selected} term(s) selected ({', '.join(model.terms[: model.n_selected])}), "

@@ -160,7 +160,6 @@ def fit(
     max_degree: Mapping[str, int] | None = None,
     units: Mapping[str, str] | None = None,
     n_terms: int | None = None,
-    symmetry: str | None = None,
 ) -> GanamModel:
     """Fit a global nonlinear aerodynamic model (GANAM) to one response (paper section 2.9).
 
@@ -194,9 +193,6 @@ def fit(
     n_terms : int, optional
         Keep this many ranked terms instead of the PSE argmin (e.g. to drop a term by hand as
         the paper does for C_l).
-    symmetry : {None, "none", "cruciform"}, optional
-        Restrict the candidates to the terms ``response`` may have for a vehicle symmetric
-        about both body planes (:mod:`flexvehicle.symmetry`).
 
     Returns
     -------
@@ -242,10 +238,6 @@ def fit(
     m = y.size
 
     candidates = candidate_exponents(inputs, max_order, max_degree, include, exclude)
-    if symmetry not in (None, "none"):
-        from ..symmetry import symmetric_candidates
-
-        candidates = symmetric_candidates(response, inputs, candidates, symmetry, include)
     if m < len(candidates):
         raise GanamInputError(
             f"{m} data points are fewer than the {len(candidates)} candidate terms (lower max_order or exclude terms)"
@@ -347,7 +339,6 @@ def fit(
             "exclude": exclude,
             "n_terms": n_terms,
             "n_candidates": len(candidates),
-            "symmetry": symmetry or "none",
         },
     )
     model.statistics = {
