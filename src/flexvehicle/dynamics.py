@@ -28,6 +28,13 @@ Loads (SPEC section 4)
   from d'Alembert equilibrium with the axial inertia.
 * Fin roll damping ``Mx = qbar S D Clp (p + sum gamma_dot_j theta_j(s_fin)) D / (2 V)``; the roll
   moment and the damping load the torsion modes at the fin station.
+* Fin control (SPEC section 10; inputs ``fin_pitch``, ``fin_yaw``, ``fin_roll`` [rad]): a point
+  force at the fin station, ``F_z = -qbar S CN_delta fin_pitch``, ``F_y = qbar S CY_delta fin_yaw``,
+  with moments ``My = -x(s_fin) F_z``, ``Mz = x(s_fin) F_y`` about the CG and generalized forces
+  ``phi_i(s_fin) F_z`` and ``phi_i(s_fin) F_y`` (the "tail-wags-dog" path), and a roll moment
+  ``qbar S D Cl_delta fin_roll`` that joins the fin roll moment (rigid roll and torsion at the fin
+  station). The derivatives are the vehicle data's ``fin_*_delta_per_rad``. With the fins at zero
+  none of this is evaluated: every result is bit for bit that of the model without fins.
 * Gravity along +z of the NED frame.
 
 Rigid body: ``m dV_I/dt = C_B^I F_B + m g`` (eqs. 26, 60-66) and
@@ -177,6 +184,8 @@ OUTPUT_UNITS = {
     "static_margin": "1",
     "aero_force_x": "N", "aero_force_y": "N", "aero_force_z": "N",
     "aero_moment_x": "N.m", "aero_moment_y": "N.m", "aero_moment_z": "N.m",
+    "imu_p": "rad/s", "imu_q": "rad/s", "imu_r": "rad/s",
+    "imu_ax": "m/s2", "imu_ay": "m/s2", "imu_az": "m/s2",
 }
 
 
@@ -213,6 +222,10 @@ class FlightInputs(NamedTuple):
         Speed of sound [m/s].
     wind_north_m_s, wind_east_m_s, wind_down_m_s : float
         Wind velocity in the NED frame [m/s].
+    fin_pitch_rad, fin_yaw_rad, fin_roll_rad : float
+        Equivalent fin deflections of the cruciform tail [rad] (SPEC section 10): positive
+        ``fin_pitch`` pushes the tail up (nose down), positive ``fin_yaw`` pushes the tail
+        toward +y (nose left), positive ``fin_roll`` rolls right.
     """
 
     thrust_n: float
@@ -222,6 +235,9 @@ class FlightInputs(NamedTuple):
     wind_north_m_s: float = 0.0
     wind_east_m_s: float = 0.0
     wind_down_m_s: float = 0.0
+    fin_pitch_rad: float = 0.0
+    fin_yaw_rad: float = 0.0
+    fin_roll_rad: float = 0.0
 
 
 def check_inputs(inputs: FlightInputs, names=FlightInputs._fields) -> None:
@@ -270,6 +286,8 @@ class ModelOptions:
         inertia (SPEC section 4).
     gravity : bool
         Gravity on (off in the stability analysis).
+    imu_station_m : float or None
+        Station of the inertial sensors [m] (SPEC section 10); None takes the vehicle data's.
     """
 
     elastic: bool = True
@@ -283,6 +301,7 @@ class ModelOptions:
     axial_force_follower: bool = True
     geometric_stiffness: bool = True
     gravity: bool = True
+    imu_station_m: float | None = None
 
     def validated(self) -> "ModelOptions":
         """Return self after checking every value; :class:`InputError` names a bad one."""
@@ -302,6 +321,8 @@ class ModelOptions:
                 raise InputError(f"{name} = {value} must be within [0, 1)")
         if not (math.isfinite(self.stiffness_scale) and self.stiffness_scale > 0.0):
             raise InputError(f"stiffness_scale = {self.stiffness_scale} must be > 0")
+        if self.imu_station_m is not None and not math.isfinite(self.imu_station_m):
+            raise InputError(f"imu_station_m = {self.imu_station_m} must be finite")
         return self
 
     @property
@@ -391,6 +412,7 @@ class FlexibleVehicleModel:
         self.roll_damping_clp = float(vehicle.roll_damping_clp)
         self._init_lift_parts()
         self._init_term_matrices()
+        self._init_fins_and_sensors()
 
     # -- lift-slope distribution ---------------------------------------------------------------
     def _init_lift_parts(self):
@@ -589,6 +611,53 @@ class FlexibleVehicleModel:
         else:
             self.phi_nose = np.zeros(0)
 
+    def _init_fins_and_sensors(self):
+        """Fin control data and the mode values at the fin and sensor stations (SPEC section 10)."""
+        vehicle, modal, layout = self.vehicle, self.modal, self.layout
+        n, nt = layout.n_bending, layout.n_torsion
+        self.fin_cn_delta = float(vehicle.fin_cn_delta_per_rad)
+        self.fin_cy_delta = float(vehicle.fin_cy_delta_per_rad)
+        self.fin_cl_delta = float(vehicle.fin_cl_delta_per_rad)
+        self.fin_arm_m = self.cg_station_m - float(vehicle.fin_station_m)
+        imu = vehicle.imu_station_m if self.options.imu_station_m is None else self.options.imu_station_m
+        if not 0.0 <= imu <= vehicle.length_m:
+            raise InputError(f"imu_station_m = {imu} m must be within [0, {vehicle.length_m:g}] m (the body)")
+        self.imu_station_m = float(imu)
+        self.imu_arm_m = self.cg_station_m - self.imu_station_m
+        at_imu = modal.station_modes(self.imu_station_m)
+        self.phi_fin = np.array(modal.at_fin.phi[:n], dtype=float)
+        self.phi_imu = np.array(at_imu.phi[:n], dtype=float)
+        self.dphi_imu = np.array(at_imu.dphi[:n], dtype=float)
+        self.theta_imu = np.array(at_imu.theta[:nt], dtype=float)
+        gen_mass = np.asarray(modal.bending_generalized_mass_kg[:n], dtype=float)
+        self._fin_modal_gain = self.phi_fin / gen_mass if n else np.zeros(0)
+
+    def fin_loads(self, qbar_pa: float, inputs: "FlightInputs") -> tuple[float, float, float]:
+        """Fin control loads ``(F_y, F_z, M_x)`` [N, N, N m] at a dynamic pressure (SPEC section 10).
+
+        ``F_z = -qbar S CN_delta fin_pitch``, ``F_y = qbar S CY_delta fin_yaw`` act at the fin
+        station; ``M_x = qbar S D Cl_delta fin_roll``.
+        """
+        qs = qbar_pa * self.reference_area_m2
+        return (qs * self.fin_cy_delta * inputs.fin_yaw_rad, -qs * self.fin_cn_delta * inputs.fin_pitch_rad,
+                qs * self.reference_length_m * self.fin_cl_delta * inputs.fin_roll_rad)
+
+    def imu_rates(self, state) -> tuple[float, float, float]:
+        """Rate-gyro outputs ``(p_imu, q_imu, r_imu)`` [rad/s] at the sensor station (SPEC section 10).
+
+        The rotation rate of the local cross-section: ``p + sum gamma_dot_j theta_j(s_imu)``,
+        ``q + sum zeta_dot_i phi_i'(s_imu)``, ``r - sum eta_dot_i phi_i'(s_imu)``.
+        """
+        state = np.asarray(state, dtype=float)
+        layout = self.layout
+        p, q, r = state[10:13].tolist()
+        if layout.n_bending:
+            q += float(self.dphi_imu @ state[layout.zeta_dot])
+            r -= float(self.dphi_imu @ state[layout.eta_dot])
+        if layout.n_torsion:
+            p += float(self.theta_imu @ state[layout.gamma_dot])
+        return p, q, r
+
     # -- evaluation ----------------------------------------------------------------------------
     def air_data(self, state, inputs: FlightInputs) -> AirData:
         """Air-relative velocity, alpha, beta, Mach number and dynamic pressure at the CG."""
@@ -631,6 +700,10 @@ class FlexibleVehicleModel:
         inv_speed = 1.0 / speed
         roll_damping = qsd * self.roll_damping_clp * (p + twist_rate_fin) * self.reference_length_m * 0.5 * inv_speed
         mx = qsd * cl + roll_damping
+        fins = inputs.fin_pitch_rad != 0.0 or inputs.fin_yaw_rad != 0.0 or inputs.fin_roll_rad != 0.0
+        if fins:
+            fin_fy, fin_fz, fin_mx = self.fin_loads(qbar, inputs)
+            mx += fin_mx
         p_dot = mx / self.inertia_roll_kg_m2
         weights = self.lift_part_weights(mach)
         qr = q * r
@@ -645,6 +718,15 @@ class FlexibleVehicleModel:
         y[n_el:] = (alpha, beta, q, r, 1.0)
         out = np.asarray(coefficients) @ (self._stack @ y).reshape(self._n_terms, self._n_rows)
         d_fy, d_fz, d_my, d_mz = out[-4:].tolist()
+        if fins:  # the fin force at its station: rigid body (moment arm x(s_fin)) and modes
+            d_fy += fin_fy
+            d_fz += fin_fz
+            d_my -= self.fin_arm_m * fin_fz
+            d_mz += self.fin_arm_m * fin_fy
+            n = layout.n_bending
+            if n:
+                out[n:2 * n] += fin_fz * self._fin_modal_gain
+                out[3 * n:4 * n] += fin_fy * self._fin_modal_gain
         forces = (inputs.thrust_n + fx_aero, qs * cy + d_fy, -qs * cn + d_fz)
         moments = (mx, qsd * cm + d_my, qsd * cnn + d_mz)
         return air, forces, moments, p_dot, out, y, fx_aero
@@ -666,7 +748,11 @@ class FlexibleVehicleModel:
         numpy.ndarray, shape (layout.size,)
         """
         x = state[:13].tolist()
-        air, forces, moments, p_dot, out, _, _ = self._loads(x, state, inputs)
+        _, forces, moments, p_dot, out, _, _ = self._loads(x, state, inputs)
+        return self._derivative(x, state, forces, moments, p_dot, out)
+
+    def _derivative(self, x, state, forces, moments, p_dot, out):
+        """The state derivative from the loads of :meth:`_loads` (rigid body, kinematics, modes)."""
         a, b, c, d = x[6], x[7], x[8], x[9]
         p, q, r = x[10], x[11], x[12]
         fx, fy, fz = forces
@@ -701,11 +787,23 @@ class FlexibleVehicleModel:
         modes carried, ``nose_deflection_y/z`` [m], ``nose_twist`` [rad], ``static_margin``
         (rigid, calibres), and the aerodynamic loads in body axes about the CG
         (``aero_force_x/y/z`` [N], ``aero_moment_x/y/z`` [N m]: global model, strip-theory
-        increments and fin roll damping; thrust excluded).
+        increments, fin roll damping and fin control loads; thrust excluded), and the inertial
+        sensors at ``imu_station_m`` (SPEC section 10): the rate gyro ``imu_p, imu_q, imu_r``
+        [rad/s] (:meth:`imu_rates`) and the accelerometer ``imu_ax, imu_ay, imu_az`` [m/s^2],
+        the specific force (non-gravitational acceleration) of the station in body axes::
+
+            imu_ax = F_x / m - (q^2 + r^2) x
+            imu_ay = F_y / m + (r_dot + p q) x + sum phi_i(s_imu) eta_dd_i
+            imu_az = F_z / m + (p r - q_dot) x + sum phi_i(s_imu) zeta_dd_i
+
+        with ``x = s_cg - s_imu``, ``F`` every non-gravitational force (aerodynamics, thrust,
+        fins). The small rotation of the sensor axes by the local slope and the Coriolis terms
+        of the elastic velocities are neglected (second order).
         """
         state = np.asarray(state, dtype=float)
         x = state[:13].tolist()
-        air, forces, moments, _, _, y, fx_aero = self._loads(x, state, inputs)
+        air, forces, moments, p_dot, out, y, fx_aero = self._loads(x, state, inputs)
+        derivative = self._derivative(x, state, forces, moments, p_dot, out)
         layout = self.layout
         yaw, pitch, roll = quat.to_euler_321(x[6:10])
         n = layout.n_bending
@@ -734,6 +832,17 @@ class FlexibleVehicleModel:
         result["aero_moment_x"] = moments[0]
         result["aero_moment_y"] = moments[1] - thrust_my
         result["aero_moment_z"] = moments[2] - thrust_mz
+        result["imu_p"], result["imu_q"], result["imu_r"] = self.imu_rates(state)
+        p, q, r = x[10], x[11], x[12]
+        q_dot, r_dot = float(derivative[11]), float(derivative[12])
+        arm = self.imu_arm_m
+        inv_m = 1.0 / self.mass_kg
+        result["imu_ax"] = forces[0] * inv_m - (q * q + r * r) * arm
+        result["imu_ay"] = forces[1] * inv_m + (r_dot + p * q) * arm
+        result["imu_az"] = forces[2] * inv_m + (p * r - q_dot) * arm
+        if n:
+            result["imu_ay"] += float(self.phi_imu @ derivative[layout.eta_dot])
+            result["imu_az"] += float(self.phi_imu @ derivative[layout.zeta_dot])
         return result
 
     def initial_state(self, conditions: InitialConditions, speed_of_sound_m_s: float,

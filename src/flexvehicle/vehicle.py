@@ -42,7 +42,11 @@ Structural stations ``s`` are measured from the nose tip, positive aft, ``s`` in
         {"name": "...", "shape": "...", "start_m": .., "end_m": .., "fixed_fraction": 0.1},
         {"name": "tail", "shape": "point", "start_m": 10.0, "end_m": 10.0}
       ],                                         exactly two parts without fixed_fraction
-      "fin_station_m": 9.7,                      roll damping and torsion input station
+      "fin_station_m": 9.7,                      fin station: roll damping, control loads
+      "fin_cn_delta_per_rad": 2.0,               optional, fin control derivatives (SPEC 10):
+      "fin_cy_delta_per_rad": 2.0,               CN, CY per rad of fin_pitch, fin_yaw and Cl per
+      "fin_cl_delta_per_rad": 0.5,               rad of fin_roll; default vehicle A's values
+      "imu_station_m": 2.5,                      optional, sensor station (default min(2.5, L))
       "nozzle_station_m": 10.0,                  thrust station s_T
       "axial_force_station_m": 0.0,              axial aerodynamic force station s_D
       "roll_damping_clp": -8.0,                  Clp <= 0 [1/rad]
@@ -112,7 +116,12 @@ _TOP_LEVEL_REQUIRED = (
     "torsion_damping_ratio",
     "motor",
 )
-_TOP_LEVEL_OPTIONAL = ("description", "aero_model_file")
+_TOP_LEVEL_OPTIONAL = ("description", "aero_model_file", "fin_cn_delta_per_rad", "fin_cy_delta_per_rad",
+                       "fin_cl_delta_per_rad", "imu_station_m")
+
+#: Defaults of the optional control and sensor fields: vehicle A's reconstruction (SPEC section 10).
+FIN_CONTROL_DEFAULTS = {"fin_cn_delta_per_rad": 2.0, "fin_cy_delta_per_rad": 2.0, "fin_cl_delta_per_rad": 0.5}
+IMU_STATION_DEFAULT_M = 2.5
 
 #: Relative tolerance (of L) for "the same station" (segment joints, ends of the body).
 STATION_TOLERANCE = 1e-9
@@ -282,6 +291,11 @@ class Vehicle:
     source_path : str or None
         The file the vehicle was read from (not compared, not written by :meth:`to_dict`).
     description : str
+    fin_cn_delta_per_rad, fin_cy_delta_per_rad, fin_cl_delta_per_rad : float
+        Fin control derivatives [1/rad] (SPEC section 10): CN per rad of ``fin_pitch``, CY per
+        rad of ``fin_yaw``, Cl per rad of ``fin_roll``; the force acts at ``fin_station_m``.
+    imu_station_m : float
+        Station of the rate gyro and accelerometer [m] (SPEC section 10).
     """
 
     name: str
@@ -299,6 +313,10 @@ class Vehicle:
     aero_model_file: str | None = None
     source_path: str | None = field(default=None, compare=False)
     description: str = ""
+    fin_cn_delta_per_rad: float = FIN_CONTROL_DEFAULTS["fin_cn_delta_per_rad"]
+    fin_cy_delta_per_rad: float = FIN_CONTROL_DEFAULTS["fin_cy_delta_per_rad"]
+    fin_cl_delta_per_rad: float = FIN_CONTROL_DEFAULTS["fin_cl_delta_per_rad"]
+    imu_station_m: float = IMU_STATION_DEFAULT_M
 
     @property
     def reference_area_m2(self) -> float:
@@ -367,6 +385,10 @@ class Vehicle:
                 "torsion_damping_ratio": self.torsion_damping_ratio,
                 "motor": dict(self.motor),
                 "aero_model_file": self.aero_model_file or "",
+                "fin_cn_delta_per_rad": self.fin_cn_delta_per_rad,
+                "fin_cy_delta_per_rad": self.fin_cy_delta_per_rad,
+                "fin_cl_delta_per_rad": self.fin_cl_delta_per_rad,
+                "imu_station_m": self.imu_station_m,
             }
         )
         return data
@@ -529,6 +551,9 @@ def _build_vehicle(data, base_dir: Path, source: str, source_path: str | None) -
         ratios[key] = ratio
     motor = _build_motor(ctx, data["motor"], base_dir)
     aero_model_file = _build_aero_model_file(ctx, data.get("aero_model_file", ""), base_dir)
+    control = {key: ctx.number(data.get(key, default), key) for key, default in FIN_CONTROL_DEFAULTS.items()}
+    imu_station_m = ctx.station(data.get("imu_station_m", min(IMU_STATION_DEFAULT_M, length_m)), "imu_station_m",
+                                length_m)
     return Vehicle(
         name=name,
         length_m=length_m,
@@ -545,6 +570,8 @@ def _build_vehicle(data, base_dir: Path, source: str, source_path: str | None) -
         aero_model_file=aero_model_file,
         source_path=source_path,
         description=description,
+        imu_station_m=imu_station_m,
+        **control,
     )
 
 
