@@ -14,16 +14,21 @@ parameters (fixed; applied in exit_initialization_mode)
     ``roll0`` (rad), ``p0``, ``q0``, ``r0`` (rad/s) -- scenario A by default --,
     ``vehicle_file``, ``aero_model_file`` (String; empty = the embedded vehicle A and its model),
     and the modelling options ``axial_force_follower``, ``geometric_stiffness`` (Boolean, true)
-    and ``n_elements`` (Integer, 200). The initial airspeed is ``mach0`` times the speed of sound
+    and ``n_elements`` (Integer, 200), and ``imu_station`` (m from the nose, 2.5: the station of
+    the rate gyro and accelerometer, SPEC section 10). The initial airspeed is ``mach0`` times the speed of sound
     of the U.S. Standard Atmosphere 1976 at ``altitude0``.
 inputs
     ``thrust`` (N), ``motor_on`` (Boolean), ``air_density`` (kg/m3), ``speed_of_sound`` (m/s),
-    ``wind_north``, ``wind_east``, ``wind_down`` (m/s).
+    ``wind_north``, ``wind_east``, ``wind_down`` (m/s), ``fin_pitch``, ``fin_yaw``, ``fin_roll``
+    (rad, the equivalent fin deflections of SPEC section 10; 0 = the unguided vehicle).
 outputs (valid from initialization mode on, for the parameters set so far)
     position, velocities, rates, quaternion, Euler angles, air data, the modal coordinates
     ``zeta_1..6``, ``zeta_dot_1..6``, ``eta_1..6``, ``eta_dot_1..6``, ``gamma_1..3``,
     ``gamma_dot_1..3`` (modes not carried read 0), nose deflections and twist, the rigid static
-    margin, and the aerodynamic loads (:meth:`flexvehicle.dynamics.FlexibleVehicleModel.outputs`).
+    margin, the aerodynamic loads, and the inertial sensors at ``imu_station``: rate gyro
+    ``imu_p``, ``imu_q``, ``imu_r`` (rad/s, rotation rate of the local cross-section) and
+    accelerometer ``imu_ax``, ``imu_ay``, ``imu_az`` (m/s2, specific force in body axes with the
+    elastic accelerations) (:meth:`flexvehicle.dynamics.FlexibleVehicleModel.outputs`).
 
 Timing: doStep(t, H) holds the inputs over [t, t + H] and takes ``round(H / internal_step)``
 equal RK4 steps (:meth:`FlexibleVehicleModel.step`), exactly as the monolithic simulation does
@@ -79,6 +84,7 @@ REAL_PARAMETERS = (
     ("p0", 0.0, "rad/s", "Initial roll rate"),
     ("q0", 0.0, "rad/s", "Initial pitch rate"),
     ("r0", 0.0, "rad/s", "Initial yaw rate"),
+    ("imu_station", 2.5, "m", "Station of the rate gyro and accelerometer, from the nose"),
 )
 INTEGER_PARAMETERS = (
     ("n_bending_modes", 3, "Bending modes per plane (0..6)"),
@@ -102,9 +108,13 @@ REAL_INPUTS = (
     ("wind_north", 0.0, "m/s", "Wind velocity, north component"),
     ("wind_east", 0.0, "m/s", "Wind velocity, east component"),
     ("wind_down", 0.0, "m/s", "Wind velocity, down component"),
+    ("fin_pitch", 0.0, "rad", "Pitch fin deflection (positive: tail force up, nose down)"),
+    ("fin_yaw", 0.0, "rad", "Yaw fin deflection (positive: tail force toward +y, nose left)"),
+    ("fin_roll", 0.0, "rad", "Roll fin deflection (positive: rolls right)"),
 )
 #: The FMU's names of the FlightInputs fields, for messages.
-INPUT_NAMES = ("thrust", "motor_on", "air_density", "speed_of_sound", "wind_north", "wind_east", "wind_down")
+INPUT_NAMES = ("thrust", "motor_on", "air_density", "speed_of_sound", "wind_north", "wind_east", "wind_down",
+               "fin_pitch", "fin_yaw", "fin_roll")
 
 _MODAL_OUTPUTS = tuple(
     [f"{base}_{i + 1}" for base in ("zeta", "zeta_dot", "eta", "eta_dot") for i in range(dynamics.MAX_BENDING_MODES)]
@@ -115,6 +125,8 @@ _MODAL_OUTPUT_SET = frozenset(_MODAL_OUTPUTS)
 _AIR_DATA_OUTPUTS = {"u": "u_m_s", "v": "v_m_s", "w": "w_m_s", "airspeed": "airspeed_m_s",
                      "alpha": "alpha_rad", "beta": "beta_rad", "mach": "mach",
                      "dynamic_pressure": "dynamic_pressure_pa"}
+#: Rate-gyro outputs, by position in FlexibleVehicleModel.imu_rates (cheap: no loads).
+_GYRO_OUTPUTS = {"imu_p": 0, "imu_q": 1, "imu_r": 2}
 #: Every output, in modelDescription order.
 OUTPUTS = tuple(dynamics.OUTPUT_UNITS) + _MODAL_OUTPUTS
 
@@ -128,7 +140,7 @@ OUTPUT_DEPENDENCIES = {name: [] for name in OUTPUTS}
 #: Scenario A: 10 s with 1 ms communication steps.
 DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 10.0, "stepSize": 1.0e-3}
 
-_STATE_FORMAT = "FlexibleVehicle/1"
+_STATE_FORMAT = "FlexibleVehicle/2"
 _PARAMETERS = (tuple(p[0] for p in REAL_PARAMETERS) + tuple(p[0] for p in INTEGER_PARAMETERS)
                + tuple(p[0] for p in BOOLEAN_PARAMETERS) + tuple(p[0] for p in STRING_PARAMETERS))
 
@@ -158,6 +170,7 @@ def build_vehicle_model(parameters: dict):
     if not 0 <= int(parameters["n_torsion_modes"]) <= dynamics.MAX_TORSION_MODES:
         raise InputError(f"n_torsion_modes = {parameters['n_torsion_modes']!r} must be within "
                          f"0..{dynamics.MAX_TORSION_MODES}")
+    imu_station = float(parameters["imu_station"])
     vehicle_file = str(parameters["vehicle_file"]).strip()
     aero_file = str(parameters["aero_model_file"]).strip()
     try:
@@ -168,6 +181,8 @@ def build_vehicle_model(parameters: dict):
         aero_model = aero.AeroModel.from_json(aero_file) if aero_file else None
     except InputError as error:
         raise InputError(f"aero_model_file = {aero_file!r}: {error}") from None
+    if not 0.0 <= imu_station <= vehicle_data.length_m:
+        raise InputError(f"imu_station = {imu_station!r} m must be within [0, {vehicle_data.length_m:g}] m (the body)")
     options = dynamics.ModelOptions(
         elastic=bool(parameters["elastic"]),
         n_bending_modes=int(parameters["n_bending_modes"]),
@@ -178,6 +193,7 @@ def build_vehicle_model(parameters: dict):
         n_elements=int(parameters["n_elements"]),
         axial_force_follower=bool(parameters["axial_force_follower"]),
         geometric_stiffness=bool(parameters["geometric_stiffness"]),
+        imu_station_m=imu_station,
     )
     model = dynamics.build_model(vehicle_data, aero_model, options)
     conditions = dynamics.InitialConditions(
@@ -239,7 +255,8 @@ class FlexibleVehicle(GuardedSlave):
     # ------------------------------------------------------------------ inputs and outputs
     def _current_inputs(self):
         return dynamics.FlightInputs(self.thrust, bool(self.motor_on), self.air_density, self.speed_of_sound,
-                                     self.wind_north, self.wind_east, self.wind_down)
+                                     self.wind_north, self.wind_east, self.wind_down,
+                                     self.fin_pitch, self.fin_yaw, self.fin_roll)
 
     def _output_getter(self, name: str):
         def getter():
@@ -258,6 +275,8 @@ class FlexibleVehicle(GuardedSlave):
                 return 0.0
             if name in _AIR_DATA_OUTPUTS and self._state is not None:  # cheap: no loads either
                 return getattr(self._air_data(), _AIR_DATA_OUTPUTS[name])
+            if name in _GYRO_OUTPUTS and self._state is not None:  # linear in the state
+                return self._model.imu_rates(self._state)[_GYRO_OUTPUTS[name]]
             if self._outputs is None:
                 self._outputs = self._compute_outputs()
             return self._outputs.get(name, 0.0)
@@ -383,13 +402,19 @@ def _describe(name: str) -> str:
         "nose_deflection_z": "Elastic nose deflection along +z",
         "nose_twist": "Elastic twist of the nose",
         "static_margin": "Rigid static margin in calibres at the current Mach number",
+        "imu_p": "Rate gyro at imu_station: roll rate of the local cross-section",
+        "imu_q": "Rate gyro at imu_station: pitch rate of the local cross-section (rigid + bending slope rate)",
+        "imu_r": "Rate gyro at imu_station: yaw rate of the local cross-section (rigid + bending slope rate)",
+        "imu_ax": "Accelerometer at imu_station: specific force, body x",
+        "imu_ay": "Accelerometer at imu_station: specific force, body y (incl. elastic acceleration)",
+        "imu_az": "Accelerometer at imu_station: specific force, body z (incl. elastic acceleration)",
     }
     if name in texts:
         return texts[name]
     if name.startswith("aero_force_"):
-        return f"Aerodynamic force, body {name[-1]} (global model, strip increments)"
+        return f"Aerodynamic force, body {name[-1]} (global model, strip increments, fin control)"
     if name.startswith("aero_moment_"):
-        return f"Aerodynamic moment about the CG, body {name[-1]} (incl. fin roll damping)"
+        return f"Aerodynamic moment about the CG, body {name[-1]} (incl. fin roll damping and fin control)"
     base, index = name.rsplit("_", 1)
     kinds = {"zeta": "pitch-plane bending coordinate (nose deflection)",
              "zeta_dot": "rate of the pitch-plane bending coordinate",
