@@ -4,8 +4,9 @@ Usage::
 
     python build.py [--out build] [--skip-validate] [--only NAME]
 
-builds ``build/FlexibleVehicle.fmu``, ``build/ThrustAtmosphere.fmu`` and ``build/VehicleA.ssp``
-(the system of ``ssp/`` with both FMUs), prints what it built, and exits 1 with the problems
+builds ``build/FlexibleVehicle.fmu``, ``build/ThrustAtmosphere.fmu``, ``build/Autopilot.fmu``,
+``build/VehicleA.ssp`` and ``build/VehicleA_autopilot.ssp``
+(the systems of ``ssp/``: scenario A open loop, and closed loop with the autopilot), prints what it built, and exits 1 with the problems
 listed when a build or a validation fails. Files land in the output folder only when every
 FMU and SSP built and validated (a failed build leaves it as it was). :func:`build_fmus` does
 the same from Python (the tests build into a temporary folder with it).
@@ -142,6 +143,7 @@ FMU_DEFINITIONS: tuple[FmuDefinition, ...] = (
     FmuDefinition("FlexibleVehicle", "fmu/flexiblevehicle_fmu.py", "flexvehicle_flexiblevehicle"),
     FmuDefinition("ThrustAtmosphere", "fmu/thrustatmosphere_fmu.py",
                   "flexvehicle_thrustatmosphere"),
+    FmuDefinition("Autopilot", "fmu/autopilot_fmu.py", "flexvehicle_autopilot"),
 )
 
 @dataclasses.dataclass(frozen=True)

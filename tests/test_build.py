@@ -21,9 +21,10 @@ def run_build(*args, cwd=ROOT):
 
 
 # ----------------------------------------------------------------------------- definitions
-def test_definitions_list_both_fmus_with_unique_module_names():
+def test_definitions_list_the_fmus_with_unique_module_names():
     names = {d.name: d for d in build.FMU_DEFINITIONS}
-    assert set(names) == {"FlexibleVehicle", "ThrustAtmosphere"}
+    assert set(names) == {"FlexibleVehicle", "ThrustAtmosphere", "Autopilot"}
+    assert names["Autopilot"].script == "fmu/autopilot_fmu.py"
     assert names["FlexibleVehicle"].script == "fmu/flexiblevehicle_fmu.py"
     assert names["ThrustAtmosphere"].script == "fmu/thrustatmosphere_fmu.py"
     aliases = [d.package_alias for d in build.FMU_DEFINITIONS]

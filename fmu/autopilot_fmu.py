@@ -1,0 +1,202 @@
+"""Autopilot: FMI 2.0 co-simulation slave (pythonfmu 0.7.0) of the rate-damping autopilot.
+
+The discrete rate-damping loop of SPEC section 10 with its optional notch and its fin actuator.
+No control code here: the slave only maps FMI variables onto :mod:`flexvehicle.autopilot` (the
+copy bundled into the FMU as ``flexvehicle_autopilot``), the same module the monolithic
+closed-loop simulation and the linear analysis use.
+
+Variables
+---------
+parameters (fixed; applied in exit_initialization_mode)
+    ``rate_gain`` (s, 0.05: fin deflection per pitch or yaw rate), ``roll_gain`` (s, 0),
+    ``sample_period`` (s, 1e-3), ``notch_frequency`` (Hz, 0 = no notch), ``notch_zero_damping``
+    (0.02) and ``notch_pole_damping`` (0.5) (the notch's depth is their ratio, its width
+    2 notch_pole_damping notch_frequency), ``actuator_frequency`` (Hz, 30),
+    ``actuator_damping`` (0.7), ``fin_limit`` (rad, 20 deg), ``fin_rate_limit`` (rad/s, 300 deg/s).
+inputs
+    ``imu_p``, ``imu_q``, ``imu_r`` (rad/s): the rate gyro at the vehicle's IMU station.
+outputs
+    ``fin_pitch``, ``fin_yaw``, ``fin_roll`` (rad): the actuator positions, to connect to the
+    vehicle's fin inputs; ``fin_pitch_command``, ``fin_yaw_command``, ``fin_roll_command`` (rad):
+    the commands held since the last sample.
+
+Timing: the control law samples the inputs at ``t_k = k sample_period`` (the first sample at
+the start time) and holds its command until the next sample (zero-order hold); doStep(t, H)
+takes the samples due in [t, t + H) with the inputs set for t and integrates the actuator
+between them (exact for the linear actuator, RK4 with the limits). The outputs are the state at
+the end of the step: no direct feedthrough (the gyro set at t acts on the fin positions only
+after the step), so a loop with the vehicle has no algebraic part. With the communication step
+equal to the sample period a master that feeds the fin positions of t_k to the vehicle over
+[t_k, t_k + H] adds one sample of delay behind the actuator; the linear analysis
+(``flexvehicle ase``) contains the same delays.
+
+Errors (see :mod:`fmi_guard`): an invalid parameter (negative gain, non-positive period,
+actuator frequency, damping or limits, a notch at or above the Nyquist frequency) is logged
+with status error at exit_initialization_mode, naming it and its value, and every doStep then
+returns fmi2Discard; a NaN or infinite gyro input makes that doStep return fmi2Discard naming the
+input and value, the state unchanged. FMU state (get/set/serialize) holds the parameters and
+the whole autopilot state (notch, held commands, actuator, time to the next sample).
+"""
+
+from __future__ import annotations
+
+import math
+
+from pythonfmu import Fmi2Causality, Fmi2Variability, Real
+
+try:  # the renamed copies bundled in the FMU (build.py)
+    from flexvehicle_autopilot import __version__ as _PACKAGE_VERSION
+    from flexvehicle_autopilot import autopilot
+    from flexvehicle_autopilot.errors import InputError
+    from flexvehicle_autopilot_guard import GuardedSlave
+except ModuleNotFoundError as _error:  # run from the source tree (build.py, tests)
+    if _error.name not in ("flexvehicle_autopilot", "flexvehicle_autopilot_guard"):
+        raise
+    from fmi_guard import GuardedSlave
+    from flexvehicle import __version__ as _PACKAGE_VERSION
+    from flexvehicle import autopilot
+    from flexvehicle.errors import InputError
+
+_DEFAULTS = autopilot.AutopilotParameters()
+
+#: (FMU name, AutopilotParameters field, unit, description) of the parameters.
+PARAMETERS = (
+    ("rate_gain", "rate_gain_s", "s", "Pitch and yaw rate gain K: fin deflection per gyro rate (>= 0)"),
+    ("roll_gain", "roll_gain_s", "s", "Roll rate gain K_p: fin_roll = -K_p imu_p (>= 0)"),
+    ("sample_period", "sample_period_s", "s", "Sample period of the control law; commands held between samples"),
+    ("notch_frequency", "notch_frequency_hz", "Hz", "Notch centre frequency on the pitch and yaw rates; 0 = no notch"),
+    ("notch_zero_damping", "notch_zero_damping", "1", "Damping ratio of the notch zeros (depth = zero / pole damping)"),
+    ("notch_pole_damping", "notch_pole_damping", "1", "Damping ratio of the notch poles (width = 2 pole damping f_n)"),
+    ("actuator_frequency", "actuator_frequency_hz", "Hz", "Natural frequency of the second-order fin actuator"),
+    ("actuator_damping", "actuator_damping", "1", "Damping ratio of the fin actuator"),
+    ("fin_limit", "fin_limit_rad", "rad", "Fin deflection limit"),
+    ("fin_rate_limit", "fin_rate_limit_rad_s", "rad/s", "Fin rate limit"),
+)
+#: (name, description) of the inputs, in autopilot.INPUT_NAMES order.
+INPUTS = (
+    ("imu_p", "Rate gyro, roll rate at the IMU station"),
+    ("imu_q", "Rate gyro, pitch rate at the IMU station"),
+    ("imu_r", "Rate gyro, yaw rate at the IMU station"),
+)
+#: (name, description) of the outputs, in autopilot.OUTPUT_NAMES order.
+OUTPUTS = (
+    ("fin_pitch", "Pitch fin deflection (actuator position)"),
+    ("fin_yaw", "Yaw fin deflection (actuator position)"),
+    ("fin_roll", "Roll fin deflection (actuator position)"),
+    ("fin_pitch_command", "Pitch fin command held since the last sample"),
+    ("fin_yaw_command", "Yaw fin command held since the last sample"),
+    ("fin_roll_command", "Roll fin command held since the last sample"),
+)
+assert tuple(name for name, _ in INPUTS) == autopilot.INPUT_NAMES
+assert tuple(name for name, _ in OUTPUTS) == autopilot.OUTPUT_NAMES
+
+UNITS = {name: unit for name, _, unit, _ in PARAMETERS}
+UNITS.update({name: "rad/s" for name, _ in INPUTS})
+UNITS.update({name: "rad" for name, _ in OUTPUTS})
+
+#: No output depends directly on an input (the actuator and the held command are state).
+OUTPUT_DEPENDENCIES = {name: [] for name, _ in OUTPUTS}
+
+#: Scenario A: 10 s with 1 ms communication steps (the sample period).
+DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 10.0, "stepSize": 1.0e-3}
+
+_STATE_FORMAT = "Autopilot/1"
+_PARAMETER_NAMES = tuple(name for name, _, _, _ in PARAMETERS)
+
+
+def autopilot_parameters(values: dict) -> "autopilot.AutopilotParameters":
+    """AutopilotParameters of the FMU parameter values; ``InputError`` names a bad FMU parameter."""
+    kwargs = {}
+    for name, field, _, _ in PARAMETERS:
+        value = values[name]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
+            raise InputError(f"{name} = {value!r} must be a finite number")
+        kwargs[field] = float(value)
+    try:
+        return autopilot.AutopilotParameters(**kwargs)
+    except InputError as error:  # the message names the field: say the FMU name
+        message = str(error)
+        for name, field, _, _ in PARAMETERS:
+            message = message.replace(field, name)
+        raise InputError(message) from None
+
+
+class Autopilot(GuardedSlave):
+    """Discrete rate-damping autopilot with notch filter and second-order fin actuator."""
+
+    author = "flexvehicle developers"
+    description = ("Discrete rate-damping autopilot (SPEC section 10): gyro rates through an optional "
+                   "notch, gains, zero-order hold at the sample period, limited second-order fin actuator")
+    version = _PACKAGE_VERSION
+    license = "MIT"
+    STATE_FORMAT = _STATE_FORMAT
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        fixed = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed)
+        for name, field, _, text in PARAMETERS:
+            setattr(self, name, getattr(_DEFAULTS, field))
+            self.register_variable(Real(name, **fixed, setter=self.fixed_parameter_setter(name), description=text))
+        for name, text in INPUTS:
+            setattr(self, name, 0.0)
+            self.register_variable(Real(name, causality=Fmi2Causality.input, description=text))
+        for index, (name, text) in enumerate(OUTPUTS):
+            self.register_variable(Real(name, causality=Fmi2Causality.output,
+                                        getter=self._output_getter(index), description=text))
+        self._params = _DEFAULTS
+        self._state = autopilot.initial_state()
+        self._outputs = autopilot.outputs(self._state).tolist()
+
+    def _output_getter(self, index: int):
+        def getter():
+            return math.nan if self.problem is not None else self._outputs[index]
+        return getter
+
+    # ------------------------------------------------------------------ hooks
+    def _parameter_values(self) -> dict:
+        return {name: getattr(self, name) for name in _PARAMETER_NAMES}
+
+    def initialize(self) -> None:
+        self._params = autopilot_parameters(self._parameter_values())
+        self._state = autopilot.initial_state()
+
+    def refresh_outputs(self) -> None:
+        self._outputs = autopilot.outputs(self._state).tolist()
+
+    def advance(self, current_time_s: float, step_s: float) -> str | None:
+        gyro = [self.imu_p, self.imu_q, self.imu_r]
+        for (name, _), value in zip(INPUTS, gyro):
+            if isinstance(value, bool) or not math.isfinite(float(value)):
+                return f"doStep at t = {current_time_s!r} s rejected: input {name} = {value!r} is not finite"
+        try:
+            state, _ = autopilot.step(self._state, gyro, self._params, step_s)
+        except InputError as error:
+            return f"doStep at t = {current_time_s!r} s rejected: {error}"
+        if not all(map(math.isfinite, state.tolist())):
+            return (f"autopilot state became non-finite in the step from t = {current_time_s!r} s; "
+                    "the state stays at the start of the step")
+        self._state = state
+        self.time_s = current_time_s + step_s
+        self.refresh_outputs()
+        return None
+
+    def state_dict(self) -> dict:
+        return {"parameters": self._parameter_values(),
+                "applied": {field: getattr(self._params, field) for _, field, _, _ in PARAMETERS},
+                "state": self._state.tolist(),
+                "inputs": [self.imu_p, self.imu_q, self.imu_r]}
+
+    def load_state_dict(self, state: dict) -> None:
+        import numpy as np
+
+        parameters = {name: state["parameters"][name] for name in _PARAMETER_NAMES}
+        applied = autopilot.AutopilotParameters(**{field: float(state["applied"][field])
+                                                   for _, field, _, _ in PARAMETERS})
+        vector = np.array(state["state"], dtype=float)
+        if vector.shape != (autopilot.STATE_SIZE,):
+            raise ValueError(f"autopilot state of shape {vector.shape} does not fit ({autopilot.STATE_SIZE},)")
+        inputs = [float(value) for value in state["inputs"]]
+        for name, value in parameters.items():
+            setattr(self, name, value)
+        self._params, self._state = applied, vector
+        self.imu_p, self.imu_q, self.imu_r = inputs
