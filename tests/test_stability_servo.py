@@ -1,0 +1,215 @@
+"""Closed-loop aeroservoelastic analysis against SPEC section 10's reference figures and the co-simulation's delays."""
+
+import math
+
+import numpy as np
+import pytest
+
+from flexvehicle import autopilot as ap
+from flexvehicle.dynamics import ModelOptions, build_model
+from flexvehicle.errors import InputError
+from flexvehicle.stability import analysis_options, servo
+
+# SPEC section 10 (independent prototype; Mach 3.0, 1000 m, 90 kN, speed held, 3 + 3 bending modes,
+# 1 torsion mode, pitch loop, T = 1 ms, 30 Hz actuator). Values: (station, notch) -> (K without
+# delay, K with a one-sample delay). The figures are rounded to three digits (<= 0.45 %) and the
+# prototype differs in its finite-difference Jacobian; 1 % is the tolerance (6 modes or 400
+# elements move them by up to 4 %, so the tolerance still tests the loop, not the discretization).
+REFERENCE = {(1.0, 0.0): (0.124, 0.165), (5.2, 0.0): (1.15, 0.94), (1.0, 25.85): (0.354, 0.263)}
+REFERENCE_MODE1_HZ = (23.6, 22.6)
+
+
+@pytest.fixture(scope="module")
+def model90():
+    return build_model(None, None, analysis_options(ModelOptions(), 90.0e3))
+
+
+@pytest.fixture(scope="module")
+def plant90(model90):
+    return servo.vehicle_plant(model90, servo.reference_point(3.0, 1000.0, 90.0e3), 1.0)
+
+
+def kcrit(plant, station=1.0, notch=0.0, communication_step_s=0.0, delay=0, **changes):
+    params = ap.AutopilotParameters(notch_frequency_hz=notch, **changes)
+    return servo.critical_gain(servo.ServoLoop(plant.with_imu_station(station), params, "pitch",
+                                               communication_step_s, delay))
+
+
+@pytest.mark.parametrize("station, notch", list(REFERENCE))
+def test_critical_gain_against_the_reference_figures(plant90, station, notch):
+    without, with_delay = REFERENCE[(station, notch)]
+    assert kcrit(plant90, station, notch).rate_gain_s == pytest.approx(without, rel=0.01)
+    assert kcrit(plant90, station, notch, delay=1).rate_gain_s == pytest.approx(with_delay, rel=0.01)
+
+
+def test_bending_mode_1_goes_unstable_near_the_reference_frequencies(plant90):
+    for delay, frequency in zip((0, 1), REFERENCE_MODE1_HZ):
+        critical = kcrit(plant90, 1.0, delay=delay)
+        assert critical.mode == "bending 1"
+        assert critical.plane == "pitch"
+        # 0.05 Hz: the reference's rounding; well away from the in-vacuo 25.85 Hz.
+        assert critical.frequency_hz == pytest.approx(frequency, abs=0.06)
+
+
+def test_gyro_near_the_slope_node_raises_the_critical_gain_several_times(plant90):
+    near_node = kcrit(plant90, 5.2).rate_gain_s
+    forward = kcrit(plant90, 1.0).rate_gain_s
+    assert near_node > 5.0 * forward
+    # The mode-1 slope vanishes near 5.2 m (SPEC section 10).
+    _, slopes = plant90.modal.bending_at([5.0, 5.4])
+    assert slopes[0, 0] * slopes[0, 1] < 0.0
+
+
+def test_thrust_changes_the_critical_gain_by_under_half_a_percent():
+    model0 = build_model(None, None, analysis_options(ModelOptions(), 0.0))
+    plant0 = servo.vehicle_plant(model0, servo.reference_point(3.0, 1000.0, 0.0), 1.0)
+    model90 = build_model(None, None, analysis_options(ModelOptions(), 90.0e3), modal=model0.modal)
+    plant90 = servo.vehicle_plant(model90, servo.reference_point(3.0, 1000.0, 90.0e3), 1.0)
+    for station in (1.0, 5.2):
+        k0, k90 = kcrit(plant0, station).rate_gain_s, kcrit(plant90, station).rate_gain_s
+        assert k0 != k90  # the thrust terms are in the loop
+        assert abs(k0 / k90 - 1.0) < 0.005
+
+
+def emulate_cosimulation(plant, params, duration_s, internal_step_s=2.5e-4):
+    """The co-simulation's exchange with the linear vehicle: each component steps from t_n with the
+    inputs of t_n; the vehicle (RK4 inside its step) holds the fin positions the autopilot output at
+    t_n; the autopilot (flexvehicle.autopilot.step) reads the gyro of t_n. Returns zeta_1(t_n)."""
+    a, b, c = plant.a, plant.b, plant.c
+    z = np.zeros(a.shape[0])
+    z[plant.names.index("zeta_dot_1")] = 1e-3
+    state, fins = ap.initial_state(), np.zeros(3)
+    period = params.sample_period_s
+    substeps = round(period / internal_step_s)
+    h = period / substeps
+    history = []
+    for _ in range(round(duration_s / period)):
+        gyro = c @ z
+        state, outputs = ap.step(state, gyro, params, period)
+
+        def f(x):
+            return a @ x + b @ fins
+
+        for _ in range(substeps):
+            k1 = f(z)
+            k2 = f(z + 0.5 * h * k1)
+            k3 = f(z + 0.5 * h * k2)
+            k4 = f(z + h * k3)
+            z = z + h / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)
+        fins = outputs[:3]  # exchanged at t_{n+1}
+        history.append(z[plant.names.index("zeta_1")])
+    return np.abs(np.array(history))
+
+
+def test_the_default_loop_has_exactly_the_cosimulation_delays(plant90):
+    """Between the hold-model K_crit (0.1435) and the z^-1 one (0.165) the two models disagree on
+    the sign of the growth; the emulated co-simulation follows the hold model's growth rate."""
+    hold = kcrit(plant90, 1.0, communication_step_s=None).rate_gain_s
+    computational = kcrit(plant90, 1.0, delay=1).rate_gain_s
+    gain = 0.5 * (hold + computational)
+    params = ap.AutopilotParameters(rate_gain_s=gain)
+    predicted = {}
+    for name, (step, delay) in {"hold": (None, 0), "z^-1": (0.0, 1), "continuous": (0.0, 0)}.items():
+        loop = servo.ServoLoop(plant90, params, "pitch", step, delay)
+        predicted[name] = math.log(loop.spectral_radius(gain)) / params.sample_period_s
+    envelope = emulate_cosimulation(plant90, params, 3.0)
+    growth = math.log(envelope[2500:3000].max() / envelope[1000:1500].max()) / 1.5
+    assert predicted["hold"] > 0.2 and predicted["z^-1"] < -0.2
+    assert growth == pytest.approx(predicted["hold"], rel=0.02)
+
+
+def test_fine_fin_hold_tends_to_the_continuous_connection(plant90):
+    continuous = kcrit(plant90, 1.0).rate_gain_s
+    fine = kcrit(plant90, 1.0, communication_step_s=1e-3 / 64).rate_gain_s
+    coarse = kcrit(plant90, 1.0, communication_step_s=1e-3).rate_gain_s
+    assert fine == pytest.approx(continuous, rel=0.005)
+    assert coarse > 1.1 * continuous  # the hold of a whole sample: a half-sample of lag
+
+
+def test_critical_gain_agrees_with_the_mode_1_gain_margin(plant90):
+    params = ap.AutopilotParameters(rate_gain_s=0.05)
+    result = servo.analyse_loop(servo.ServoLoop(plant90, params, "pitch", None))
+    band = result.modes[0]
+    assert result.critical.mode == "bending 1"
+    assert 0.05 * 10 ** (band.gain_margin_db / 20.0) == pytest.approx(result.critical.rate_gain_s, rel=1e-5)
+    assert band.phase_crossover_hz == pytest.approx(result.critical.frequency_hz, abs=0.01)
+    assert result.closed_loop_stable
+    # The rigid rate loop at this gain does not reach |L| = 1: its margins are undefined.
+    assert result.rigid.phase_margin_deg is None and result.rigid.crossover_hz is None
+    # Beyond K_crit: unstable; below it: stable.
+    loop = servo.ServoLoop(plant90, params, "pitch", None)
+    assert loop.spectral_radius(0.7 * result.critical.rate_gain_s) < 1.0 < loop.spectral_radius(1.4 * result.critical.rate_gain_s)
+
+
+def test_loop_response_matches_the_closed_loop_characteristic(plant90):
+    """1 + L(z) vanishes at the closed-loop roots (pitch loop alone)."""
+    params = ap.AutopilotParameters(rate_gain_s=0.1)
+    loop = servo.ServoLoop(plant90, params, "pitch", None)
+    roots = np.linalg.eigvals(loop.closed_loop_matrix(0.1))
+    a, b, c = loop.open_loop(0.1)
+    root = roots[np.argmax(np.abs(roots))]
+    value = (c @ np.linalg.solve(root * np.eye(a.shape[0]) - a, b))[0, 0]
+    assert abs(1.0 - value) < 1e-6  # G = 1 there, i.e. 1 + L = 0
+
+
+def test_open_loop_roots_are_labelled(plant90):
+    loop = servo.ServoLoop(plant90, ap.AutopilotParameters(notch_frequency_hz=25.85), "pitch", None)
+    roots, labels = loop.open_loop_roots()
+    assert labels.count("bending 1") == 4  # pitch and yaw, conjugate pairs
+    assert labels.count("actuator") == 2 and labels.count("notch") == 2
+    assert labels.count("torsion 1") == 2
+    np.testing.assert_allclose(np.sort_complex(roots), np.sort_complex(np.linalg.eigvals(loop.closed_loop_matrix(0.0))),
+                               atol=1e-9)
+
+
+def test_gyro_matrix_is_the_vehicle_model_gyro(model90, plant90):
+    """The analysis's gyro equals flexvehicle.dynamics' imu_rates at the model's station."""
+    plant = servo.vehicle_plant(model90, plant90.point)  # the model's station (vehicle data, 2.5 m)
+    assert plant.imu_station_m == pytest.approx(model90.imu_station_m)
+    system = servo.SpeedHeldSystem(model90, plant90.point)
+    rng = np.random.default_rng(3)
+    z = rng.normal(size=system.size) * 1e-3 * system.scales
+    x = system.full_state(z)
+    np.testing.assert_allclose(plant.c @ z, model90.imu_rates(x), rtol=1e-12, atol=1e-15)
+
+
+def test_fin_input_matrix_is_the_fin_force_with_its_arm(model90, plant90):
+    point = plant90.point
+    names = plant90.names
+    force = point.dynamic_pressure_pa * model90.reference_area_m2 * 2.0  # qbar S CN_delta per rad
+    arm = model90.fin_arm_m
+    assert arm == pytest.approx(-4.327, abs=0.01)
+    b = plant90.b[:, 0]
+    assert b[names.index("q")] == pytest.approx(arm * force / model90.inertia_pitch_kg_m2, rel=1e-7)
+    assert b[names.index("q")] < 0.0  # positive fin_pitch: nose down
+    phi_fin = model90.modal.at_fin.phi
+    mass = model90.modal.bending_generalized_mass_kg
+    assert b[names.index("zeta_dot_1")] == pytest.approx(-force * phi_fin[0] / mass[0], rel=1e-7)
+
+
+def test_station_sweep_peaks_near_the_slope_node(plant90):
+    params = ap.AutopilotParameters(rate_gain_s=0.05)
+    stations = np.linspace(4.6, 5.6, 11)
+    sweep = servo.station_sweep(plant90, params, stations, communication_step_s=0.0)
+    peak = stations[np.nanargmax(sweep["mode1_gain_margin_db"])]
+    assert abs(peak - 5.2) <= 0.2
+    # The mode-1 gain margin falls as |phi_1'| grows: 20 log10 of the slope ratio, about.
+    assert np.all(np.isfinite(sweep["critical_rate_gain_s"]))
+
+
+def test_scenario_a_critical_gain_helper():
+    critical = servo.scenario_a_critical_gain(imu_station_m=1.0, communication_step_s=0.0)
+    assert critical.rate_gain_s == pytest.approx(0.124, rel=0.01)
+    assert critical.mode == "bending 1"
+
+
+def test_bad_arguments(plant90):
+    params = ap.AutopilotParameters()
+    with pytest.raises(InputError, match="imu_station_m"):
+        plant90.with_imu_station(12.0)
+    with pytest.raises(InputError, match="communication_step_s"):
+        servo.ServoLoop(plant90, params, "pitch", 3e-4)
+    with pytest.raises(InputError, match="loops"):
+        servo.ServoLoop(plant90, params, "yaw")
+    with pytest.raises(InputError, match="command_delay_samples"):
+        servo.ServoLoop(plant90, params, "pitch", None, -1)
