@@ -89,7 +89,7 @@ MIN_FREQUENCY_HZ = 0.02
 #: The rigid band ends at this fraction of the first bending frequency.
 RIGID_BAND_FRACTION = 0.5
 #: Continuation steps of the root following from K = 0.
-TRACK_STEPS = 120
+TRACK_STEPS = 60
 
 
 def reference_point(mach: float = 3.0, altitude_m: float = 1000.0, thrust_n: float = 0.0) -> OperatingPoint:
@@ -442,19 +442,31 @@ class ServoLoop:
         a0, inputs, gamma = self._pieces(rate_gain)
         return a0 + gamma[:, 1:] @ inputs[1:], gamma[:, :1], inputs[:1]
 
-    def loop_response(self, frequency_hz, rate_gain: float) -> np.ndarray:
-        """``L(exp(j 2 pi f T))`` of the broken pitch loop (negative feedback convention)."""
+    def _modal_open_loop(self, rate_gain: float):
+        """Poles and residues of the broken loop at ``rate_gain`` (cached for the last gain)."""
+        cached = getattr(self, "_modal_cache", None)
+        if cached is not None and cached[0] == rate_gain:
+            return cached[1]
         a, b, c = self.open_loop(rate_gain)
-        z = np.exp(1j * 2.0 * math.pi * np.atleast_1d(np.asarray(frequency_hz, dtype=float)) * self.params.sample_period_s)
         eigenvalues, vectors = np.linalg.eig(a)
         if np.linalg.cond(vectors) < 1e10:
-            left = (c @ vectors)[0]
-            right = np.linalg.solve(vectors, b)[:, 0]
-            residues = left * right
-            response = (residues[None, :] / (z[:, None] - eigenvalues[None, :])).sum(axis=1)
+            residues = (c @ vectors)[0] * np.linalg.solve(vectors, b)[:, 0]
+            result = ("modal", eigenvalues, residues)
         else:  # pragma: no cover - defective matrices
-            eye = np.eye(a.shape[0])
-            response = np.array([(c @ np.linalg.solve(zk * eye - a, b))[0, 0] for zk in z])
+            result = ("direct", a, (b, c))
+        self._modal_cache = (rate_gain, result)
+        return result
+
+    def loop_response(self, frequency_hz, rate_gain: float) -> np.ndarray:
+        """``L(exp(j 2 pi f T))`` of the broken pitch loop (negative feedback convention)."""
+        z = np.exp(1j * 2.0 * math.pi * np.atleast_1d(np.asarray(frequency_hz, dtype=float)) * self.params.sample_period_s)
+        kind, first, second = self._modal_open_loop(rate_gain)
+        if kind == "modal":
+            response = (second[None, :] / (z[:, None] - first[None, :])).sum(axis=1)
+        else:  # pragma: no cover
+            b, c = second
+            eye = np.eye(first.shape[0])
+            response = np.array([(c @ np.linalg.solve(zk * eye - first, b))[0, 0] for zk in z])
         return -response
 
     def spectral_radius(self, rate_gain: float) -> float:
@@ -765,8 +777,12 @@ class ServoAnalysis:
         return result
 
 
-def analyse_loop(loop: ServoLoop, n_frequencies: int = FREQUENCY_POINTS, with_critical: bool = True) -> ServoAnalysis:
-    """Margins, closed-loop roots and critical gain of a :class:`ServoLoop` at its rate gain."""
+def analyse_loop(loop: ServoLoop, n_frequencies: int = FREQUENCY_POINTS, with_critical: bool = True,
+                 with_roots: bool = True) -> ServoAnalysis:
+    """Margins, closed-loop roots and critical gain of a :class:`ServoLoop` at its rate gain.
+
+    ``with_roots=False`` skips the labelling of the closed-loop roots (their values are kept).
+    """
     params, plant = loop.params, loop.plant
     gain = params.rate_gain_s
     nyquist = 0.5 / params.sample_period_s
@@ -782,7 +798,11 @@ def analyse_loop(loop: ServoLoop, n_frequencies: int = FREQUENCY_POINTS, with_cr
         high = math.sqrt(f_i * mode_hz[i + 1]) if i + 1 < len(mode_hz) else nyquist
         modes.append(band_margins(loop, gain, frequencies, response, (min(low, nyquist), min(high, nyquist)),
                                   f"bending {i + 1}", "pitch", float(f_i)))
-    roots, labels = loop.track(gain)
+    if with_roots:
+        roots, labels = loop.track(gain)
+    else:
+        roots = np.linalg.eigvals(loop.closed_loop_matrix(gain))
+        labels = ["unlabelled"] * len(roots)
     stable = bool(np.max(np.abs(roots)) < 1.0)
     critical = critical_gain(loop) if with_critical else CriticalGain(math.nan, "not computed", None, math.nan, complex(math.nan))
     return ServoAnalysis(plant.point, params, plant.imu_station_m, loop.channels, loop.communication_step_s,
@@ -842,7 +862,7 @@ def station_sweep(plant: VehiclePlant, params: autopilot.AutopilotParameters, st
     for k, station in enumerate(stations):
         loop = ServoLoop(plant.with_imu_station(float(station)), params, loops, communication_step_s,
                          command_delay_samples)
-        result = analyse_loop(loop, n_frequencies=1500, with_critical=with_critical)
+        result = analyse_loop(loop, n_frequencies=1500, with_critical=with_critical, with_roots=False)
         band = result.modes[0] if result.modes else None
         if band is not None and band.gain_margin_db is not None:
             out["mode1_gain_margin_db"][k] = band.gain_margin_db

@@ -1,0 +1,263 @@
+"""``flexvehicle ase``: closed-loop aeroservoelastic stability of the rate-damping autopilot (SPEC section 10).
+
+At the speed-held operating point of the stability module (Mach, altitude, thrust) the loop of
+fin actuator, vehicle (fin inputs, gyro at the IMU station), notch and rate-damping law, sampled
+at the autopilot's period with the co-simulation's delays, broken at the pitch actuator input
+(:mod:`flexvehicle.stability.servo`). Prints the rigid loop's margins and crossover, each bending
+mode's frequency and margins ("undefined" where the loop does not cross), the critical rate gain
+with the mode that goes unstable, and the closed-loop eigenvalues; writes into the output folder
+(default ``results/ase``):
+
+- ``summary.json``: the object that ``--json`` prints,
+- ``loop_response.csv``, ``loop_bode.png``: the loop's frequency response (Bode chart),
+- ``closed_loop_eigenvalues.csv``: z-plane roots at the rate gain with their labels,
+- ``station_sweep.csv``, ``mode1_margin_vs_station.png``: mode-1 gain margin and the critical
+  gain against the gyro station, with the mode-1 slope shape (``--stations 0`` skips them).
+
+Progress goes to standard error; ``--json`` prints only JSON to standard output.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+COMMAND = "ase"
+HELP = "closed-loop aeroservoelasticity: rate-damping autopilot margins and critical gain (SPEC section 10)"
+ORDER = 45
+
+
+def register(parser) -> None:
+    """Add the arguments of ``flexvehicle ase``."""
+    parser.add_argument("--vehicle", metavar="FILE", help="vehicle JSON file (default: the embedded vehicle A)")
+    parser.add_argument("--mach", type=float, default=3.0, help="Mach number (default 3.0)")
+    parser.add_argument("--altitude", type=float, default=1000.0, metavar="M",
+                        help="altitude [m]: US 1976 density and speed of sound (default 1000)")
+    parser.add_argument("--thrust", type=float, default=0.0, metavar="N",
+                        help="thrust [N]; the axial-load terms are on only when it is > 0 (default 0)")
+    parser.add_argument("--imu-station", type=float, default=None, metavar="S",
+                        help="gyro station [m from the nose] (default: the vehicle data's, 2.5 m for vehicle A)")
+    parser.add_argument("--rate-gain", type=float, default=0.05, metavar="K",
+                        help="pitch and yaw rate gain K [s] = fin rad per rad/s (default 0.05)")
+    parser.add_argument("--roll-gain", type=float, default=0.0, metavar="K",
+                        help="roll rate gain [s], used with --loops all (default 0)")
+    parser.add_argument("--notch", type=float, default=0.0, metavar="HZ",
+                        help="notch frequency [Hz] on the pitch and yaw gyro signals (default 0: no notch)")
+    parser.add_argument("--notch-zero-damping", type=float, default=0.02, metavar="Z",
+                        help="notch numerator damping (default 0.02)")
+    parser.add_argument("--notch-pole-damping", type=float, default=0.5, metavar="Z",
+                        help="notch denominator damping (default 0.5; depth = zero / pole damping)")
+    parser.add_argument("--sample-period", type=float, default=1.0e-3, metavar="S",
+                        help="autopilot sample period T [s] (default 1e-3)")
+    parser.add_argument("--communication-step", type=float, default=None, metavar="S",
+                        help="step over which the vehicle holds the fin positions [s] (default: the sample "
+                             "period, as the co-simulation; 0 = continuous connection, no hold)")
+    parser.add_argument("--command-delay", type=int, default=0, metavar="N",
+                        help="extra whole samples of computational delay z^-N on the commands (default 0)")
+    parser.add_argument("--loops", default="pitch", choices=("pitch", "pitch-yaw", "all"),
+                        help="closed loops; the pitch loop is the one broken (default pitch)")
+    parser.add_argument("--modes", type=int, default=3, metavar="N", help="bending modes per plane (default 3)")
+    parser.add_argument("--torsion-modes", type=int, default=1, metavar="N", help="torsion modes (default 1)")
+    parser.add_argument("--stations", type=int, default=50, metavar="N",
+                        help="gyro stations of the station sweep along the body (default 50; 0 = none)")
+    parser.add_argument("--out", default="results/ase", metavar="DIR", help="output folder (default results/ase)")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON only")
+    parser.set_defaults(handler=run)
+
+
+def _check_arguments(args) -> None:
+    from ..errors import InputError
+
+    checks = [
+        ("--mach", math.isfinite(args.mach) and args.mach > 0.0, "must be > 0"),
+        ("--altitude", math.isfinite(args.altitude) and 0.0 <= args.altitude <= 86000.0, "must be within 0..86000 m"),
+        ("--thrust", math.isfinite(args.thrust) and args.thrust >= 0.0, "must be >= 0"),
+        ("--imu-station", args.imu_station is None or math.isfinite(args.imu_station), "must be a finite station"),
+        ("--rate-gain", math.isfinite(args.rate_gain) and args.rate_gain >= 0.0, "must be >= 0"),
+        ("--roll-gain", math.isfinite(args.roll_gain) and args.roll_gain >= 0.0, "must be >= 0"),
+        ("--notch", math.isfinite(args.notch) and args.notch >= 0.0, "must be >= 0 (0 = no notch)"),
+        ("--sample-period", math.isfinite(args.sample_period) and args.sample_period > 0.0, "must be > 0"),
+        ("--communication-step", args.communication_step is None
+         or (math.isfinite(args.communication_step) and args.communication_step >= 0.0), "must be >= 0"),
+        ("--command-delay", 0 <= args.command_delay <= 10, "must be within 0..10"),
+        ("--modes", 1 <= args.modes <= 6, "must be within 1..6"),
+        ("--torsion-modes", 0 <= args.torsion_modes <= 3, "must be within 0..3"),
+        ("--stations", 0 <= args.stations <= 1000, "must be within 0..1000"),
+    ]
+    for flag, ok, reason in checks:
+        if not ok:
+            value = getattr(args, flag[2:].replace("-", "_"))
+            raise InputError(f"{flag} = {value}: {reason}")
+
+
+def _fmt(value, unit: str, digits: str = ".3g") -> str:
+    if value is None or not math.isfinite(value):
+        return "undefined"
+    return f"{value:{digits}} {unit}"
+
+
+def format_report(analysis) -> str:
+    """The readable report of a :class:`~flexvehicle.stability.servo.ServoAnalysis`."""
+    point, params = analysis.point, analysis.params
+    hold = ("continuous fin connection" if analysis.communication_step_s == 0.0 else
+            f"vehicle holds the fin positions over {analysis.communication_step_s * 1e3:g} ms")
+    lines = [
+        f"Closed-loop aeroservoelasticity ({'+'.join(analysis.loops)} loop{'s' if len(analysis.loops) > 1 else ''} "
+        "closed; pitch loop broken at the actuator input)",
+        f"  Mach {point.mach:g}, altitude {point.altitude_m:g} m, qbar {point.dynamic_pressure_pa / 1e3:.1f} kPa, "
+        f"V {point.airspeed_m_s:.1f} m/s, thrust {point.thrust_n:g} N (speed held, gravity off)",
+        f"  gyro at {analysis.imu_station_m:g} m, rate gain K = {params.rate_gain_s:g} s, T = {params.sample_period_s * 1e3:g} ms, "
+        f"{hold}" + (f", command delay {analysis.command_delay_samples} sample(s)" if analysis.command_delay_samples else ""),
+        "  notch " + (f"{params.notch_frequency_hz:g} Hz (zero damping {params.notch_zero_damping:g}, pole damping "
+                      f"{params.notch_pole_damping:g}, depth {params.notch_depth:.3g})" if params.notch_on else "off")
+        + f"; actuator {params.actuator_frequency_hz:g} Hz, damping {params.actuator_damping:g}",
+        "",
+        f"  {'band':<12} {'plane':<6} {'frequency':>10} {'gain margin':>22} {'phase margin':>24}",
+    ]
+    rigid = analysis.rigid
+    gm = _fmt(rigid.gain_margin_db, "dB", ".2f")
+    if rigid.gain_margin_db is not None:
+        gm += f" @ {rigid.phase_crossover_hz:.2f} Hz"
+    pm = _fmt(rigid.phase_margin_deg, "deg", ".1f")
+    if rigid.phase_margin_deg is not None:
+        pm += f" @ {rigid.crossover_hz:.2f} Hz"
+    lines.append(f"  {'rigid':<12} {rigid.plane:<6} {'< ' + format(rigid.band_hz[1], '.1f') + ' Hz':>10} {gm:>22} {pm:>24}")
+    for band in analysis.modes:
+        gm = _fmt(band.gain_margin_db, "dB", ".2f")
+        if band.gain_margin_db is not None:
+            gm += f" @ {band.phase_crossover_hz:.2f} Hz"
+        pm = _fmt(band.phase_margin_deg, "deg", ".1f")
+        if band.phase_margin_deg is not None:
+            pm += f" @ {band.crossover_hz:.2f} Hz"
+        lines.append(f"  {band.name:<12} {band.plane:<6} {band.frequency_hz:>7.2f} Hz {gm:>22} {pm:>24}")
+    lines.append("  (undefined: the loop does not cross -180 deg / unity gain in that band)")
+    critical = analysis.critical
+    if math.isfinite(critical.rate_gain_s):
+        plane = f", {critical.plane}" if critical.plane else ""
+        lines.append(f"\n  critical rate gain K_crit = {critical.rate_gain_s:.4g} s: {critical.mode}{plane} leaves the unit "
+                     f"circle at {critical.frequency_hz:.2f} Hz")
+    else:
+        lines.append("\n  critical rate gain: stable up to K = 100 s")
+    lines.append(f"  closed loop at K = {params.rate_gain_s:g} s: {'stable' if analysis.closed_loop_stable else 'UNSTABLE'}")
+    lines.append("\n  closed-loop roots (largest |z| first; s = ln z / T):")
+    lines.append(f"  {'root of':<12} {'|z|':>9} {'frequency':>11} {'damping':>9}")
+    for row in analysis.closed_loop_table():
+        if row["modulus"] == 0.0:
+            continue
+        frequency = "" if row["frequency_hz"] is None else f"{row['frequency_hz']:.2f} Hz"
+        damping = "" if row["damping_ratio"] is None else f"{row['damping_ratio']:.4f}"
+        if row["z_imag"] < 0.0:
+            continue  # one of each conjugate pair
+        lines.append(f"  {row['label']:<12} {row['modulus']:>9.6f} {frequency:>11} {damping:>9}")
+    return "\n".join(lines)
+
+
+def _write_rows(path, columns, rows) -> None:
+    """CSV with ``name [unit]`` headers (:func:`flexvehicle.results.header_cell`) and text cells.
+
+    Numbers are written with ``repr`` (round trip), undefined values as empty cells.
+    """
+    import csv
+
+    from ..results import header_cell
+
+    with open(path, "w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow([header_cell(name, unit) for name, unit in columns])
+        for row in rows:
+            cells = []
+            for value in row:
+                if isinstance(value, str):
+                    cells.append(value)
+                elif value is None or not math.isfinite(float(value)):
+                    cells.append("")
+                else:
+                    cells.append(repr(float(value)))
+            writer.writerow(cells)
+
+
+def run(args) -> int:
+    """Handler of ``flexvehicle ase``; returns the exit code."""
+    import numpy as np
+
+    from .. import autopilot
+    from ..dynamics import ModelOptions, build_model
+    from ..output import atomic_output_dir
+    from ..plots.servo import plot_loop_bode, plot_station_sweep
+    from ..progress import ProgressBar
+    from ..results import write_csv
+    from ..stability import analysis_options
+    from ..stability import servo
+    from ..vehicle import load_vehicle, vehicle_a
+
+    _check_arguments(args)
+    params = autopilot.AutopilotParameters(
+        rate_gain_s=args.rate_gain, roll_gain_s=args.roll_gain, sample_period_s=args.sample_period,
+        notch_frequency_hz=args.notch, notch_zero_damping=args.notch_zero_damping,
+        notch_pole_damping=args.notch_pole_damping)
+    vehicle = load_vehicle(args.vehicle) if args.vehicle else vehicle_a()
+    point = servo.reference_point(args.mach, args.altitude, args.thrust)
+    options = analysis_options(ModelOptions(n_bending_modes=args.modes, n_torsion_modes=args.torsion_modes),
+                               args.thrust)
+    model = build_model(vehicle, None, options)
+    plant = servo.vehicle_plant(model, point, args.imu_station)
+    loop = servo.ServoLoop(plant, params, args.loops, args.communication_step, args.command_delay)
+    analysis = servo.analyse_loop(loop)
+    summary = analysis.to_dict()
+
+    sweep = None
+    if args.stations:
+        stations = np.linspace(0.0, float(vehicle.length_m), args.stations)
+        bar = ProgressBar(len(stations), "station sweep", enabled=True)
+        sweep = {"station_m": [], "mode1_gain_margin_db": [], "mode1_phase_margin_deg": [],
+                 "critical_rate_gain_s": [], "critical_mode": [], "mode1_slope_per_m": []}
+        for k, station in enumerate(stations):
+            part = servo.station_sweep(plant, params, [station], args.loops, args.communication_step,
+                                       args.command_delay)
+            for name in sweep:
+                sweep[name].extend(list(part[name]))
+            bar.update(k + 1)
+        bar.close()
+        sweep = {name: (values if name == "critical_mode" else np.array(values, dtype=float))
+                 for name, values in sweep.items()}
+        fine = np.linspace(0.0, float(vehicle.length_m), 401)
+        sweep["slope_station_m"] = fine
+        sweep["slope_fine_per_m"] = plant.modal.bending_at(fine)[1][0]
+
+    with atomic_output_dir(args.out) as folder:
+        (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+        response = analysis.loop_response
+        table = np.zeros(len(response), dtype=[(n, "f8") for n in ("frequency", "gain_db", "phase_deg", "real", "imag")])
+        table["frequency"] = analysis.frequencies_hz
+        table["gain_db"] = 20.0 * np.log10(np.maximum(np.abs(response), 1e-300))
+        table["phase_deg"] = np.degrees(np.angle(response))
+        table["real"], table["imag"] = response.real, response.imag
+        write_csv(folder / "loop_response.csv", table, {"frequency": "Hz", "gain_db": "dB", "phase_deg": "deg"})
+        plot_loop_bode(analysis, folder / "loop_bode.png")
+        rows = analysis.closed_loop_table()
+        _write_rows(folder / "closed_loop_eigenvalues.csv",
+                    [("root_of", None), ("z_real", None), ("z_imag", None), ("modulus", None),
+                     ("frequency", "Hz"), ("damping_ratio", None)],
+                    [(row["label"], row["z_real"], row["z_imag"], row["modulus"], row["frequency_hz"],
+                      row["damping_ratio"]) for row in rows])
+        if sweep is not None:
+            _write_rows(folder / "station_sweep.csv",
+                        [("imu_station", "m"), ("mode1_gain_margin_db", "dB"), ("mode1_phase_margin_deg", "deg"),
+                         ("critical_rate_gain", "s"), ("critical_mode", None), ("mode1_slope", "1/m")],
+                        list(zip(sweep["station_m"], sweep["mode1_gain_margin_db"], sweep["mode1_phase_margin_deg"],
+                                 sweep["critical_rate_gain_s"], sweep["critical_mode"], sweep["mode1_slope_per_m"])))
+            first = analysis.modes[0].frequency_hz if analysis.modes else None
+            plot_station_sweep(sweep, folder / "mode1_margin_vs_station.png", analysis.imu_station_m,
+                               params.rate_gain_s, float(vehicle.length_m), first)
+
+    if args.json:
+        json.dump(summary, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        print(format_report(analysis))
+        files = "summary.json, loop_response.csv, loop_bode.png, closed_loop_eigenvalues.csv"
+        if sweep is not None:
+            files += ", station_sweep.csv, mode1_margin_vs_station.png"
+        print(f"\n  written to {args.out}: {files}")
+    return 0

@@ -1,0 +1,119 @@
+"""Figures of the closed-loop aeroservoelastic analysis (SPEC section 10): the Bode chart of the
+loop broken at the pitch actuator input, and the mode-1 margin against the gyro station with the
+mode-1 slope shape."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import new_figure, save_figure
+
+
+def plot_loop_bode(analysis, path) -> None:
+    """Gain and phase of ``L`` (negative feedback convention) with the bands, modes and crossovers.
+
+    Parameters
+    ----------
+    analysis : flexvehicle.stability.servo.ServoAnalysis
+    path : path-like
+        PNG file.
+    """
+    f = np.asarray(analysis.frequencies_hz)
+    response = np.asarray(analysis.loop_response)
+    gain_db = 20.0 * np.log10(np.maximum(np.abs(response), 1e-300))
+    phase_deg = np.degrees(np.unwrap(np.angle(response)))
+    # Put the low-frequency phase in (-180, 180] so that -180 deg lines mean what they say.
+    phase_deg -= 360.0 * np.round(phase_deg[0] / 360.0)
+    fig, axes = new_figure(2, 1, width_in=8.0, height_in=7.0, sharex=True)
+    top, bottom = axes[0, 0], axes[1, 0]
+    top.semilogx(f, gain_db, color="C0", label=f"L, K = {analysis.params.rate_gain_s:g} s")
+    top.axhline(0.0, color="0.3", linewidth=0.8)
+    bottom.semilogx(f, phase_deg, color="C0")
+    for level in range(-1440, 1441, 360):
+        if phase_deg.min() - 30 <= level - 180 <= phase_deg.max() + 30:
+            bottom.axhline(level - 180, color="0.3", linewidth=0.8, linestyle=":")
+    for k, band in enumerate(analysis.modes):
+        color = f"C{k + 1}"
+        for ax in (top, bottom):
+            ax.axvline(band.frequency_hz, color=color, linewidth=0.8, linestyle="--",
+                       label=f"{band.name} ({band.plane}) {band.frequency_hz:.1f} Hz" if ax is top else None)
+        if band.gain_margin_db is not None:
+            top.plot([band.phase_crossover_hz], [-band.gain_margin_db], "v", color=color,
+                     label=f"GM {band.name}: {band.gain_margin_db:.1f} dB")
+    rigid = analysis.rigid
+    if rigid.crossover_hz is not None:
+        top.plot([rigid.crossover_hz], [0.0], "o", color="k",
+                 label=f"rigid crossover {rigid.crossover_hz:.2f} Hz, PM {rigid.phase_margin_deg:.0f} deg")
+    top.axvspan(f[0], rigid.band_hz[1], color="0.9", zorder=0, label="rigid band")
+    bottom.axvspan(f[0], rigid.band_hz[1], color="0.9", zorder=0)
+    critical = analysis.critical
+    title = (f"Loop at the pitch actuator input: Mach {analysis.point.mach:g}, qbar "
+             f"{analysis.point.dynamic_pressure_pa / 1e3:.0f} kPa, gyro at {analysis.imu_station_m:g} m"
+             + (f", notch {analysis.params.notch_frequency_hz:g} Hz" if analysis.params.notch_on else ""))
+    if math.isfinite(critical.rate_gain_s):
+        title += (f"\nK_crit = {critical.rate_gain_s:.4g} s ({critical.mode} at {critical.frequency_hz:.1f} Hz); "
+                  f"closed loop {'stable' if analysis.closed_loop_stable else 'UNSTABLE'} at K")
+    top.set_title(title, fontsize=10)
+    top.set_ylabel("|L| [dB]")
+    bottom.set_ylabel("phase of L [deg]")
+    bottom.set_xlabel("frequency [Hz] (up to the Nyquist frequency)")
+    top.legend(fontsize=7, loc="lower left")
+    save_figure(fig, path)
+
+
+def plot_station_sweep(sweep: dict, path, imu_station_m: float, rate_gain_s: float, length_m: float,
+                       mode1_frequency_hz: float | None = None) -> None:
+    """Mode-1 gain margin and critical gain against the gyro station, mode-1 slope overlaid.
+
+    Parameters
+    ----------
+    sweep : dict
+        :func:`flexvehicle.stability.servo.station_sweep` output.
+    path : path-like
+    imu_station_m : float
+        The analysed station (marked).
+    rate_gain_s : float
+    length_m : float
+        Body length (axis range).
+    mode1_frequency_hz : float, optional
+    """
+    s = np.asarray(sweep["station_m"])
+    fig, axes = new_figure(2, 1, width_in=8.0, height_in=7.0, sharex=True)
+    top, bottom = axes[0, 0], axes[1, 0]
+    top.plot(s, sweep["mode1_gain_margin_db"], "o-", color="C0", markersize=3,
+             label=f"mode-1 gain margin at K = {rate_gain_s:g} s")
+    top.axhline(0.0, color="0.3", linewidth=0.8)
+    top.set_ylabel("mode-1 gain margin [dB]")
+    slope_axis = top.twinx()
+    slope = np.asarray(sweep["mode1_slope_per_m"])
+    fine = sweep.get("slope_station_m")
+    if fine is not None:
+        slope_axis.plot(fine, sweep["slope_fine_per_m"], color="C3", linewidth=1.2, label="mode-1 slope phi_1'(s)")
+    else:
+        slope_axis.plot(s, slope, color="C3", linewidth=1.2, label="mode-1 slope phi_1'(s)")
+    slope_axis.axhline(0.0, color="C3", linewidth=0.5, linestyle=":")
+    slope_axis.set_ylabel("mode-1 slope phi_1' [1/m]", color="C3")
+    lines = top.get_legend_handles_labels()
+    more = slope_axis.get_legend_handles_labels()
+    top.legend(lines[0] + more[0], lines[1] + more[1], fontsize=8, loc="upper left")
+    title = "Gyro station: mode-1 margin and critical rate gain"
+    if mode1_frequency_hz:
+        title += f" (mode 1 at {mode1_frequency_hz:.1f} Hz)"
+    top.set_title(title, fontsize=10)
+    gains = np.asarray(sweep["critical_rate_gain_s"], dtype=float)
+    modes = list(sweep["critical_mode"])
+    kinds = sorted(set(modes))
+    for k, kind in enumerate(kinds):
+        mask = np.array([m == kind for m in modes])
+        bottom.semilogy(s[mask], gains[mask], "o", markersize=4, color=f"C{k}", label=f"K_crit: {kind}")
+    bottom.semilogy(s, gains, color="0.5", linewidth=0.8)
+    bottom.axhline(rate_gain_s, color="k", linestyle="--", linewidth=0.8, label=f"K = {rate_gain_s:g} s")
+    bottom.set_ylabel("critical rate gain K_crit [s]")
+    bottom.set_xlabel("gyro station s_imu [m from the nose]")
+    bottom.legend(fontsize=8)
+    for ax in (top, bottom):
+        ax.axvline(imu_station_m, color="0.4", linestyle=":", linewidth=1.0)
+    bottom.set_xlim(0.0, length_m)
+    save_figure(fig, path)
