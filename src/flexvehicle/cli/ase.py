@@ -212,12 +212,15 @@ def run(args) -> int:
         bar = ProgressBar(len(stations), "station sweep", enabled=True)
         sweep = {"station_m": [], "mode1_gain_margin_db": [], "mode1_phase_margin_deg": [],
                  "critical_rate_gain_s": [], "critical_mode": [], "mode1_slope_per_m": []}
-        for k, station in enumerate(stations):
-            part = servo.station_sweep(plant, params, [station], args.loops, args.communication_step,
+        chunks = np.array_split(stations, min(10, len(stations)))
+        done = 0
+        for chunk in chunks:
+            part = servo.station_sweep(plant, params, chunk, args.loops, args.communication_step,
                                        args.command_delay)
             for name in sweep:
                 sweep[name].extend(list(part[name]))
-            bar.update(k + 1)
+            done += len(chunk)
+            bar.update(done)
         bar.close()
         sweep = {name: (values if name == "critical_mode" else np.array(values, dtype=float))
                  for name, values in sweep.items()}

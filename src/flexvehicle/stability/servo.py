@@ -81,7 +81,7 @@ LOOPS = {"pitch": ("pitch",), "pitch-yaw": ("pitch", "yaw"), "all": ("pitch", "y
 FIN_STEP_RAD = 1.0e-4
 #: Scan of the critical gain [s]: start, geometric ratio, end.
 GAIN_SCAN_START_S = 1.0e-4
-GAIN_SCAN_RATIO = 1.08
+GAIN_SCAN_RATIO = 1.2
 GAIN_SCAN_END_S = 100.0
 #: Frequency points of the loop response (log-spaced from MIN_FREQUENCY_HZ to Nyquist).
 FREQUENCY_POINTS = 4000
@@ -402,6 +402,14 @@ class ServoLoop:
         nd = m * self.command_delay_samples
         self.size = na + nv + nc + nd
         self.state_kinds = ["actuator"] * na + ["vehicle"] * nv + ["notch"] * nc + ["delay"] * nd
+
+    def with_imu_station(self, station_m: float) -> "ServoLoop":
+        """The same loop with the gyro at another station (the discretization is reused)."""
+        new = copy.copy(self)
+        new.plant = self.plant.with_imu_station(station_m)
+        new._cy = np.hstack([np.zeros((3, self._na)), new.plant.c])
+        new._modal_cache = None
+        return new
 
     # -- matrices ----------------------------------------------------------------------------
     def _law(self, rate_gain: float):
@@ -859,9 +867,9 @@ def station_sweep(plant: VehiclePlant, params: autopilot.AutopilotParameters, st
     out = {"station_m": stations, "mode1_gain_margin_db": np.full(len(stations), np.nan),
            "mode1_phase_margin_deg": np.full(len(stations), np.nan),
            "critical_rate_gain_s": np.full(len(stations), np.nan), "critical_mode": []}
+    base = ServoLoop(plant, params, loops, communication_step_s, command_delay_samples)
     for k, station in enumerate(stations):
-        loop = ServoLoop(plant.with_imu_station(float(station)), params, loops, communication_step_s,
-                         command_delay_samples)
+        loop = base.with_imu_station(float(station))
         result = analyse_loop(loop, n_frequencies=1500, with_critical=with_critical, with_roots=False)
         band = result.modes[0] if result.modes else None
         if band is not None and band.gain_margin_db is not None:
