@@ -213,3 +213,25 @@ def test_bad_arguments(plant90):
         servo.ServoLoop(plant90, params, "yaw")
     with pytest.raises(InputError, match="command_delay_samples"):
         servo.ServoLoop(plant90, params, "pitch", None, -1)
+
+
+def rigid_dampings(loop, gain):
+    roots, labels = loop.track(gain, steps=40)
+    s = np.log(roots[[label == "rigid" for label in labels]]) / loop.params.sample_period_s
+    return [-x.real / abs(x) for x in sorted(s[s.imag > 0.01], key=abs)]
+
+
+def test_short_period_damping_gains_against_the_reference(plant90):
+    """SPEC section 10: short-period damping 0.5 needs K of about 0.085 s (pitch loop) to 0.103 s
+    (both loops). The pitch-yaw cross-derivatives make two rigid oscillatory modes (1.5 and
+    2.5 Hz); with the pitch loop the first reaches 0.5 at 0.085 s, with both loops both do at 0.103 s."""
+    from scipy.optimize import brentq
+
+    params = ap.AutopilotParameters()
+    pitch = servo.ServoLoop(plant90, params, "pitch", 0.0)
+    both = servo.ServoLoop(plant90, params, "pitch-yaw", 0.0)
+    assert len(rigid_dampings(pitch, 0.0)) == 2
+    k_pitch = brentq(lambda k: max(rigid_dampings(pitch, k)) - 0.5, 0.05, 0.12, xtol=1e-5)
+    k_both = brentq(lambda k: min(rigid_dampings(both, k)) - 0.5, 0.05, 0.14, xtol=1e-5)
+    assert k_pitch == pytest.approx(0.085, abs=0.001)
+    assert k_both == pytest.approx(0.103, abs=0.001)

@@ -518,24 +518,28 @@ class ServoLoop:
         labels : list of str
         """
         roots, labels = self.open_loop_roots()
+        codes = np.unique(labels, return_inverse=True)[1]
+        different = codes[:, None] != codes[None, :]
         gains = np.linspace(0.0, float(rate_gain), int(steps) + 1)
         for k0, k1 in zip(gains[:-1], gains[1:]):
-            roots = self._continue(k0, k1, roots, depth=0)
+            roots = self._continue(k0, k1, roots, different, depth=0)
         return roots, labels
 
-    def _continue(self, k0: float, k1: float, roots: np.ndarray, depth: int) -> np.ndarray:
+    def _continue(self, k0: float, k1: float, roots: np.ndarray, different: np.ndarray, depth: int) -> np.ndarray:
+        """Roots at ``k1`` in the order of ``roots`` (at ``k0``), halving the step where a root could
+        be confused with one of another label (roots of the same label may swap harmlessly)."""
         new = np.linalg.eigvals(self.closed_loop_matrix(k1))
         order = _match(roots, new)
         matched = new[order]
         moved = np.abs(matched - roots)
-        distances = np.abs(roots[:, None] - new[None, :])
-        distances[np.arange(len(roots)), order] = np.inf
+        distances = np.abs(roots[:, None] - matched[None, :])
+        distances[~different] = np.inf
         second = distances.min(axis=1)
         ambiguous = np.any((moved > 0.3 * second) & (moved > 1e-9))
         if ambiguous and depth < 8:
             middle = 0.5 * (k0 + k1)
-            roots = self._continue(k0, middle, roots, depth + 1)
-            return self._continue(middle, k1, roots, depth + 1)
+            roots = self._continue(k0, middle, roots, different, depth + 1)
+            return self._continue(middle, k1, roots, different, depth + 1)
         return matched
 
 
