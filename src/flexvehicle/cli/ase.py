@@ -104,7 +104,7 @@ def format_report(analysis) -> str:
             f"vehicle holds the fin positions over {analysis.communication_step_s * 1e3:g} ms")
     lines = [
         f"Closed-loop aeroservoelasticity ({'+'.join(analysis.loops)} loop{'s' if len(analysis.loops) > 1 else ''} "
-        "closed; pitch loop broken at the actuator input)",
+        "closed; margins of the pitch loop broken at its actuator input)",
         f"  Mach {point.mach:g}, altitude {point.altitude_m:g} m, qbar {point.dynamic_pressure_pa / 1e3:.1f} kPa, "
         f"V {point.airspeed_m_s:.1f} m/s, thrust {point.thrust_n:g} N (speed held, gravity off)",
         f"  gyro at {analysis.imu_station_m:g} m, rate gain K = {params.rate_gain_s:g} s, T = {params.sample_period_s * 1e3:g} ms, "

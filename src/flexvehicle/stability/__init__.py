@@ -12,6 +12,8 @@
 - :mod:`~flexvehicle.stability.table9` -- the paper's Table 9 comparison;
 - :mod:`~flexvehicle.stability.analytic` -- the analytic reference cases (point-lift beam,
   Beal's follower-force flutter).
+- :mod:`~flexvehicle.stability.servo` -- the closed autopilot loop (SPEC section 10): fin inputs
+  and gyro, sampled loop with the co-simulation's delays, margins, critical rate gain.
 
 Every method works at a straight-flight :class:`OperatingPoint` with gravity off and the axial-load
 terms only when a thrust is given (:func:`analysis_options`).
