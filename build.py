@@ -171,10 +171,15 @@ class SspDefinition:
         return [component.get("source") for component in root.iter(f"{namespace}Component")]
 
 
-#: The SSP archives of the project: scenario A (SPEC sections 6 and 8).
+#: The SSP archives of the project: scenario A (SPEC sections 6 and 8), open and closed loop
+#: (SPEC section 10).
 SSP_DEFINITIONS: tuple[SspDefinition, ...] = (
     SspDefinition("VehicleA", "ssp/SystemStructure.ssd",
                   ("ssp/VehicleA_elastic.ssv", "ssp/VehicleA_rigid.ssv")),
+    SspDefinition("VehicleA_autopilot", "ssp/VehicleA_autopilot.ssd",
+                  ("ssp/VehicleA_elastic.ssv", "ssp/Imu_slope_node.ssv", "ssp/Imu_forward.ssv",
+                   "ssp/Autopilot_nominal.ssv", "ssp/Autopilot_high_gain.ssv",
+                   "ssp/Autopilot_high_gain_notch.ssv")),
 )
 
 #: Units that may appear in ``UNITS``: exponents of the SI base units (FMI 2.0 BaseUnit).

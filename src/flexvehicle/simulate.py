@@ -13,6 +13,16 @@ outputs. Two ways to feed the environment:
 
 The run stops with the reason when ``|alpha|`` or ``|beta|`` exceeds the scenario's limit
 (10 deg by default, SPEC section 6) or the state becomes non-finite.
+
+Closed loop (SPEC section 10): ``simulate(..., autopilot=AutopilotParameters(...))`` flies the
+vehicle with the discrete autopilot of :mod:`flexvehicle.autopilot`, in input-hold mode (the hold
+defaults to the sample period), exchanging exactly as the co-simulation master does with the
+Autopilot FMU (neither has direct feedthrough): at ``t_n`` the vehicle receives the actuator
+positions the autopilot has at ``t_n`` and holds them over ``[t_n, t_n + H]``, and the autopilot
+receives the gyro rates of the vehicle's state at ``t_n`` (``imu_p, imu_q, imu_r`` at the model's
+``imu_station_m``) and advances over the same step. The table gains the columns ``fin_pitch``,
+``fin_yaw``, ``fin_roll`` (the positions the vehicle holds from ``t``) and
+``fin_pitch_command`` etc. (the autopilot's held commands).
 """
 
 from __future__ import annotations
@@ -27,6 +37,7 @@ import numpy as np
 
 from . import aero as aero_module
 from . import atmosphere
+from . import autopilot as autopilot_module
 from . import vehicle as vehicle_module
 from .constants import RAD_PER_DEG, rad_to_deg
 from .dynamics import FlexibleVehicleModel, FlightInputs, InitialConditions, ModelOptions, build_model, output_unit
@@ -338,6 +349,7 @@ def simulate(
     label: str | None = None,
     model: FlexibleVehicleModel | None = None,
     progress=None,
+    autopilot: "autopilot_module.AutopilotParameters | None" = None,
 ) -> SimulationRun:
     """Simulate a scenario with fixed-step RK4.
 
@@ -363,6 +375,9 @@ def simulate(
         A prebuilt model of the scenario (skips the modal analysis).
     progress : ProgressBar, optional
         Updated with the simulated time.
+    autopilot : flexvehicle.autopilot.AutopilotParameters, optional
+        Close the loop with this autopilot (module docstring); ``input_hold_s`` defaults to its
+        sample period.
 
     Returns
     -------
@@ -380,6 +395,17 @@ def simulate(
     start_air = atmosphere.us1976_scalar(scenario.initial.altitude_m, scenario.temperature_offset_k)
     state = model.initial_state(scenario.initial, start_air.speed_of_sound, scenario.wind_ned_m_s)
     limit_rad = scenario.alpha_limit_deg * RAD_PER_DEG
+    if autopilot is not None:
+        autopilot = autopilot.validated()
+        autopilot_state = autopilot_module.initial_state()
+        if input_hold_s is None:
+            input_hold_s = autopilot.sample_period_s
+
+    def with_fins(inputs):
+        if autopilot is None:
+            return inputs
+        pitch, yaw, roll = autopilot_module.outputs(autopilot_state)[:3].tolist()
+        return inputs._replace(fin_pitch_rad=pitch, fin_yaw_rad=yaw, fin_roll_rad=roll)
 
     if input_hold_s is None:
         interval_s, substeps = step_s, 1
@@ -407,11 +433,14 @@ def simulate(
         row["motor_on"] = float(inputs.motor_on)
         row["air_density"] = inputs.air_density_kg_m3
         row["speed_of_sound"] = inputs.speed_of_sound_m_s
+        if autopilot is not None:
+            for name, value in zip(autopilot_module.OUTPUT_NAMES, autopilot_module.outputs(autopilot_state).tolist()):
+                row[name] = value
         rows.append(row)
         return row
 
     t = 0.0
-    record(t, state, inputs_at(t, -state[2]))
+    record(t, state, with_fins(inputs_at(t, -state[2])))
     diverged, reason = False, f"reached the end time {stop_s:g} s"
     wind_only = FlightInputs(0.0, False, 1.0, 1.0, *scenario.wind_ned_m_s)
     for n in range(1, n_intervals + 1):
@@ -420,7 +449,10 @@ def simulate(
             if input_hold_s is None:
                 state = renormalize_quaternion(rk4_step(staged_rhs, t_start, state, t_next - t_start))
             else:
-                held = inputs_at(t_start, -state[2])
+                held = with_fins(inputs_at(t_start, -state[2]))
+                if autopilot is not None:
+                    autopilot_state, _ = autopilot_module.step(autopilot_state, model.imu_rates(state), autopilot,
+                                                               t_next - t_start)
                 sub_h = (t_next - t_start) / substeps
                 for k in range(substeps):
                     state = model.step(t_start + k * sub_h, state, sub_h, held)
@@ -439,10 +471,10 @@ def simulate(
             diverged = True
             reason = (f"|{which}| = {abs(rad_to_deg(value)):.3f} deg exceeded the limit "
                       f"{scenario.alpha_limit_deg:g} deg at t = {t:.6g} s")
-            record(t, state, inputs_at(t, -state[2]))
+            record(t, state, with_fins(inputs_at(t, -state[2])))
             break
         if n % record_every == 0 or n == n_intervals:
-            record(t, state, inputs_at(t, -state[2]))
+            record(t, state, with_fins(inputs_at(t, -state[2])))
         if progress is not None and n % 200 == 0:
             progress.update(t)
     if progress is not None:
@@ -450,10 +482,13 @@ def simulate(
 
     names = ["time"] + [name for name in rows[0] if name != "time"]
     table = np.array([tuple(row[name] for name in names) for row in rows], dtype=[(name, "f8") for name in names])
-    units = {name: _EXTRA_COLUMNS.get(name) or output_unit(name) for name in names}
+    units = {name: _EXTRA_COLUMNS.get(name) or ("rad" if name in autopilot_module.OUTPUT_NAMES else output_unit(name))
+             for name in names}
     settings = {
         "step_s": step_s, "output_interval_s": record_every * interval_s,
         "input_hold_s": input_hold_s, "stop_s": stop_s,
         "options": asdict(model.options), "scenario": scenario.name,
     }
+    if autopilot is not None:
+        settings["autopilot"] = asdict(autopilot)
     return SimulationRun(label, table, units, diverged, t, reason, settings)
