@@ -10,8 +10,14 @@ dynamic pressure then, and the maxima of alpha, beta, q and r. ``--json`` prints
 --json`` instead.
 
 Runs: the runs the system names (the SSD's ``org.flexvehicle.runs`` annotation, see
-:mod:`flexcosim.ssp`) -- ``--rigid``, ``--elastic`` or ``--both`` (default: all of them) --, or
-the system's own bindings when it names none.
+:mod:`flexcosim.ssp`) -- ``--rigid``, ``--elastic``, ``--both`` (default: all of them) or
+``--run NAME`` (repeatable, any run name) --, or the system's own bindings when it names none.
+
+Closed loop (``build/VehicleA_autopilot.ssp``, SPEC section 10): when the recorded runs carry the
+fin positions (``fin_pitch``) and bending coordinates, the summary also says per run whether a
+bending mode grew (:func:`flexvehicle.closed_loop.bending_growth`; ``--json``: the field
+``bending_growth`` of each run), and the plots add ``closed_loop_<run>.png`` (fin deflections,
+gyro rates, first bending coordinates) and ``bending_envelope.png``.
 
 Errors: bad input (a missing system, an SSP that does not validate, an unknown variable, a unit
 mismatch, a bad ``--param``) prints one line ``flexcosim run: error: ...`` and exits with 2;
@@ -54,6 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="the elastic run only")
     which.add_argument("--both", dest="runs", action="store_const", const=None,
                        help="every run the system names: rigid and elastic (default)")
+    which.add_argument("--run", dest="runs", action="append", metavar="NAME",
+                       help="a run the system names, e.g. forward_gyro (repeatable)")
     run.add_argument("--step", type=float, default=None, metavar="S",
                      help="communication step [s] (default: the system's, 1e-3)")
     run.add_argument("--stop", type=float, default=None, metavar="S",
@@ -149,6 +157,15 @@ def run_command(args) -> int:
             summaries = {label: r.summary() for label, r in results.items()} if flight else {
                 label: {"t_end": r.t_end_s, "reason": r.reason, "stopped_early": r.diverged}
                 for label, r in results.items()}
+            closed_loop = all("fin_pitch" in (r.table.dtype.names or ()) for r in results.values())
+            if closed_loop:
+                from flexvehicle.closed_loop import bending_growth
+                from flexvehicle.plots.closed_loop import plot_closed_loop
+
+                for label, r in results.items():
+                    summaries[label]["bending_growth"] = bending_growth(r.table)
+                plot_closed_loop({label: r.table for label, r in results.items()}, staging,
+                                 title=f"{system.name} (co-simulation): ")
             if flight:
                 from flexvehicle.plots.flight import plot_flight_comparison
 
@@ -164,6 +181,10 @@ def run_command(args) -> int:
               f"{first.settings['step_s']:g} s, {first.settings['stop_s']:g} s")
         if flight:
             print(format_summary(summaries))
+        if closed_loop:
+            from flexvehicle.closed_loop import format_growth
+
+            print(format_growth({label: summary["bending_growth"] for label, summary in summaries.items()}))
         else:
             for label, summary in summaries.items():
                 print(f"{label}: {summary['reason']}")
