@@ -6,9 +6,9 @@ Usage::
 
 builds ``build/FlexibleVehicle.fmu``, ``build/ThrustAtmosphere.fmu``, ``build/Autopilot.fmu``,
 ``build/VehicleA.ssp`` and ``build/VehicleA_autopilot.ssp``
-(the systems of ``ssp/``: scenario A open loop, and closed loop with the autopilot), prints what it built, and exits 1 with the problems
-listed when a build or a validation fails. Files land in the output folder only when every
-FMU and SSP built and validated (a failed build leaves it as it was). :func:`build_fmus` does
+(the systems of ``ssp/``: scenario A open loop, and closed loop with the autopilot), prints
+what it built, and exits 1 with the problems listed when a build or a validation fails. Files
+land in the output folder only when every FMU and SSP built and validated (a failed build leaves it as it was). :func:`build_fmus` does
 the same from Python (the tests build into a temporary folder with it).
 
 Design
@@ -177,7 +177,7 @@ SSP_DEFINITIONS: tuple[SspDefinition, ...] = (
     SspDefinition("VehicleA", "ssp/SystemStructure.ssd",
                   ("ssp/VehicleA_elastic.ssv", "ssp/VehicleA_rigid.ssv")),
     SspDefinition("VehicleA_autopilot", "ssp/VehicleA_autopilot.ssd",
-                  ("ssp/VehicleA_elastic.ssv", "ssp/Imu_slope_node.ssv", "ssp/Imu_forward.ssv",
+                  ("ssp/VehicleA_imu_slope_node.ssv", "ssp/VehicleA_imu_forward.ssv",
                    "ssp/Autopilot_nominal.ssv", "ssp/Autopilot_high_gain.ssv",
                    "ssp/Autopilot_high_gain_notch.ssv")),
 )
