@@ -133,8 +133,8 @@ def format_growth(results: dict[str, dict]) -> str:
             if growth["initial"] is None:
                 continue
             rate = "" if growth["growth_rate"] is None else f", {growth['growth_rate']:+.2f} 1/s"
-            parts.append(f"{name} {growth['initial']:.2e} -> peak {growth['peak']:.2e} -> "
-                         f"{growth['final']:.2e} m{rate}")
+            parts.append(f"{name}: first window {growth['initial']:.2e} m, later max {growth['peak']:.2e} m, "
+                         f"last {growth['final']:.2e} m{rate}")
         verdict = ("bending GREW: " + ", ".join(result["grew"])) if result["any_grew"] else "no bending mode grew"
         lines.append(f"{label}: {verdict}")
         lines.extend(f"    {part}" for part in parts)

@@ -1,0 +1,195 @@
+"""build/VehicleA_autopilot.ssp: the closed loop of vehicle, atmosphere and autopilot (SPEC section 10).
+
+Three FMUs co-simulated by flexcosim (in subprocesses, tests/fmu_support.py): the system and its
+named runs, Gauss-Seidel against the monolithic closed-loop simulation, libcosim against
+flexcosim's Jacobi algorithm, and the nonlinear check of the linear critical gain (0.7 K_crit
+decays, 1.4 K_crit grows, envelope of zeta_1 over successive windows).
+"""
+
+import math
+import textwrap
+
+import numpy as np
+import pytest
+
+from flexvehicle import autopilot
+from flexvehicle.closed_loop import oscillation_envelope
+from flexvehicle.dynamics import ModelOptions
+from flexvehicle.simulate import scenario_a, simulate
+from fmu_support import run_snippet
+
+
+def snippet(code: str, **args):
+    return run_snippet(textwrap.dedent(code), args, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def ssp(fmu_provider):
+    return fmu_provider.ssp_path("VehicleA_autopilot")
+
+
+def test_the_closed_loop_system_and_its_runs(ssp):
+    from flexcosim.ssp import read_system
+
+    with read_system(ssp) as system:
+        assert list(system.components) == ["FlexibleVehicle", "ThrustAtmosphere", "Autopilot"]
+        links = {(c.source_component, c.source_variable, c.target_component, c.target_variable)
+                 for c in system.connections}
+        assert len(links) == 11
+        for name in ("imu_p", "imu_q", "imu_r"):
+            assert ("FlexibleVehicle", name, "Autopilot", name) in links
+        for name in ("fin_pitch", "fin_yaw", "fin_roll"):
+            assert ("Autopilot", name, "FlexibleVehicle", name) in links
+        assert list(system.runs) == ["nominal", "forward_gyro", "forward_gyro_notch"]
+        expected = {None: (5.2, 0.1, 0.0), "nominal": (5.2, 0.1, 0.0), "forward_gyro": (1.0, 0.2, 0.0),
+                    "forward_gyro_notch": (1.0, 0.2, 25.85)}
+        for run, (station, gain, notch) in expected.items():
+            parameters = system.parameters(run)
+            vehicle, pilot = parameters["FlexibleVehicle"], parameters["Autopilot"]
+            assert (vehicle["imu_station"], pilot["rate_gain"], pilot["notch_frequency"]) == (station, gain, notch)
+            assert vehicle["elastic"] is True and vehicle["alpha0"] == pytest.approx(math.radians(1.0))
+            assert pilot["sample_period"] == 1e-3 and pilot["actuator_frequency"] == 30.0
+        assert system.step_s == 1e-3 and system.stop_time_s == 10.0
+
+
+RUN = """
+    from flexcosim.ssp import read_system
+    from flexcosim.runner import run_system
+    results = {}
+    with read_system(ARGS["ssp"]) as system:
+        for label, (run, algorithm, overrides) in ARGS["cases"].items():
+            result = run_system(system, run, stop_s=ARGS["stop"], step_s=1e-3, algorithm=algorithm,
+                                output_interval_s=ARGS["interval"], overrides=overrides,
+                                record=ARGS["record"])
+            results[label] = {"reason": result.reason, "retries": len(result.retries),
+                              **{n: result.table[n].tolist() for n in result.table.dtype.names}}
+    emit(results)
+"""
+
+RECORD = ["FlexibleVehicle." + n for n in ("alpha", "beta", "q", "r", "zeta_1", "eta_1", "imu_q", "altitude")] + \
+    ["Autopilot." + n for n in ("fin_pitch", "fin_yaw", "fin_roll", "fin_pitch_command")]
+
+
+def test_gauss_seidel_is_the_monolithic_closed_loop_run(ssp):
+    """flexcosim's Gauss-Seidel through the three FMUs is the monolithic closed-loop simulation
+    in input-hold mode (same exchange: fin positions of t_n held by the vehicle, gyro of t_n to
+    the autopilot), to round-off."""
+    stop = 0.3
+    cosim = snippet(RUN, ssp=str(ssp), stop=stop, interval=0.01, record=RECORD,
+                    cases={"forward": ["forward_gyro", "gauss-seidel", {}]})["forward"]
+    assert cosim["reason"] == "reached the end time 0.3 s" and cosim["retries"] == 0
+    params = autopilot.AutopilotParameters(rate_gain_s=0.2, roll_gain_s=0.05)
+    reference = simulate(scenario_a(), ModelOptions(imu_station_m=1.0), stop_s=stop, input_hold_s=1e-3,
+                         output_interval_s=0.01, autopilot=params).table
+    np.testing.assert_allclose(cosim["time"], reference["time"], rtol=0, atol=1e-12)
+    for name in ("alpha", "beta", "q", "r", "zeta_1", "eta_1", "imu_q", "fin_pitch", "fin_yaw", "fin_roll",
+                 "fin_pitch_command"):
+        scale = float(np.max(np.abs(reference[name])))
+        assert scale > 0.0, name
+        assert float(np.max(np.abs(np.asarray(cosim[name]) - reference[name]))) <= 1e-9 * scale, name
+    # the loop acts: the fins move, and the gyro at 1 m sees bending (imu_q differs from q)
+    assert np.max(np.abs(reference["fin_pitch"])) > math.radians(0.1)
+    assert np.max(np.abs(reference["imu_q"] - reference["q"])) > 1e-3
+
+
+LIBCOSIM = """
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    log_output_level(CosimLogLevel.ERROR)
+    execution = CosimExecution.from_ssp_file(ARGS["ssp"], step_size=int(1e6))   # 1 ms in ns
+    index = {info.name.decode(): info.index for info in execution.slave_infos()}
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    execution.simulate_until(target_time=int(ARGS["stop"] * 1e9))
+    values = {}
+    for component, names in ARGS["outputs"].items():
+        references = {v.name.decode(): v.reference for v in execution.slave_variables(index[component])}
+        read = observer.last_real_values(index[component], [references[n] for n in names])
+        values.update({f"{component}.{n}": v for n, v in zip(names, read)})
+    emit({"values": values, "components": sorted(index)})
+"""
+
+
+def test_the_three_fmu_ssp_runs_in_libcosim_like_flexcosim_jacobi(ssp):
+    stop = 0.3
+    outputs = {"FlexibleVehicle": ["alpha", "q", "zeta_1", "eta_1", "imu_q", "imu_station"],
+               "Autopilot": ["fin_pitch", "fin_yaw", "fin_pitch_command", "rate_gain"]}
+    libcosim = snippet(LIBCOSIM, ssp=str(ssp), stop=stop, outputs=outputs)
+    record = [f"{c}.{n}" for c, names in outputs.items() for n in names if n not in ("imu_station", "rate_gain")]
+    flexcosim = snippet(RUN, ssp=str(ssp), stop=stop, interval=0.01, record=record,
+                        cases={"jacobi": [None, "jacobi", {}], "gauss-seidel": [None, "gauss-seidel", {}]})
+    assert libcosim["components"] == ["Autopilot", "FlexibleVehicle", "ThrustAtmosphere"]
+    values = libcosim["values"]
+    assert values["FlexibleVehicle.imu_station"] == 5.2 and values["Autopilot.rate_gain"] == 0.1  # bindings
+    for reference in record:
+        name = reference.split(".")[1]
+        jacobi = flexcosim["jacobi"][name][-1]
+        assert values[reference] == pytest.approx(jacobi, rel=1e-9, abs=1e-14), reference
+        gauss_seidel = flexcosim["gauss-seidel"][name][-1]
+        if name in ("alpha", "q", "zeta_1"):  # the comparison tells the orderings apart
+            assert abs(jacobi - gauss_seidel) > 1e3 * abs(values[reference] - jacobi), reference
+    assert values["Autopilot.fin_pitch"] != 0.0
+
+
+@pytest.fixture(scope="module")
+def critical_gain():
+    """The linear K_crit of the pitch loop at scenario A's t = 0 (gyro at 1.0 m, co-simulation delays)."""
+    from flexvehicle.stability.servo import scenario_a_critical_gain
+
+    result = scenario_a_critical_gain(imu_station_m=1.0)
+    assert result.mode == "bending 1"
+    return result.rate_gain_s
+
+
+def test_linear_critical_gain_agrees_with_the_nonlinear_cosimulation(ssp, critical_gain):
+    """Through the FMUs: 0.7 K_crit lets the mode-1 oscillation decay, 1.4 K_crit makes it grow.
+
+    Scenario A at t = 0 (thrust on) with a small initial angle of attack (0.05 deg), so that the
+    oscillation stays small and linear until it has shown its trend; envelope of zeta_1 over
+    successive 0.1 s windows."""
+    start = {"FlexibleVehicle.alpha0": math.radians(0.05), "FlexibleVehicle.beta0": 0.0,
+             "Autopilot.roll_gain": 0.0}
+    cases = {f"{factor}": ["forward_gyro", "gauss-seidel", {**start, "Autopilot.rate_gain": factor * critical_gain}]
+             for factor in (0.7, 1.4)}
+    runs = snippet(RUN, ssp=str(ssp), stop=0.6, interval=1e-3, record=["FlexibleVehicle.zeta_1",
+                                                                        "Autopilot.fin_pitch"], cases=cases)
+    decaying = oscillation_envelope(runs["0.7"]["time"], runs["0.7"]["zeta_1"], 0.1)[1]
+    growing = oscillation_envelope(runs["1.4"]["time"], runs["1.4"]["zeta_1"], 0.1)[1]
+    assert np.all(np.diff(decaying) < 0.0), decaying           # decays window after window
+    assert decaying[-1] < 0.5 * decaying[0], decaying
+    assert np.all(np.diff(growing) > 0.0), growing             # grows window after window
+    assert growing[-1] > 5.0 * growing[0], growing             # measured: x 9.8 in 0.5 s
+    assert max(np.abs(runs["1.4"]["fin_pitch"])) > 5.0 * max(np.abs(runs["0.7"]["fin_pitch"]))
+
+
+def test_flexcosim_run_reports_which_bending_mode_grew(ssp, tmp_path):
+    """``flexcosim run build/VehicleA_autopilot.ssp``: per run whether a bending mode grew, the
+    closed-loop plots, and a one-line error for an unknown run."""
+    import json
+    import subprocess
+    import sys
+
+    from fmu_support import ROOT
+
+    def flexcosim(*args):
+        return subprocess.run([sys.executable, "-m", "flexcosim.cli", "run", str(ssp), *map(str, args)],
+                              capture_output=True, text=True, cwd=ROOT, timeout=900)
+
+    out = tmp_path / "closed"
+    completed = flexcosim("--run", "nominal", "--run", "forward_gyro", "--stop", 0.5, "--out", out, "--json")
+    assert completed.returncode == 0, completed.stderr
+    runs = json.loads(completed.stdout)["runs"]
+    assert list(runs) == ["nominal", "forward_gyro"]
+    nominal, forward = runs["nominal"]["bending_growth"], runs["forward_gyro"]["bending_growth"]
+    assert nominal["any_grew"] is False and nominal["coordinates"]["zeta_1"]["growth_rate"] < 0.0
+    assert forward["any_grew"] is True and "zeta_1" in forward["grew"]
+    assert forward["coordinates"]["zeta_1"]["final"] > 3.0 * nominal["coordinates"]["zeta_1"]["final"]
+    for name in ("closed_loop_nominal.png", "closed_loop_forward_gyro.png", "bending_envelope.png",
+                 "nominal.csv", "forward_gyro.csv", "fig11_alpha.png", "summary.json"):
+        assert (out / name).stat().st_size > 0, name
+    header = (out / "forward_gyro.csv").read_text(encoding="utf-8").splitlines()[0]
+    for column in ("fin_pitch [rad]", "imu_q [rad/s]", "zeta_1 [m]", "fin_pitch_command [rad]"):
+        assert column in header, column
+    bad = flexcosim("--run", "nope", "--stop", 0.1, "--out", tmp_path / "bad")
+    assert bad.returncode == 2 and "no run 'nope'" in bad.stderr and not (tmp_path / "bad").exists()
