@@ -30,6 +30,15 @@ def register(parser) -> None:
                         help="divergence limit on |alpha| and |beta| [deg] (default: the scenario's, 10)")
     parser.add_argument("--input-hold", type=float, default=None, metavar="S",
                         help="hold atmosphere and thrust over intervals of this length [s] (co-simulation mode)")
+    loop = parser.add_argument_group("closed loop (SPEC section 10; the loop closes when --rate-gain is given)")
+    loop.add_argument("--rate-gain", type=float, default=None, metavar="K",
+                      help="autopilot pitch and yaw rate gain [s]: fly with the Autopilot of flexvehicle.autopilot")
+    loop.add_argument("--roll-gain", type=float, default=0.0, metavar="K", help="roll rate gain [s] (default 0)")
+    loop.add_argument("--imu-station", type=float, default=None, metavar="S",
+                      help="gyro station from the nose [m] (default: the vehicle's, 2.5)")
+    loop.add_argument("--notch", type=float, default=0.0, metavar="HZ", help="notch frequency [Hz] (default 0: none)")
+    loop.add_argument("--sample-period", type=float, default=1e-3, metavar="S",
+                      help="autopilot sample period [s] (default 1e-3; also the input hold)")
     parser.add_argument("--out", default="results/simulate", metavar="DIR", help="output folder (default results/simulate)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.set_defaults(handler=run)
@@ -51,14 +60,28 @@ def run(args) -> int:
     if args.step <= 0 or (args.stop is not None and args.stop <= 0):
         raise InputError(f"--step {args.step} and --stop {args.stop} must be > 0")
     stop_s = scenario.duration_s if args.stop is None else args.stop
+    autopilot = None
+    if args.rate_gain is not None:
+        from ..autopilot import AutopilotParameters
+
+        try:
+            autopilot = AutopilotParameters(rate_gain_s=args.rate_gain, roll_gain_s=args.roll_gain,
+                                            notch_frequency_hz=args.notch, sample_period_s=args.sample_period)
+        except InputError as error:  # name the flags
+            message = str(error)
+            for field, flag in (("rate_gain_s", "--rate-gain"), ("roll_gain_s", "--roll-gain"),
+                                ("notch_frequency_hz", "--notch"), ("sample_period_s", "--sample-period")):
+                message = message.replace(field, flag)
+            raise InputError(message) from None
     runs = {}
     with atomic_output_dir(args.out) as staging:
         for label in args.runs:
             options = ModelOptions(elastic=(label == "elastic"), n_bending_modes=args.modes,
-                                   n_torsion_modes=args.torsion_modes)
+                                   n_torsion_modes=args.torsion_modes, imu_station_m=args.imu_station)
             with ProgressBar(stop_s, label=f"{label:8s}") as progress:
                 result = simulate(scenario, options, step_s=args.step, output_interval_s=args.output_interval,
-                                  input_hold_s=args.input_hold, stop_s=stop_s, label=label, progress=progress)
+                                  input_hold_s=args.input_hold, stop_s=stop_s, label=label, progress=progress,
+                                  autopilot=autopilot)
             result.write_csv(staging / f"{label}.csv")
             runs[label] = result
         from ..plots.flight import plot_flight_comparison
@@ -67,11 +90,23 @@ def run(args) -> int:
                                title=f"scenario {scenario.name}: ")
         summary = {"runs": {label: r.summary() for label, r in runs.items()},
                    "settings": {label: r.settings for label, r in runs.items()}}
+        if autopilot is not None:
+            from ..closed_loop import bending_growth
+            from ..plots.closed_loop import plot_closed_loop
+
+            for label, r in runs.items():
+                summary["runs"][label]["bending_growth"] = bending_growth(r.table)
+            plot_closed_loop({label: r.table for label, r in runs.items()}, staging,
+                             title=f"scenario {scenario.name}, closed loop: ")
         (staging / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     if args.json:
         print(json.dumps({"runs": summary["runs"]}, indent=2))
     else:
         print(f"scenario {scenario.name}, RK4 step {args.step:g} s, {stop_s:g} s")
         print(format_summary(summary["runs"]))
+        if autopilot is not None:
+            from ..closed_loop import format_growth
+
+            print(format_growth({label: run["bending_growth"] for label, run in summary["runs"].items()}))
         print(f"results in {args.out}", file=sys.stderr)
     return 0

@@ -53,7 +53,7 @@ def plot_closed_loop(runs: Mapping[str, np.ndarray], out_dir, title: str = "",
                       "gyro rate at the IMU [deg/s]")
         _plot_columns(axes[2, 0], table, (("zeta_1", blue), ("eta_1", red)), 1e3,
                       "bending mode 1 [mm nose]")
-        axes[0, 0].set_title(f"{title}{label}: fins, gyro, first bending mode")
+        axes[0, 0].set_title(f"{title}{label}: fins, gyro, bending mode 1", fontsize="medium")
         axes[2, 0].set_xlabel("time [s]")
         path = out_dir / f"closed_loop_{label}.png"
         save_figure(fig, path)
