@@ -6,9 +6,11 @@
 - A sweep of 50 gyro stations along the body (one linearization, mode-1 margins and K_crit at
   each station), serial. Target: under 10 s.
 - The closed-loop co-simulation of scenario A against the open-loop one (ratio, target under
-  1.3): :func:`cosimulation_ratio`, the place for the FMU side (issue 11's ase-vehicle part).
+  1.3): :func:`cosimulation_ratio` (``build/VehicleA_autopilot.ssp`` run ``nominal`` against
+  ``build/VehicleA.ssp`` run ``elastic``, 10 s each; needs ``python build.py``; ``--cosim-stop``
+  shortens them, ``--cosim-stop 0`` skips them).
 
-Usage: ``python benchmarks/bench_ase.py [--json] [--repeat N]``.
+Usage: ``python benchmarks/bench_ase.py [--json] [--repeat N] [--cosim-stop S]``.
 """
 
 from __future__ import annotations
@@ -52,14 +54,37 @@ def station_sweep_once(n_stations: int = 50):
     return elapsed, peak
 
 
-def cosimulation_ratio():
+def _timed_cosim(ssp: str, run: str, stop_s: float) -> tuple[float, float, str]:
+    """Wall and CPU time [s] of one flexcosim run of an SSP (read, instantiate, run, close)."""
+    from flexcosim.runner import run_system
+    from flexcosim.ssp import read_system
+
+    wall, cpu = time.perf_counter(), time.process_time()
+    with read_system(ssp) as system:
+        result = run_system(system, run, stop_s=stop_s, step_s=1e-3, alpha_limit_deg=90.0, output_interval_s=0.01)
+    return time.perf_counter() - wall, time.process_time() - cpu, result.reason
+
+
+def cosimulation_ratio(stop_s: float = 10.0, build_dir: str = "build"):
     """Closed-loop (three FMUs) against open-loop (two FMUs) co-simulation of scenario A.
 
-    The place for the FMU side of issue 11 (Autopilot.fmu, build/VehicleA_autopilot.ssp): return
-    ``{"open_loop_s": .., "closed_loop_s": .., "ratio": ..}`` measured in one run, or None while
-    the closed-loop SSP is not available in this checkout.
+    ``build/VehicleA_autopilot.ssp`` run ``nominal`` (vehicle, atmosphere and Autopilot; gyro at
+    5.2 m, K = 0.1 s) against ``build/VehicleA.ssp`` run ``elastic``, both through flexcosim,
+    Gauss-Seidel at 1 ms with rollback states, recording every output every 10 ms, the divergence
+    limit lifted to 90 deg so that both cover ``stop_s``; measured one after the other in this
+    run. Returns ``{"open_loop_s", "closed_loop_s", "open_loop_cpu_s", "closed_loop_cpu_s",
+    "ratio", "ratio_cpu", "stop_s"}``, or None when the SSPs are not built (``python build.py``).
     """
-    return None
+    from pathlib import Path
+
+    open_ssp, closed_ssp = Path(build_dir) / "VehicleA.ssp", Path(build_dir) / "VehicleA_autopilot.ssp"
+    if not (open_ssp.is_file() and closed_ssp.is_file()):
+        return None
+    open_wall, open_cpu, _ = _timed_cosim(str(open_ssp), "elastic", stop_s)
+    closed_wall, closed_cpu, _ = _timed_cosim(str(closed_ssp), "nominal", stop_s)
+    return {"open_loop_s": open_wall, "closed_loop_s": closed_wall, "open_loop_cpu_s": open_cpu,
+            "closed_loop_cpu_s": closed_cpu, "ratio": closed_wall / open_wall, "ratio_cpu": closed_cpu / open_cpu,
+            "stop_s": stop_s}
 
 
 def main() -> None:
@@ -67,6 +92,8 @@ def main() -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--repeat", type=int, default=3, help="repetitions of the single analysis (best kept)")
     parser.add_argument("--stations", type=int, default=50, help="stations of the sweep")
+    parser.add_argument("--cosim-stop", type=float, default=10.0, metavar="S",
+                        help="simulated time of each co-simulation of the ratio [s] (default 10; 0 skips)")
     args = parser.parse_args()
 
     runs = [linear_analysis_once() for _ in range(max(1, args.repeat))]
@@ -74,7 +101,7 @@ def main() -> None:
     wall, cpu = min(run[1][0] for run in runs), min(run[1][1] for run in runs)
     k_crit, mode = runs[0][2], runs[0][3]
     (sweep_wall, sweep_cpu), peak = station_sweep_once(args.stations)
-    cosim = cosimulation_ratio()
+    cosim = cosimulation_ratio(args.cosim_stop) if args.cosim_stop > 0 else None
     figures = {
         "model_build_s": build_wall, "model_build_cpu_s": build_cpu,
         "single_analysis_s": wall, "single_analysis_cpu_s": cpu,
@@ -102,7 +129,11 @@ def main() -> None:
     if cosim is None:
         print("  closed-loop / open-loop co-simulation: not measured here (see cosimulation_ratio)")
     else:
-        print(f"  closed-loop / open-loop co-simulation of scenario A        {cosim['ratio']:7.2f}     (target < 1.3)")
+        print(f"  co-simulation of scenario A, {cosim['stop_s']:g} s: open loop {cosim['open_loop_s']:.2f} s "
+              f"({cosim['open_loop_cpu_s']:.2f} s), closed loop {cosim['closed_loop_s']:.2f} s "
+              f"({cosim['closed_loop_cpu_s']:.2f} s)")
+        print(f"  closed-loop / open-loop co-simulation ratio              {cosim['ratio']:7.2f}     "
+              f"(CPU {cosim['ratio_cpu']:.2f})   target < 1.3")
 
 
 if __name__ == "__main__":

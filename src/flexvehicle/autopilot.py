@@ -357,7 +357,10 @@ def actuator_advance(x: np.ndarray, command: np.ndarray, params: AutopilotParame
     if dt <= 0.0:
         return x.copy()
     if _unlimited(x, command, params):
-        phi, gamma = _actuator_exact(float(params.actuator_frequency_hz), float(params.actuator_damping), float(dt))
+        # The cache key is dt to 12 significant digits: communication steps t_(n+1) - t_n differ
+        # in their last bits from step to step, and each miss is a matrix exponential.
+        phi, gamma = _actuator_exact(float(params.actuator_frequency_hz), float(params.actuator_damping),
+                                     float(f"{float(dt):.12g}"))
         pairs = x.reshape(-1, 2)
         new = (pairs @ phi.T + command[:, None] * gamma[None, :]).reshape(-1)
         if _unlimited(new, command, params):
@@ -447,7 +450,9 @@ def step(state, inputs, params: AutopilotParameters, dt: float) -> tuple[np.ndar
             state = sample(state, gyro, params)
             state[_TIME_TO_SAMPLE] += period
         first = False
-        advance = remaining if remaining <= tolerance else min(remaining, state[_TIME_TO_SAMPLE])
+        # The rest of the step when the next sample is due within round-off of its end (no
+        # sliver steps of 1e-18 s from the accumulated time to the sample).
+        advance = remaining if remaining <= state[_TIME_TO_SAMPLE] + tolerance else state[_TIME_TO_SAMPLE]
         state[_ACTUATOR] = actuator_advance(state[_ACTUATOR], state[_COMMAND], params, advance)
         state[_TIME_TO_SAMPLE] -= advance
         remaining -= advance
