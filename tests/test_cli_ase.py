@@ -80,3 +80,16 @@ def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, message):
     assert message in err
     assert len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_vehicle_unstable_without_the_autopilot(tmp_path, capsys):
+    """Beyond Mach 3.935 the rigid vehicle is statically unstable (SPEC section 6): K_crit = 0."""
+    out = tmp_path / "ase"
+    assert main(["ase", "--mach", "4.0", "--stations", "2", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "unstable without the autopilot (K = 0): a rigid root" in text
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["critical_rate_gain"] == 0.0
+    assert summary["critical_mode"] == "rigid"
+    assert summary["closed_loop_stable"] is False
+    assert (out / "mode1_margin_vs_station.png").is_file()

@@ -133,7 +133,10 @@ def format_report(analysis) -> str:
         lines.append(f"  {band.name:<12} {band.plane:<6} {band.frequency_hz:>7.2f} Hz {gm:>22} {pm:>24}")
     lines.append("  (undefined: the loop does not cross -180 deg / unity gain in that band)")
     critical = analysis.critical
-    if math.isfinite(critical.rate_gain_s):
+    if critical.rate_gain_s == 0.0:
+        lines.append(f"\n  unstable without the autopilot (K = 0): a {critical.mode} root lies outside the unit circle; "
+                     "no critical rate gain")
+    elif math.isfinite(critical.rate_gain_s):
         plane = f", {critical.plane}" if critical.plane else ""
         lines.append(f"\n  critical rate gain K_crit = {critical.rate_gain_s:.4g} s: {critical.mode}{plane} leaves the unit "
                      f"circle at {critical.frequency_hz:.2f} Hz")

@@ -103,12 +103,17 @@ def plot_station_sweep(sweep: dict, path, imu_station_m: float, rate_gain_s: flo
         title += f" (mode 1 at {mode1_frequency_hz:.1f} Hz)"
     top.set_title(title, fontsize=10)
     gains = np.asarray(sweep["critical_rate_gain_s"], dtype=float)
+    gains = np.where((gains > 0.0) & np.isfinite(gains), gains, np.nan)  # 0: unstable at K = 0
     modes = list(sweep["critical_mode"])
     kinds = sorted(set(modes))
     for k, kind in enumerate(kinds):
         mask = np.array([m == kind for m in modes])
-        bottom.semilogy(s[mask], gains[mask], "o", markersize=4, color=f"C{k}", label=f"K_crit: {kind}")
-    bottom.semilogy(s, gains, color="0.5", linewidth=0.8)
+        bottom.plot(s[mask], gains[mask], "o", markersize=4, color=f"C{k}", label=f"K_crit: {kind}")
+    bottom.plot(s, gains, color="0.5", linewidth=0.8)
+    if np.any(np.isfinite(gains)):
+        bottom.set_yscale("log")
+    else:
+        bottom.text(0.5, 0.5, "unstable at K = 0 at every station", transform=bottom.transAxes, ha="center")
     bottom.axhline(rate_gain_s, color="k", linestyle="--", linewidth=0.8, label=f"K = {rate_gain_s:g} s")
     bottom.set_ylabel("critical rate gain K_crit [s]")
     bottom.set_xlabel("gyro station s_imu [m from the nose]")
