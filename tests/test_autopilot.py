@@ -145,11 +145,10 @@ def test_rk4_path_agrees_with_the_exact_update():
     tight = ap.AutopilotParameters(fin_limit_rad=math.radians(20.0))
     command = math.radians(0.5)
     exact, _ = run_actuator(params, command, 100, 1e-3)
-    # The same unlimited motion forced through the limited (RK4) path by a large command range:
+    # The same motion through the limited path's right-hand side (RK4, 1e-4 s), no limit reached:
     x = np.zeros(2)
     rk4 = []
     for _ in range(100):
-        x = ap._hard_stop(x + 0, tight)  # no-op: within limits
         for _ in range(10):
             h = 1e-4
             k1 = ap._actuator_derivative(x, np.array([command]), tight)

@@ -27,11 +27,16 @@ therefore the exact map::
     z(t_n + h)   = Phi_v(h) z + Gamma_v(h) C_a x_a(t_n)      (fin position held)
 
 composed ``N = T / h`` times for one sample period. With ``h = T`` (the default, the SSP's
-communication step equal to the sample period) the fin reaches the vehicle one sample late;
-``communication_step_s = 0`` is the continuous connection (monolithic simulation with the
-actuator integrated together with the vehicle; ``N -> infinity``), the "without delay" case of
+communication step equal to the sample period) the vehicle sees, over each sample period, the
+fin position of its start; ``communication_step_s = 0`` is the continuous connection (an actuator
+integrated together with the vehicle; ``N -> infinity``), the "without delay" case of
 SPEC section 10. Computation takes no time in either case (the command from the sample at
-``t_k`` acts from ``t_k``).
+``t_k`` acts from ``t_k``); ``command_delay_samples = k`` adds a computational delay ``z^-k`` on the
+commands. SPEC section 10's "one-sample delay" figures are those of ``z^-1`` with the continuous
+connection; the co-simulation's hold of the fin position is a zero-order hold of the actuator
+output, about half a sample of lag, and its K_crit lies between the two (0.1435 s against 0.124
+and 0.165 s for the gyro at 1.0 m). ``tests/test_stability_servo.py`` emulates the co-simulation's
+exchange step by step and finds the growth rate of the hold loop.
 
 Margins
 -------
