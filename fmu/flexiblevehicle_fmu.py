@@ -75,7 +75,7 @@ REAL_PARAMETERS = (
     ("heading0", 0.0, "rad", "Initial heading of the air-relative velocity"),
     ("alpha0", 1.0 * _DEG, "rad", "Initial angle of attack"),
     ("beta0", 0.5 * _DEG, "rad", "Initial sideslip angle"),
-    ("roll0", 0.0, "rad", "Initial roll angle"),
+    ("roll0", 0.0, "rad", "Initial bank angle of the velocity axes about the air-relative velocity"),
     ("p0", 0.0, "rad/s", "Initial roll rate"),
     ("q0", 0.0, "rad/s", "Initial pitch rate"),
     ("r0", 0.0, "rad/s", "Initial yaw rate"),

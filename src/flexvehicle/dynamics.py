@@ -316,9 +316,12 @@ class ModelOptions:
 class InitialConditions:
     """Initial flight condition (SPEC section 6, scenario A).
 
-    The flight path angle and heading are those of the air-relative velocity; the attitude is
-    the 3-2-1 sequence ``yaw = heading - beta0``, ``pitch = flight path angle + alpha0``,
-    ``roll = roll0``, which gives alpha0 and beta0 exactly for roll0 = 0. The speed is
+    The flight path angle and heading are those of the air-relative velocity, ``roll_rad`` is
+    the bank angle of the velocity axes about the velocity; the body attitude is the
+    velocity-axis attitude followed by the wind-to-body rotation
+    (:func:`flexvehicle.quaternion.from_flight_angles`), which gives alpha, beta, the flight
+    path angle and the heading exactly for any values (for flight path angle 0 and roll 0:
+    ``yaw = heading - beta``, ``pitch = alpha``). The speed is
     ``mach0`` times the speed of sound given to :meth:`FlexibleVehicleModel.initial_state`.
     Elastic coordinates start at zero.
     """
@@ -760,9 +763,8 @@ class FlexibleVehicleModel:
             speed * math.cos(gamma) * math.sin(chi) + wind_ned_m_s[1],
             -speed * math.sin(gamma) + wind_ned_m_s[2],
         )
-        state[6:10] = quat.from_euler_321(
-            chi - conditions.beta_rad, gamma + conditions.alpha_rad, conditions.roll_rad
-        )
+        state[6:10] = quat.from_flight_angles(chi, gamma, conditions.roll_rad,
+                                              conditions.alpha_rad, conditions.beta_rad)
         state[10:13] = (conditions.p_rad_s, conditions.q_rad_s, conditions.r_rad_s)
         return state
 

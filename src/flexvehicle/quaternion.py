@@ -77,6 +77,61 @@ def from_euler_321(yaw_rad: float, pitch_rad: float, roll_rad: float) -> np.ndar
     )
 
 
+def product(left, right) -> np.ndarray:
+    """Hamilton product ``left * right`` of Euler parameters (a, b, c, d).
+
+    For body -> inertial parameters, ``product(q_AI, q_BA)`` is the attitude of frame B when
+    ``q_AI`` rotates frame A into the inertial frame and ``q_BA`` rotates B into A
+    (``C_B^I = C_A^I C_B^A``).
+    """
+    a1, b1, c1, d1 = (float(value) for value in left)
+    a2, b2, c2, d2 = (float(value) for value in right)
+    return np.array(
+        [
+            a1 * a2 - b1 * b2 - c1 * c2 - d1 * d2,
+            a1 * b2 + b1 * a2 + c1 * d2 - d1 * c2,
+            a1 * c2 - b1 * d2 + c1 * a2 + d1 * b2,
+            a1 * d2 + b1 * c2 - c1 * b2 + d1 * a2,
+        ]
+    )
+
+
+def from_flight_angles(heading_rad: float, flight_path_angle_rad: float, bank_rad: float,
+                       alpha_rad: float, beta_rad: float) -> np.ndarray:
+    """Body attitude of a flight condition given in velocity-axis angles (SPEC section 6).
+
+    The velocity axes (x along the air-relative velocity) have the 3-2-1 attitude (heading
+    chi, flight path angle gamma, bank mu about the velocity); the body axes follow from them
+    by the wind-to-body rotation, -beta about z, then alpha about y::
+
+        C_B^I = C_V^I(chi, gamma, mu) R_z(-beta) R_y(alpha)
+
+    so that the air-relative velocity ``V (cos gamma cos chi, cos gamma sin chi, -sin gamma)``
+    has, in body axes, ``u = V cos(alpha) cos(beta)``, ``v = V sin(beta)``,
+    ``w = V sin(alpha) cos(beta)``: alpha, beta, gamma and chi hold exactly for any values.
+    For gamma = mu = 0 this is the 3-2-1 sequence ``psi = chi - beta``, ``theta = alpha``,
+    ``phi = 0``.
+
+    Parameters
+    ----------
+    heading_rad, flight_path_angle_rad, bank_rad : float
+        chi, gamma, mu of the air-relative velocity [rad].
+    alpha_rad, beta_rad : float
+        Angle of attack and sideslip [rad] (SPEC section 2 definitions).
+
+    Returns
+    -------
+    numpy.ndarray, shape (4,)
+        Unit Euler parameters (a, b, c, d), body -> inertial.
+    """
+    velocity_axes = from_euler_321(heading_rad, flight_path_angle_rad, bank_rad)
+    wind_to_body = product(
+        (math.cos(-0.5 * beta_rad), 0.0, 0.0, math.sin(-0.5 * beta_rad)),
+        (math.cos(0.5 * alpha_rad), 0.0, math.sin(0.5 * alpha_rad), 0.0),
+    )
+    return normalized(product(velocity_axes, wind_to_body))
+
+
 def to_euler_321(quaternion) -> tuple[float, float, float]:
     """Yaw, pitch and roll [rad] (3-2-1 sequence) of Euler parameters (a, b, c, d).
 
