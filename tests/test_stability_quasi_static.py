@@ -1,5 +1,7 @@
 """Quasi-static stability of vehicle A against SPEC section 6's reference figures, the one-mode
-closed form against the general solve, and an independent check through model.rhs."""
+closed form against the general solve, the static solve against model.rhs (a consistency
+check of one model, not an independent one), and made-up models whose stiffness matrix has a
+complex pair (Cm_beta Cn_alpha > 0)."""
 
 from __future__ import annotations
 
@@ -131,8 +133,11 @@ def test_unstable_rigid_vehicle_diverges_at_zero_pressure(models):
     assert (boundary.dynamic_pressure_pa, boundary.mechanism) == (0.0, "rigid")
 
 
-def test_effective_derivatives_agree_with_a_static_solve_through_the_right_hand_side(models):
-    """Independent check: deform the vehicle statically with model.rhs and read My, Mz, Fz."""
+def test_effective_derivatives_agree_with_a_static_solve_through_the_models_own_rhs(models):
+    """Consistency of two paths through the same model: the static solve of the term matrices
+    against a static deformation found with model.rhs (finite differences), read in My and Mz.
+    Not independent of the term matrices (the guard of the right-hand side itself is
+    tests/test_dynamics_quadrature.py)."""
     model = models[3]
     layout = model.layout
     qbar = 0.8e6
@@ -192,3 +197,88 @@ def test_bad_arguments_are_input_errors(models):
         static_derivatives(models[3], MACH, float("nan"))
     with pytest.raises(InputError, match="mach_range"):
         rigid_stability_lost_mach(models[3].aero, (3.0, 2.0))
+
+
+# ---------------------------------------------------------------------------------------------
+# Made-up aerodynamic models with Cm_beta Cn_alpha > 0: K_eff need not be symmetric
+# ---------------------------------------------------------------------------------------------
+def made_up_aero(cm_beta, cn_alpha, yaw_factor=1.0):
+    """Vehicle A's printed models with the cross-derivatives replaced and Cn's beta terms scaled."""
+    from flexvehicle.aero import AeroModel, vehicle_a_model
+
+    content = vehicle_a_model().to_dict()
+    models = content["models"]
+    for key, name, value in (("Cm", "beta", cm_beta), ("Cn", "alpha", cn_alpha)):
+        models[key]["coefficients"][models[key]["term_names"].index(name)] = value
+    for name in ("beta", "beta*mach"):
+        index = models["Cn"]["term_names"].index(name)
+        models["Cn"]["coefficients"][index] *= yaw_factor
+    return AeroModel.from_dict(content)
+
+
+def made_up_model(n_modes, **aero):
+    return build_model(None, made_up_aero(**aero), analysis_options(ModelOptions(n_bending_modes=n_modes)))
+
+
+def test_a_complex_pair_crossing_is_reported_apart_from_static_divergence(models):
+    """Cm_beta = Cn_alpha = +13.2895: K_eff = [[k - e, c], [-c, k - e]] has eigenvalues k - e +- i c.
+
+    Their real part goes through zero where the single-plane stiffness does (the elastic loss e
+    is the same in both planes), but det = (k - e)^2 + c^2 never vanishes: no static divergence
+    of the vehicle, only the modal one at a higher pressure.
+    """
+    model = made_up_model(3, cm_beta=13.2895, cn_alpha=13.2895)
+    rigid = static_derivatives(model, MACH, 0.0)
+    k = 105.8426 - 23.52 * MACH
+    np.testing.assert_allclose(rigid.stiffness_matrix, [[k, 13.2895], [-13.2895, k]], rtol=1e-12)
+    assert rigid.has_complex_pair
+    boundary = quasi_static_divergence(model, MACH)
+    single_plane = quasi_static_divergence(model, MACH, coupled=False).dynamic_pressure_pa
+    assert single_plane == pytest.approx(quasi_static_divergence(models[3], MACH, coupled=False).dynamic_pressure_pa,
+                                         rel=1e-9)
+    assert boundary.complex_crossing_pa == pytest.approx(single_plane, rel=1e-8)
+    assert boundary.dynamic_pressure_pa > 1.5 * boundary.complex_crossing_pa
+    # beyond the complex crossing the determinant is still positive: the margin does not vanish
+    after = static_derivatives(model, MACH, 1.2 * boundary.complex_crossing_pa)
+    assert after.has_complex_pair and after.coupled_stiffness < 0.0
+    assert after.stiffness_determinant > 0.0 and after.margin() > 0.0
+    # what stops the scan is the loss of the modal static stiffness (deformation at fixed attitude)
+    # (3.5e7 Pa; the modal stiffness does not depend on the cross-derivatives: vehicle A's own
+    # modal stiffness is lost at the same pressure)
+    assert boundary.mechanism == "modal"
+    for vehicle_model in (model, models[3]):
+        below = static_derivatives(vehicle_model, MACH, boundary.dynamic_pressure_pa * (1 - 1e-6))
+        above = static_derivatives(vehicle_model, MACH, boundary.dynamic_pressure_pa * (1 + 1e-6))
+        assert below.modal_divergence_margin_s2 > 0.0 > above.modal_divergence_margin_s2
+    # the one-mode closed form knows it too: only the modal root remains
+    one = made_up_model(1, cm_beta=13.2895, cn_alpha=13.2895)
+    assert one_mode_divergence(one, MACH) == pytest.approx(quasi_static_divergence(one, MACH).dynamic_pressure_pa,
+                                                           rel=1e-9)
+
+
+def test_real_eigenvalue_through_zero_with_cross_derivatives_of_equal_sign():
+    """Cm_beta = Cn_alpha = +3 with a yaw stiffness twice the pitch stiffness: real eigenvalues.
+
+    K_eff = [[k - e, 3], [-3, 2 k - e]] keeps real eigenvalues ((2k - k)^2 > 4 * 9) and
+    diverges where det = (k - e)(2 k - e) + 9 = 0, between the pitch plane's single-plane
+    boundary (k = e) and the yaw plane's (2 k = e).
+    """
+    model = made_up_model(3, cm_beta=3.0, cn_alpha=3.0, yaw_factor=2.0)
+    k = 105.8426 - 23.52 * MACH
+    rigid = static_derivatives(model, MACH, 0.0)
+    np.testing.assert_allclose(rigid.stiffness_matrix, [[k, 3.0], [-3.0, 2 * k]], rtol=1e-12)
+    assert not rigid.has_complex_pair
+    boundary = quasi_static_divergence(model, MACH)
+    assert boundary.mechanism == "vehicle" and math.isinf(boundary.complex_crossing_pa)
+    at = static_derivatives(model, MACH, boundary.dynamic_pressure_pa)
+    assert not at.has_complex_pair
+    assert abs(at.stiffness_determinant) < 1e-7 * np.max(np.abs(at.stiffness_matrix)) ** 2
+    loss = k - at.stiffness_matrix[0, 0]  # the elastic loss e, the same in both planes
+    assert at.stiffness_matrix[1, 1] == pytest.approx(2 * k - loss, rel=1e-9)
+    assert (k - loss) * (2 * k - loss) + 9.0 == pytest.approx(0.0, abs=1e-7)
+    pitch_plane = quasi_static_divergence(model, MACH, coupled=False).dynamic_pressure_pa
+    assert pitch_plane < boundary.dynamic_pressure_pa < 1.2 * pitch_plane  # 2.023e6 < 2.048e6
+    # one mode: the closed form (smallest real eigenvalue of K_rigid) equals the general solve
+    one = made_up_model(1, cm_beta=3.0, cn_alpha=3.0, yaw_factor=2.0)
+    assert one_mode_divergence(one, MACH) == pytest.approx(quasi_static_divergence(one, MACH).dynamic_pressure_pa,
+                                                           rel=1e-9)

@@ -9,6 +9,7 @@ reports ``status`` (0: reached the end, 1: stopped by the check) and ``message``
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -41,6 +42,60 @@ def rk4_step(fun: Callable[[float, np.ndarray], np.ndarray], t: float, y: np.nda
     k3 = fun(t + half, y + half * k2)
     k4 = fun(t + h, y + h * k3)
     return y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+
+def rk4_step_across_breakpoints(fun: Callable[[float, np.ndarray, int], np.ndarray], t: float,
+                                y: np.ndarray, h: float, breakpoints=()) -> np.ndarray:
+    """RK4 from ``t`` to ``t + h`` for a right-hand side with jumps at known times.
+
+    The step is split into RK4 pieces at every breakpoint strictly inside it; the first stage of
+    each piece calls ``fun(t_start, y, +1)`` (the right-hand side just after the piece's start,
+    its limit from the right), the last ``fun(t_end, y, -1)`` (just before the piece's end),
+    the two middle stages ``fun(t, y, 0)``. So a step that ends at a jump (motor burn-out)
+    integrates the input it had, and the error stays of fourth order;
+    evaluating the last stage after the jump would lose ``h/6`` of the jump's size, an error of
+    first order in h. A breakpoint within ``1e-9 h`` of the step's end counts as its end.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(t, y, side) -> dy/dt``; ``side`` -1 asks for the limit from the left at ``t``, +1
+        for the limit from the right, 0 for the value.
+    t, h : float
+        Start [s] and length [s] of the step.
+    y : numpy.ndarray
+        State at ``t``.
+    breakpoints : sorted sequence of float
+        Times [s] of the jumps (all of them; those outside the step are skipped).
+
+    Returns
+    -------
+    numpy.ndarray
+        State at ``t + h`` (a new array; no projection applied).
+    """
+    t_end = t + h
+    tolerance = 1e-9 * abs(h)
+    first = bisect.bisect_left(breakpoints, t - tolerance)
+    last = bisect.bisect_right(breakpoints, t_end + tolerance)
+    nearby = breakpoints[first:last]
+    ends = [b for b in nearby if t + tolerance < b < t_end - tolerance] + [t_end]
+    at_end = [b for b in nearby if abs(b - t_end) <= tolerance]
+    end_times = ends[:-1] + [at_end[0] if at_end else t_end]
+    at_start = [b for b in nearby if abs(b - t) <= tolerance]
+    start, start_time = t, (at_start[0] if at_start else t)
+    for piece_end, evaluation_time in zip(ends, end_times):
+        early, late = start + 0.25 * (piece_end - start), start + 0.75 * (piece_end - start)
+
+        def piece(time, state, start_time=start_time, evaluation_time=evaluation_time, early=early, late=late):
+            if time > late:  # the stage at the end of the piece
+                return fun(evaluation_time, state, -1)
+            if time < early:  # the stage at its start
+                return fun(start_time, state, 1)
+            return fun(time, state, 0)
+
+        y = rk4_step(piece, start, y, piece_end - start)
+        start = start_time = piece_end
+    return y
 
 
 def renormalize_quaternion(state: np.ndarray, quaternion_slice: slice = slice(6, 10)) -> np.ndarray:

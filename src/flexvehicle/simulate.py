@@ -5,7 +5,11 @@ A :class:`Scenario` names the vehicle, the motor, the atmosphere and the initial
 outputs. Two ways to feed the environment:
 
 * default: the atmosphere (at the current altitude) and the thrust (at the current time) are
-  evaluated at every RK4 stage;
+  evaluated at every RK4 stage. A step that contains a thrust breakpoint (ignition, burn-out,
+  a table point: :attr:`ThrustCurve.breakpoints_s`) is split there, and the last stage of a
+  step (or piece) that ends at a breakpoint sees the thrust just before it, so that the
+  delivered impulse keeps the integrator's fourth order (a stage at burn-out that saw the
+  motor off would lose ``T h / 6``, an error of first order in h);
 * input hold (``input_hold_s = H``): they are evaluated at ``t_n = n H`` from the state at
   ``t_n`` and held over ``[t_n, t_n + H]``, exactly as a co-simulation master feeds the
   FlexibleVehicle FMU, which sub-steps ``H`` with ``round(H / step_s)`` RK4 steps. Runs in
@@ -31,7 +35,7 @@ from . import vehicle as vehicle_module
 from .constants import RAD_PER_DEG, rad_to_deg
 from .dynamics import FlexibleVehicleModel, FlightInputs, InitialConditions, ModelOptions, build_model, output_unit
 from .errors import InputError
-from .integrate import renormalize_quaternion, rk4_step
+from .integrate import renormalize_quaternion, rk4_step_across_breakpoints
 from .thrust import ThrustCurve
 
 
@@ -175,10 +179,14 @@ class Environment:
         self.temperature_offset_k = float(temperature_offset_k)
         self.wind_ned_m_s = tuple(float(v) for v in wind_ned_m_s)
 
-    def inputs(self, t_s: float, altitude_m: float) -> FlightInputs:
-        """The vehicle's inputs at time ``t_s`` and altitude ``altitude_m``."""
+    def inputs(self, t_s: float, altitude_m: float, side: int = 0) -> FlightInputs:
+        """The vehicle's inputs at time ``t_s`` and altitude ``altitude_m``.
+
+        ``side`` -1 (+1) takes the thrust just before (after) ``t_s``, its limit from the left
+        (right), see :meth:`ThrustCurve.thrust_n_scalar`; the motor state follows that thrust.
+        """
         air = atmosphere.us1976_scalar(altitude_m, self.temperature_offset_k)
-        thrust_n = self.thrust_curve.thrust_n_scalar(t_s)
+        thrust_n = self.thrust_curve.thrust_n_scalar(t_s, side)
         return FlightInputs(thrust_n, thrust_n > 0.0, air.density, air.speed_of_sound, *self.wind_ned_m_s)
 
 
@@ -393,9 +401,10 @@ def simulate(
 
     rhs = model.rhs
     inputs_at = environment.inputs
+    breakpoints = sorted(environment.thrust_curve.breakpoints_s)
 
-    def staged_rhs(t, y):
-        return rhs(t, y, inputs_at(t, -y[2]))
+    def staged_rhs(t, y, side):
+        return rhs(t, y, inputs_at(t, -y[2], side))
 
     rows = []
     outputs_at = model.outputs
@@ -418,7 +427,8 @@ def simulate(
         t_start, t_next = (n - 1) * interval_s, n * interval_s
         try:
             if input_hold_s is None:
-                state = renormalize_quaternion(rk4_step(staged_rhs, t_start, state, t_next - t_start))
+                state = renormalize_quaternion(rk4_step_across_breakpoints(
+                    staged_rhs, t_start, state, t_next - t_start, breakpoints))
             else:
                 held = inputs_at(t_start, -state[2])
                 sub_h = (t_next - t_start) / substeps

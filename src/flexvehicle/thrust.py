@@ -253,13 +253,27 @@ class ThrustCurve:
             value = np.where(inside, np.interp(local, self.time_s, self.curve_thrust_n), 0.0)
         return self.thrust_scale * value
 
-    def thrust_n_scalar(self, t_s: float) -> float:
-        """Thrust [N] at one flight time ``t_s`` [s] (pure-Python fast path)."""
+    def thrust_n_scalar(self, t_s: float, side: int = 0) -> float:
+        """Thrust [N] at one flight time ``t_s`` [s] (pure-Python fast path).
+
+        ``side = -1`` gives the limit from the left (the thrust just before ``t_s``: at the
+        burn-out of a constant curve the burning thrust, at ignition zero), ``side = +1`` the
+        limit from the right (at the last point of a table zero, where ``side = 0`` gives the
+        point's value as the table states it). An integrator step that starts or ends at a
+        discontinuity evaluates its first and last stages this way (:attr:`breakpoints_s`).
+        """
         local = t_s - self.ignition_time_s
-        if not self._start_s <= local <= self._end_s:  # also NaN
+        start, end = self._start_s, self._end_s
+        if side < 0:
+            if not start < local <= end:  # also NaN
+                return 0.0
+        elif side > 0 or self.kind == "constant":
+            if not start <= local < end:
+                return 0.0
+        elif not start <= local <= end:
             return 0.0
         if self.kind == "constant":
-            return self.thrust_scale * self._thrusts[0] if local < self._end_s else 0.0
+            return self.thrust_scale * self._thrusts[0]
         times = self._times
         index = bisect.bisect_right(times, local) - 1
         if index >= len(times) - 1:
@@ -279,6 +293,12 @@ class ThrustCurve:
         return self.thrust_n_scalar(t_s) > 0.0
 
     # ----------------------------------------------------------------- summary figures
+    @property
+    def breakpoints_s(self) -> tuple[float, ...]:
+        """Flight times [s] where the thrust or its slope may jump: ignition, burn-out and,
+        for a table, every point. A fixed-step integrator splits its steps there."""
+        return tuple(self.ignition_time_s + t for t in self._times)
+
     @property
     def burnout_time_s(self) -> float:
         """Flight time [s] after which the thrust stays zero (ignition + last curve point)."""

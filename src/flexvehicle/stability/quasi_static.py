@@ -23,11 +23,18 @@ Static stiffness in the rotation angles (pitch theta = alpha, yaw psi = -beta), 
              [-Cn_alpha,  Cn_beta]]      (effective derivatives)
 
 which for vehicle A's printed models is ``[[k, c], [c, k]]``, k = 105.8426 - 23.52 M less the
-elastic loss, c = 13.2895 (SPEC section 6). Coupled divergence: the smallest eigenvalue of
-K_eff reaches zero (for vehicle A in the combined alpha = beta direction, where only k - c is
-left). Single-plane divergence (cross-derivatives ignored, Elyada's approach): a diagonal entry
-reaches zero, which is SM_eff = 0. The divergence is also reported when the modal static
-stiffness ``-S_ee`` loses definiteness first (divergence of the deformation at fixed attitude).
+elastic loss, c = 13.2895 (SPEC section 6). Coupled divergence: a real eigenvalue of K_eff
+goes through zero, i.e. ``det K_eff = 0`` (for vehicle A in the combined alpha = beta
+direction, where only k - c is left). K_eff need not be symmetric: when
+``Cm_beta Cn_alpha > 0`` (cross-derivatives of equal sign) it can have a complex pair
+``k +- i c``, whose real part going through zero is not static divergence (``det`` stays
+``k^2 + c^2 > 0``; the loss is of a circulatory, oscillatory kind that only the dynamic
+analysis can judge); that crossing is reported separately
+(:attr:`QuasiStaticDivergence.complex_crossing_pa`). Single-plane divergence
+(cross-derivatives ignored, Elyada's approach): a diagonal entry reaches zero, which is
+SM_eff = 0. The divergence is also reported when the modal static stiffness ``-S_ee`` loses
+a real eigenvalue through zero first (``det(-S_ee) = 0``: divergence of the deformation at
+fixed attitude).
 
 Effective static margins (calibres): pitch ``SM = -Cm_alpha,eff / CN_alpha,eff``, yaw
 ``SM = Cn_beta,eff / (-CY_beta,eff)``; both are the rigid SM = -Cm_alpha / CN_alpha at qbar = 0.
@@ -92,6 +99,40 @@ def smallest_stiffness(matrix: np.ndarray) -> float:
     return float(np.min(np.linalg.eigvals(matrix).real))
 
 
+#: Relative size |Im lambda| / max |lambda| below which an eigenvalue counts as real (a repeated
+#: eigenvalue of an axisymmetric vehicle splits into a pair with an imaginary part of round-off).
+REAL_EIGENVALUE_TOLERANCE = 1e-9
+
+
+def _real_mask(values: np.ndarray) -> np.ndarray:
+    scale = float(np.max(np.abs(values))) if values.size else 0.0
+    return np.abs(values.imag) <= REAL_EIGENVALUE_TOLERANCE * scale
+
+
+def divergence_margin(eigenvalues) -> float:
+    """A margin whose zero is a real eigenvalue through zero, not a complex pair's real part.
+
+    The smallest of the real eigenvalues and of the moduli of the complex ones: the smallest
+    eigenvalue while all are real, the modulus of a complex pair (> 0 whatever its real part),
+    negative once a real eigenvalue has gone through zero. It is continuous where two real
+    eigenvalues merge into a complex pair at a positive value, and changes sign only where a
+    real eigenvalue goes through zero (``det = 0``; two at once for the repeated eigenvalues of
+    an axisymmetric vehicle without cross-derivatives, where ``det`` itself only touches zero).
+    Eigenvalues with ``|Im| <= 1e-9 max |lambda|`` count as real.
+
+    Parameters
+    ----------
+    eigenvalues : array_like
+        All eigenvalues of a real matrix (complex ones in conjugate pairs).
+    """
+    values = np.asarray(eigenvalues, dtype=complex)
+    if values.size == 0:
+        return math.inf
+    real = _real_mask(values)
+    candidates = np.concatenate([values.real[real], np.abs(values[~real])])
+    return float(np.min(candidates))
+
+
 @dataclass(frozen=True, eq=False)
 class StaticDerivatives:
     """Effective static aerodynamics of the deformed vehicle at one (M, qbar, T).
@@ -109,6 +150,9 @@ class StaticDerivatives:
     modal_stiffness_min_s2 : float
         Smallest real part of the eigenvalues of the modal static stiffness -S_ee [1/s^2]
         (positive while the deformation at fixed attitude is stable).
+    modal_divergence_margin_s2 : float
+        :func:`divergence_margin` of the eigenvalues of -S_ee [1/s^2]: its zero is a real
+        eigenvalue through zero (``det(-S_ee) = 0``), the modal static divergence.
     """
 
     mach: float
@@ -119,6 +163,7 @@ class StaticDerivatives:
     stiffness_matrix: np.ndarray
     modal_deflection_m_per_rad: np.ndarray
     modal_stiffness_min_s2: float
+    modal_divergence_margin_s2: float = math.inf
 
     @property
     def stiffness_eigenvalues(self) -> np.ndarray:
@@ -129,8 +174,26 @@ class StaticDerivatives:
 
     @property
     def coupled_stiffness(self) -> float:
-        """Smallest real part of the eigenvalues of K_eff (per qbar S D)."""
+        """Smallest real part of the eigenvalues of K_eff (per qbar S D).
+
+        The smallest eigenvalue when they are real; the common real part of a complex pair.
+        """
         return smallest_stiffness(self.stiffness_matrix)
+
+    @property
+    def has_complex_pair(self) -> bool:
+        """True when K_eff has a complex pair (possible when Cm_beta,eff Cn_alpha,eff > 0)."""
+        return not bool(np.all(_real_mask(np.linalg.eigvals(self.stiffness_matrix))))
+
+    @property
+    def stiffness_determinant(self) -> float:
+        """det K_eff (per (qbar S D)^2); it vanishes at coupled static divergence."""
+        return float(np.linalg.det(self.stiffness_matrix))
+
+    @property
+    def coupled_divergence_margin(self) -> float:
+        """:func:`divergence_margin` of K_eff: zero where a real eigenvalue goes through zero."""
+        return divergence_margin(np.linalg.eigvals(self.stiffness_matrix))
 
     @property
     def pitch_stiffness(self) -> float:
@@ -165,13 +228,15 @@ class StaticDerivatives:
     def margin(self, coupled: bool = True) -> float:
         """The static stability margin whose zero is divergence.
 
-        Coupled: the smallest eigenvalue real part of K_eff; single-plane: the smaller of the
-        pitch and yaw stiffnesses. Negative whenever the modal static stiffness is lost.
+        Coupled: :attr:`coupled_divergence_margin` (the smallest eigenvalue of K_eff while
+        they are real; zero only where a real eigenvalue goes through zero, not where a
+        complex pair's real part does); single-plane: the smaller of the pitch and yaw
+        stiffnesses. Negative whenever the modal static stiffness has lost a real eigenvalue.
         """
-        if not self.modal_stiffness_min_s2 > 0.0:
+        if not self.modal_divergence_margin_s2 > 0.0:
             return -1.0
         if coupled:
-            return self.coupled_stiffness
+            return self.coupled_divergence_margin
         return min(self.pitch_stiffness, self.yaw_stiffness)
 
 
@@ -213,17 +278,19 @@ class _StaticSystem:
         if self.n == 0:
             effective = rigid.copy()
             deflection = np.zeros((0, 2))
-            modal_min = math.inf
+            modal_min = modal_margin = math.inf
         else:
             s_ee = np.tensordot(coefficients, self.ee, axes=1)
             s_ie = np.tensordot(coefficients, self.ie, axes=1)
             a_ea = np.tensordot(weights, self.ea, axes=1)
-            modal_min = float(np.min(np.linalg.eigvals(-s_ee).real))
+            modal_eigenvalues = np.linalg.eigvals(-s_ee)
+            modal_min = float(np.min(modal_eigenvalues.real))
+            modal_margin = divergence_margin(modal_eigenvalues)
             try:
                 xi = -np.linalg.solve(s_ee, a_ea)  # deflection per rad per (qbar S)
             except np.linalg.LinAlgError:
                 xi = np.full_like(a_ea, np.nan)
-                modal_min = 0.0
+                modal_min = modal_margin = 0.0
             increments = s_ie @ xi  # d(Fy, Fz, My, Mz)/d(alpha, beta) per (qbar S)
             elastic = np.array([increments[0], -increments[1], increments[2] / self.length_m,
                                 increments[3] / self.length_m])
@@ -233,6 +300,7 @@ class _StaticSystem:
             mach=float(mach), dynamic_pressure_pa=float(dynamic_pressure_pa), thrust_n=float(thrust_n),
             rigid=rigid, effective=effective, stiffness_matrix=rotation_stiffness(effective),
             modal_deflection_m_per_rad=deflection, modal_stiffness_min_s2=modal_min,
+            modal_divergence_margin_s2=modal_margin,
         )
 
 
@@ -306,12 +374,18 @@ class QuasiStaticDivergence:
         qbar_D [Pa]: 0 when the vehicle is already statically unstable at qbar -> 0 (rigid
         instability), ``inf`` when no loss was found up to the search limit.
     mechanism : str
-        ``"vehicle"`` (K_eff loses definiteness), ``"modal"`` (the modal static stiffness is lost
-        first), ``"rigid"`` (unstable at qbar = 0) or ``"none"``.
+        ``"vehicle"`` (a real eigenvalue of K_eff through zero, det K_eff = 0), ``"modal"``
+        (the modal static stiffness loses a real eigenvalue first), ``"rigid"`` (a real
+        eigenvalue of K_eff is not positive at qbar = 0) or ``"none"``.
     mach, thrust_n : float
     coupled : bool
         True for the coupled analysis, False for the single-plane one.
     n_bending_modes : int
+    complex_crossing_pa : float
+        Coupled analysis only: the lowest qbar [Pa] below ``dynamic_pressure_pa`` (and the
+        search limit) where a complex pair of K_eff has its real part go through zero (0 when
+        it is not positive at qbar = 0); ``inf`` when that does not happen. Not static
+        divergence: judge it with the eigenvalue or time-domain analysis.
     """
 
     dynamic_pressure_pa: float
@@ -320,6 +394,7 @@ class QuasiStaticDivergence:
     thrust_n: float
     coupled: bool
     n_bending_modes: int
+    complex_crossing_pa: float = math.inf
 
 
 def quasi_static_divergence(model, mach: float, thrust_n: float = 0.0, coupled: bool = True,
@@ -328,7 +403,10 @@ def quasi_static_divergence(model, mach: float, thrust_n: float = 0.0, coupled: 
 
     The margin (:meth:`StaticDerivatives.margin`) is evaluated at qbar = 0 and on a geometric
     scan from 100 Pa (ratio 1.2) up to ``max_dynamic_pressure_pa``; the first sign change is
-    refined with Brent's method to a relative 1e-10.
+    refined with Brent's method to a relative 1e-10. The coupled margin vanishes only where a
+    real eigenvalue of K_eff goes through zero (det K_eff = 0); a complex pair whose real part
+    goes through zero on the way is refined the same way and reported as
+    ``complex_crossing_pa``.
 
     Parameters
     ----------
@@ -351,21 +429,33 @@ def quasi_static_divergence(model, mach: float, thrust_n: float = 0.0, coupled: 
     def margin(q):
         return system.derivatives(mach, q, thrust_n).margin(coupled)
 
-    def result(q, mechanism):
-        return QuasiStaticDivergence(float(q), mechanism, mach, thrust_n, bool(coupled), n)
+    def real_part(q):
+        return system.derivatives(mach, q, thrust_n).coupled_stiffness
 
-    if not margin(0.0) > 0.0:
+    complex_crossing = math.inf
+
+    def result(q, mechanism):
+        return QuasiStaticDivergence(float(q), mechanism, mach, thrust_n, bool(coupled), n,
+                                     complex_crossing if coupled else math.inf)
+
+    start = system.derivatives(mach, 0.0, thrust_n)
+    if not start.margin(coupled) > 0.0:
         return result(0.0, "rigid")
-    low, low_margin = 0.0, margin(0.0)
+    if coupled and not start.coupled_stiffness > 0.0:
+        complex_crossing = 0.0  # a complex pair with a real part <= 0 already at qbar = 0
+    low, low_margin, low_real = 0.0, start.margin(coupled), start.coupled_stiffness
     q = SCAN_START_PA
     while q <= max_dynamic_pressure_pa * SCAN_RATIO:
         q_eval = min(q, max_dynamic_pressure_pa)
-        value = margin(q_eval)
+        at = system.derivatives(mach, q_eval, thrust_n)
+        value = at.margin(coupled)
         if not value > 0.0:
             root = brentq(margin, low, q_eval, xtol=1e-300, rtol=1e-10) if low_margin > 0.0 else low
             at = system.derivatives(mach, root * (1.0 + 1e-8), thrust_n)
-            return result(root, "modal" if not at.modal_stiffness_min_s2 > 0.0 else "vehicle")
-        low, low_margin = q_eval, value
+            return result(root, "modal" if not at.modal_divergence_margin_s2 > 0.0 else "vehicle")
+        if coupled and math.isinf(complex_crossing) and low_real > 0.0 and not at.coupled_stiffness > 0.0:
+            complex_crossing = float(brentq(real_part, low, q_eval, xtol=1e-300, rtol=1e-10))
+        low, low_margin, low_real = q_eval, value, at.coupled_stiffness
         if q_eval >= max_dynamic_pressure_pa:
             break
         q *= SCAN_RATIO
@@ -387,7 +477,8 @@ def one_mode_divergence(model, mach: float, thrust_n: float = 0.0, coupled: bool
     the elastic loss being the same in both planes (axisymmetric vehicle). With ``lambda`` the
     smallest eigenvalue of K_rigid (coupled) or the smaller of -Cm_alpha and Cn_beta
     (single-plane), ``lambda + e = 0`` and the modal stiffness ``K_1 + ... = 0`` are linear in
-    qbar::
+    qbar (a complex pair of K_rigid stays complex, ``det(K_rigid + e I) > 0``: then only the
+    modal root is a static divergence)::
 
         qbar S = -(lambda D (K_1 + T c_T) + I_phi T m_T)
                  / (lambda D (I_pd - CA c_D) + I_phi (I_xd - CA m_D))
@@ -436,14 +527,15 @@ def one_mode_divergence(model, mach: float, thrust_n: float = 0.0, coupled: bool
     ca = float(model.aero.coefficients(0.0, 0.0, mach, motor_on)[0])
     rigid = rotation_stiffness(rigid_derivatives(model.aero, mach, motor_on))
     lam = smallest_stiffness(rigid) if coupled else float(min(rigid[0, 0], rigid[1, 1]))
+    complex_pair = coupled and not bool(np.all(_real_mask(np.linalg.eigvals(rigid))))
     d = model.reference_length_m
     area = model.reference_area_m2
     modal_0 = k1 + thrust_n * c_t
-    if not modal_0 > 0.0 or not lam * d * modal_0 + i_phi * thrust_n * m_t > 0.0:
+    if not modal_0 > 0.0 or (not complex_pair and not lam * d * modal_0 + i_phi * thrust_n * m_t > 0.0):
         return 0.0
     roots = []
     slope_vehicle = lam * d * (i_pd - ca * c_d) + i_phi * (i_xd - ca * m_d)
-    if slope_vehicle != 0.0:
+    if slope_vehicle != 0.0 and not complex_pair:
         roots.append(-(lam * d * modal_0 + i_phi * thrust_n * m_t) / slope_vehicle)
     slope_modal = i_pd - ca * c_d
     if slope_modal != 0.0:
