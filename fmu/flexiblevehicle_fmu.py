@@ -27,8 +27,15 @@ outputs (valid from initialization mode on, for the parameters set so far)
 
 Timing: doStep(t, H) holds the inputs over [t, t + H] and takes ``round(H / internal_step)``
 equal RK4 steps (:meth:`FlexibleVehicleModel.step`), exactly as the monolithic simulation does
-in its input-hold mode. The outputs are functions of the state and of the inputs held over the
-last step (no direct feedthrough): they change only at initialization and in doStep, and are
+in its input-hold mode. The outputs are functions of the state and of the current inputs, as
+the monolithic simulation records them: the state outputs (position, velocities, attitude,
+rates, modal coordinates; ``altitude``, the one the loop feeds back) depend on the state only,
+the air data (``u, v, w, airspeed, alpha, beta``: wind; ``mach``, ``static_margin``: speed of
+sound; ``dynamic_pressure``: density) and the aerodynamic loads (every input but ``thrust``,
+``motor_on`` choosing CA) also on the inputs set at this communication point, declared as their
+dependencies in ModelStructure. So a row recorded at the burn-out time holds one motor state:
+the aerodynamic loads of the motor-off CA beside the motor-off ``thrust`` and ``motor_on``
+inputs (with the inputs held over the last step they were the motor-on loads). The outputs are
 valid right after initialization.
 
 Errors (see :mod:`fmi_guard`: pythonfmu 0.7.0 cannot return fmi2Error): an invalid parameter is
@@ -122,8 +129,14 @@ UNITS = {name: unit for name, _, unit, _ in REAL_PARAMETERS}
 UNITS.update({name: unit for name, _, unit, _ in REAL_INPUTS})
 UNITS.update({name: dynamics.output_unit(name) for name in OUTPUTS})
 
-#: No output depends directly on an input within a communication point.
+_WIND = ["wind_north", "wind_east", "wind_down"]
+#: Inputs each output depends on within a communication point (state outputs: none).
 OUTPUT_DEPENDENCIES = {name: [] for name in OUTPUTS}
+OUTPUT_DEPENDENCIES.update({name: list(_WIND) for name in ("u", "v", "w", "airspeed", "alpha", "beta")})
+OUTPUT_DEPENDENCIES.update({name: ["speed_of_sound"] + _WIND for name in ("mach", "static_margin")})
+OUTPUT_DEPENDENCIES["dynamic_pressure"] = ["air_density"] + _WIND
+OUTPUT_DEPENDENCIES.update({name: ["motor_on", "air_density", "speed_of_sound"] + _WIND for name in OUTPUTS
+                            if name.startswith(("aero_force_", "aero_moment_"))})
 
 #: Scenario A: 10 s with 1 ms communication steps.
 DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 10.0, "stepSize": 1.0e-3}
@@ -235,6 +248,7 @@ class FlexibleVehicle(GuardedSlave):
         self._held_inputs = None
         self._outputs: dict | None = None
         self._air = None
+        self._outputs_inputs = None
 
     # ------------------------------------------------------------------ inputs and outputs
     def _current_inputs(self):
@@ -256,6 +270,8 @@ class FlexibleVehicle(GuardedSlave):
                 return -float(self._state[2]) if name == "altitude" else float(self._state[index])
             if name in _MODAL_OUTPUT_SET:  # a mode this model does not carry (carried ones are state)
                 return 0.0
+            if self._outputs_inputs != self._current_inputs():  # an input changed since
+                self.refresh_outputs()
             if name in _AIR_DATA_OUTPUTS and self._state is not None:  # cheap: no loads either
                 return getattr(self._air_data(), _AIR_DATA_OUTPUTS[name])
             if self._outputs is None:
@@ -264,8 +280,8 @@ class FlexibleVehicle(GuardedSlave):
         return getter
 
     def _output_inputs(self):
-        """The inputs the outputs are computed with: those held over the last step."""
-        inputs = self._held_inputs or self._current_inputs()
+        """The inputs the outputs are computed with: the current ones (see the module docstring)."""
+        inputs = self._current_inputs()
         try:
             dynamics.check_inputs(inputs, INPUT_NAMES)
         except InputError:  # the air-data outputs read NaN until the inputs are valid
@@ -286,6 +302,7 @@ class FlexibleVehicle(GuardedSlave):
     def refresh_outputs(self) -> None:
         self._outputs = None
         self._air = None
+        self._outputs_inputs = self._current_inputs()
 
     # ------------------------------------------------------------------ hooks
     def _parameters(self) -> dict:
