@@ -72,7 +72,6 @@ def test_point_part_integrals_are_the_mode_values_at_the_station():
     integrals = modal.part_integrals(LiftPart("p", "point", station, station))
     phi, dphi = (v[:, 0] for v in modal.bending_at(station))
     x = modal.cg_station_m - station
-    assert integrals.one == 1.0
     assert integrals.x == pytest.approx(x) and integrals.xx == pytest.approx(x * x)
     np.testing.assert_allclose(integrals.phi, phi, rtol=1e-14)
     np.testing.assert_allclose(integrals.dphi, dphi, rtol=1e-14)

@@ -68,7 +68,9 @@ def test_runs_below_and_above_the_eigenvalue_boundary(model_a):
     assert above.step_s == pytest.approx(default_step_s(model_a), rel=0.01)
 
 
-def test_time_domain_and_eigenvalue_divergence_agree_within_two_percent(model_a):
+def test_time_domain_bisection_and_jacobian_eigenvalues_of_one_model_agree_and_match_the_spec(model_a):
+    """Two methods on the same right-hand side (a consistency check, not an independent one:
+    both inherit any error of model.rhs), and the SPEC's independent prototype figure 1.083e6."""
     eigen = eigen_boundary(model_a, OperatingPoint(MACH, 1.0)).value
     boundary = time_domain_divergence(model_a, MACH, guess_pa=1.0e6)
     assert boundary.kind == "divergence"

@@ -254,7 +254,7 @@ def test_part_integrals_against_brute_force(model_a, part_index):
     def integral(values):
         return simpson(values, x=s, axis=-1)
 
-    assert result.one == pytest.approx(1.0, rel=1e-12)
+    assert integral(g) == pytest.approx(1.0, rel=1e-9)  # a unit-integral shape
     assert result.x == pytest.approx(model_a.cg_station_m - part.centroid_m, rel=1e-12)
     assert result.xx == pytest.approx(integral(g * x**2), rel=1e-9)
     for name, expected in (
@@ -278,7 +278,7 @@ def test_part_integrals_of_a_part_that_is_not_a_mesh_node(model_a):
     phi, dphi = model_a.bending_at(s)
     g = part.density(s)
     np.testing.assert_allclose(result.phi_dphi, simpson(g * phi[:, None] * dphi[None], x=s, axis=-1), atol=1e-8)
-    assert result.one == pytest.approx(1.0, rel=1e-12)
+    assert result.x == pytest.approx(model_a.cg_station_m - part.centroid_m, rel=1e-12)
 
 
 def test_geometric_stiffness_of_a_uniform_unit_load(model_a):
@@ -321,8 +321,8 @@ def test_unit_axial_load_of_vehicle_a_is_in_equilibrium(model_a):
 def test_station_values_and_slopes(model_a):
     for station, values in (
         (9.7, model_a.at_fin),
-        (10.0, model_a.at_nozzle),
-        (0.0, model_a.at_axial_force),
+        (10.0, model_a.station_modes(10.0)),
+        (0.0, model_a.station_modes(0.0)),
     ):
         phi, dphi = model_a.bending_at(station)
         assert values.station_m == station
@@ -331,7 +331,8 @@ def test_station_values_and_slopes(model_a):
         np.testing.assert_array_equal(values.theta, model_a.torsion_at(station)[:, 0])
     # free end of a free-free beam: the first mode's tail deflection has the opposite sign of
     # the first mode's nose deflection, the torsion mode twists the tail against the nose
-    assert model_a.at_nozzle.phi[0] > 0 and model_a.at_nozzle.theta[0] < 0
+    nozzle = model_a.station_modes(10.0)
+    assert nozzle.phi[0] > 0 and nozzle.theta[0] < 0
 
 
 def test_truncated_keeps_the_first_modes(model_a):

@@ -53,8 +53,8 @@ class PartIntegrals:
 
     Attributes
     ----------
-    one, x, xx : float
-        int g ds [-], int g x ds [m], int g x^2 ds [m^2].
+    x, xx : float
+        int g x ds [m], int g x^2 ds [m^2] (the shape itself has int g ds = 1).
     phi, x_phi : numpy.ndarray, shape (n,)
         int g phi_i ds [-], int g x phi_i ds [m].
     dphi, x_dphi : numpy.ndarray, shape (n,)
@@ -63,7 +63,6 @@ class PartIntegrals:
         [i, k] = int g phi_i phi_k ds [-] and int g phi_i phi_k' ds [1/m].
     """
 
-    one: float
     x: float
     xx: float
     phi: np.ndarray
@@ -388,8 +387,8 @@ class ModalModel:
         Torsion modes at the Gauss points.
     mass_per_length_q : ndarray (k,)
         m(s_q) [kg/m].
-    at_fin, at_nozzle, at_axial_force : StationModes
-        Values and slopes at the vehicle's fin, nozzle and axial-force stations.
+    at_fin : StationModes
+        Values, slopes and twists at the vehicle's fin station (fin control loads).
     """
 
     def __init__(self, *, vehicle, mesh: _Mesh, stiffness_scale, bending_dofs, bending_omega_rad_s, torsion_dofs, torsion_omega_rad_s):
@@ -431,8 +430,6 @@ class ModalModel:
         self._mass_ahead_q = mesh.mass_ahead_q.reshape(k)
 
         self.at_fin = self.station_modes(vehicle.fin_station_m)
-        self.at_nozzle = self.station_modes(vehicle.nozzle_station_m)
-        self.at_axial_force = self.station_modes(vehicle.axial_force_station_m)
         self._part_cache = {}
 
     def __repr__(self) -> str:
@@ -531,7 +528,6 @@ class ModalModel:
         x = self.cg_station_m - s
         phi, dphi = self.bending_at(s)
         result = PartIntegrals(
-            one=float(gw.sum()),
             x=float((gw * x).sum()),
             xx=float((gw * x * x).sum()),
             phi=_readonly(phi @ gw),
