@@ -282,3 +282,17 @@ def test_real_eigenvalue_through_zero_with_cross_derivatives_of_equal_sign():
     one = made_up_model(1, cm_beta=3.0, cn_alpha=3.0, yaw_factor=2.0)
     assert one_mode_divergence(one, MACH) == pytest.approx(quasi_static_divergence(one, MACH).dynamic_pressure_pa,
                                                            rel=1e-9)
+
+
+def test_table9_reports_the_complex_crossing_apart():
+    from flexvehicle.stability import table9
+
+    result = table9(aero=made_up_aero(cm_beta=13.2895, cn_alpha=13.2895), methods=("quasi_static",),
+                    options=ModelOptions(n_bending_modes=3))
+    assert result.details["quasi_static_complex_crossing"] == pytest.approx(2.0226e6, rel=1e-3)
+    assert result.q_div["quasi_static"] > 3e7
+    assert "complex pair of the effective stiffness crosses zero real part at 2.0226e+06" in result.format()
+    assert result.to_dict()["details"]["quasi_static_complex_crossing"] == pytest.approx(2.0226e6, rel=1e-3)
+    vehicle_a_result = table9(methods=("quasi_static",))
+    assert math.isinf(vehicle_a_result.details["quasi_static_complex_crossing"])
+    assert "complex pair" not in vehicle_a_result.format()

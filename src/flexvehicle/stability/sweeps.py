@@ -42,6 +42,7 @@ METHODS = ("quasi_static", "single_plane", "one_mode", "eigen", "time_domain")
 RESULT_UNITS = {
     "q_div_quasi_static": "Pa", "q_div_single_plane": "Pa", "q_div_one_mode": "Pa",
     "q_div_eigen": "Pa", "eigen_frequency": "Hz", "q_div_time_domain": "Pa",
+    "q_complex_crossing_quasi_static": "Pa",
     "rigid_static_margin": "calibres", "elapsed": "s", "jacobian_consistency": "1",
     "altitude_m": "m", "thrust_n": "N", "mach": "1", "stiffness_scale": "1",
 }
@@ -132,6 +133,8 @@ def evaluate_case(case: StabilityCase) -> dict:
 
     Keys: the case's fields, ``q_div_<method>`` [Pa] for each method run (``inf`` when stable
     up to the search limit, 0 when unstable at vanishing dynamic pressure), ``quasi_static_mechanism``,
+    ``q_complex_crossing_quasi_static`` [Pa] (a complex pair of the effective stiffness crossing
+    zero real part; ``inf`` when none, see :class:`QuasiStaticDivergence`),
     ``eigen_kind`` and ``eigen_frequency`` [Hz], ``jacobian_consistency``, ``time_domain_kind``,
     ``rigid_static_margin`` [calibres] and ``elapsed`` [s].
     """
@@ -150,6 +153,7 @@ def evaluate_case(case: StabilityCase) -> dict:
         boundary = quasi_static_divergence(model, case.mach, case.thrust_n, coupled=True)
         result["q_div_quasi_static"] = boundary.dynamic_pressure_pa
         result["quasi_static_mechanism"] = boundary.mechanism
+        result["q_complex_crossing_quasi_static"] = boundary.complex_crossing_pa
         guess = boundary.dynamic_pressure_pa
     if "single_plane" in case.methods:
         result["q_div_single_plane"] = quasi_static_divergence(model, case.mach, case.thrust_n,

@@ -109,6 +109,7 @@ class Table9:
                 "q_div": "Pa", "published_q_div": "Pa", "altitude": "m", "thrust": "N",
                 "rigid_static_margin": "calibres (D)", "rigid_coupled_stability_lost_mach": "1",
                 "mach": "1", "details.eigen_frequency": "Hz", "details.time_domain_bracket": "Pa",
+                "details.quasi_static_complex_crossing": "Pa",
             },
         }
 
@@ -132,6 +133,10 @@ class Table9:
             if key == "time_domain" and value is not None:
                 note = f"  {self.details.get('time_domain_kind', '')}"
             lines.append(f"  {'ours: ' + _LABELS[key]:46s} {text:>14s}{note}")
+        crossing = self.details.get("quasi_static_complex_crossing")
+        if crossing is not None and math.isfinite(crossing):
+            lines.append(f"  a complex pair of the effective stiffness crosses zero real part at {crossing:.4e} N/m^2 "
+                         "(not static divergence: see the eigenvalue analysis)")
         lines.append(f"  rigid static margin {self.rigid_static_margin:.4f} D; rigid vehicle loses coupled static "
                      f"stability at Mach {self.rigid_coupled_stability_lost_mach:.4f}")
         return "\n".join(lines)
@@ -186,6 +191,7 @@ def table9(vehicle=None, aero=None, *, mach: float = 3.3, altitude_m: float = 0.
         coupled = quasi_static_divergence(model, mach, thrust_n, coupled=True)
         result.q_div["quasi_static"] = coupled.dynamic_pressure_pa
         result.details["quasi_static_mechanism"] = coupled.mechanism
+        result.details["quasi_static_complex_crossing"] = coupled.complex_crossing_pa
         result.q_div["single_plane"] = quasi_static_divergence(model, mach, thrust_n, coupled=False).dynamic_pressure_pa
         result.q_div["one_mode"] = one_mode_divergence(model, mach, thrust_n) if n else None
         diagonal = model.with_options(paper_diagonal=True)
