@@ -17,6 +17,8 @@ from fmu_support import edited_ssp_dir, run_snippet
 
 OUTPUTS = ["alpha", "beta", "q", "r", "mach", "zeta_1", "eta_1", "gamma_1", "altitude", "dynamic_pressure"]
 STOP_S = 0.5
+#: Outputs that depend on the FMU's current inputs (the rest are functions of the state).
+INPUT_DEPENDENT = ("mach", "dynamic_pressure")
 
 LIBCOSIM = """
     from libcosimpy.CosimExecution import CosimExecution
@@ -70,7 +72,16 @@ def test_the_ssp_runs_in_libcosim_like_flexcosim_jacobi(fmu_provider, tmp_path, 
     assert libcosim["elastic"] is True and libcosim["modes"] == 3     # the SSD's binding applied
     assert libcosim["stiffness_scale"] == stiffness
     for name in OUTPUTS:
+        if name in INPUT_DEPENDENT:
+            continue
         assert libcosim["values"][name] == pytest.approx(flexcosim["jacobi"][name], rel=1e-10, abs=1e-15), name
+    # mach and dynamic_pressure depend on the inputs set at the communication point (declared in
+    # ModelStructure): libcosim's observer reads them before its transfer sets the new speed of
+    # sound and density, flexcosim records after its exchange; the difference is the atmosphere's
+    # change over one step (measured 5e-8 relative), far below the Jacobi / Gauss-Seidel gap
+    for name in INPUT_DEPENDENT:
+        difference = abs(libcosim["values"][name] / flexcosim["jacobi"][name] - 1.0)
+        assert 0.0 < difference < 1e-6, name
     # the comparison tells the two orderings apart: Gauss-Seidel differs from Jacobi by far more
     # than libcosim differs from Jacobi
     for name in ("alpha", "beta", "q", "zeta_1"):
