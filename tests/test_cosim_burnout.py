@@ -48,3 +48,17 @@ def test_every_row_holds_one_motor_state(rows):
     on = aero.coefficients(0.0, 0.0, 3.0, True)[0]
     off = aero.coefficients(0.0, 0.0, 3.0, False)[0]
     assert abs(on / off - 1.0) > 0.05
+
+
+def test_model_structure_declares_which_outputs_depend_on_the_inputs(fmu_provider):
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu_provider.path("FlexibleVehicle")))
+    dependencies = {unknown.variable.name: sorted(v.name for v in (unknown.dependencies or []))
+                    for unknown in md.outputs}
+    wind = ["wind_down", "wind_east", "wind_north"]
+    assert dependencies["altitude"] == [] and dependencies["zeta_1"] == [] and dependencies["q"] == []
+    assert dependencies["alpha"] == wind
+    assert dependencies["mach"] == sorted(["speed_of_sound"] + wind)
+    assert dependencies["dynamic_pressure"] == sorted(["air_density"] + wind)
+    assert dependencies["aero_force_x"] == sorted(["motor_on", "air_density", "speed_of_sound"] + wind)
