@@ -127,3 +127,37 @@ def test_the_example_refuses_a_stop_time_off_the_grid(tmp_path, arguments):
     completed = subprocess.run([sys.executable, str(EXAMPLE), "--build", str(tmp_path), *arguments],
                                capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert completed.returncode == 2 and "must be a whole number (>= 1) of steps" in completed.stderr
+
+
+#: Runs of build/VehicleA_autopilot.ssp and the example's options for the same system.
+CLOSED_LOOP_RUNS = {"nominal": [], "forward_gyro": ["--imu-station", "1.0", "--rate-gain", "0.2"]}
+
+
+@pytest.mark.parametrize("run", sorted(CLOSED_LOOP_RUNS))
+def test_the_closed_loop_example_reproduces_flexcosim_bit_for_bit(fmu_provider, tmp_path, run):
+    build = tmp_path / "build"
+    build.mkdir()
+    for name in ("FlexibleVehicle", "ThrustAtmosphere", "Autopilot"):
+        (build / f"{name}.fmu").symlink_to(fmu_provider.path(name))
+    example = subprocess.run([sys.executable, str(EXAMPLE), "--build", str(build), "--autopilot",
+                              *CLOSED_LOOP_RUNS[run], "--stop", "1", "--out", str(tmp_path / run)],
+                             capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert example.returncode == 0, example.stdout + example.stderr
+    cosim = subprocess.run([sys.executable, "-m", "flexcosim.cli", "run", str(fmu_provider.ssp_path("VehicleA_autopilot")),
+                            "--run", run, "--stop", "1", "--out", str(tmp_path / "cosim")],
+                           capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert cosim.returncode == 0, cosim.stderr
+    mine, (table, _) = read_example_csv(tmp_path / f"{run}.csv"), read_csv(tmp_path / "cosim" / f"{run}.csv")
+    rows = np.rint(table["time"] / 1e-3).astype(int)
+    assert len(rows) == 101
+    for name in COMPARED + ("zeta_1", "imu_q", "fin_pitch", "fin_yaw"):
+        np.testing.assert_array_equal(mine[name][rows], table[name], err_msg=name)
+    # bending mode 1 decays with the gyro at its slope node (0.59 mm at 0.4-0.6 s, 0.22 mm at
+    # 0.8-1 s); with the forward gyro above the critical gain it stays at about 4.5 mm (the
+    # fins at their 300 deg/s rate limit)
+    zeta = np.abs(mine["zeta_1"])
+    early, late = zeta[400:600].max(), zeta[800:1001].max()
+    if run == "nominal":
+        assert late < 0.5 * early < 0.5e-3
+    else:
+        assert late > 0.9 * early > 3e-3
