@@ -338,12 +338,15 @@ def _hard_stop(x: np.ndarray, params: AutopilotParameters) -> np.ndarray:
 
 
 def _unlimited(x: np.ndarray, command: np.ndarray, params: AutopilotParameters) -> bool:
-    omega = 2.0 * math.pi * params.actuator_frequency_hz
-    argument = omega / (2.0 * params.actuator_damping) * (command - x[0::2])
-    return bool(np.all(np.abs(command) <= params.fin_limit_rad)
-                and np.all(np.abs(x[0::2]) <= params.fin_limit_rad)
-                and np.all(np.abs(argument) <= params.fin_rate_limit_rad_s)
-                and np.all(np.abs(x[1::2]) <= params.fin_rate_limit_rad_s))
+    # plain floats: three channels, called twice per step (numpy's reductions cost more here)
+    gain = 2.0 * math.pi * params.actuator_frequency_hz / (2.0 * params.actuator_damping)
+    limit, rate_limit = params.fin_limit_rad, params.fin_rate_limit_rad_s
+    values = x.tolist()
+    for c, position, rate in zip(command.tolist(), values[0::2], values[1::2]):
+        if not (abs(c) <= limit and abs(position) <= limit and abs(gain * (c - position)) <= rate_limit
+                and abs(rate) <= rate_limit):
+            return False
+    return True
 
 
 def actuator_advance(x: np.ndarray, command: np.ndarray, params: AutopilotParameters, dt: float) -> np.ndarray:
