@@ -40,8 +40,12 @@ sound; ``dynamic_pressure``: density) and the aerodynamic loads (every input but
 ``motor_on`` choosing CA) also on the inputs set at this communication point, declared as their
 dependencies in ModelStructure. So a row recorded at the burn-out time holds one motor state:
 the aerodynamic loads of the motor-off CA beside the motor-off ``thrust`` and ``motor_on``
-inputs (with the inputs held over the last step they were the motor-on loads). The outputs are
-valid right after initialization.
+inputs (with the inputs held over the last step they were the motor-on loads). The fin control
+loads join the aerodynamic loads (``aero_force_z`` and ``aero_moment_y`` depend on ``fin_pitch``,
+``aero_force_y`` and ``aero_moment_z`` on ``fin_yaw``, ``aero_moment_x`` on ``fin_roll``); the
+accelerometer ``imu_ax, imu_ay, imu_az`` depends on every input, the rate gyro ``imu_p, imu_q,
+imu_r`` on the state only, so a loop from the gyro through an autopilot back to the fins has no
+algebraic part. The outputs are valid right after initialization.
 
 Errors (see :mod:`fmi_guard`: pythonfmu 0.7.0 cannot return fmi2Error): an invalid parameter is
 logged with status error at exit_initialization_mode, naming it and its value, and every doStep
@@ -149,6 +153,13 @@ OUTPUT_DEPENDENCIES.update({name: ["speed_of_sound"] + _WIND for name in ("mach"
 OUTPUT_DEPENDENCIES["dynamic_pressure"] = ["air_density"] + _WIND
 OUTPUT_DEPENDENCIES.update({name: ["motor_on", "air_density", "speed_of_sound"] + _WIND for name in OUTPUTS
                             if name.startswith(("aero_force_", "aero_moment_"))})
+#: The fin control loads (SPEC section 10) join the aerodynamic loads they act on; the
+#: accelerometer's specific force depends on every input (the gyro on the state only).
+for _name, _fin in (("aero_force_y", "fin_yaw"), ("aero_force_z", "fin_pitch"), ("aero_moment_x", "fin_roll"),
+                    ("aero_moment_y", "fin_pitch"), ("aero_moment_z", "fin_yaw")):
+    OUTPUT_DEPENDENCIES[_name] = OUTPUT_DEPENDENCIES[_name] + [_fin]
+OUTPUT_DEPENDENCIES.update({name: [input_name for input_name in INPUT_NAMES]
+                            for name in ("imu_ax", "imu_ay", "imu_az")})
 
 #: Scenario A: 10 s with 1 ms communication steps.
 DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 10.0, "stepSize": 1.0e-3}
@@ -313,7 +324,7 @@ class FlexibleVehicle(GuardedSlave):
         return self._air
 
     def _compute_outputs(self) -> dict:
-        """Outputs of the state with the inputs held over the last step (0 before initialization)."""
+        """Outputs of the state with the current inputs (empty before initialization)."""
         if self._model is None or self._state is None:
             return {}
         return self._model.outputs(self._state, self._output_inputs())

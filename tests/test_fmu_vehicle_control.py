@@ -47,9 +47,17 @@ def test_model_description_declares_fins_station_and_sensors(vehicle_fmu):
     outputs = {u.get("index"): u.get("dependencies") for u in root.find("ModelStructure/Outputs")}
     initial = {u.get("index") for u in root.find("ModelStructure/InitialUnknowns")}
     for name in SENSORS:
-        # no direct feedthrough: the sensors read the state and the inputs held over the last step
-        assert outputs[index[name]] == "", name
         assert index[name] in initial, name
+    for name in ("imu_p", "imu_q", "imu_r"):  # the gyro reads the state only: no algebraic loop
+        assert outputs[index[name]] == "", name
+    every_input = {index[n] for n in ("thrust", "motor_on", "air_density", "speed_of_sound", "wind_north",
+                                      "wind_east", "wind_down", *FINS)}
+    for name in ("imu_ax", "imu_ay", "imu_az"):  # the specific force: the current loads
+        assert set(outputs[index[name]].split()) == every_input, name
+    for name, fin in (("aero_force_z", "fin_pitch"), ("aero_moment_y", "fin_pitch"), ("aero_force_y", "fin_yaw"),
+                      ("aero_moment_z", "fin_yaw"), ("aero_moment_x", "fin_roll")):
+        assert index[fin] in outputs[index[name]].split(), name
+    assert index["fin_pitch"] not in outputs[index["aero_force_x"]].split()
 
 
 FIN_RUN = """
