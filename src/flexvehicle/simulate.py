@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from . import aero as aero_module
-from . import atmosphere
+from . import atmosphere, files
 from . import vehicle as vehicle_module
 from .constants import RAD_PER_DEG, rad_to_deg
 from .dynamics import FlexibleVehicleModel, FlightInputs, InitialConditions, ModelOptions, build_model, output_unit
@@ -122,7 +122,9 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
     """
     path = Path(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = files.parse_json(files.read_text(path, f"scenario file {path}", files.MAX_JSON_BYTES,
+                                               missing=" does not exist"),
+                                f"scenario file {path}")
     except FileNotFoundError:
         raise InputError(f"scenario file {path} does not exist") from None
     except json.JSONDecodeError as error:

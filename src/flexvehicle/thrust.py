@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import files
 from .errors import InputError
 
 #: Vehicle A's motor (SPEC section 6): 90 kN constant thrust from t = 0 to 4 s.
@@ -322,14 +323,8 @@ def _check_table(times: np.ndarray, thrusts: np.ndarray, where: str) -> None:
 
 
 def _read_text(path: Path) -> list[str]:
-    try:
-        return path.read_text(encoding="utf-8-sig").splitlines()
-    except FileNotFoundError:
-        raise InputError(f"thrust curve file {str(path)!r} does not exist") from None
-    except IsADirectoryError:
-        raise InputError(f"thrust curve file {str(path)!r} is a folder") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise InputError(f"thrust curve file {str(path)!r} cannot be read: {error}") from None
+    return files.read_text(path, f"thrust curve file {str(path)!r}", files.MAX_THRUST_CURVE_BYTES,
+                           encoding="utf-8-sig", missing=" does not exist").splitlines()
 
 
 def _point(path: Path, line_number: int, time_text: str, thrust_text: str,

@@ -82,6 +82,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import files
 from .errors import InputError
 
 #: Names of the four distributed properties, in the order of :class:`PropertyTable` fields.
@@ -396,14 +397,10 @@ def load_vehicle(path) -> Vehicle:
         file, the field and the value).
     """
     path = Path(path)
+    what = f"vehicle file {str(path)!r}"
+    text = files.read_text(path, what, files.MAX_JSON_BYTES)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"vehicle file {str(path)!r}: not found") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise InputError(f"vehicle file {str(path)!r}: cannot read: {error}") from None
-    try:
-        data = json.loads(text)
+        data = files.parse_json(text, what)
     except json.JSONDecodeError as error:
         raise InputError(
             f"vehicle file {str(path)!r}: not valid JSON: {error.msg} at line {error.lineno} column {error.colno}"
@@ -682,8 +679,12 @@ def _resolve_existing(ctx: _Context, raw: str, field_path: str, base_dir: Path) 
     if not path.is_absolute():
         path = base_dir / path
     path = path.resolve()
-    if not path.is_file():
+    if not path.exists():
         ctx.fail(field_path, raw, f"file not found (resolved to {str(path)!r})")
+    try:
+        files.regular_file_size(path, f"file {str(path)!r}")
+    except InputError as error:
+        ctx.fail(field_path, raw, str(error))
     return str(path)
 
 

@@ -114,20 +114,25 @@ def run(args: argparse.Namespace) -> int:
     max_degree = _max_degree(args.max_degree)
 
     table = CsvTable(args.data)
-    data, model_inputs, units = fit_columns(table, inputs, responses)
-    models = {}
-    progress = ProgressBar(len(responses), label="fit", enabled=sys.stderr.isatty())
-    for index, response in enumerate(responses):
-        try:
-            models[response] = fit(
-                data, response, model_inputs, max_order=args.max_order, k=args.k, sigma=args.sigma,
-                ranking=args.ranking, coefficients=args.coefficients, include=include, exclude=exclude,
-                max_degree=max_degree, units=units,
-            )
-        except InputError as error:
-            raise InputError(f"{args.data}: {response}: {error}") from None
-        progress.update(index + 1)
-    progress.close()
+    try:
+        data, model_inputs, units = fit_columns(table, inputs, responses)
+        models = {}
+        progress = ProgressBar(len(responses), label="fit", enabled=sys.stderr.isatty())
+        for index, response in enumerate(responses):
+            try:
+                models[response] = fit(
+                    data, response, model_inputs, max_order=args.max_order, k=args.k, sigma=args.sigma,
+                    ranking=args.ranking, coefficients=args.coefficients, include=include, exclude=exclude,
+                    max_degree=max_degree, units=units,
+                )
+            except InputError as error:
+                raise InputError(f"{args.data}: {response}: {error}") from None
+            progress.update(index + 1)
+        progress.close()
+    except MemoryError:
+        table = data = None
+        raise InputError(f"{args.data}: the fit of {len(responses)} response(s) does not fit in "
+                         "memory; fit a subset of the rows or lower --max-order") from None
 
     aero = _aero_model_set(models, model_inputs)
     written = {}

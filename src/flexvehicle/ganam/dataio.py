@@ -16,10 +16,42 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .. import files
+from ..errors import InputError
 from .candidates import closest_name
 from .errors import GanamInputError
 
+#: Memory [bytes] per cell of a fit database while it is read and fitted (measured with
+#: ``flexvehicle fit`` on 10-column databases of 1e5 and 4e5 rows, 9-character cells: the peak
+#: resident size grew by 144 bytes per cell, about 15 times the file size; 25-30 times for
+#: short cells such as ``0.1``). The text of every cell is kept for error messages.
+BYTES_PER_CELL = 150
+#: Bytes sampled from the start of a database to count its cells per byte.
+_SAMPLE_BYTES = 1 << 16
+
 _HEADER_CELL = re.compile(r"^\s*(?P<name>[^\[\]]+?)\s*(\[(?P<unit>[^\]]*)\])?\s*$")
+
+
+def check_memory(handle, size_bytes: int, where: str) -> None:
+    """Refuse, before reading it, a database that would not fit in the memory available.
+
+    The cells per byte are counted on the first 64 kB of ``handle`` (rewound afterwards); the
+    need is :data:`BYTES_PER_CELL` per cell against :func:`flexvehicle.files.available_memory_bytes`.
+    """
+    sample = handle.read(_SAMPLE_BYTES)
+    handle.seek(0)
+    if not sample or size_bytes <= len(sample):
+        return
+    cells_per_byte = (sample.count(",") + sample.count("\n") + 1) / len(sample)
+    cells = cells_per_byte * size_bytes
+    need = cells * BYTES_PER_CELL
+    available = files.available_memory_bytes()
+    if need > available:
+        gib = 1024.0 * files.MIB
+        raise GanamInputError(
+            f"{where}: {size_bytes / files.MIB:.0f} MiB of CSV ({cells:.3g} cells) needs about "
+            f"{need / gib:.1f} GiB of memory to fit ({BYTES_PER_CELL} bytes per cell), "
+            f"{available / gib:.1f} GiB available; fit a subset of the rows")
 
 
 class CsvTable:
@@ -35,10 +67,16 @@ class CsvTable:
     def __init__(self, path: str | os.PathLike):
         self.path = str(path)
         try:
-            with open(path, newline="", encoding="utf-8") as handle:
+            handle, size = files.open_text(path, str(path), missing=": no such file", newline="")
+        except InputError as error:
+            raise GanamInputError(str(error)) from None
+        try:
+            with handle:
+                check_memory(handle, size, str(path))
                 lines = [(number, row) for number, row in enumerate(csv.reader(handle), start=1)]
-        except FileNotFoundError:
-            raise GanamInputError(f"{path}: no such file") from None
+        except MemoryError:
+            raise GanamInputError(f"{path}: {size / files.MIB:.0f} MiB of CSV does not fit in memory "
+                                  f"(reading it takes about {BYTES_PER_CELL} bytes per cell)") from None
         except (OSError, UnicodeDecodeError, csv.Error) as error:
             raise GanamInputError(f"{path}: cannot read as CSV ({error})") from None
         lines = [

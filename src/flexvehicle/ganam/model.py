@@ -25,6 +25,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from .. import files
+from ..errors import InputError
 from .candidates import evaluate_monomials, parse_term, term_name
 from .errors import GanamInputError
 
@@ -403,16 +405,13 @@ def write_json(content, path: str | os.PathLike) -> None:
 def read_json(path: str | os.PathLike):
     """Parse a JSON file; a missing or malformed file raises a one-line GanamInputError."""
     try:
-        with open(path, encoding="utf-8") as handle:
-            return json.load(handle)
-    except FileNotFoundError:
-        raise GanamInputError(f"{path}: no such file") from None
+        return files.parse_json(files.read_text(path, str(path), files.MAX_JSON_BYTES, missing=": no such file"), str(path))
     except json.JSONDecodeError as error:
         raise GanamInputError(
             f"{path}: not valid JSON (line {error.lineno}, column {error.colno}: {error.msg})"
         ) from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise GanamInputError(f"{path}: cannot read ({error})") from None
+    except InputError as error:
+        raise GanamInputError(str(error)) from None
 
 
 def _jsonable(value):
