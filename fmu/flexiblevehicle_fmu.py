@@ -48,7 +48,7 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real, St
 
 try:  # the renamed copies bundled in the FMU (build.py)
     from flexvehicle_flexiblevehicle import __version__ as _PACKAGE_VERSION
-    from flexvehicle_flexiblevehicle import aero, dynamics, vehicle
+    from flexvehicle_flexiblevehicle import aero, dynamics, integrate, vehicle
     from flexvehicle_flexiblevehicle.atmosphere import us1976_scalar
     from flexvehicle_flexiblevehicle.errors import InputError
     from flexvehicle_flexiblevehicle_guard import GuardedSlave
@@ -57,7 +57,7 @@ except ModuleNotFoundError as _error:  # run from the source tree (build.py, tes
         raise
     from fmi_guard import GuardedSlave
     from flexvehicle import __version__ as _PACKAGE_VERSION
-    from flexvehicle import aero, dynamics, vehicle
+    from flexvehicle import aero, dynamics, integrate, vehicle
     from flexvehicle.atmosphere import us1976_scalar
     from flexvehicle.errors import InputError
 
@@ -149,25 +149,16 @@ def build_vehicle_model(parameters: dict):
         value = parameters[name]
         if isinstance(value, bool) or not math.isfinite(float(value)):
             raise InputError(f"{name} = {value!r} must be a finite number")
-    step = float(parameters["internal_step"])
-    if not step > 0.0:
-        raise InputError(f"internal_step = {step!r} s must be > 0")
+    integrate.check_step(parameters["internal_step"], "internal_step")
+    low, high = dynamics.MACH_RANGE  # the range InitialConditions checks, named as the parameter
+    if not low <= float(parameters["mach0"]) <= high:
+        raise InputError(f"mach0 = {parameters['mach0']!r} must be within [{low:g}, {high:g}]")
     if not 0 <= int(parameters["n_bending_modes"]) <= dynamics.MAX_BENDING_MODES:
         raise InputError(f"n_bending_modes = {parameters['n_bending_modes']!r} must be within "
                          f"0..{dynamics.MAX_BENDING_MODES}")
     if not 0 <= int(parameters["n_torsion_modes"]) <= dynamics.MAX_TORSION_MODES:
         raise InputError(f"n_torsion_modes = {parameters['n_torsion_modes']!r} must be within "
                          f"0..{dynamics.MAX_TORSION_MODES}")
-    vehicle_file = str(parameters["vehicle_file"]).strip()
-    aero_file = str(parameters["aero_model_file"]).strip()
-    try:
-        vehicle_data = vehicle.load_vehicle(vehicle_file) if vehicle_file else vehicle.vehicle_a()
-    except InputError as error:
-        raise InputError(f"vehicle_file = {vehicle_file!r}: {error}") from None
-    try:
-        aero_model = aero.AeroModel.from_json(aero_file) if aero_file else None
-    except InputError as error:
-        raise InputError(f"aero_model_file = {aero_file!r}: {error}") from None
     options = dynamics.ModelOptions(
         elastic=bool(parameters["elastic"]),
         n_bending_modes=int(parameters["n_bending_modes"]),
@@ -178,7 +169,17 @@ def build_vehicle_model(parameters: dict):
         n_elements=int(parameters["n_elements"]),
         axial_force_follower=bool(parameters["axial_force_follower"]),
         geometric_stiffness=bool(parameters["geometric_stiffness"]),
-    )
+    ).validated()  # before any file is read
+    vehicle_file = str(parameters["vehicle_file"]).strip()
+    aero_file = str(parameters["aero_model_file"]).strip()
+    try:
+        vehicle_data = vehicle.load_vehicle(vehicle_file) if vehicle_file else vehicle.vehicle_a()
+    except InputError as error:
+        raise InputError(f"vehicle_file = {vehicle_file!r}: {error}") from None
+    try:
+        aero_model = aero.AeroModel.from_json(aero_file) if aero_file else None
+    except InputError as error:
+        raise InputError(f"aero_model_file = {aero_file!r}: {error}") from None
     model = dynamics.build_model(vehicle_data, aero_model, options)
     conditions = dynamics.InitialConditions(
         altitude_m=float(parameters["altitude0"]), mach=float(parameters["mach0"]),
@@ -319,7 +320,10 @@ class FlexibleVehicle(GuardedSlave):
             dynamics.check_inputs(inputs, INPUT_NAMES)
         except InputError as error:
             return f"doStep at t = {current_time_s!r} s rejected: {error}"
-        n_substeps = max(1, int(round(step_s / float(self.internal_step))))
+        try:
+            n_substeps = integrate.substep_count(step_s, self.internal_step, "internal_step")
+        except InputError as error:
+            return f"doStep at t = {current_time_s!r} s rejected: {error}"
         h = step_s / n_substeps
         state = self._state
         step = self._model.step

@@ -296,12 +296,14 @@ class ModelOptions:
             raise InputError(f"n_torsion_modes = {self.n_torsion_modes} must be within 0..10")
         if self.n_elements < 10:
             raise InputError(f"n_elements = {self.n_elements} must be at least 10")
+        structure.check_element_count(self.n_elements)
         for name in ("bending_damping_ratio", "torsion_damping_ratio"):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and 0.0 <= value < 1.0):
                 raise InputError(f"{name} = {value} must be within [0, 1)")
         if not (math.isfinite(self.stiffness_scale) and self.stiffness_scale > 0.0):
             raise InputError(f"stiffness_scale = {self.stiffness_scale} must be > 0")
+        structure.check_stiffness_scale(self.stiffness_scale)
         return self
 
     @property
@@ -310,6 +312,12 @@ class ModelOptions:
         if not self.elastic:
             return 0, 0
         return int(self.n_bending_modes), int(self.n_torsion_modes)
+
+
+#: Accepted initial Mach numbers: the air-data angles and the rate terms divide by the
+#: airspeed, so it must stay well above zero (0.01 is 3.4 m/s at sea level); 30 is far beyond
+#: any aerodynamic model of this kind.
+MACH_RANGE = (0.01, 30.0)
 
 
 @dataclass(frozen=True)
@@ -341,8 +349,9 @@ class InitialConditions:
         for name, value in self.__dict__.items():
             if not math.isfinite(float(value)):
                 raise InputError(f"initial condition {name} = {value} is not finite")
-        if self.mach <= 0.0:
-            raise InputError(f"initial condition mach = {self.mach} must be > 0")
+        low, high = MACH_RANGE
+        if not low <= self.mach <= high:
+            raise InputError(f"initial condition mach = {self.mach!r} must be within [{low:g}, {high:g}]")
         return self
 
 

@@ -15,6 +15,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import InputError
+
+#: Smallest RK4 step [s] a user may ask for (the FMU's ``internal_step``, ``simulate --step``).
+#: Vehicle A's highest carried mode (6 bending modes per plane, 3 torsion modes) is below 1 kHz,
+#: so RK4 is stable and accurate far above 1e-6 s; smaller steps only multiply the work.
+MIN_STEP_S = 1.0e-6
+#: Most RK4 steps one call may take (one FMU doStep: ``round(H / internal_step)``); at about
+#: 60 us per step (four right-hand sides) a call stays under about a minute.
+MAX_SUBSTEPS = 1_000_000
+
 
 def rk4_step(fun: Callable[[float, np.ndarray], np.ndarray], t: float, y: np.ndarray, h: float) -> np.ndarray:
     """One classical RK4 step of ``y' = fun(t, y)`` from ``t`` to ``t + h``.
@@ -41,6 +51,40 @@ def rk4_step(fun: Callable[[float, np.ndarray], np.ndarray], t: float, y: np.nda
     k3 = fun(t + half, y + half * k2)
     k4 = fun(t + h, y + h * k3)
     return y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+
+def check_step(step_s: float, name: str = "step") -> float:
+    """``step_s`` as a float after checking it is finite and at least :data:`MIN_STEP_S`.
+
+    Raises
+    ------
+    InputError
+        Naming ``name`` and the value.
+    """
+    try:
+        step = float(step_s)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} = {step_s!r} must be a number of seconds") from None
+    if not (math.isfinite(step) and step >= MIN_STEP_S):
+        raise InputError(f"{name} = {step!r} s must be at least {MIN_STEP_S:g} s (and finite)")
+    return step
+
+
+def substep_count(interval_s: float, step_s: float, name: str = "step") -> int:
+    """Number of equal RK4 steps, ``max(1, round(interval_s / step_s))``, for an interval [s].
+
+    Raises
+    ------
+    InputError
+        When it exceeds :data:`MAX_SUBSTEPS` (or the interval is not finite); the message
+        names ``name``, the step and the interval.
+    """
+    step = check_step(step_s, name)
+    ratio = float(interval_s) / step
+    if not (math.isfinite(ratio) and ratio <= MAX_SUBSTEPS + 0.5):
+        raise InputError(f"an interval of {float(interval_s)!r} s would take more than {MAX_SUBSTEPS} "
+                         f"RK4 steps of {name} = {step!r} s; use shorter intervals or a longer step")
+    return max(1, int(round(ratio)))
 
 
 def renormalize_quaternion(state: np.ndarray, quaternion_slice: slice = slice(6, 10)) -> np.ndarray:

@@ -31,7 +31,7 @@ from . import vehicle as vehicle_module
 from .constants import RAD_PER_DEG, rad_to_deg
 from .dynamics import FlexibleVehicleModel, FlightInputs, InitialConditions, ModelOptions, build_model, output_unit
 from .errors import InputError
-from .integrate import renormalize_quaternion, rk4_step
+from .integrate import check_step, renormalize_quaternion, rk4_step
 from .thrust import ThrustCurve
 
 
@@ -378,6 +378,7 @@ def simulate(
     for name, value in (("step_s", step_s), ("output_interval_s", output_interval_s), ("stop_s", stop_s)):
         if not (math.isfinite(value) and value > 0.0):
             raise InputError(f"{name} = {value} must be > 0")
+    check_step(step_s, "step_s")
     environment = scenario_environment(scenario, model.vehicle)
     start_air = atmosphere.us1976_scalar(scenario.initial.altitude_m, scenario.temperature_offset_k)
     state = model.initial_state(scenario.initial, start_air.speed_of_sound, scenario.wind_ned_m_s)

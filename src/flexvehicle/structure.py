@@ -93,6 +93,17 @@ class StationModes:
     theta: np.ndarray
 
 
+#: Most finite elements of a modal analysis. The useful range is 200-400; beyond about 800
+#: round-off in the dense generalized eigensolver exceeds the discretization error, at 2000 the
+#: rigid-mode check fails on vehicle A, and memory grows as n_elements^2 (1000 elements: 0.19 GB,
+#: 10000 elements: 12.6 GB and a crash inside LAPACK).
+MAX_ELEMENTS = 1000
+#: Accepted factors on EI and GJ: 1e-6 lowers the frequencies 1000 times (vehicle A's first
+#: bending mode to 0.03 Hz), 1e6 raises them 1000 times (26 kHz, a rigid vehicle for every
+#: purpose); beyond, the stiffness matrices overflow long before anything physical is reached.
+STIFFNESS_SCALE_RANGE = (1.0e-6, 1.0e6)
+
+
 def _readonly(array) -> np.ndarray:
     array = np.ascontiguousarray(array, dtype=float)
     array.setflags(write=False)
@@ -224,9 +235,19 @@ def _solve_free_free(stiffness, mass, rigid, n_modes: int, label: str):
     import scipy.linalg
 
     n_rigid = rigid.shape[1]
-    eigenvalues, vectors = scipy.linalg.eigh(
-        stiffness, mass, subset_by_index=[0, n_rigid + n_modes - 1], check_finite=False
-    )
+    if not (np.all(np.isfinite(stiffness)) and np.all(np.isfinite(mass))):
+        raise InputError(f"{label}: the stiffness or mass matrix overflows; check the magnitudes of "
+                         "the distributed properties")
+    try:
+        eigenvalues, vectors = scipy.linalg.eigh(
+            stiffness, mass, subset_by_index=[0, n_rigid + n_modes - 1], check_finite=False
+        )
+    except (np.linalg.LinAlgError, ValueError) as error:
+        raise InputError(f"{label}: the eigenproblem has no solution ({' '.join(str(error).split())}); "
+                         "check the distributed properties (the mass must be positive)") from None
+    if len(eigenvalues) < n_rigid + n_modes:
+        raise InputError(f"{label}: the eigensolver found {len(eigenvalues)} of {n_rigid + n_modes} "
+                         "modes; check the magnitudes of the distributed properties")
     first_elastic = eigenvalues[n_rigid]
     largest_estimate = float(np.max(np.diag(stiffness) / np.diag(mass)))
     tolerance = max(RIGID_MODE_TOLERANCE * first_elastic, 1e3 * np.finfo(float).eps * largest_estimate)
@@ -258,6 +279,22 @@ def _check_count(value, name: str, largest: int) -> int:
     return int(value)
 
 
+def check_element_count(n_elements) -> int:
+    """``n_elements`` after checking it is at most :data:`MAX_ELEMENTS` (``InputError`` otherwise)."""
+    if n_elements > MAX_ELEMENTS:
+        raise InputError(f"n_elements = {n_elements} must be at most {MAX_ELEMENTS} (200-400 is the "
+                         "useful range; the dense eigensolver needs memory growing as n_elements^2)")
+    return n_elements
+
+
+def check_stiffness_scale(stiffness_scale) -> float:
+    """``stiffness_scale`` after checking it lies in :data:`STIFFNESS_SCALE_RANGE` (``InputError``)."""
+    low, high = STIFFNESS_SCALE_RANGE
+    if not low <= stiffness_scale <= high:
+        raise InputError(f"stiffness_scale = {stiffness_scale!r} must be within [{low:g}, {high:g}]")
+    return stiffness_scale
+
+
 def modal_analysis(vehicle, n_bending: int = 3, n_torsion: int = 1, n_elements: int = 200, stiffness_scale: float = 1.0):
     """Free-free bending and torsion modes of a vehicle, eqs. (5)-(8).
 
@@ -285,10 +322,12 @@ def modal_analysis(vehicle, n_bending: int = 3, n_torsion: int = 1, n_elements: 
     """
     if isinstance(n_elements, bool) or not isinstance(n_elements, (int, np.integer)) or n_elements < 1:
         raise InputError(f"n_elements = {n_elements!r}: must be a positive integer")
+    check_element_count(n_elements)
     if isinstance(stiffness_scale, bool) or not isinstance(stiffness_scale, (int, float, np.floating, np.integer)):
         raise InputError(f"stiffness_scale = {stiffness_scale!r}: must be a number")
     if not (math.isfinite(stiffness_scale) and stiffness_scale > 0.0):
         raise InputError(f"stiffness_scale = {stiffness_scale!r}: must be positive and finite")
+    check_stiffness_scale(stiffness_scale)
     mesh = _Mesh(vehicle, int(n_elements))
     ne = mesh.n_elements
     n_bending = _check_count(n_bending, "n_bending", 2 * (ne + 1) - _N_RIGID_BENDING)

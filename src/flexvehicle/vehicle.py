@@ -115,6 +115,11 @@ _TOP_LEVEL_REQUIRED = (
 )
 _TOP_LEVEL_OPTIONAL = ("description", "aero_model_file")
 
+#: Range of every positive quantity of a vehicle file (lengths, m, EI, GJ, i_x, burn time) in SI
+#: units: wide enough for any flight vehicle, narrow enough that the finite-element matrices
+#: neither overflow nor underflow.
+POSITIVE_RANGE = (1.0e-9, 1.0e15)
+
 #: Relative tolerance (of L) for "the same station" (segment joints, ends of the body).
 STATION_TOLERANCE = 1e-9
 
@@ -481,6 +486,9 @@ class _Context:
         number = self.number(value, field_path)
         if number <= 0.0:
             self.fail(field_path, value, "must be positive")
+        low, high = POSITIVE_RANGE
+        if not low <= number <= high:
+            self.fail(field_path, value, f"must be within [{low:g}, {high:g}] (SI units)")
         return number
 
     def string(self, value, field_path: str, allow_empty: bool = False) -> str:
