@@ -29,9 +29,26 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
+
+
+def _raise_interrupt_in(host_frame) -> None:
+    """Raise KeyboardInterrupt in ``host_frame`` at its next trace event (see ``_interrupted``)."""
+    previous = sys.gettrace()
+
+    def raise_here(frame, event, arg):
+        frame.f_trace = None
+        sys.settrace(previous)
+        raise KeyboardInterrupt
+
+    def other_frames(frame, event, arg):  # no tracing of frames the FMU call runs meanwhile
+        return None
+
+    host_frame.f_trace = raise_here
+    sys.settrace(other_frames)
 
 
 class GuardedSlave(Fmi2Slave):
@@ -74,8 +91,30 @@ class GuardedSlave(Fmi2Slave):
     def log_error(self, message: str) -> None:
         self.log(message, Fmi2Status.error)
 
-    def _guard(self, call: str, error: Exception) -> None:
+    def _guard(self, call: str, error: BaseException) -> None:
+        if isinstance(error, KeyboardInterrupt):
+            self._interrupted(call)
+            return
         self.log_error(f"{self.instance_name}: internal error in {call}: {type(error).__name__}: {error}")
+
+    def _interrupted(self, call: str) -> None:
+        """Ctrl-C (SIGINT) arrived while Python ran this callback: not an FMU failure.
+
+        The call ends as if refused (doStep: fmi2Discard, the state as before the step; a getter:
+        neutral values) and a warning is logged. When the host is Python code in this thread
+        (fmpy, flexcosim), the interrupt is handed back to it: KeyboardInterrupt is raised in the
+        host's frame that made the FMI call, once the call has returned. (Raising it any earlier
+        would trip in pythonfmu's own Python calls after the callback, which is fmi2Fatal; so a
+        one-shot trace function on that frame raises it at its next line.) A native host (no
+        Python frame below the callback) gets the refusal only.
+        """
+        self.log(f"{self.instance_name}: {call} interrupted (SIGINT); the state is unchanged",
+                 Fmi2Status.warning)
+        frame = sys._getframe(1)
+        while frame is not None and frame.f_code.co_filename == __file__:
+            frame = frame.f_back
+        if frame is not None:
+            _raise_interrupt_in(frame)
 
     def fixed_parameter_setter(self, name: str):
         """A setter that stores a parameter before initialization and refuses it afterwards."""
@@ -95,7 +134,7 @@ class GuardedSlave(Fmi2Slave):
                 self.time_s = start
             else:
                 self.log_error(f"startTime = {start!r} s is not finite; using 0 s")
-        except Exception as error:  # noqa: BLE001 -- nothing may escape (module docstring)
+        except (Exception, KeyboardInterrupt) as error:  # noqa: BLE001 -- nothing may escape (module docstring)
             self._guard("setup_experiment", error)
 
     def exit_initialization_mode(self):
@@ -108,8 +147,9 @@ class GuardedSlave(Fmi2Slave):
                 self.log_error(self.problem)
             self.initialized = True
             self.refresh_outputs()
-        except Exception as error:  # noqa: BLE001
-            self.problem = f"initialization failed: {type(error).__name__}: {error}"
+        except (Exception, KeyboardInterrupt) as error:  # noqa: BLE001
+            self.problem = ("initialization interrupted (SIGINT)" if isinstance(error, KeyboardInterrupt)
+                            else f"initialization failed: {type(error).__name__}: {error}")
             self._guard("exit_initialization_mode", error)
 
     def do_step(self, current_time, step_size):
@@ -127,21 +167,21 @@ class GuardedSlave(Fmi2Slave):
                 self.log(refusal, Fmi2Status.discard)
                 return False
             return True
-        except Exception as error:  # noqa: BLE001
+        except (Exception, KeyboardInterrupt) as error:  # noqa: BLE001
             self._guard("do_step", error)
             return False
 
     def _guarded_get(self, call, vrs, neutral):
         try:
             return call(vrs)
-        except Exception as error:  # noqa: BLE001
+        except (Exception, KeyboardInterrupt) as error:  # noqa: BLE001
             self._guard(f"get of value references {list(vrs)}", error)
             return [neutral] * len(vrs)
 
     def _guarded_set(self, call, vrs, values):
         try:
             call(vrs, values)
-        except Exception as error:  # noqa: BLE001
+        except (Exception, KeyboardInterrupt) as error:  # noqa: BLE001
             self._guard(f"set of value references {list(vrs)}", error)
 
     def get_real(self, vrs):
@@ -173,7 +213,7 @@ class GuardedSlave(Fmi2Slave):
         try:
             return {"format": self.STATE_FORMAT, "time_s": self.time_s, "initialized": self.initialized,
                     "problem": self.problem, "model": self.state_dict()}
-        except Exception as error:  # noqa: BLE001
+        except (Exception, KeyboardInterrupt) as error:  # noqa: BLE001
             self._guard("fmi2GetFMUstate", error)
             return {"format": "invalid"}
 
@@ -212,5 +252,5 @@ class GuardedSlave(Fmi2Slave):
             self.load_state_dict(state["model"])  # raises before changing anything if malformed
             self.time_s, self.initialized, self.problem = time_s, initialized, problem
             self.refresh_outputs()
-        except Exception as error:  # noqa: BLE001
+        except (Exception, KeyboardInterrupt) as error:  # noqa: BLE001
             self._guard("fmi2SetFMUstate", error)

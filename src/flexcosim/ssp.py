@@ -50,10 +50,13 @@ from __future__ import annotations
 import io
 import os
 import shutil
+import signal
 import tempfile
+import threading
 import urllib.parse
 import urllib.request
 import zipfile
+import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -79,6 +82,19 @@ _PARAMETER_SET_TYPE = "application/x-ssp-parameter-set"
 _FMU_TYPE = "application/x-fmu-sharedlibrary"
 _XML_SUFFIXES = (".ssd", ".ssv", ".ssm", ".ssb")
 _FIXED_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+
+#: Limits of ``.ssp`` extraction (an archive is untrusted input). Only the SSD, the parameter
+#: sets it binds and the FMUs it names are extracted, each checked against these limits while
+#: it is written (the sizes in the archive's directory are not trusted).
+MIB = 1024 * 1024
+#: Largest SSD or parameter set [bytes] (scenario A's are 6 kB and 1 kB).
+MAX_SSP_XML_BYTES = 16 * MIB
+#: Largest total extracted from one archive [bytes] (scenario A: 0.7 MB).
+MAX_SSP_EXTRACTED_BYTES = 1024 * MIB
+#: Largest ratio of extracted to compressed size of a member larger than 1 MiB (XML compresses
+#: about 10 times, FMUs are stored or compressed about 3 times; a zip bomb of zeros 1000 times).
+MAX_COMPRESSION_RATIO = 100.0
+_RATIO_FREE_BYTES = MIB
 
 
 @dataclass(frozen=True)
@@ -300,7 +316,7 @@ class SystemDescription:
     def close(self) -> None:
         """Remove the temporary copy of an ``.ssp`` (if any)."""
         if self._temporary:
-            shutil.rmtree(self._temporary, ignore_errors=True)
+            _remove_temporary(self._temporary)
             self._temporary = None
 
     def __enter__(self) -> "SystemDescription":
@@ -359,15 +375,49 @@ def _read_binding_file(root: Path, source: str, owner: str) -> list[ParameterVal
     return _parameter_values(parameter_set, source)
 
 
-def _resolve(root: Path, source: str) -> Path:
-    """A file of the system from a URI reference relative to the SSD (or a ``file:`` URI)."""
+def _member_name(source: str) -> str:
+    """The archive member (a POSIX path below the SSD's folder) that a ``source`` reference names.
+
+    Only relative references that stay inside the system are followed: an absolute path, a
+    ``file:`` or any other URI, or a ``..`` that leaves the SSD's folder is an ``InputError``
+    (an untrusted ``.ssp`` must not make the master read files outside it).
+    """
+    refusal = f"source {source!r}: only files inside the system, relative to the SSD, are supported"
     parsed = urllib.parse.urlparse(source)
-    if parsed.scheme == "file":
-        return Path(urllib.request.url2pathname(parsed.path))
-    if parsed.scheme and len(parsed.scheme) > 1:
-        raise InputError(f"source {source!r}: only files relative to the SSD are supported")
-    path = Path(urllib.request.url2pathname(source))
-    return path if path.is_absolute() else root / path
+    if parsed.scheme or parsed.netloc or parsed.query or parsed.fragment:
+        raise InputError(refusal)
+    text = urllib.parse.unquote(parsed.path).replace("\\", "/")
+    if not text or text.startswith("/") or (len(text) > 1 and text[1] == ":") or "\0" in text:
+        raise InputError(refusal)
+    parts = []
+    for part in text.split("/"):
+        if part in ("", "."):
+            continue
+        if part == "..":
+            if not parts:
+                raise InputError(refusal)
+            parts.pop()
+        else:
+            parts.append(part)
+    if not parts:
+        raise InputError(refusal)
+    return "/".join(parts)
+
+
+def _resolve(root: Path, source: str) -> Path:
+    """A file of the system from a URI reference relative to the SSD, kept inside ``root``.
+
+    Raises ``InputError`` for references that leave the system (see :func:`_member_name`),
+    also through a symbolic link in an SSD directory.
+    """
+    path = root / _member_name(source)
+    try:
+        inside = path.resolve().is_relative_to(root.resolve())
+    except OSError:
+        inside = False
+    if not inside:
+        raise InputError(f"source {source!r}: resolves to {path.resolve()}, outside the system folder {root}")
+    return path
 
 
 def _memory_archive(root: Path) -> io.BytesIO:
@@ -387,6 +437,124 @@ def _connector_type(node) -> tuple[str | None, str | None]:
         if child is not None:
             return kind, child.get("unit")
     return None, None
+
+
+# ----------------------------------------------------------------------------- extraction
+#: Temporary copies of archives that are still open; removed on SIGTERM too (see below).
+_TEMPORARY_FOLDERS: set[str] = set()
+_PREVIOUS_SIGTERM_HANDLER = None
+
+
+def _on_sigterm(signum, frame):
+    """SIGTERM while an archive is extracted: remove the copies, then die of the signal as before."""
+    for folder in list(_TEMPORARY_FOLDERS):
+        shutil.rmtree(folder, ignore_errors=True)
+    _TEMPORARY_FOLDERS.clear()
+    previous = _PREVIOUS_SIGTERM_HANDLER
+    signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+    if callable(previous):
+        previous(signum, frame)
+    else:
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _make_temporary() -> str:
+    """A temporary folder for an archive's copy, registered for removal on SIGTERM.
+
+    The SIGTERM handler is installed only where the default action would otherwise kill the
+    process without any cleanup (the main thread, SIGTERM at its default or a Python handler,
+    which it then calls); a process that ignores SIGTERM keeps doing so.
+    """
+    global _PREVIOUS_SIGTERM_HANDLER
+    folder = tempfile.mkdtemp(prefix="flexcosim-ssp-")
+    _TEMPORARY_FOLDERS.add(folder)
+    try:
+        current = signal.getsignal(signal.SIGTERM)
+        if current is not _on_sigterm and current is not signal.SIG_IGN and \
+                threading.current_thread() is threading.main_thread():
+            _PREVIOUS_SIGTERM_HANDLER = current
+            signal.signal(signal.SIGTERM, _on_sigterm)
+    except (ValueError, OSError, AttributeError):  # not the main thread, or no SIGTERM
+        pass
+    return folder
+
+
+def _remove_temporary(folder: str) -> None:
+    shutil.rmtree(folder, ignore_errors=True)
+    _TEMPORARY_FOLDERS.discard(folder)
+    if not _TEMPORARY_FOLDERS and signal.getsignal(signal.SIGTERM) is _on_sigterm:
+        try:
+            previous = _PREVIOUS_SIGTERM_HANDLER
+            signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+        except (ValueError, OSError):
+            pass
+
+
+def _extract_member(archive: zipfile.ZipFile, name: str, root: Path, limit: int, budget: list[int]) -> None:
+    """Extract one member to ``root / name`` within ``limit`` bytes, the remaining ``budget`` and
+    :data:`MAX_COMPRESSION_RATIO`, counting the bytes actually written."""
+    try:
+        info = archive.getinfo(name)
+    except KeyError:
+        return  # reported as a missing file by the reader, with its context
+    if info.is_dir():
+        return
+    target = root / name
+    target.parent.mkdir(parents=True, exist_ok=True)
+    written = 0
+    compressed = max(info.compress_size, 1)
+    with archive.open(info) as source, open(target, "wb") as sink:
+        while True:
+            chunk = source.read(MIB)
+            if not chunk:
+                break
+            written += len(chunk)
+            if written > limit:
+                raise InputError(f"{name} is larger than the limit of {limit / MIB:g} MiB")
+            if written > budget[0]:
+                raise InputError(f"the files the system needs exceed the extraction limit of "
+                                 f"{MAX_SSP_EXTRACTED_BYTES / MIB:g} MiB")
+            if written > _RATIO_FREE_BYTES and written / compressed > MAX_COMPRESSION_RATIO:
+                raise InputError(f"{name} expands more than {MAX_COMPRESSION_RATIO:g} times "
+                                 "(a zip bomb?); refused")
+            sink.write(chunk)
+    budget[0] -= written
+
+
+def _extract_system(given: Path, root: Path) -> None:
+    """Extract the SSD, the parameter sets it binds and the FMUs it names from an ``.ssp``."""
+    from lxml import etree
+
+    budget = [MAX_SSP_EXTRACTED_BYTES]
+    try:
+        with zipfile.ZipFile(given) as archive:
+            _extract_member(archive, SSD_FILE, root, MAX_SSP_XML_BYTES, budget)
+            ssd_path = root / SSD_FILE
+            if not ssd_path.is_file():
+                return  # "there is no SystemStructure.ssd", from the reader
+            try:
+                xml = etree.parse(str(ssd_path)).getroot()
+            except etree.XMLSyntaxError:
+                return  # reported by the reader, which parses it again
+            wanted = []
+            for component in xml.iter(f"{{{NS['ssd']}}}Component"):
+                if component.get("source"):
+                    wanted.append((component.get("source"), MAX_SSP_EXTRACTED_BYTES))
+            for tag in (f"{{{NS['ssd']}}}ParameterBinding", f"{{{NS['fv']}}}ParameterBinding"):
+                for binding in xml.iter(tag):
+                    if binding.get("source"):
+                        wanted.append((binding.get("source"), MAX_SSP_XML_BYTES))
+            done = {SSD_FILE}
+            for source, limit in wanted:
+                name = _member_name(source)
+                if name not in done:
+                    done.add(name)
+                    _extract_member(archive, name, root, limit, budget)
+    except InputError as error:
+        raise InputError(f"{given}: {error}") from None
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, EOFError, OSError,
+            zlib.error) as error:
+        raise InputError(f"{given}: cannot extract the archive: {one_line(error)}") from None
 
 
 def read_system(path: str | os.PathLike, check: bool = True) -> SystemDescription:
@@ -417,24 +585,23 @@ def read_system(path: str | os.PathLike, check: bool = True) -> SystemDescriptio
         root = given
     elif given.is_file() and given.suffix.lower() == ".ssd":
         root = given.parent
-    elif given.is_file():
+    elif given.exists():
+        from flexvehicle.files import regular_file_size
+
+        regular_file_size(given, f"system {given}")
         if not zipfile.is_zipfile(given):
             raise InputError(f"{given} is neither an .ssp archive nor an SSD directory")
-        temporary = tempfile.mkdtemp(prefix="flexcosim-ssp-")
-        try:
-            with zipfile.ZipFile(given) as archive:
-                archive.extractall(temporary)
-        except (zipfile.BadZipFile, OSError) as error:
-            shutil.rmtree(temporary, ignore_errors=True)
-            raise InputError(f"{given}: cannot extract the archive: {one_line(error)}") from None
+        temporary = _make_temporary()
         root = Path(temporary)
     else:
         raise InputError(f"system {given} does not exist")
     try:
+        if temporary:
+            _extract_system(given, root)
         system = _read(given, root, read_ssd)
     except BaseException:
         if temporary:
-            shutil.rmtree(temporary, ignore_errors=True)
+            _remove_temporary(temporary)
         raise
     system._temporary = temporary
     if check:
