@@ -378,11 +378,13 @@ def _read_binding_file(root: Path, source: str, owner: str) -> list[ParameterVal
 def _member_name(source: str) -> str:
     """The archive member (a POSIX path below the SSD's folder) that a ``source`` reference names.
 
-    Only relative references that stay inside the system are followed: an absolute path, a
-    ``file:`` or any other URI, or a ``..`` that leaves the SSD's folder is an ``InputError``
-    (an untrusted ``.ssp`` must not make the master read files outside it).
+    Only relative references inside the system are followed: an absolute path, a ``file:`` or
+    any other URI, or a ``..`` segment is an ``InputError`` (an untrusted ``.ssp`` must not make
+    the master read files outside it; fmpy's reader looks members up by their literal name, so
+    a ``..`` that would stay inside cannot be followed either).
     """
-    refusal = f"source {source!r}: only files inside the system, relative to the SSD, are supported"
+    refusal = (f"source {source!r}: only files inside the system, relative to the SSD and without "
+               "'..', are supported")
     parsed = urllib.parse.urlparse(source)
     if parsed.scheme or parsed.netloc or parsed.query or parsed.fragment:
         raise InputError(refusal)
@@ -394,9 +396,7 @@ def _member_name(source: str) -> str:
         if part in ("", "."):
             continue
         if part == "..":
-            if not parts:
-                raise InputError(refusal)
-            parts.pop()
+            raise InputError(refusal)
         else:
             parts.append(part)
     if not parts:
