@@ -320,6 +320,16 @@ def zeros(megabytes: int):
     return write
 
 
+@pytest.fixture(autouse=True)
+def private_temp(tmp_path, monkeypatch):
+    """A temporary folder of this test alone (other processes use the system's meanwhile)."""
+    folder = tmp_path / "temp"
+    folder.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(folder))
+    monkeypatch.setenv("TMPDIR", str(folder))
+    return folder
+
+
 def _temporaries() -> set[str]:
     return {p.name for p in Path(tempfile.gettempdir()).glob("flexcosim-ssp-*")}
 
@@ -411,7 +421,7 @@ def test_a_dotdot_is_refused_even_when_it_would_stay_inside(ssp, tmp_path):
 
 
 @posix_only
-def test_sigterm_leaves_no_extracted_copy(ssp, tmp_path):
+def test_sigterm_leaves_no_extracted_copy(ssp, tmp_path, private_temp):
     code = textwrap.dedent("""
         import sys, time
         from flexcosim.ssp import read_system
@@ -428,7 +438,29 @@ def test_sigterm_leaves_no_extracted_copy(ssp, tmp_path):
     finally:
         if process.poll() is None:
             process.kill()
-    assert not root.exists()
+    assert not root.exists() and root.parent == private_temp
+
+
+@posix_only
+def test_ctrl_c_during_flexcosim_run_is_exit_130_and_leaves_nothing(ssp, tmp_path, private_temp):
+    process = subprocess.Popen(
+        [sys.executable, "-m", "flexcosim.cli", "run", str(ssp), "--elastic", "--out", str(tmp_path / "out")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    try:
+        deadline = 120
+        while not list(private_temp.glob("flexcosim-ssp-*")) and deadline > 0:   # running
+            threading.Event().wait(0.1)
+            deadline -= 0.1
+        threading.Event().wait(3.0)           # well inside the FMUs' steps
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 130, err[-3000:]
+    assert err.replace("\r", "\n").strip().splitlines()[-1] == "flexcosim run: interrupted"
+    assert "fmi2Fatal" not in err and "Fatal" not in err
+    assert not (tmp_path / "out").exists() and not list(private_temp.iterdir())
 
 
 # ----------------------------------------------------------------------------- fit databases
