@@ -223,8 +223,13 @@ FMU_CASES = """
 """
 
 
-def test_fmu_parameters_out_of_range_are_named_and_nothing_hangs(vehicle_fmu):
+@posix_only
+def test_fmu_parameters_out_of_range_are_named_and_nothing_hangs(vehicle_fmu, tmp_path):
+    fifo = tmp_path / "vehicle.json"
+    os.mkfifo(fifo)
     cases = {
+        "fifo": ({"vehicle_file": str(fifo)}, 1e-3, "is a FIFO (named pipe); only regular files are read"),
+        "zero": ({"aero_model_file": "/dev/zero"}, 1e-3, "aero_model_file = '/dev/zero': /dev/zero: is a character device"),
         "tiny-step": ({"internal_step": 1e-300}, 1e-3, "internal_step = 1e-300 s must be at least 1e-06 s"),
         "denormal-step": ({"internal_step": 5e-324}, 1e-3, "internal_step = 5e-324 s must be at least"),
         "elements": ({"n_elements": 10000}, 1e-3, "n_elements = 10000 must be at most 1000"),
@@ -350,6 +355,20 @@ def test_a_zip_bomb_in_place_of_an_fmu_is_refused_and_nothing_is_left(ssp, tmp_p
     with pytest.raises(InputError, match=r"bomb.ssp: resources/FlexibleVehicle.fmu expands more than 100 times"):
         read_system(crafted)
     assert _temporaries() == before
+
+
+def test_an_fmu_holding_a_zip_bomb_is_refused_before_fmpy_extracts_it(vehicle_fmu, tmp_path):
+    from flexcosim.component import FmuModel
+
+    bomb = tmp_path / "Bomb.fmu"
+    with zipfile.ZipFile(vehicle_fmu) as source, zipfile.ZipFile(bomb, "w", zipfile.ZIP_DEFLATED) as archive:
+        for name in source.namelist():
+            archive.writestr(name, source.read(name))
+        with archive.open("resources/zeros.bin", "w") as sink:
+            zeros(64)(sink)
+    assert FmuModel(vehicle_fmu).model_identifier == "FlexibleVehicle"
+    with pytest.raises(InputError, match="resources/zeros.bin expands more than 100 times"):
+        FmuModel(bomb)
 
 
 def test_the_extraction_limits_hold(ssp, tmp_path, monkeypatch):

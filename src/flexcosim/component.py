@@ -120,6 +120,31 @@ def _register_at_exit() -> None:
 
 
 # ----------------------------------------------------------------------------- model description
+#: Largest total an FMU may extract to [bytes] (fmpy extracts the whole archive for each
+#: instance; vehicle A's FMUs hold 1.1 MB each) and the largest ratio of extracted to stored
+#: size of a member over 1 MiB (an FMU is untrusted input: a zip bomb must not fill the disk).
+MAX_FMU_EXTRACTED_BYTES = 2048 * 1024 * 1024
+MAX_FMU_COMPRESSION_RATIO = 100.0
+
+
+def check_fmu_archive(path: str | os.PathLike) -> None:
+    """Refuse an FMU whose members would extract beyond the limits above (``InputError``).
+
+    The sizes come from the zip directory; Python's zipfile (which fmpy's extraction uses)
+    never writes more than a member's declared size, so checking them bounds the extraction.
+    """
+    with zipfile.ZipFile(path) as archive:
+        total = 0
+        for info in archive.infolist():
+            total += info.file_size
+            if info.file_size > 1024 * 1024 and info.file_size > MAX_FMU_COMPRESSION_RATIO * max(info.compress_size, 1):
+                raise InputError(f"FMU {path}: {info.filename} expands more than "
+                                 f"{MAX_FMU_COMPRESSION_RATIO:g} times (a zip bomb?); refused")
+        if total > MAX_FMU_EXTRACTED_BYTES:
+            raise InputError(f"FMU {path}: extracts to {total / 2**20:.0f} MiB, more than the limit of "
+                             f"{MAX_FMU_EXTRACTED_BYTES / 2**20:.0f} MiB")
+
+
 class FmuModel:
     """An FMI 2.0 co-simulation FMU file and its model description (no binary loaded).
 
@@ -141,6 +166,7 @@ class FmuModel:
         if not self.path.is_file():
             raise InputError(f"FMU {self.path} does not exist")
         try:
+            check_fmu_archive(self.path)
             description = read_model_description(str(self.path), validate=False)
         except (zipfile.BadZipFile, KeyError, OSError) as error:
             raise InputError(f"FMU {self.path} is not a valid FMU: {one_line(error)}") from None
