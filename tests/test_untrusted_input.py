@@ -439,6 +439,21 @@ def test_a_dotdot_is_refused_even_when_it_would_stay_inside(ssp, tmp_path):
         read_system(crafted)
 
 
+def test_an_ssv_asking_for_10000_elements_is_refused_in_a_second(ssp, tmp_path):
+    with zipfile.ZipFile(ssp) as archive:
+        ssv = archive.read("VehicleA_elastic.ssv").decode("utf-8")
+    parameter = '<ssv:Parameter name="n_elements"><ssv:Integer value="10000"/></ssv:Parameter>'
+    ssv = ssv.replace("</ssv:Parameters>", parameter + "\n  </ssv:Parameters>")
+    crafted = craft_ssp(ssp, tmp_path / "elements.ssp", replace={"VehicleA_elastic.ssv": ssv.encode("utf-8")})
+    completed = subprocess.run([sys.executable, "-m", "flexcosim.cli", "run", str(crafted), "--elastic",
+                                "--out", str(tmp_path / "out")], capture_output=True, text=True,
+                               timeout=120, cwd=tmp_path)
+    assert completed.returncode in (1, 2), completed.stderr[-3000:]      # 2 once FMU refusals are bad input
+    lines = completed.stderr.strip().splitlines()
+    assert "n_elements = 10000 must be at most 1000" in lines[-1], completed.stderr[-3000:]
+    assert not (tmp_path / "out").exists()
+
+
 @posix_only
 def test_sigterm_leaves_no_extracted_copy(ssp, tmp_path, private_temp):
     code = textwrap.dedent("""

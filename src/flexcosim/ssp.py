@@ -470,7 +470,7 @@ def _make_temporary() -> str:
     _TEMPORARY_FOLDERS.add(folder)
     try:
         current = signal.getsignal(signal.SIGTERM)
-        if current is not _on_sigterm and current is not signal.SIG_IGN and \
+        if (current is signal.SIG_DFL or (callable(current) and current is not _on_sigterm)) and \
                 threading.current_thread() is threading.main_thread():
             _PREVIOUS_SIGTERM_HANDLER = current
             signal.signal(signal.SIGTERM, _on_sigterm)
