@@ -18,7 +18,7 @@ import math
 from dataclasses import dataclass, replace
 
 from ..atmosphere import us1976_scalar
-from ..dynamics import FlightInputs, ModelOptions
+from ..dynamics import MACH_RANGE, FlightInputs, ModelOptions
 from ..errors import InputError
 
 
@@ -44,19 +44,29 @@ def analysis_options(options: ModelOptions | None = None, thrust_n: float = 0.0)
     return replace(options, **changes).validated()
 
 
+#: Largest thrust [N] of an analysis: 30 times a Saturn V first stage; beyond it the axial-load
+#: terms only overflow.
+MAX_THRUST_N = 1.0e9
+
+
 def check_thrust(thrust_n: float) -> float:
     """Return ``thrust_n`` as a float after checking it is finite and >= 0."""
     if isinstance(thrust_n, bool) or not isinstance(thrust_n, (int, float)) or not math.isfinite(thrust_n):
         raise InputError(f"thrust_n = {thrust_n!r} must be a finite number")
     if thrust_n < 0.0:
         raise InputError(f"thrust_n = {thrust_n} must be >= 0")
+    if thrust_n > MAX_THRUST_N:
+        raise InputError(f"thrust_n = {thrust_n:g} N must be at most {MAX_THRUST_N:g} N")
     return float(thrust_n)
 
 
 def check_mach(mach: float) -> float:
-    """Return ``mach`` as a float after checking it is finite and > 0."""
+    """Return ``mach`` as a float after checking it is finite and within :data:`MACH_RANGE`."""
     if isinstance(mach, bool) or not isinstance(mach, (int, float)) or not (math.isfinite(mach) and mach > 0.0):
         raise InputError(f"mach = {mach!r} must be a finite number > 0")
+    low, high = MACH_RANGE
+    if not low <= mach <= high:
+        raise InputError(f"mach = {mach!r} must be within [{low:g}, {high:g}]")
     return float(mach)
 
 
