@@ -22,6 +22,12 @@ with ``prefix``). Not supported (a clear error): nested systems, signal dictiona
 parameter mappings, ``sourceBase="component"``, connections to the system's own connectors,
 LinearTransformations on connections.
 
+Untrusted archives: of an ``.ssp`` only the SSD, the parameter sets it binds and the FMUs it
+names are extracted, within :data:`MAX_SSP_XML_BYTES`, :data:`MAX_SSP_EXTRACTED_BYTES` and
+:data:`MAX_COMPRESSION_RATIO` (counted while written); every ``source`` must be a relative
+reference inside the system (no absolute path, URI scheme or ``..``); the temporary copy is
+removed on close and on SIGTERM.
+
 Parameter precedence (SSP 1.0): later bindings of an element override earlier ones; system
 bindings (names ``Component.variable``) override component bindings; ``overrides`` (the
 ``--param`` of the command line) override everything.
