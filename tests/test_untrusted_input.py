@@ -19,7 +19,6 @@ import threading
 import zipfile
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 import flexcosim.ssp as ssp_module

@@ -60,7 +60,6 @@ import signal
 import tempfile
 import threading
 import urllib.parse
-import urllib.request
 import zipfile
 import zlib
 from collections.abc import Mapping, Sequence
