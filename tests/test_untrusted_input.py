@@ -135,6 +135,22 @@ def test_deeply_nested_json_is_a_one_line_error_naming_the_file(tmp_path, reader
     assert files.json_depth(json.loads("[[1, {\"a\": [2]}]]")) == 4
 
 
+def test_aero_model_files_with_huge_exponents_or_term_counts_are_refused_quickly(tmp_path):
+    from flexvehicle import aero
+
+    data = json.loads(aero.vehicle_a_model_path().read_text(encoding="utf-8"))
+    for label, terms, message in (
+            ("exponent", [[10_000_000, 0, 0]], r"model CN: term 0 has exponents \[10000000, 0, 0\]; each must be at most 30"),
+            ("terms", [[i % 7, (i // 7) % 7, i // 49] for i in range(50_000)], "model CN: 50000 terms, more than 2000")):
+        edited = json.loads(json.dumps(data))
+        edited["models"]["CN"].update(terms=terms, coefficients=[1.0] * len(terms), term_names=["t"] * len(terms))
+        path = tmp_path / f"{label}.json"
+        path.write_text(json.dumps(edited), encoding="utf-8")
+        with pytest.raises(InputError, match=message) as error:   # was: minutes, or RecursionError
+            AeroModel.from_json(path)
+        assert f"{label}.json" in str(error.value)
+
+
 # ----------------------------------------------------------------------------- ranges
 @pytest.mark.parametrize("options, name", [
     ({"n_elements": 10000}, "n_elements = 10000 must be at most 1000"),

@@ -49,6 +49,14 @@ _DATA_FILE = Path(__file__).resolve().parent / "data" / "aero_vehicle_a.json"
 _DATA_TEXT = _DATA_FILE.read_text(encoding="utf-8")
 
 
+#: Most terms of one model of a set, and the highest exponent of an input in a term: a full
+#: polynomial of total degree 20 in alpha, beta and Mach has 1771 terms. The set is compiled to
+#: Python expressions (one line per power), so an exponent of 1e7 or 1e5 terms in a file would
+#: take minutes or overflow the compiler's recursion.
+MAX_TERMS = 2000
+MAX_EXPONENT = 30
+
+
 class AeroModel:
     """The vehicle's aerodynamic model set (SPEC section 2).
 
@@ -78,6 +86,12 @@ class AeroModel:
             model = models[key]
             if not isinstance(model, GanamModel):
                 raise InputError(f"{where}: model {key} is a {type(model).__name__}, not a GanamModel")
+            if len(model.exponents) > MAX_TERMS:
+                raise InputError(f"{where}: model {key}: {len(model.exponents)} terms, more than {MAX_TERMS}")
+            for index, exponents in enumerate(model.exponents):
+                if max(exponents, default=0) > MAX_EXPONENT:
+                    raise InputError(f"{where}: model {key}: term {index} has exponents {list(exponents)}; "
+                                     f"each must be at most {MAX_EXPONENT}")
             for name in model.inputs:
                 if name not in AERO_INPUTS:
                     raise InputError(f"{where}: model {key}: input {name!r} is not one of {', '.join(AERO_INPUTS)}")
