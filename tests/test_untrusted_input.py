@@ -396,6 +396,11 @@ def test_the_extraction_limits_hold(ssp, tmp_path, monkeypatch):
     with pytest.raises(InputError, match="SystemStructure.ssd is larger than the limit"):
         read_system(ssp)
     assert _temporaries() == before
+    folder = tmp_path / "folder"
+    with zipfile.ZipFile(ssp) as archive:
+        archive.extractall(folder)
+    with pytest.raises(InputError, match="SystemStructure.ssd: larger than the limit of 0.0019"):
+        read_system(folder)                                                 # an SSD directory too
 
 
 OUTSIDE_SSV = """<?xml version="1.0" encoding="UTF-8"?>

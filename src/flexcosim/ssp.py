@@ -353,6 +353,10 @@ def _validate(tree_root, schema: str, label: str) -> None:
 def _parse_xml(path: Path, label: str):
     from lxml import etree
 
+    from flexvehicle.files import regular_file_size
+
+    if path.exists() and regular_file_size(path, label) > MAX_SSP_XML_BYTES:
+        raise InputError(f"{label}: larger than the limit of {MAX_SSP_XML_BYTES / MIB:g} MiB")
     try:
         return etree.parse(str(path)).getroot()
     except OSError:
