@@ -265,6 +265,28 @@ def test_fmu_parameters_out_of_range_are_named_and_nothing_hangs(vehicle_fmu, tm
     assert result["substeps"]["altitude"] == [1000.0, 1000.0]     # refused step: state unchanged
 
 
+@posix_only
+def test_thrust_atmosphere_fmu_refuses_a_fifo_or_device_as_thrust_curve(fmu_provider, tmp_path):
+    fifo = tmp_path / "motor.csv"
+    os.mkfifo(fifo)
+    zero = tmp_path / "zero.eng"
+    zero.symlink_to("/dev/zero")
+    result = run_snippet(textwrap.dedent("""
+        results = {}
+        for path in ARGS["paths"]:
+            driver = FmuDriver(ARGS["fmu"], "thrust")
+            exit_status = driver.initialize(0.0, parameters={"thrust_curve_file": path}, inputs={"altitude": 1000.0})
+            step = driver.do_step(0.0, 0.001)
+            results[path] = {"exit": exit_status, "step": step, "messages": [m[2] for m in driver.messages]}
+            driver.close()
+        emit(results)
+    """), {"fmu": str(fmu_provider.path("ThrustAtmosphere")), "paths": [str(fifo), str(zero)]}, timeout=120)
+    for path, words in ((str(fifo), "is a FIFO (named pipe)"), (str(zero), "is a character device")):
+        case = result[path]
+        assert case["exit"] == FMI_OK and case["step"] == FMI_DISCARD, case
+        assert any("thrust_curve_file" in text and words in text for text in case["messages"]), case
+
+
 INTERRUPT = """
     import os, signal, threading
     driver = FmuDriver(ARGS["fmu"], "interrupted")
