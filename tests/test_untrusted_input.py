@@ -517,23 +517,37 @@ def test_sigterm_leaves_no_extracted_copy(ssp, tmp_path, private_temp):
     assert not root.exists() and root.parent == private_temp
 
 
-@posix_only
-def test_ctrl_c_during_flexcosim_run_is_exit_130_and_leaves_nothing(ssp, tmp_path, private_temp):
+def _signal_flexcosim_run(ssp, tmp_path, private_temp, signum):
+    """Start ``flexcosim run``, send ``signum`` once the FMUs step, return (exit code, stderr)."""
     process = subprocess.Popen(
         [sys.executable, "-m", "flexcosim.cli", "run", str(ssp), "--elastic", "--out", str(tmp_path / "out")],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
     try:
         deadline = 120
-        while not list(private_temp.glob("flexcosim-ssp-*")) and deadline > 0:   # running
+        while len(list(private_temp.iterdir())) < 3 and deadline > 0:   # the .ssp copy and two FMUs
             threading.Event().wait(0.1)
             deadline -= 0.1
         threading.Event().wait(3.0)           # well inside the FMUs' steps
-        process.send_signal(signal.SIGINT)
+        assert process.poll() is None
+        process.send_signal(signum)
         _, err = process.communicate(timeout=60)
     finally:
         if process.poll() is None:
             process.kill()
-    assert process.returncode == 130, err[-3000:]
+    return process.returncode, err
+
+
+@posix_only
+def test_sigterm_during_flexcosim_run_leaves_nothing_in_temp(ssp, tmp_path, private_temp):
+    code, err = _signal_flexcosim_run(ssp, tmp_path, private_temp, signal.SIGTERM)
+    assert code == -signal.SIGTERM, err[-3000:]
+    assert not list(private_temp.iterdir())       # neither the .ssp copy nor the FMUs' folders
+
+
+@posix_only
+def test_ctrl_c_during_flexcosim_run_is_exit_130_and_leaves_nothing(ssp, tmp_path, private_temp):
+    code, err = _signal_flexcosim_run(ssp, tmp_path, private_temp, signal.SIGINT)
+    assert code == 130, err[-3000:]
     assert err.replace("\r", "\n").strip().splitlines()[-1] == "flexcosim run: interrupted"
     assert "fmi2Fatal" not in err and "Fatal" not in err
     assert not (tmp_path / "out").exists() and not list(private_temp.iterdir())

@@ -38,7 +38,6 @@ from __future__ import annotations
 import atexit
 import math
 import os
-import shutil
 import weakref
 import zipfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -46,6 +45,7 @@ from pathlib import Path
 
 from fmpy.fmi1 import FMICallException
 
+from . import temporary
 from .errors import FmuError, InputError, one_line
 
 FMI_OK, FMI_WARNING, FMI_DISCARD, FMI_ERROR, FMI_FATAL = range(5)
@@ -336,6 +336,8 @@ class FmuComponent:
                 str(self.model.path))
         except Exception as error:  # noqa: BLE001 -- zipfile/OS errors
             raise InputError(f"{name}: cannot extract {self.model.path}: {one_line(error)}") from None
+        if self._owns_unzip_dir:
+            temporary.register(self.unzip_dir)  # removed on SIGTERM too
 
         def logger(component, instance, status, category, message):
             # pythonfmu 0.7.0 logs every instance of a process through the callbacks of the
@@ -480,7 +482,7 @@ class FmuComponent:
 
     def _remove_unzip_dir(self) -> None:
         if self._owns_unzip_dir and getattr(self, "unzip_dir", None):
-            shutil.rmtree(self.unzip_dir, ignore_errors=True)
+            temporary.remove_temporary(self.unzip_dir)
 
     def __enter__(self) -> "FmuComponent":
         return self

@@ -56,9 +56,6 @@ from __future__ import annotations
 import io
 import os
 import shutil
-import signal
-import tempfile
-import threading
 import urllib.parse
 import zipfile
 import zlib
@@ -69,6 +66,7 @@ from pathlib import Path
 from .component import FmuModel, coerce_value
 from .connection import Connection, check_connections, units_agree
 from .errors import InputError, one_line
+from .temporary import make_temporary, remove_temporary
 
 SSD_FILE = "SystemStructure.ssd"
 RUNS_ANNOTATION = "org.flexvehicle.runs"
@@ -321,7 +319,7 @@ class SystemDescription:
     def close(self) -> None:
         """Remove the temporary copy of an ``.ssp`` (if any)."""
         if self._temporary:
-            _remove_temporary(self._temporary)
+            remove_temporary(self._temporary)
             self._temporary = None
 
     def __enter__(self) -> "SystemDescription":
@@ -449,56 +447,6 @@ def _connector_type(node) -> tuple[str | None, str | None]:
 
 
 # ----------------------------------------------------------------------------- extraction
-#: Temporary copies of archives that are still open; removed on SIGTERM too (see below).
-_TEMPORARY_FOLDERS: set[str] = set()
-_PREVIOUS_SIGTERM_HANDLER = None
-
-
-def _on_sigterm(signum, frame):
-    """SIGTERM while an archive is extracted: remove the copies, then die of the signal as before."""
-    for folder in list(_TEMPORARY_FOLDERS):
-        shutil.rmtree(folder, ignore_errors=True)
-    _TEMPORARY_FOLDERS.clear()
-    previous = _PREVIOUS_SIGTERM_HANDLER
-    signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
-    if callable(previous):
-        previous(signum, frame)
-    else:
-        os.kill(os.getpid(), signal.SIGTERM)
-
-
-def _make_temporary() -> str:
-    """A temporary folder for an archive's copy, registered for removal on SIGTERM.
-
-    The SIGTERM handler is installed only where the default action would otherwise kill the
-    process without any cleanup (the main thread, SIGTERM at its default or a Python handler,
-    which it then calls); a process that ignores SIGTERM keeps doing so.
-    """
-    global _PREVIOUS_SIGTERM_HANDLER
-    folder = tempfile.mkdtemp(prefix="flexcosim-ssp-")
-    _TEMPORARY_FOLDERS.add(folder)
-    try:
-        current = signal.getsignal(signal.SIGTERM)
-        if (current is signal.SIG_DFL or (callable(current) and current is not _on_sigterm)) and \
-                threading.current_thread() is threading.main_thread():
-            _PREVIOUS_SIGTERM_HANDLER = current
-            signal.signal(signal.SIGTERM, _on_sigterm)
-    except (ValueError, OSError, AttributeError):  # not the main thread, or no SIGTERM
-        pass
-    return folder
-
-
-def _remove_temporary(folder: str) -> None:
-    shutil.rmtree(folder, ignore_errors=True)
-    _TEMPORARY_FOLDERS.discard(folder)
-    if not _TEMPORARY_FOLDERS and signal.getsignal(signal.SIGTERM) is _on_sigterm:
-        try:
-            previous = _PREVIOUS_SIGTERM_HANDLER
-            signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
-        except (ValueError, OSError):
-            pass
-
-
 def _extract_member(archive: zipfile.ZipFile, name: str, root: Path, limit: int, budget: list[int]) -> None:
     """Extract one member to ``root / name`` within ``limit`` bytes, the remaining ``budget`` and
     :data:`MAX_COMPRESSION_RATIO`, counting the bytes actually written."""
@@ -600,7 +548,7 @@ def read_system(path: str | os.PathLike, check: bool = True) -> SystemDescriptio
         regular_file_size(given, f"system {given}")
         if not zipfile.is_zipfile(given):
             raise InputError(f"{given} is neither an .ssp archive nor an SSD directory")
-        temporary = _make_temporary()
+        temporary = make_temporary("flexcosim-ssp-")
         root = Path(temporary)
     else:
         raise InputError(f"system {given} does not exist")
@@ -610,7 +558,7 @@ def read_system(path: str | os.PathLike, check: bool = True) -> SystemDescriptio
         system = _read(given, root, read_ssd)
     except BaseException:
         if temporary:
-            _remove_temporary(temporary)
+            remove_temporary(temporary)
         raise
     system._temporary = temporary
     if check:
