@@ -40,13 +40,13 @@ from pathlib import Path
 import numpy as np
 
 from . import aero as aero_module
-from . import atmosphere
+from . import atmosphere, files
 from . import autopilot as autopilot_module
 from . import vehicle as vehicle_module
 from .constants import RAD_PER_DEG, rad_to_deg
 from .dynamics import FlexibleVehicleModel, FlightInputs, InitialConditions, ModelOptions, build_model, output_unit
 from .errors import InputError
-from .integrate import renormalize_quaternion, rk4_step_across_breakpoints
+from .integrate import check_step, renormalize_quaternion, rk4_step_across_breakpoints
 from .thrust import ThrustCurve
 
 
@@ -137,7 +137,9 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
     """
     path = Path(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = files.parse_json(files.read_text(path, f"scenario file {path}", files.MAX_JSON_BYTES,
+                                               missing=" does not exist"),
+                                f"scenario file {path}")
     except FileNotFoundError:
         raise InputError(f"scenario file {path} does not exist") from None
     except json.JSONDecodeError as error:
@@ -399,6 +401,7 @@ def simulate(
     for name, value in (("step_s", step_s), ("output_interval_s", output_interval_s), ("stop_s", stop_s)):
         if not (math.isfinite(value) and value > 0.0):
             raise InputError(f"{name} = {value} must be > 0")
+    check_step(step_s, "step_s")
     environment = scenario_environment(scenario, model.vehicle)
     start_air = atmosphere.us1976_scalar(scenario.initial.altitude_m, scenario.temperature_offset_k)
     state = model.initial_state(scenario.initial, start_air.speed_of_sound, scenario.wind_ned_m_s)
