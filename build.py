@@ -87,7 +87,9 @@ import hashlib
 import importlib
 import importlib.util
 import math
+import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import tomllib
@@ -104,6 +106,12 @@ FMU_DIR = ROOT / "fmu"
 #: The slaves' shared base class (fmu/fmi_guard.py), bundled into every FMU as
 #: ``<package_alias>_guard``.
 GUARD_MODULE = FMU_DIR / "fmi_guard.py"
+#: The native layer compiled in front of pythonfmu's Linux library (see :func:`native_layer`).
+NATIVE_SHIM_SOURCE = ROOT / "native" / "fmi2_python_shim.c"
+#: Modules the native layer checks in a candidate interpreter before it uses it.
+NATIVE_PYTHON_MODULES = ("numpy", "scipy")
+#: Environment variable naming the interpreter for native hosts (README "FMI tools").
+NATIVE_PYTHON_VARIABLE = "FLEXVEHICLE_PYTHON"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -280,6 +288,7 @@ def source_digest(definition: FmuDefinition) -> str:
     add("build.py", Path(__file__).read_bytes())
     add("script", definition.script_path.read_bytes())
     add("guard", GUARD_MODULE.read_bytes())
+    add("native", repr(native_configuration()).encode())
     add("pyproject", repr(package_data_patterns()).encode())
     for relative in package_files():
         add(f"package/{relative.as_posix()}", (PACKAGE_DIR / relative).read_bytes())
@@ -468,13 +477,100 @@ def postprocess_model_description(xml_bytes: bytes, declarations: Mapping, guid:
     return ('<?xml version="1.0" encoding="UTF-8"?>\n' + text + "\n").encode("utf-8")
 
 
-def rewrite_fmu(path: Path, model_description: bytes) -> None:
-    """Rewrite the FMU archive: new modelDescription.xml, sorted entries, fixed timestamps."""
+# ----------------------------------------------------------------------------- native layer
+def native_configuration() -> tuple:
+    """What the native layer of an FMU is made of: compiler, shim source, recorded interpreter.
+
+    Part of :func:`source_digest` (so of the GUID): the same sources, compiler and build
+    interpreter give the same binary.
+    """
+    compiler = shutil.which(os.environ.get("CC", "cc"))
+    source = NATIVE_SHIM_SOURCE.read_bytes() if NATIVE_SHIM_SOURCE.is_file() else b""
+    return (compiler, hashlib.sha256(source).hexdigest(), sys.executable, NATIVE_PYTHON_MODULES,
+            NATIVE_PYTHON_VARIABLE)
+
+
+_NATIVE_CACHE: dict[tuple, bytes | None] = {}
+
+
+def native_layer(echo: Callable[[str], None] = print) -> bytes | None:
+    """The native layer (``native/fmi2_python_shim.c``) compiled for linux64, or None.
+
+    Compiled once per configuration with the system C compiler (``$CC``, default ``cc``) as a
+    shared library that build.py ships as ``binaries/linux64/<modelIdentifier>.so`` in front
+    of pythonfmu's library (renamed ``<modelIdentifier>.pythonfmu.so``). It records the build
+    interpreter (``sys.executable``) as the fallback Python of native hosts. Nothing in it is
+    FMU-specific. Without a compiler (or if compiling fails) it returns None after printing
+    a notice: the FMU then keeps pythonfmu's own binary, which loads only in Python hosts.
+    """
+    configuration = native_configuration()
+    if configuration in _NATIVE_CACHE:
+        return _NATIVE_CACHE[configuration]
+    compiler = configuration[0]
+    result = None
+    executable = sys.executable
+    if compiler is None:
+        echo(f"notice: no C compiler ({os.environ.get('CC', 'cc')}) found: the FMUs keep "
+             "pythonfmu's own linux64 binary, which loads only in Python hosts (README, FMI tools)")
+    elif any(c in executable for c in '"\\\n'):
+        echo(f"notice: the build interpreter path {executable!r} cannot be recorded in the native "
+             "layer; the FMUs keep pythonfmu's own linux64 binary")
+    else:
+        with tempfile.TemporaryDirectory(prefix="build-native-") as staging:
+            output = Path(staging) / "shim.so"
+            command = [compiler, "-std=gnu99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden",
+                       "-Wall", "-Wno-format-truncation",
+                       f'-DSHIM_BUILD_PYTHON="{executable}"',
+                       f'-DSHIM_REQUIRED_MODULES="{" ".join(NATIVE_PYTHON_MODULES)}"',
+                       f'-DSHIM_PYTHON_VARIABLE="{NATIVE_PYTHON_VARIABLE}"',
+                       "-o", str(output), str(NATIVE_SHIM_SOURCE), "-ldl", "-lpthread"]
+            try:
+                completed = subprocess.run(command, capture_output=True, text=True, timeout=300)
+            except OSError as error:
+                completed = None
+                detail = str(error)
+            if completed is not None and completed.returncode == 0 and output.is_file():
+                result = output.read_bytes()
+            else:
+                if completed is not None:
+                    detail = (completed.stderr or completed.stdout).strip().splitlines()
+                    detail = detail[-1] if detail else f"exit {completed.returncode}"
+                echo(f"notice: compiling the native layer with {compiler} failed ({detail}): the "
+                     "FMUs keep pythonfmu's own linux64 binary, which loads only in Python hosts")
+    _NATIVE_CACHE[configuration] = result
+    return result
+
+
+def native_binaries(identifier: str, entries: Mapping[str, bytes],
+                    echo: Callable[[str], None] = print) -> dict[str, bytes]:
+    """Archive entries that put the native layer in front of pythonfmu's linux64 library.
+
+    Returns ``{}`` when there is no native layer (see :func:`native_layer`) or no linux64
+    binary; else ``binaries/linux64/<identifier>.so`` (the layer) and
+    ``binaries/linux64/<identifier>.pythonfmu.so`` (pythonfmu's library).
+    """
+    library = f"binaries/linux64/{identifier}.so"
+    if library not in entries:
+        return {}
+    shim = native_layer(echo)
+    if shim is None:
+        return {}
+    return {library: shim, f"binaries/linux64/{identifier}.pythonfmu.so": entries[library]}
+
+
+def rewrite_fmu(path: Path, model_description: bytes, identifier: str | None = None) -> None:
+    """Rewrite the FMU archive: new modelDescription.xml, sorted entries, fixed timestamps.
+
+    With ``identifier``, the native layer goes in front of pythonfmu's linux64 library
+    (:func:`native_binaries`).
+    """
     with zipfile.ZipFile(path) as archive:
         entries = {info.filename: archive.read(info) for info in archive.infolist()
                    if not info.is_dir() and "__pycache__" not in info.filename
                    and not info.filename.endswith(".pyc")}
     entries["modelDescription.xml"] = model_description
+    if identifier is not None:
+        entries.update(native_binaries(identifier, entries))
     names = ["modelDescription.xml"] + sorted(n for n in entries if n != "modelDescription.xml")
     temporary = path.with_suffix(".fmu.tmp")
     with zipfile.ZipFile(temporary, "w", compression=zipfile.ZIP_DEFLATED) as archive:
@@ -521,7 +617,7 @@ def build_one(definition: FmuDefinition, out_dir: Path, validate: bool = True) -
         model_description = postprocess_model_description(raw, declarations, guid)
     except BuildError as error:
         raise BuildError([f"{definition.name}: {p}" for p in error.problems]) from None
-    rewrite_fmu(destination, model_description)
+    rewrite_fmu(destination, model_description, identifier)
     n_variables = len(ET.fromstring(model_description).find("ModelVariables"))
     problems: tuple[str, ...] = ()
     if validate:
