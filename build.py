@@ -486,8 +486,16 @@ def native_configuration() -> tuple:
     """
     compiler = shutil.which(os.environ.get("CC", "cc"))
     source = NATIVE_SHIM_SOURCE.read_bytes() if NATIVE_SHIM_SOURCE.is_file() else b""
-    return (compiler, hashlib.sha256(source).hexdigest(), sys.executable, NATIVE_PYTHON_MODULES,
+    return (compiler, hashlib.sha256(source).hexdigest(), build_interpreter(), NATIVE_PYTHON_MODULES,
             NATIVE_PYTHON_VARIABLE)
+
+
+def build_interpreter() -> str:
+    """The interpreter recorded in the native layer: ``<sys.prefix>/bin/python3`` if it exists
+    (one name for ``python``, ``python3``, ``python3.11`` of one environment, a virtual
+    environment's own), else ``sys.executable``."""
+    candidate = Path(sys.prefix) / "bin" / "python3"
+    return str(candidate) if candidate.is_file() else sys.executable
 
 
 _NATIVE_CACHE: dict[tuple, bytes | None] = {}
@@ -499,7 +507,7 @@ def native_layer(echo: Callable[[str], None] = print) -> bytes | None:
     Compiled once per configuration with the system C compiler (``$CC``, default ``cc``) as a
     shared library that build.py ships as ``binaries/linux64/<modelIdentifier>.so`` in front
     of pythonfmu's library (renamed ``<modelIdentifier>.pythonfmu.so``). It records the build
-    interpreter (``sys.executable``) as the fallback Python of native hosts. Nothing in it is
+    interpreter (:func:`build_interpreter`) as the fallback Python of native hosts. Nothing in it is
     FMU-specific. Without a compiler (or if compiling fails) it returns None after printing
     a notice: the FMU then keeps pythonfmu's own binary, which loads only in Python hosts.
     """
@@ -508,7 +516,7 @@ def native_layer(echo: Callable[[str], None] = print) -> bytes | None:
         return _NATIVE_CACHE[configuration]
     compiler = configuration[0]
     result = None
-    executable = sys.executable
+    executable = build_interpreter()
     if compiler is None:
         echo(f"notice: no C compiler ({os.environ.get('CC', 'cc')}) found: the FMUs keep "
              "pythonfmu's own linux64 binary, which loads only in Python hosts (README, FMI tools)")

@@ -17,9 +17,29 @@ here):
 
 So a slave derived from :class:`GuardedSlave` implements the hooks :meth:`initialize`,
 :meth:`advance`, :meth:`state_dict` and :meth:`load_state_dict`; the base class calls them
-inside guards, logs every problem with status error (naming the variable and the value), and
-reports a problem the only way pythonfmu allows: the next doStep returns fmi2Discard with the
-message. Getters and setters are guarded too (pythonfmu raises on an unknown value reference).
+inside guards, logs every problem with status error and category ``logStatusError`` (naming
+the variable and the value), and makes doStep return False. Getters and setters are guarded
+too (pythonfmu raises on an unknown value reference or a variable of another type).
+
+Statuses (the error plumbing of the native layer, ``native/fmi2_python_shim.c``, which
+build.py puts in front of pythonfmu's linux64 library): the layer watches the messages a call
+logs, and a message of status error makes that call return fmi2Error, a warning makes fmi2OK
+fmi2Warning, while a discard stays what doStep returns. So the rule for slaves is: **log a
+problem with the status the FMI call should return**, and never let an exception escape
+(it would be fmi2Fatal):
+
+- an invalid parameter: error in fmi2ExitInitializationMode and in every later doStep
+  (:attr:`GuardedSlave.problem`);
+- a setter or getter of the wrong type or of an unknown value reference, a malformed FMU
+  state, an internal error in any callback: error;
+- a bad doStep call (a non-finite time or a negative step): error;
+- an input the model cannot use for this step (a NaN, a negative density): discard, from
+  :meth:`advance` (the host may change the input or roll back and retry);
+- a parameter set after initialization (ignored): warning.
+
+With pythonfmu's own binary (no C compiler at build time, win64, Python hosts that load it
+directly) the same messages are logged; only the statuses stay pythonfmu's (fmi2OK, and
+fmi2Discard from doStep).
 
 build.py bundles this module into every FMU under a unique name (``<package alias>_guard``),
 because all pythonfmu FMUs of a process share one interpreter.
@@ -35,12 +55,13 @@ from pythonfmu.enums import Fmi2Status
 
 
 class GuardedSlave(Fmi2Slave):
-    """Fmi2Slave whose callbacks never raise; problems make doStep return fmi2Discard.
+    """Fmi2Slave whose callbacks never raise; problems are logged with the status they mean.
 
     Subclasses set :attr:`STATE_FORMAT` and implement the four hooks. A problem that makes the
     instance unusable (an invalid parameter) goes into :attr:`problem`; while it is set every
-    doStep returns fmi2Discard with it. :meth:`advance` may return a message to refuse one step
-    (fmi2Discard) without poisoning the instance.
+    doStep logs it as an error and returns False (fmi2Error behind the native layer).
+    :meth:`advance` may return a message to refuse one step (fmi2Discard) without poisoning
+    the instance.
     """
 
     #: Identifies the FMU state layout; a state of another format is rejected.
@@ -72,7 +93,12 @@ class GuardedSlave(Fmi2Slave):
 
     # ------------------------------------------------------------------ logging
     def log_error(self, message: str) -> None:
-        self.log(message, Fmi2Status.error)
+        """Log ``message`` with status error (the native layer returns fmi2Error for the call)."""
+        self.log(message, Fmi2Status.error, "logStatusError")
+
+    def log_discard(self, message: str) -> None:
+        """Log ``message`` with status discard (doStep returns fmi2Discard)."""
+        self.log(message, Fmi2Status.discard, "logStatusDiscard")
 
     def _guard(self, call: str, error: Exception) -> None:
         self.log_error(f"{self.instance_name}: internal error in {call}: {type(error).__name__}: {error}")
@@ -98,6 +124,18 @@ class GuardedSlave(Fmi2Slave):
         except Exception as error:  # noqa: BLE001 -- nothing may escape (module docstring)
             self._guard("setup_experiment", error)
 
+    def enter_initialization_mode(self):
+        try:
+            super().enter_initialization_mode()
+        except Exception as error:  # noqa: BLE001
+            self._guard("enter_initialization_mode", error)
+
+    def terminate(self):
+        try:
+            super().terminate()
+        except Exception as error:  # noqa: BLE001
+            self._guard("terminate", error)
+
     def exit_initialization_mode(self):
         try:
             self.problem = None
@@ -115,16 +153,17 @@ class GuardedSlave(Fmi2Slave):
     def do_step(self, current_time, step_size):
         try:
             if self.problem is not None:
-                self.log(self.problem, Fmi2Status.discard)
+                self.log_error(self.problem)
                 return False
             current, step = float(current_time), float(step_size)
             if not (math.isfinite(current) and math.isfinite(step) and step >= 0.0):
-                self.log(f"doStep(currentCommunicationPoint = {current_time!r} s, "
-                         f"communicationStepSize = {step_size!r} s) rejected", Fmi2Status.discard)
+                self.log_error(f"doStep(currentCommunicationPoint = {current_time!r} s, "
+                               f"communicationStepSize = {step_size!r} s) rejected: a time must "
+                               "be finite and a step >= 0")
                 return False
             refusal = self.advance(current, step)
             if refusal:
-                self.log(refusal, Fmi2Status.discard)
+                self.log_discard(refusal)
                 return False
             return True
         except Exception as error:  # noqa: BLE001

@@ -75,6 +75,14 @@ def load_build_module():
     return module
 
 
+def has_native_layer(path) -> bool:
+    """True if the FMU's linux64 binary is build.py's native layer (``native/``), which returns
+    fmi2Error where the slave logs an error; False for pythonfmu's own binary (no C compiler at
+    build time), whose statuses are only fmi2OK, fmi2Discard (doStep) and fmi2Fatal."""
+    with zipfile.ZipFile(path) as archive:
+        return any(name.endswith(".pythonfmu.so") for name in archive.namelist())
+
+
 def fmu_guid(path: Path) -> str | None:
     """The GUID in an FMU's modelDescription.xml (None if the file is missing or unreadable)."""
     import xml.etree.ElementTree as ET

@@ -3,6 +3,7 @@ the default system, and every error path (the command runs in a subprocess, as u
 """
 
 import json
+import re
 import subprocess
 import sys
 import tomllib
@@ -143,7 +144,8 @@ ALTITUDE_OUT = '<ssd:Connector name="altitude" kind="output"><ssc:Real unit="m"/
     ("unit mismatch", {"SystemStructure.ssd": [(ALTITUDE_OUT, ALTITUDE_OUT.replace('unit="m"', 'unit="km"'))]},
      (), [], 2, "unit mismatch, the SSD gives km but the FMU variable is in m"),
     ("FMU refuses a parameter", {}, (), ["--param", "FlexibleVehicle.n_bending_modes=9"], 1,
-     r"FlexibleVehicle: fmi2GetReal\(altitude\) logged an error: invalid parameter: "
+     # "returned fmi2Error" behind the native layer, "logged an error" with pythonfmu's binary
+     r"FlexibleVehicle: fmi2GetReal\(altitude\) (returned fmi2Error|logged an error): invalid parameter: "
      "n_bending_modes = 9 must be within 0..6"),
     ("bad --param", {}, (), ["--param", "stiffness_scale=0.8"], 2, "must be Component.variable=value"),
     ("bad --param value", {}, (), ["--param", "FlexibleVehicle.elastic=maybe"], 2, "is not a Boolean"),
@@ -173,5 +175,6 @@ def test_an_fmu_failing_in_the_second_run_leaves_no_result_of_the_first(ssp, tmp
     assert completed.returncode == 1
     assert "rigid" in completed.stderr                                   # the rigid run did run
     last = error_lines(completed)[-1]
-    assert last.startswith("flexcosim run: error: FlexibleVehicle: fmi2GetReal(altitude) logged an error: invalid parameter")
+    assert re.match(r"flexcosim run: error: FlexibleVehicle: fmi2GetReal\(altitude\) "
+                    r"(returned fmi2Error|logged an error): invalid parameter", last), last
     assert not out.exists() and not list(tmp_path.glob(".out.partial-*"))

@@ -11,7 +11,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from fmu_support import FMI_DISCARD, FMI_ERROR, FMI_OK, FMI_WARNING, run_snippet
+from fmu_support import FMI_DISCARD, FMI_ERROR, FMI_OK, FMI_WARNING, has_native_layer, run_snippet
 from flexvehicle.atmosphere import us1976
 from flexvehicle.thrust import ThrustCurve, vehicle_a_motor
 
@@ -300,8 +300,10 @@ def test_bad_altitude_inputs_are_discarded_and_the_host_survives(thrust_atmosphe
     altitudes = [math.nan, math.inf, -math.inf, -10.0, 86000.5, 1.0e7]
     results = snippet(BAD_ALTITUDE_SNIPPET, fmu=thrust_atmosphere_fmu, altitudes=altitudes,
                       outputs=OUTPUTS)
+    native = has_native_layer(thrust_atmosphere_fmu)
     for altitude, result in zip(altitudes, results):
-        assert result["set"] == FMI_OK  # pythonfmu cannot return fmi2Error from a setter
+        # the native layer returns the logged error; pythonfmu's own binary cannot
+        assert result["set"] == (FMI_ERROR if native else FMI_OK)
         assert result["step"] == FMI_DISCARD
         values = result["values"]
         assert all(math.isnan(values[name]) for name in AIR)
@@ -346,12 +348,15 @@ def test_bad_parameters_are_reported_and_every_step_discarded(thrust_atmosphere_
     ]
     results = snippet(BAD_PARAMETER_SNIPPET, fmu=thrust_atmosphere_fmu,
                       cases=[case for case, _ in cases], outputs=OUTPUTS)
+    native = has_native_layer(thrust_atmosphere_fmu)
     for (parameters, text), result in zip(cases, results):
-        assert result["exit"] == FMI_OK, parameters  # pythonfmu 0.7.0 cannot return fmi2Error
+        # fmi2Error from the native layer; pythonfmu's own binary cannot return it
+        assert result["exit"] == (FMI_ERROR if native else FMI_OK), parameters
         errors = [m for m in result["messages"] if m[0] == FMI_ERROR]
-        assert len(errors) == 1 and text in errors[0][2], (parameters, result["messages"])
+        # logged in exitInitializationMode and again by each doStep
+        assert len(errors) == 3 and all(text in e[2] for e in errors), (parameters, result["messages"])
         assert next(iter(parameters)) in errors[0][2]
-        assert result["steps"] == [FMI_DISCARD, FMI_DISCARD]
+        assert result["steps"] == [FMI_ERROR if native else FMI_DISCARD] * 2
         assert all(math.isnan(result["values"][name]) for name in ["thrust", *AIR])
         assert result["values"]["motor_on"] in (0, False)
         assert result["terminate"] == FMI_OK
@@ -382,13 +387,21 @@ def test_host_errors_get_neutral_answers_and_the_host_survives(thrust_atmosphere
         driver.close()
         emit(out)
     """, fmu=thrust_atmosphere_fmu)
-    assert result["late_parameter"] == FMI_OK and result["thrust_scale"] == 2.0
+    native = has_native_layer(thrust_atmosphere_fmu)
+    # with the native layer every logged error is fmi2Error (and fmpy then returns no values);
+    # pythonfmu's own binary answers fmi2OK (NaN values) and fmi2Discard for the steps
+    assert result["late_parameter"] == FMI_OK  # fmpy does not raise on fmi2Warning
+    assert result["thrust_scale"] == 2.0
     assert result["thrust"] == 180e3
-    assert result["bad_vr"][0] == FMI_OK and math.isnan(result["bad_vr"][1][0])
-    assert result["bad_type"][0] == FMI_OK and math.isnan(result["bad_type"][1][0])
-    assert result["bad_set"] == FMI_OK
-    assert result["negative_step"] == FMI_DISCARD and result["nan_step"] == FMI_DISCARD
-    assert result["set_garbage"] == FMI_OK
+    for call in ("bad_vr", "bad_type"):
+        if native:
+            assert result[call][0] == FMI_ERROR, call
+        else:
+            assert result[call][0] == FMI_OK and math.isnan(result[call][1][0]), call
+    assert result["bad_set"] == (FMI_ERROR if native else FMI_OK)
+    bad_step = FMI_ERROR if native else FMI_DISCARD
+    assert result["negative_step"] == bad_step and result["nan_step"] == bad_step
+    assert result["set_garbage"] == (FMI_ERROR if native else FMI_OK)
     assert result["after_garbage"] == {"thrust": 180e3, "air_density": us1976(1000.0).density}
     assert result["good_step"] == FMI_OK
     kinds = [(status, text) for status, _, text in result["messages"]]
@@ -404,14 +417,26 @@ def test_simulate_fmu_stops_at_an_out_of_range_altitude_and_survives(thrust_atmo
         from fmpy import simulate_fmu
         signal = np.array([(0.0, 80000.0), (1.0, 90000.0)],
                           dtype=[("time", float), ("altitude", float)])
+        from fmpy.fmi1 import FMICallException
         messages = []
-        rows = simulate_fmu(ARGS["fmu"], stop_time=1.0, output_interval=0.1, input=signal,
-                            output=["altitude", "air_density"], debug_logging=True,
-                            logger=lambda *args: messages.append((args[2], args[4].decode())))
-        emit({name: rows[name].tolist() for name in rows.dtype.names} | {"messages": messages})
+        try:
+            rows = simulate_fmu(ARGS["fmu"], stop_time=1.0, output_interval=0.1, input=signal,
+                                output=["altitude", "air_density"], debug_logging=True,
+                                logger=lambda *args: messages.append((args[2], args[4].decode())))
+        except FMICallException as error:
+            emit({"raised": int(error.status), "messages": messages})
+        else:
+            emit({name: rows[name].tolist() for name in rows.dtype.names} | {"messages": messages})
     """, fmu=thrust_atmosphere_fmu)
-    # The altitude passes 86 km after t = 0.6 s: doStep(0.7) returns fmi2Discard, fmpy stops
-    # at the last successful time 0.7 s and returns what it has, ending with the bad sample.
+    if has_native_layer(thrust_atmosphere_fmu):
+        # The altitude passes 86 km after t = 0.6 s: the native layer returns the error logged
+        # by fmi2SetReal(altitude = 87 km) and fmpy raises; the process survives.
+        assert result["raised"] == FMI_ERROR
+        assert [status for status, _ in result["messages"]] == [FMI_ERROR]
+        assert "altitude = 87000.0" in result["messages"][0][1]
+        return
+    # pythonfmu's own binary: doStep(0.7) returns fmi2Discard, fmpy stops at the last
+    # successful time 0.7 s and returns what it has, ending with the bad sample.
     assert result["time"][-1] == pytest.approx(0.7) and max(result["time"]) < 1.0
     assert result["altitude"][-1] == pytest.approx(87000.0)
     assert math.isnan(result["air_density"][-1])

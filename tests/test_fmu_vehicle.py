@@ -11,7 +11,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from fmu_support import FMI_DISCARD, FMI_OK, run_snippet
+from fmu_support import FMI_DISCARD, FMI_ERROR, FMI_OK, has_native_layer, run_snippet
 from flexvehicle.dynamics import StateLayout
 from flexvehicle.simulate import scenario_a, simulate
 
@@ -204,13 +204,16 @@ def test_bad_parameters_are_logged_and_every_step_discarded(vehicle_fmu, tmp_pat
         "aero-file": ({"aero_model_file": str(broken)}, "aero_model_file"),
     }
     result = snippet(BAD_PARAMETERS, fmu=vehicle_fmu, cases={k: v[0] for k, v in cases.items()})
+    native = has_native_layer(vehicle_fmu)
     for label, (_, name) in cases.items():
         case = result[label]
-        # pythonfmu 0.7.0 cannot return fmi2Error: the error is logged, the steps are discarded
-        assert case["exit"] == FMI_OK, label
+        # The native layer returns fmi2Error for the logged error; pythonfmu's own binary
+        # cannot (fmi2OK, then every step fmi2Discard)
+        failed = FMI_ERROR if native else FMI_OK
+        assert case["exit"] == failed, label
         assert any(name in message and "invalid parameter" in message for message in case["messages"]), \
             (label, case["messages"])
-        assert case["steps"] == [FMI_DISCARD, FMI_DISCARD], label
+        assert case["steps"] == [FMI_ERROR if native else FMI_DISCARD] * 2, label
         assert math.isnan(case["alpha"]), label
 
 
