@@ -5,6 +5,18 @@ FMU driven through fmpy's FMU2Slave at a 1 ms communication step (the environmen
 Python at every communication point, as a master would feed it), against the monolithic
 simulation at the same internal RK4 step (2.5e-4 s), measured in one run. Target: ratio <= 1.3.
 
+The native hosts (issue: any FMI tool): the vehicle's fmi2DoStep at 1 ms with constant inputs
+(scenario A's at t = 0) for ``--native-steps`` steps, the same loop three ways, measured in one
+run, each repeated ``--repeat`` times (minimum kept):
+
+- in the plain C host of ``native/fmi2_host.c`` through the native layer (the FMU as built,
+  clean environment: the layer starts the build interpreter);
+- in the same C host calling pythonfmu's library directly (``<id>.pythonfmu.so``, with
+  libpython in ``LD_PRELOAD`` and the build interpreter's ``bin`` first on PATH -- the only
+  way pythonfmu's binary loads in a native host): the ratio of the two is the cost of the
+  native layer per step (target: at most 2 %);
+- in fmpy (Python host), the same loop.
+
 Usage: ``python build.py && python benchmarks/bench_fmu.py [--json] [--fmu build/FlexibleVehicle.fmu]``.
 """
 
@@ -12,8 +24,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import shutil
+import subprocess
 import sys
+import sysconfig
+import tempfile
 import time
+import zipfile
 from dataclasses import replace
 from pathlib import Path
 
@@ -53,11 +71,114 @@ def run_fmu(path: str, environment, stop_s: float, step_s: float) -> tuple[float
     return elapsed, mach
 
 
+#: Constant inputs of the native loops: scenario A at t = 0 (1000 m, motor burning).
+LOOP_INPUTS = {"thrust": 90e3, "air_density": 1.1116596736996904, "speed_of_sound": 336.4345625017908}
+
+
+def loop_plan(library: Path, resources: str, references: dict, n_steps: int, step_s: float) -> str:
+    """A plan for the C host: instantiate, initialize, constant inputs, a timed doStep loop."""
+    lines = [f"library 0 {library}", f"resources 0 {resources}", "quiet 0", "instantiate 0 vehicle",
+             "setup 0 0", "enter 0", "exit 0"]
+    lines += [f"setr 0 {references[name]} {value!r}" for name, value in LOOP_INPUTS.items()]
+    lines += [f"setb 0 {references['motor_on']} 1", f"loop 0 {n_steps} {step_s!r}", "free 0"]
+    return "\n".join(lines) + "\n"
+
+
+def run_c_host(host: Path, unzip_dir: Path, references: dict, n_steps: int, step_s: float,
+               direct: bool) -> tuple[float, float]:
+    """Wall and process-CPU seconds of ``n_steps`` doSteps in the C host, through the layer or
+    pythonfmu directly."""
+    binaries = unzip_dir / "binaries" / "linux64"
+    resources = (unzip_dir / "resources").as_uri()
+    environment = {"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/tmp")}
+    if direct:
+        library = binaries / "FlexibleVehicle.pythonfmu.so"
+        libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
+        environment.update(LD_PRELOAD=str(libpython), PATH=f"{Path(sys.prefix) / 'bin'}:/usr/bin:/bin")
+    else:
+        library = binaries / "FlexibleVehicle.so"
+    plan = unzip_dir.parent / ("plan-direct.txt" if direct else "plan-layer.txt")
+    plan.write_text(loop_plan(library, resources, references, n_steps, step_s), encoding="utf-8")
+    completed = subprocess.run([str(host), str(plan)], capture_output=True, text=True,
+                               env=environment, timeout=3600)
+    found = {line.split()[0]: float(line.split()[1]) for line in completed.stdout.splitlines()
+             if line.startswith("loop_")}
+    if "loop_s" not in found:  # pythonfmu's library may abort at exit (the README says why); the loop ran before
+        raise RuntimeError(f"C host ({'direct' if direct else 'layer'}) failed: exit "
+                           f"{completed.returncode}\n{completed.stdout[-2000:]}\n{completed.stderr[-2000:]}")
+    return found["loop_s"], found["loop_cpu_s"]
+
+
+def run_fmpy_loop(path: str, n_steps: int, step_s: float) -> tuple[float, float]:
+    """Wall and process-CPU seconds of the C host's loop (constant inputs) in fmpy."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    description = read_model_description(path)
+    unzip_dir = extract(path)
+    references = {v.name: v.valueReference for v in description.modelVariables}
+    fmu = FMU2Slave(guid=description.guid, unzipDirectory=unzip_dir,
+                    modelIdentifier=description.coSimulation.modelIdentifier, instanceName="vehicle")
+    fmu.instantiate(loggingOn=False)
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.setReal([references[n] for n in LOOP_INPUTS], list(LOOP_INPUTS.values()))
+    fmu.setBoolean([references["motor_on"]], [True])
+    start, start_cpu = time.perf_counter(), time.process_time()
+    for n in range(n_steps):
+        fmu.doStep(currentCommunicationPoint=n * step_s, communicationStepSize=(n + 1) * step_s - n * step_s)
+    elapsed, elapsed_cpu = time.perf_counter() - start, time.process_time() - start_cpu
+    fmu.terminate()
+    fmu.freeInstance()
+    shutil.rmtree(unzip_dir, ignore_errors=True)
+    return elapsed, elapsed_cpu
+
+
+def native_figures(path: str, n_steps: int, repeat: int) -> dict:
+    """The three loops of the module docstring (minimum of ``repeat`` interleaved runs)."""
+    import xml.etree.ElementTree as ET
+
+    compiler = shutil.which(os.environ.get("CC", "cc"))
+    with zipfile.ZipFile(path) as archive:
+        if "binaries/linux64/FlexibleVehicle.pythonfmu.so" not in archive.namelist():
+            return {"native": "the FMU has no native layer (built without a C compiler)"}
+    if compiler is None:
+        return {"native": "no C compiler for the C host"}
+    with tempfile.TemporaryDirectory(prefix="bench-native-") as work:
+        work = Path(work)
+        unzip_dir = work / "FlexibleVehicle"
+        with zipfile.ZipFile(path) as archive:
+            archive.extractall(unzip_dir)
+        root = ET.parse(unzip_dir / "modelDescription.xml").getroot()
+        references = {v.get("name"): int(v.get("valueReference")) for v in root.find("ModelVariables")}
+        host = work / "fmi2_host"
+        subprocess.run([compiler, "-O2", "-o", str(host), str(ROOT / "native" / "fmi2_host.c"), "-ldl", "-lm"],
+                       check=True, timeout=300)
+        layer, direct, fmpy_loop = [], [], []
+        for _ in range(repeat):
+            layer.append(run_c_host(host, unzip_dir, references, n_steps, 1e-3, direct=False))
+            direct.append(run_c_host(host, unzip_dir, references, n_steps, 1e-3, direct=True))
+            fmpy_loop.append(run_fmpy_loop(path, n_steps, 1e-3))
+    figures = {"native_steps": n_steps, "repeat": repeat}
+    for label, runs in (("c_host_layer", layer), ("c_host_direct", direct), ("fmpy_loop", fmpy_loop)):
+        figures[f"{label}_s"] = min(wall for wall, _ in runs)
+        figures[f"{label}_cpu_s"] = min(cpu for _, cpu in runs)
+        figures[f"{label}_runs"] = runs
+    for kind in ("", "_cpu"):
+        figures[f"layer_overhead{kind}_percent"] = 100.0 * (
+            figures[f"c_host_layer{kind}_s"] / figures[f"c_host_direct{kind}_s"] - 1.0)
+    return figures
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--fmu", default=str(ROOT / "build" / "FlexibleVehicle.fmu"))
     parser.add_argument("--stop", type=float, default=10.0, help="simulated time [s]")
+    parser.add_argument("--native-steps", type=int, default=2000,
+                        help="doSteps of the native-host loops (default 2000: 2 s)")
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each native-host loop")
     args = parser.parse_args()
 
     from flexvehicle.dynamics import ModelOptions
@@ -75,6 +196,8 @@ def main() -> None:
     monolithic_s = time.perf_counter() - start
     fmu_s, fmu_mach = run_fmu(args.fmu, environment, args.stop, 1e-3)
     release_pythonfmu_libraries()
+    native = native_figures(args.fmu, args.native_steps, args.repeat)
+    monolithic_step_s = monolithic_s / round(args.stop / 1e-3)
 
     figures = {
         "simulated_s": args.stop,
@@ -83,6 +206,8 @@ def main() -> None:
         "ratio_fmu_to_monolithic": fmu_s / monolithic_s,
         "final_mach_monolithic": float(monolithic.table["mach"][-1]),
         "final_mach_fmu": fmu_mach,
+        "monolithic_per_1ms_us": 1e6 * monolithic_step_s,
+        **native,
     }
     if args.json:
         print(json.dumps(figures, indent=2))
@@ -92,6 +217,20 @@ def main() -> None:
     print(f"  FMU through fmpy, 1 ms communication step     {fmu_s:8.2f} s")
     print(f"  ratio FMU / monolithic                        {fmu_s / monolithic_s:8.2f}   (target <= 1.3)")
     print(f"  final Mach: monolithic {figures['final_mach_monolithic']:.6f}, FMU {fmu_mach:.6f}")
+    if "c_host_layer_s" not in native:
+        print(f"  native hosts: skipped ({native['native']})")
+        return
+    n = native["native_steps"]
+    print(f"vehicle fmi2DoStep at 1 ms, constant inputs, {n} steps, min of {native['repeat']} runs "
+          "[us per step: wall, process CPU]")
+    for label, key in (("C host through the native layer", "c_host_layer"),
+                       ("C host, pythonfmu's library (LD_PRELOAD)", "c_host_direct"),
+                       ("fmpy (Python host)", "fmpy_loop")):
+        print(f"  {label:<45}{1e6 * native[key + '_s'] / n:8.0f} {1e6 * native[key + '_cpu_s'] / n:8.0f}")
+    print(f"  {'monolithic simulation, per 1 ms (wall)':<45}{figures['monolithic_per_1ms_us']:8.0f}")
+    print(f"  native layer overhead per step (CPU)         {native['layer_overhead_cpu_percent']:+8.2f} %"
+          "   (target <= 2 %)")
+    print(f"  native layer overhead per step (wall)        {native['layer_overhead_percent']:+8.2f} %")
 
 
 if __name__ == "__main__":

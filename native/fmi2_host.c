@@ -15,7 +15,8 @@
  *   setup <slot> <start>  enter <slot>  exit <slot>  terminate <slot>  free <slot>  reset <slot>
  *   setr|seti|setb <slot> <vr> <value>      getr|geti|getb <slot> <vr>  (prints "value <v>")
  *   step <slot> <t> <h>                     unload <slot>  (dlclose)
- *   loop <slot> <n> <h>                     n doSteps of h from 0 (timed: prints "loop_s <s>")
+ *   loop <slot> <n> <h>                     n doSteps of h from 0 (timed: prints "loop_s <wall s>"
+ *                                           and "loop_cpu_s <process CPU s>")
  *   param <slot> R|I|B <vr> <value>         (set before setup by "run")
  *   conn R|B <from slot> <vr> <to slot> <vr>
  *   order <slot>...   reread <slot>   record <slot> R|B <vr>   limit <slot> <vr> <vr> <rad>
@@ -320,12 +321,15 @@ int main(int argc, char **argv)
             if (sscanf(rest, "%lf %lf", &a, &b) != 2) fail("bad step");
             printf("step %d %d\n", slot, s->do_step(s->c, a, b, 1));
         } else if (strcmp(command, "loop") == 0) {
-            int n, k; struct timespec t0, t1;
+            int n, k; struct timespec t0, t1, c0, c1;
             if (sscanf(rest, "%d %lf", &n, &b) != 2) fail("bad loop");
             clock_gettime(CLOCK_MONOTONIC, &t0);
+            clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c0);
             for (k = 0; k < n; k++) checked("fmi2DoStep", slot, s->do_step(s->c, k * b, (k + 1) * b - k * b, 1));
+            clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c1);
             clock_gettime(CLOCK_MONOTONIC, &t1);
             printf("loop_s %.9f\n", (t1.tv_sec - t0.tv_sec) + 1e-9 * (t1.tv_nsec - t0.tv_nsec));
+            printf("loop_cpu_s %.9f\n", (c1.tv_sec - c0.tv_sec) + 1e-9 * (c1.tv_nsec - c0.tv_nsec));
         } else if (strncmp(command, "set", 3) == 0 || strncmp(command, "get", 3) == 0) {
             char type = command[3];
             int status;
