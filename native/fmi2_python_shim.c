@@ -429,7 +429,7 @@ static int run_probe(const char *python, Probe *probe, char *why, size_t why_siz
     char *argv[24];
     char modules[512];
     char *token, *save = NULL;
-    int argc = 0, pipe_fds[2], status = 0;
+    int argc = 0, pipe_fds[2], status = 0, spawned;
     pid_t pid;
     posix_spawn_file_actions_t actions;
     char **env;
@@ -463,10 +463,11 @@ static int run_probe(const char *python, Probe *probe, char *why, size_t why_siz
     posix_spawn_file_actions_adddup2(&actions, pipe_fds[1], 1);
     posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", O_WRONLY, 0);
     posix_spawn_file_actions_addclose(&actions, pipe_fds[1]);
-    if (posix_spawn(&pid, python, &actions, NULL, argv, env) != 0) {
+    spawned = posix_spawn(&pid, python, &actions, NULL, argv, env);
+    if (spawned != 0) {
         posix_spawn_file_actions_destroy(&actions);
         close(pipe_fds[0]); close(pipe_fds[1]); free(env);
-        snprintf(why, why_size, "cannot be run (%s)", strerror(errno));
+        snprintf(why, why_size, "cannot be run (%s)", strerror(spawned));
         return -1;
     }
     posix_spawn_file_actions_destroy(&actions);
@@ -688,7 +689,7 @@ static int ensure_python(Buffer *report, char *chosen, size_t chosen_size)
     if (n == 0 || !(variable && *variable)) {
         if (!on_path[0] && !(variable && *variable)) buffer_printf(report, " no python3 on PATH;");
     }
-    buffer_printf(report, " set %s to a python3 that has %s (see the FMU's README)",
+    buffer_printf(report, " set %s to a python3 that has %s (flexvehicle README, FMI tools)",
                   SHIM_PYTHON_VARIABLE, SHIM_REQUIRED_MODULES);
     return -1;
 }
