@@ -14,7 +14,9 @@
  *     modules the FMU needs (numpy, scipy) import. The first that passes is loaded
  *     (dlopen RTLD_GLOBAL, so pythonfmu's undefined Py* symbols resolve) and initialized
  *     with that interpreter's program name, home and sys.path, ignoring PYTHON* variables of
- *     the host's environment and without Python's signal handlers. When none passes,
+ *     the host's environment and without Python's signal handlers (PEP 741's PyInitConfig
+ *     where it exists, Python >= 3.14; else Py_SetProgramName/Py_SetPythonHome/
+ *     Py_InitializeEx, which exist up to 3.15: no PyConfig struct layout is compiled in). When none passes,
  *     fmi2Instantiate returns NULL with one message listing each candidate and its problem.
  *     In a Python host (an interpreter already runs) nothing is loaded or initialized.
  *  2. Resource locations: every file URI form (file:/p, file:///p, file://localhost/p,
@@ -579,6 +581,29 @@ static void *symbol(void *library, const char *name)
     return found ? found : dlsym(RTLD_DEFAULT, name);
 }
 
+/* Python >= 3.14 (PEP 741): initialize by configuration names, no struct layouts. 0 if done. */
+static int init_config_api(void *library, const char *program, const char *home)
+{
+    typedef struct PyInitConfig PyInitConfig;
+    PyInitConfig *(*create)(void) = (PyInitConfig * (*)(void)) dlsym(library, "PyInitConfig_Create");
+    void (*release)(PyInitConfig *) = (void (*)(PyInitConfig *))dlsym(library, "PyInitConfig_Free");
+    int (*set_int)(PyInitConfig *, const char *, long long) =
+        (int (*)(PyInitConfig *, const char *, long long))dlsym(library, "PyInitConfig_SetInt");
+    int (*set_str)(PyInitConfig *, const char *, const char *) =
+        (int (*)(PyInitConfig *, const char *, const char *))dlsym(library, "PyInitConfig_SetStr");
+    int (*initialize)(PyInitConfig *) = (int (*)(PyInitConfig *))dlsym(library, "Py_InitializeFromInitConfig");
+    PyInitConfig *config;
+    int failed;
+    if (!create || !release || !set_int || !set_str || !initialize) return -1;
+    config = create();
+    if (config == NULL) return -1;
+    failed = set_str(config, "program_name", program) || set_str(config, "home", home)
+             || set_int(config, "use_environment", 0) || set_int(config, "install_signal_handlers", 0)
+             || initialize(config);
+    release(config);
+    return failed ? -1 : 0;
+}
+
 /* Load and initialize the interpreter of `probe`; 0 or -1 with a reason. */
 static int start_python(Probe *probe, char *why, size_t why_size)
 {
@@ -605,22 +630,28 @@ static int start_python(Probe *probe, char *why, size_t why_size)
     py.PyGILState_Ensure = (int (*)(void))symbol(library, "PyGILState_Ensure");
     py.PyGILState_Release = (void (*)(int))symbol(library, "PyGILState_Release");
     py.Py_IgnoreEnvironmentFlag = (int *)symbol(library, "Py_IgnoreEnvironmentFlag");
-    if (!py.Py_IsInitialized || !py.Py_InitializeEx || !py.Py_DecodeLocale || !py.PyRun_SimpleString
-        || !py.PyEval_SaveThread) {
+    if (!py.Py_IsInitialized || !py.PyRun_SimpleString || !py.PyEval_SaveThread) {
         snprintf(why, why_size, "its libpython lacks the embedding API");
         return -1;
     }
     if (py.Py_IsInitialized()) return 0;   /* another FMU's layer was faster */
 
-    program = py.Py_DecodeLocale(probe->executable, NULL);
     snprintf(home_text, sizeof home_text, "%s%s%s", probe->base_prefix,
              strcmp(probe->base_prefix, probe->base_exec_prefix) && probe->base_exec_prefix[0] ? ":" : "",
              strcmp(probe->base_prefix, probe->base_exec_prefix) ? probe->base_exec_prefix : "");
-    home = py.Py_DecodeLocale(home_text, NULL);
-    if (py.Py_IgnoreEnvironmentFlag) *py.Py_IgnoreEnvironmentFlag = 1;
-    if (py.Py_SetProgramName && program) py.Py_SetProgramName(program);  /* kept: Python keeps the pointer */
-    if (py.Py_SetPythonHome && home) py.Py_SetPythonHome(home);
-    py.Py_InitializeEx(0);                 /* 0: leave the host's signal handlers alone */
+    if (init_config_api(library, probe->executable, home_text) != 0) {
+        /* Python < 3.14: the legacy calls (deprecated since 3.11, present up to 3.15) */
+        if (!py.Py_InitializeEx || !py.Py_DecodeLocale) {
+            snprintf(why, why_size, "its libpython has neither PyInitConfig nor Py_InitializeEx");
+            return -1;
+        }
+        program = py.Py_DecodeLocale(probe->executable, NULL);
+        home = py.Py_DecodeLocale(home_text, NULL);
+        if (py.Py_IgnoreEnvironmentFlag) *py.Py_IgnoreEnvironmentFlag = 1;
+        if (py.Py_SetProgramName && program) py.Py_SetProgramName(program);  /* Python keeps the pointer */
+        if (py.Py_SetPythonHome && home) py.Py_SetPythonHome(home);
+        py.Py_InitializeEx(0);             /* 0: leave the host's signal handlers alone */
+    }
     if (!py.Py_IsInitialized()) {
         snprintf(why, why_size, "Py_InitializeEx failed");
         return -1;
