@@ -688,7 +688,7 @@ static int ensure_python(Buffer *report, char *chosen, size_t chosen_size)
 {
     py_int_void is_initialized = (py_int_void)dlsym(RTLD_DEFAULT, "Py_IsInitialized");
     const char *variable = getenv(SHIM_PYTHON_VARIABLE);
-    char on_path[PATH_MAX];
+    char on_path[PATH_MAX] = "";
     const char *candidates[3], *labels[3];
     int n = 0, i;
 
@@ -716,6 +716,7 @@ static int ensure_python(Buffer *report, char *chosen, size_t chosen_size)
         }
         probe_free(&probe);
         buffer_printf(report, " %s (%s) %s;", candidates[i], labels[i], why);
+        if (py.Py_IsInitialized && py.Py_IsInitialized()) break;   /* half started: no other */
     }
     if (n == 0 || !(variable && *variable)) {
         if (!on_path[0] && !(variable && *variable)) buffer_printf(report, " no python3 on PATH;");
