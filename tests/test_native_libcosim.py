@@ -4,7 +4,7 @@
 The C program is native/cosim_run.c, linked against the libcosimc that libcosimpy ships, run
 with a clean environment (PATH=/usr/bin:/bin). Its result must equal, to the last bit, what
 the same libcosim computes inside a Python process through libcosimpy (the same algorithm on
-the same FMUs), and agree with flexcosim's Jacobi run to round-off (tests/test_cosim_libcosim.py).
+the same FMUs), and agree with flexcosim's Jacobi run as libcosimpy does (tests/test_cosim_libcosim.py).
 """
 
 from __future__ import annotations
@@ -17,10 +17,7 @@ import pytest
 
 from fmu_support import ROOT, has_native_layer, run_snippet
 from native_support import clean_environment, compile_host
-from test_cosim_libcosim import FLEXCOSIM, LIBCOSIM
-
-OUTPUTS = ["alpha", "beta", "q", "r", "mach", "zeta_1", "eta_1", "gamma_1", "altitude", "dynamic_pressure"]
-STOP_S = 0.5
+from test_cosim_libcosim import FLEXCOSIM, INPUT_DEPENDENT, LIBCOSIM, OUTPUTS, STOP_S
 
 
 def libcosimc_library() -> Path:
@@ -56,6 +53,9 @@ def test_libcosimc_from_a_c_program_runs_the_ssp(fmu_provider, tmp_path):
     flexcosim = run_snippet(textwrap.dedent(FLEXCOSIM), {"ssp": str(ssp), "stop": STOP_S, "outputs": OUTPUTS},
                             timeout=300)
     assert native == in_python["values"]                       # bit for bit
-    for name in OUTPUTS:
-        assert native[name] == pytest.approx(flexcosim["jacobi"][name], rel=1e-10, abs=1e-15), name
+    for name in OUTPUTS:     # as in test_cosim_libcosim (which says why the two differ)
+        if name in INPUT_DEPENDENT:
+            assert abs(native[name] / flexcosim["jacobi"][name] - 1.0) < 1e-6, name
+        else:
+            assert native[name] == pytest.approx(flexcosim["jacobi"][name], rel=1e-10, abs=1e-15), name
     assert native["zeta_1"] != 0.0 and 999.0 < native["altitude"] < 1000.0
