@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from flexvehicle import autopilot
-from fmu_support import FMI_DISCARD, FMI_OK, run_snippet
+from fmu_support import FMI_DISCARD, FMI_ERROR, FMI_OK, has_native_layer, run_snippet
 
 OUTPUTS = list(autopilot.OUTPUT_NAMES)
 
@@ -214,11 +214,14 @@ def test_bad_parameters_are_logged_and_every_step_discarded(autopilot_fmu):
         "rate-limit": ({"fin_rate_limit": math.inf}, "fin_rate_limit"),
     }
     result = snippet(BAD_PARAMETERS, fmu=autopilot_fmu, cases={k: v[0] for k, v in cases.items()})
+    # fmi2Error behind the native layer; pythonfmu's own binary cannot return it (fmi2OK, and
+    # every step fmi2Discard)
+    native = has_native_layer(autopilot_fmu)
     for label, (_, name) in cases.items():
         case = result[label]
-        assert case["exit"] == FMI_OK, label  # pythonfmu 0.7.0 cannot return fmi2Error
+        assert case["exit"] == (FMI_ERROR if native else FMI_OK), label
         assert any(f"{name} = " in m and "invalid parameter" in m for m in case["messages"]), \
             (label, case["messages"])
         assert not any("_hz" in m or "_rad" in m for m in case["messages"]), case["messages"]  # FMU names
-        assert case["steps"] == [FMI_DISCARD, FMI_DISCARD], label
+        assert case["steps"] == [FMI_ERROR if native else FMI_DISCARD] * 2, label
         assert math.isnan(case["fin_pitch"]), label

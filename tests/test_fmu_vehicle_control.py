@@ -8,7 +8,7 @@ import textwrap
 
 import pytest
 
-from fmu_support import FMI_DISCARD, FMI_OK, run_snippet
+from fmu_support import FMI_DISCARD, FMI_ERROR, FMI_OK, has_native_layer, run_snippet
 from flexvehicle.dynamics import FlightInputs, InitialConditions, ModelOptions, build_model
 
 SENSORS = ["imu_p", "imu_q", "imu_r", "imu_ax", "imu_ay", "imu_az"]
@@ -117,4 +117,7 @@ def test_bad_fin_input_and_station_are_rejected(vehicle_fmu):
     assert any("fin_yaw" in message for message in result["messages"]), result["messages"]
     assert any("imu_station" in m and "invalid parameter" in m for m in result["station_messages"]), \
         result["station_messages"]
-    assert result["station_step"] == FMI_DISCARD and math.isnan(result["gyro"])
+    # an invalid parameter: every step is fmi2Error behind the native layer, fmi2Discard with
+    # pythonfmu's own binary
+    assert result["station_step"] == (FMI_ERROR if has_native_layer(vehicle_fmu) else FMI_DISCARD)
+    assert math.isnan(result["gyro"])
