@@ -109,6 +109,35 @@ def test_scenario_a_in_a_c_host_agrees_bit_for_bit_with_flexcosim(host, fmu_prov
     assert max(abs(run.rows[-2][j]) for j in angles) <= math.radians(10.0)
 
 
+def test_the_closed_loop_system_with_three_fmus_in_a_c_host_agrees_bit_for_bit(host, fmu_provider, work):
+    """build/VehicleA_autopilot.ssp (vehicle, motor and atmosphere, autopilot), run "nominal",
+    first 0.5 s: the layer is the same for every FMU of build.py's list."""
+    try:
+        ssp = fmu_provider.ssp_path("VehicleA_autopilot")
+    except StopIteration:
+        pytest.skip("build.py has no VehicleA_autopilot system")
+    out = work / "closed-loop"
+    command = [sys.executable, "-c", "import sys; from flexcosim.cli import main; sys.exit(main())",
+               "run", str(ssp), "--run", "nominal", "--algorithm", "gauss-seidel", "--step", "0.001",
+               "--stop", "0.5", "--output-interval", "0.01", "--out", str(out)]
+    completed = subprocess.run(command, capture_output=True, text=True, timeout=900, cwd=work)
+    assert completed.returncode == 0, completed.stderr
+    with open(out / "nominal.csv", newline="", encoding="utf-8") as handle:
+        rows = list(csv.reader(handle))
+    header, expected = rows[0], [[float(cell) for cell in row] for row in rows[1:]]
+    plan, recorded = system_plan(ssp, work / "closed-loop-fmus", "nominal", stop_s=0.5, step_s=1e-3,
+                                 record_every=10)
+    run = run_host(host, plan, work / "closed-loop-run", timeout=900)
+    assert run.returncode == 0, run.describe()
+    assert run.end == "reached" and len(header) == len(recorded) + 1
+    assert len(run.rows) == len(expected) == 51
+    mismatches = [(row[0], header[j]) for row, reference in zip(run.rows, expected)
+                  for j, (a, b) in enumerate(zip(row, reference)) if a != b]
+    assert not mismatches, mismatches[:10]
+    fins = [j for j, name in enumerate(header) if name.startswith("fin_")]
+    assert fins and any(row[j] != 0.0 for row in run.rows for j in fins)   # the loop is closed
+
+
 # ----------------------------------------------------------------------------- statuses
 def test_errors_are_fmi2error_with_a_category_and_bad_inputs_never_crash(host, vehicle, atmosphere, work):
     vr = references(vehicle)
