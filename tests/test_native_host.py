@@ -188,7 +188,7 @@ def test_errors_are_fmi2error_with_a_category_and_bad_inputs_never_crash(host, v
     assert all(s in (FMI_DISCARD, FMI_ERROR) for s in steps[2:6]), steps
     assert steps[6] == FMI_OK and math.isfinite(run.values[-1])
     good = [(s, m) for i, s, c, m in run.logs if i == "good" and s >= FMI_DISCARD]
-    for text in ("valueReference=28 is not of type Real", "99999", "communicationStepSize = -0.001",
+    for text in (f"valueReference={vr['motor_on']} is not of type Real", "99999", "communicationStepSize = -0.001",
                  "thrust = nan", "air_density = -1.0", "air_density = nan", "speed_of_sound = -340.0"):
         assert any(text in m for _, m in good), (text, good)
     assert run.status("exit", 2) == FMI_ERROR and run.status("step", 2) == FMI_ERROR
