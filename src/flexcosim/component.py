@@ -38,7 +38,6 @@ from __future__ import annotations
 import atexit
 import math
 import os
-import shutil
 import weakref
 import zipfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -46,6 +45,7 @@ from pathlib import Path
 
 from fmpy.fmi1 import FMICallException
 
+from . import temporary
 from .errors import FmuError, InputError, one_line
 
 FMI_OK, FMI_WARNING, FMI_DISCARD, FMI_ERROR, FMI_FATAL = range(5)
@@ -120,6 +120,31 @@ def _register_at_exit() -> None:
 
 
 # ----------------------------------------------------------------------------- model description
+#: Largest total an FMU may extract to [bytes] (fmpy extracts the whole archive for each
+#: instance; vehicle A's FMUs hold 1.1 MB each) and the largest ratio of extracted to stored
+#: size of a member over 1 MiB (an FMU is untrusted input: a zip bomb must not fill the disk).
+MAX_FMU_EXTRACTED_BYTES = 2048 * 1024 * 1024
+MAX_FMU_COMPRESSION_RATIO = 100.0
+
+
+def check_fmu_archive(path: str | os.PathLike) -> None:
+    """Refuse an FMU whose members would extract beyond the limits above (``InputError``).
+
+    The sizes come from the zip directory; Python's zipfile (which fmpy's extraction uses)
+    never writes more than a member's declared size, so checking them bounds the extraction.
+    """
+    with zipfile.ZipFile(path) as archive:
+        total = 0
+        for info in archive.infolist():
+            total += info.file_size
+            if info.file_size > 1024 * 1024 and info.file_size > MAX_FMU_COMPRESSION_RATIO * max(info.compress_size, 1):
+                raise InputError(f"FMU {path}: {info.filename} expands more than "
+                                 f"{MAX_FMU_COMPRESSION_RATIO:g} times (a zip bomb?); refused")
+        if total > MAX_FMU_EXTRACTED_BYTES:
+            raise InputError(f"FMU {path}: extracts to {total / 2**20:.0f} MiB, more than the limit of "
+                             f"{MAX_FMU_EXTRACTED_BYTES / 2**20:.0f} MiB")
+
+
 class FmuModel:
     """An FMI 2.0 co-simulation FMU file and its model description (no binary loaded).
 
@@ -141,6 +166,7 @@ class FmuModel:
         if not self.path.is_file():
             raise InputError(f"FMU {self.path} does not exist")
         try:
+            check_fmu_archive(self.path)
             description = read_model_description(str(self.path), validate=False)
         except (zipfile.BadZipFile, KeyError, OSError) as error:
             raise InputError(f"FMU {self.path} is not a valid FMU: {one_line(error)}") from None
@@ -310,6 +336,8 @@ class FmuComponent:
                 str(self.model.path))
         except Exception as error:  # noqa: BLE001 -- zipfile/OS errors
             raise InputError(f"{name}: cannot extract {self.model.path}: {one_line(error)}") from None
+        if self._owns_unzip_dir:
+            temporary.register(self.unzip_dir)  # removed on SIGTERM too
 
         def logger(component, instance, status, category, message):
             # pythonfmu 0.7.0 logs every instance of a process through the callbacks of the
@@ -454,7 +482,7 @@ class FmuComponent:
 
     def _remove_unzip_dir(self) -> None:
         if self._owns_unzip_dir and getattr(self, "unzip_dir", None):
-            shutil.rmtree(self.unzip_dir, ignore_errors=True)
+            temporary.remove_temporary(self.unzip_dir)
 
     def __enter__(self) -> "FmuComponent":
         return self

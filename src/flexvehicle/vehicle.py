@@ -86,6 +86,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import files
 from .errors import InputError
 
 #: Names of the four distributed properties, in the order of :class:`PropertyTable` fields.
@@ -122,6 +123,11 @@ _TOP_LEVEL_OPTIONAL = ("description", "aero_model_file", "fin_cn_delta_per_rad",
 #: Defaults of the optional control and sensor fields: vehicle A's reconstruction (SPEC section 10).
 FIN_CONTROL_DEFAULTS = {"fin_cn_delta_per_rad": 2.0, "fin_cy_delta_per_rad": 2.0, "fin_cl_delta_per_rad": 0.5}
 IMU_STATION_DEFAULT_M = 2.5
+
+#: Range of every positive quantity of a vehicle file (lengths, m, EI, GJ, i_x, burn time) in SI
+#: units: wide enough for any flight vehicle, narrow enough that the finite-element matrices
+#: neither overflow nor underflow.
+POSITIVE_RANGE = (1.0e-9, 1.0e15)
 
 #: Relative tolerance (of L) for "the same station" (segment joints, ends of the body).
 STATION_TOLERANCE = 1e-9
@@ -418,14 +424,10 @@ def load_vehicle(path) -> Vehicle:
         file, the field and the value).
     """
     path = Path(path)
+    what = f"vehicle file {str(path)!r}"
+    text = files.read_text(path, what, files.MAX_JSON_BYTES)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"vehicle file {str(path)!r}: not found") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise InputError(f"vehicle file {str(path)!r}: cannot read: {error}") from None
-    try:
-        data = json.loads(text)
+        data = files.parse_json(text, what)
     except json.JSONDecodeError as error:
         raise InputError(
             f"vehicle file {str(path)!r}: not valid JSON: {error.msg} at line {error.lineno} column {error.colno}"
@@ -506,6 +508,9 @@ class _Context:
         number = self.number(value, field_path)
         if number <= 0.0:
             self.fail(field_path, value, "must be positive")
+        low, high = POSITIVE_RANGE
+        if not low <= number <= high:
+            self.fail(field_path, value, f"must be within [{low:g}, {high:g}] (SI units)")
         return number
 
     def string(self, value, field_path: str, allow_empty: bool = False) -> str:
@@ -709,8 +714,12 @@ def _resolve_existing(ctx: _Context, raw: str, field_path: str, base_dir: Path) 
     if not path.is_absolute():
         path = base_dir / path
     path = path.resolve()
-    if not path.is_file():
+    if not path.exists():
         ctx.fail(field_path, raw, f"file not found (resolved to {str(path)!r})")
+    try:
+        files.regular_file_size(path, f"file {str(path)!r}")
+    except InputError as error:
+        ctx.fail(field_path, raw, str(error))
     return str(path)
 
 
