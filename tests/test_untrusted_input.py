@@ -30,7 +30,7 @@ from flexvehicle.ganam import dataio
 from flexvehicle.ganam.dataio import CsvTable
 from flexvehicle.simulate import load_scenario
 from flexvehicle.thrust import ThrustCurve
-from fmu_support import FMI_DISCARD, FMI_FATAL, FMI_OK, ROOT, run_snippet
+from fmu_support import FMI_DISCARD, FMI_ERROR, FMI_FATAL, FMI_OK, ROOT, has_native_layer, run_snippet
 
 posix_only = pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs and /dev/zero")
 
@@ -255,9 +255,12 @@ def test_fmu_parameters_out_of_range_are_named_and_nothing_hangs(vehicle_fmu, tm
     result = run_snippet(textwrap.dedent(FMU_CASES), {"fmu": vehicle_fmu, "cases": {
         label: {"parameters": parameters, "step": step} for label, (parameters, step, _) in cases.items()}},
         timeout=300)
+    # an invalid parameter is fmi2Error on every step behind the native layer (fmi2Discard with
+    # pythonfmu's own binary); too many sub-steps refuse only that step (fmi2Discard)
+    invalid = FMI_ERROR if has_native_layer(vehicle_fmu) else FMI_DISCARD
     for label, (_, _, message) in cases.items():
         case = result[label]
-        assert case["step"] == FMI_DISCARD, (label, case)
+        assert case["step"] == (FMI_DISCARD if label == "substeps" else invalid), (label, case)
         assert any(message in text for text in case["messages"]), (label, case["messages"])
         assert FMI_FATAL not in case["statuses"], label
         assert not any(name in text for text in case["messages"]
@@ -281,9 +284,12 @@ def test_thrust_atmosphere_fmu_refuses_a_fifo_or_device_as_thrust_curve(fmu_prov
             driver.close()
         emit(results)
     """), {"fmu": str(fmu_provider.path("ThrustAtmosphere")), "paths": [str(fifo), str(zero)]}, timeout=120)
+    native = has_native_layer(fmu_provider.path("ThrustAtmosphere"))
     for path, words in ((str(fifo), "is a FIFO (named pipe)"), (str(zero), "is a character device")):
         case = result[path]
-        assert case["exit"] == FMI_OK and case["step"] == FMI_DISCARD, case
+        # fmi2Error behind the native layer; pythonfmu's own binary: fmi2OK, then fmi2Discard
+        assert case["exit"] == (FMI_ERROR if native else FMI_OK), case
+        assert case["step"] == (FMI_ERROR if native else FMI_DISCARD), case
         assert any("thrust_curve_file" in text and words in text for text in case["messages"]), case
 
 
