@@ -112,9 +112,11 @@ class Fmu:
 def release_pythonfmu(paths) -> None:
     """Call pythonfmu's ``finalizePythonInterpreter()`` in each FMU library, once all are freed.
 
-    pythonfmu 0.7.0 FMUs can abort a Python host at exit (a double free in their library
-    destructor) unless this runs first (README, "FMUs"). ``RTLD_NOLOAD``: only libraries that
-    are still loaded; it never loads one.
+    FMUs with pythonfmu 0.7.0's own binaries (built without a C compiler) can abort a Python
+    host at exit (a double free in their library destructor) unless this runs first (README,
+    "FMUs"); behind build.py's native layer the FMU library has no such function, owns the
+    exit itself, and this does nothing. ``RTLD_NOLOAD``: only libraries that are still loaded;
+    it never loads one.
     """
     import ctypes
     import os
