@@ -526,14 +526,16 @@ def test_sigterm_leaves_no_extracted_copy(ssp, tmp_path, private_temp):
 def _signal_flexcosim_run(ssp, tmp_path, private_temp, signum):
     """Start ``flexcosim run``, send ``signum`` once the FMUs step, return (exit code, stderr)."""
     process = subprocess.Popen(
-        [sys.executable, "-m", "flexcosim.cli", "run", str(ssp), "--elastic", "--out", str(tmp_path / "out")],
+        # the rigid run to 60 s takes tens of seconds of wall time: still stepping when signalled
+        [sys.executable, "-m", "flexcosim.cli", "run", str(ssp), "--rigid", "--stop", "60",
+         "--out", str(tmp_path / "out")],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
     try:
         deadline = 120
         while len(list(private_temp.iterdir())) < 3 and deadline > 0:   # the .ssp copy and two FMUs
             threading.Event().wait(0.1)
             deadline -= 0.1
-        threading.Event().wait(3.0)           # well inside the FMUs' steps
+        threading.Event().wait(1.0)           # inside the FMUs' steps
         assert process.poll() is None
         process.send_signal(signum)
         _, err = process.communicate(timeout=60)
