@@ -259,7 +259,8 @@ def main(argv=None) -> int:
         writer.writerow(["time [s]", "alpha [rad]", "beta [rad]", "q [rad/s]", "r [rad/s]", "mach [1]",
                          "dynamic_pressure [Pa]", "altitude [m]"]
                         + (["zeta_1 [m]", "imu_q [rad/s]", "fin_pitch [rad]", "fin_yaw [rad]"] if autopilot else []))
-        writer.writerows([[repr(value) for value in row] for row in rows])   # repr: exact floats
+        # times as grid values (0.07, not 0.07000000000000001), every value exact (repr)
+        writer.writerows([[repr(round(row[0], 12))] + [repr(value) for value in row[1:]] for row in rows])
     label = ("rigid" if args.rigid else "elastic") + (", closed loop" if args.autopilot else "")
     plot(rows, args.out.with_suffix(".png"), f"Scenario A, {label}, fmpy Gauss-Seidel at {args.step:g} s")
     print(f"{label}: {reason}; wrote {args.out.with_suffix('.csv')} and {args.out.with_suffix('.png')}")

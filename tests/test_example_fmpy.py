@@ -53,11 +53,13 @@ def test_the_example_reproduces_flexcosim_bit_for_bit(both_runs):
     step = {int(round(t / 1e-3)): i for i, t in enumerate(example["time"])}
     rows = [step[int(round(t / 1e-3))] for t in cosim["time"]]
     assert len(rows) == len(cosim) > 400
-    np.testing.assert_array_equal(example["time"][rows], cosim["time"])
+    # times are labels (n h, which flexcosim may write as the rounded grid value); the values are exact
+    np.testing.assert_allclose(example["time"][rows], cosim["time"], rtol=0, atol=1e-12)
     for name in COMPARED:
         np.testing.assert_array_equal(example[name][rows], cosim[name], err_msg=name)
     # the same last step: 4.307 s, where |alpha| first exceeds 10 deg (SPEC section 6: 4.29 s)
-    assert example["time"][-1] == cosim["time"][-1] == pytest.approx(4.307, abs=1e-12)
+    assert example["time"][-1] == pytest.approx(cosim["time"][-1], abs=1e-12)
+    assert example["time"][-1] == pytest.approx(4.307, abs=1e-12)
     assert np.degrees(max(abs(example["alpha"][-1]), abs(example["beta"][-1]))) > 10.0
     assert np.degrees(np.max(np.abs(np.r_[example["alpha"][:-1], example["beta"][:-1]]))) <= 10.0
     assert "exceeded the limit 10 deg at t = 4.307 s" in stdout
