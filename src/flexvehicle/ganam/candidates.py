@@ -14,9 +14,11 @@ alpha*mach, beta^2, beta*mach, mach^2`` (20 candidates for order 3).
 from __future__ import annotations
 
 import difflib
+import functools
 import itertools
 import re
 from collections.abc import Iterable, Mapping, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -108,7 +110,73 @@ def graded_exponents(n_inputs: int, max_order: int) -> list[Exponents]:
     return result
 
 
+class CandidatePlan(NamedTuple):
+    """A candidate set with what the fit needs of it, computed once per set of options."""
+
+    candidates: tuple  #: exponent tuples in candidate order
+    names: tuple  #: their names (:func:`term_name`)
+    down_closed: bool  #: :func:`is_down_closed`
+
+
+@functools.lru_cache(maxsize=256)
+def _cached_plan(inputs, max_order, max_degree, include, exclude) -> CandidatePlan:
+    candidates = tuple(_candidate_exponents(inputs, max_order, dict(max_degree), include, exclude))
+    return CandidatePlan(candidates, tuple(term_name(e, inputs) for e in candidates), is_down_closed(candidates))
+
+
+def candidate_plan(
+    inputs: Sequence[str],
+    max_order: int,
+    max_degree: Mapping[str, int] | None = None,
+    include: Iterable[str] = (),
+    exclude: Iterable[str] = (),
+) -> CandidatePlan:
+    """:func:`candidate_exponents` with the names and :func:`is_down_closed`, cached per options.
+
+    The same checks run on first use of a set of options (an error is never cached).
+    """
+    key = (tuple(inputs), max_order, tuple(dict(max_degree or {}).items()), tuple(include), tuple(exclude))
+    # Cache only exact ints (True == 1 and 3.0 == 3 would share a key but must fail the checks).
+    exact = type(max_order) is int and all(type(v) is int for _, v in key[2])
+    try:
+        hash(key)
+    except TypeError:  # an unhashable option value: the checks report it
+        exact = False
+    return _cached_plan(*key) if exact else _cached_plan.__wrapped__(*key)
+
+
 def candidate_exponents(
+    inputs: Sequence[str],
+    max_order: int,
+    max_degree: Mapping[str, int] | None = None,
+    include: Iterable[str] = (),
+    exclude: Iterable[str] = (),
+) -> list[Exponents]:
+    """The candidate monomials of a fit (paper eq. 56 generalized to ``l`` variables).
+
+    Parameters
+    ----------
+    inputs : sequence of str
+        Explanatory variables.
+    max_order : int
+        Maximum total degree (>= 1).
+    max_degree : mapping, optional
+        Maximum exponent of single variables, e.g. ``{"mach": 2}``.
+    include : iterable of str
+        Extra candidate terms (e.g. ``alpha^5`` beyond ``max_order``), appended after the
+        graded set in the order given; terms already present are ignored.
+    exclude : iterable of str
+        Terms removed from the candidate set.
+
+    Returns
+    -------
+    list of tuple
+        Exponent tuples in candidate order.
+    """
+    return list(candidate_plan(inputs, max_order, max_degree, tuple(include), tuple(exclude)).candidates)
+
+
+def _candidate_exponents(
     inputs: Sequence[str],
     max_order: int,
     max_degree: Mapping[str, int] | None = None,
@@ -183,8 +251,29 @@ def is_down_closed(candidates: Sequence[Exponents]) -> bool:
     return True
 
 
+@functools.lru_cache(maxsize=256)
+def _monomial_recipe(candidates: tuple) -> tuple:
+    """For each candidate: (index of a built divisor or -1, index of the variable to multiply by)."""
+    recipe = []
+    built: dict[Exponents, int] = {}
+    for j, exponents in enumerate(candidates):
+        step = (-1, -1)
+        for index, power in enumerate(exponents):
+            if power > 0:
+                divisor = exponents[:index] + (power - 1,) + exponents[index + 1 :]
+                if divisor in built:
+                    step = (built[divisor], index)
+                    break
+        recipe.append(step)
+        built[exponents] = j
+    return tuple(recipe)
+
+
 def monomial_rows(variables: np.ndarray, candidates: Sequence[Exponents]) -> np.ndarray:
     """The candidate matrix in row form: row ``j`` is monomial ``j`` at every data point.
+
+    Each monomial is one product of an earlier one and a variable where the candidate set
+    allows (the recipe is cached per candidate set).
 
     Parameters
     ----------
@@ -199,26 +288,16 @@ def monomial_rows(variables: np.ndarray, candidates: Sequence[Exponents]) -> np.
         C-contiguous, so that each candidate is one contiguous row (the layout of the
         row-oriented Gram-Schmidt in :mod:`flexvehicle.ganam.orthogonal`).
     """
-    n_inputs, m = variables.shape
-    rows = np.empty((len(candidates), m))
-    built: dict[Exponents, int] = {}
-    for j, exponents in enumerate(candidates):
-        exponents = tuple(exponents)
-        parent = None
-        for index, power in enumerate(exponents):
-            if power > 0:
-                divisor = exponents[:index] + (power - 1,) + exponents[index + 1 :]
-                if divisor in built:
-                    parent = (built[divisor], index)
-                    break
-        if parent is not None:
-            np.multiply(rows[parent[0]], variables[parent[1]], out=rows[j])
+    candidates = tuple(tuple(e) for e in candidates)
+    rows = np.empty((len(candidates), variables.shape[1]))
+    for j, (parent, index) in enumerate(_monomial_recipe(candidates)):
+        if parent >= 0:
+            np.multiply(rows[parent], variables[index], out=rows[j])
         else:
             rows[j] = 1.0
-            for index, power in enumerate(exponents):
+            for index, power in enumerate(candidates[j]):
                 for _ in range(power):
                     rows[j] *= variables[index]
-        built[exponents] = j
     return rows
 
 

@@ -9,7 +9,13 @@ written as a combination of the original candidates (``transform``), their DERR 
 candidates found dependent.
 
 - :func:`oneshot_ranking` -- orthogonalize in candidate order (eqs. 57-59), then rank by
-  DERR_j = (p_j' y)^2 / (p_j' p_j), descending (Morelli's one-shot ranking).
+  DERR_j = (p_j' y)^2 / (p_j' p_j), descending (Morelli's one-shot ranking). The functions
+  orthogonalized in candidate order are the columns of Q of the QR factorization X = Q R,
+  scaled, p_j = r_jj q_j, so the ranking needs only the triangular factor of [X y]
+  (:func:`triangular_factor`, Householder QR in cache-sized blocks): p_j' p_j = r_jj^2,
+  p_j' y = r_jj r_jy, DERR_j = r_jy^2, and the residual of the full candidate model is r_yy^2.
+  :func:`modified_gram_schmidt` (the paper's form, two passes) computes the same functions
+  explicitly; the tests check one against the other.
 - :func:`greedy_ranking` -- forward selection: pick the candidate of largest DERR, project it out
   of all remaining candidates, repeat.
 
@@ -23,12 +29,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg import lapack, solve_triangular
 
 #: Relative norm below which an orthogonalized candidate counts as dependent on earlier ones.
 DEPENDENCE_TOLERANCE = 1e-10
 
 #: Points per block of the cache-blocked sweeps (4096 points x 20 candidates = 0.66 MB).
 CHUNK_POINTS = 4096
+
+#: Points per block of the blocked Householder QR (:func:`triangular_factor`).
+QR_BLOCK_POINTS = 4096
 
 
 @dataclass
@@ -50,6 +60,9 @@ class Ranking:
         p_i = sum_j transform[i, j] x_j (the inverse of Morelli's unit triangular R).
     dependent : list of int
         Candidate indices found dependent on the others.
+    residual_sum_squares : float or None
+        Residual sum of squares of the least-squares fit of all independent candidates
+        (r_yy^2; set by :func:`oneshot_ranking`).
     """
 
     order: list[int]
@@ -58,6 +71,7 @@ class Ranking:
     norms_squared: np.ndarray
     transform: np.ndarray | None
     dependent: list[int] = field(default_factory=list)
+    residual_sum_squares: float | None = None
 
 
 def modified_gram_schmidt(rows: np.ndarray, tolerance: float = DEPENDENCE_TOLERANCE, track: bool = True):
@@ -167,18 +181,69 @@ def modified_gram_schmidt(rows: np.ndarray, tolerance: float = DEPENDENCE_TOLERA
     return (transform if track else None), norms_squared, dependent
 
 
+def triangular_factor(rows: np.ndarray, y: np.ndarray, block_points: int = QR_BLOCK_POINTS) -> np.ndarray:
+    """The triangular factor R of the m x (n + 1) matrix [X y] by Householder QR.
+
+    For more than two blocks of points the factorization is blocked (TSQR): each block of
+    ``block_points`` rows is factorized by LAPACK's dgeqrf while it sits in cache, and the
+    stacked triangular factors are factorized once more. Each step is an orthogonal
+    transformation, so the result is the R of one Householder QR of the whole matrix (up to the
+    signs of its rows) with the same backward stability.
+
+    Parameters
+    ----------
+    rows : numpy.ndarray, shape (n, m)
+        Candidate rows (not modified).
+    y : numpy.ndarray, shape (m,)
+        Response.
+    block_points : int
+        Rows of [X y] per block.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n + 1, n + 1)
+        Upper triangular (rows beyond ``m`` are zero).
+    """
+    n, m = rows.shape
+    width = n + 1
+
+    def factor(start: int, stop: int) -> np.ndarray:
+        block = np.empty((stop - start, width), order="F")
+        block[:, :n] = rows[:, start:stop].T
+        block[:, n] = y[start:stop]
+        packed = lapack.dgeqrf(block, overwrite_a=1)[0]
+        return np.triu(packed[:width])
+
+    if m <= 2 * block_points:
+        top = factor(0, m)
+    else:
+        parts = [factor(start, min(start + block_points, m)) for start in range(0, m, block_points)]
+        top = np.triu(lapack.dgeqrf(np.asfortranarray(np.vstack(parts)), overwrite_a=1)[0][:width])
+    if top.shape[0] < width:
+        top = np.vstack([top, np.zeros((width - top.shape[0], width))])
+    return top
+
+
 def oneshot_ranking(
     rows: np.ndarray, y: np.ndarray, tolerance: float = DEPENDENCE_TOLERANCE, track: bool = True
 ) -> Ranking:
     """Morelli's one-shot ranking: orthogonalize in candidate order, sort by DERR.
 
+    The functions are those of modified Gram-Schmidt in candidate order (eqs. 57-59), obtained
+    from the triangular factor of [X y] (:func:`triangular_factor`): p_j' p_j = r_jj^2,
+    p_j' y = r_jj r_jy. A candidate with r_jj^2 at most ``tolerance**2`` times x_j' x_j is
+    dependent on the earlier ones: its column is removed from R and the small (n + 1) x n
+    remainder re-triangularized (which is the factor of [X y] without that column), so later
+    candidates are orthogonalized against the independent ones only, as in Gram-Schmidt.
+
     Parameters
     ----------
     rows : numpy.ndarray, shape (n, m)
-        Candidate rows; overwritten.
+        Candidate rows (not modified).
     y : numpy.ndarray, shape (m,)
         Response.
-
+    tolerance : float
+        Relative norm below which a candidate is dependent.
     track : bool
         Keep the functions' coefficients over the candidates (``Ranking.transform``).
 
@@ -186,6 +251,56 @@ def oneshot_ranking(
     -------
     Ranking
         Ties in DERR keep the candidate order; ``transform`` is None unless ``track``.
+    """
+    n = rows.shape[0]
+    r = triangular_factor(rows, y)
+    original = np.einsum("ij,ij->i", rows, rows)
+    keep = np.arange(n)
+    dependent_list: list[int] = []
+    while True:
+        diagonal_sq = np.diagonal(r)[: keep.size] ** 2
+        bad = np.flatnonzero((diagonal_sq <= tolerance**2 * original[keep]) | (diagonal_sq == 0.0))
+        if not bad.size:
+            break
+        first = int(bad[0])
+        dependent_list.append(int(keep[first]))
+        keep = np.delete(keep, first)
+        r = np.linalg.qr(np.delete(r, first, axis=1), mode="r")
+    size = keep.size
+    diagonal = np.diagonal(r)[:size]
+    column_y = r[:size, size]
+    derr_kept = column_y**2
+    ranked = np.argsort(-derr_kept, kind="stable")
+    transform = None
+    if track:
+        inverse = solve_triangular(r[:size, :size], np.eye(size))
+        transform = np.zeros((size, n))
+        transform[:, keep] = (inverse * diagonal).T
+        transform = transform[ranked]
+    return Ranking(
+        order=keep[ranked].tolist(),
+        derr=derr_kept[ranked],
+        dots=(diagonal * column_y)[ranked],
+        norms_squared=(diagonal**2)[ranked],
+        transform=transform,
+        dependent=sorted(dependent_list),
+        residual_sum_squares=float(r[size, size] ** 2),
+    )
+
+
+def gram_schmidt_ranking(
+    rows: np.ndarray, y: np.ndarray, tolerance: float = DEPENDENCE_TOLERANCE, track: bool = True
+) -> Ranking:
+    """The one-shot ranking by explicit two-pass modified Gram-Schmidt (the paper's eqs. 57-59).
+
+    Same result as :func:`oneshot_ranking` (to round-off); kept as the reference form.
+
+    Parameters
+    ----------
+    rows : numpy.ndarray, shape (n, m)
+        Candidate rows; overwritten with the orthogonal functions.
+    y : numpy.ndarray, shape (m,)
+        Response.
     """
     transform, norms_squared, dependent = modified_gram_schmidt(rows, tolerance, track)
     dots = rows @ y
