@@ -48,6 +48,8 @@ DEFAULT_K = {"variance": 1.0, "mean-square": 1.0, "residual": 2.0}
 #: sigma0^2 >= RESIDUAL_FLOOR^2 * y'y / m.
 RESIDUAL_FLOOR = 1e-10
 
+_TINY = float(np.finfo(float).tiny)
+
 
 def sigma0_squared(
     y: np.ndarray, sigma: str, residual_sum_squares: float | None = None, degrees_of_freedom: int | None = None
@@ -192,19 +194,19 @@ def _input_names(inputs, response) -> list[str]:
     return inputs
 
 
-def _fit_arrays(data, response: str, inputs: list[str]) -> tuple[np.ndarray, np.ndarray]:
-    """Response y (m,) and inputs x (l, m), checked: present, numeric, 1-D, same length, finite."""
+def _fit_arrays(data, response: str, inputs: list[str]) -> np.ndarray:
+    """Response and inputs stacked (row 0: y, rows 1..l: x), checked: present, numeric, 1-D, same length, finite."""
     columns = _columns(data)
     y = _numeric_column(columns, response, "response")
     variables = [_numeric_column(columns, name, "input") for name in inputs]
     for name, values in zip(inputs, variables):
         if values.shape != y.shape:
             raise GanamInputError(f"column {name!r} has {values.size} rows, response {response!r} has {y.size}")
-    x = np.vstack(variables)
-    if not (np.isfinite(y).all() and np.isfinite(x).all()):
+    stacked = np.vstack([y] + variables)
+    if not np.isfinite(stacked).all():
         for name, values in [(response, y)] + list(zip(inputs, variables)):
             _check_finite(name, values)
-    return y, x
+    return stacked
 
 
 def _candidate_set(inputs, max_order, max_degree, include, exclude, candidates) -> CandidatePlan:
@@ -340,7 +342,8 @@ def fit(
     if selection == "cv":
         folds, seed = _check_folds(folds), check_seed(seed)
 
-    y, x = _fit_arrays(data, response, inputs)
+    stacked = _fit_arrays(data, response, inputs)
+    y, x = stacked[0], stacked[1:]
     m = y.size
     plan = _candidate_set(inputs, max_order, max_degree, include, exclude, candidates)
     candidate_list = plan.candidates
@@ -349,10 +352,11 @@ def fit(
         raise GanamInputError(
             f"{m} data points are fewer than the {n_candidates} candidate terms (lower max_order or exclude terms)"
         )
-    y_low, y_high = float(y.min()), float(y.max())
-    if y_high - y_low <= 1e-13 * max(abs(y_low), abs(y_high), np.finfo(float).tiny):
+    lows, highs = stacked.min(axis=1), stacked.max(axis=1)
+    y_low, y_high = float(lows[0]), float(highs[0])
+    if y_high - y_low <= 1e-13 * max(abs(y_low), abs(y_high), _TINY):
         raise GanamInputError(f"response {response!r} is constant ({y[0]!r}): nothing to fit")
-    low, high = x.min(axis=1), x.max(axis=1)
+    low, high = lows[1:], highs[1:]
     if not np.all(high > low):
         for name, lo, hi in zip(inputs, low, high):
             if not hi > lo:
@@ -380,11 +384,16 @@ def fit(
     n_ranked = len(order)
 
     y_sum_squares = float(y @ y)
+    deviation = y - y.mean()
+    y_centred_squares = float(deviation @ deviation)
     if sigma == "residual" and m <= n_ranked:
         raise GanamInputError(
             f"sigma='residual' needs more data points than the {n_ranked} independent candidates, got {m}"
         )
-    sigma0_sq = sigma0_squared(y, sigma, full_rss, m - n_ranked)
+    if sigma == "variance":
+        sigma0_sq = y_centred_squares / m  # eq. (54), as sigma0_squared(y, "variance")
+    else:
+        sigma0_sq = sigma0_squared(y, sigma, full_rss, m - n_ranked)
     stats = selection_statistics(ranked.derr, y_sum_squares, m, k, sigma0_sq)
 
     def scaled_basis(exponents):
@@ -421,7 +430,7 @@ def fit(
             (e for e in raw if e not in selected and e not in candidate_list), key=lambda e: (sum(e), [-p for p in e])
         )
         exponents = selected + rest + extra
-        term_scale = np.prod(magnitude[None, :] ** np.array(exponents, dtype=float), axis=1)
+        term_scale = _term_scale(magnitude, exponents)
         basis = monomial_rows(x / magnitude[:, None], exponents)
         values = np.array([raw.get(e, 0.0) for e in exponents])
         scaled = values * term_scale
@@ -429,7 +438,7 @@ def fit(
         # Ordinary least squares on the selected monomials, by QR, in the variables divided by
         # their largest magnitude (each such monomial is a constant multiple of the raw one).
         exponents = selected
-        term_scale = np.prod(magnitude[None, :] ** np.array(exponents, dtype=float), axis=1)
+        term_scale = _term_scale(magnitude, exponents)
         basis = ranked_basis[:n_selected] if cv_mse is not None else scaled_basis(exponents)
         scaled = _least_squares(basis, y)
         values = scaled / term_scale
@@ -475,7 +484,7 @@ def fit(
         "residual_mse": residual_sum_squares / m,
         "residual_rms": math.sqrt(residual_sum_squares / m),
         "residual_max_abs": float(np.max(np.abs(residual))),
-        "r_squared": 1.0 - residual_sum_squares / float(np.sum((y - y.mean()) ** 2)),
+        "r_squared": 1.0 - residual_sum_squares / y_centred_squares,
     }
     if full_rss is not None:
         statistics["full_model_residual_mse"] = float(full_rss) / m
@@ -484,12 +493,12 @@ def fit(
     if cv_mse is not None:
         statistics["cv_mse"] = float(cv_mse[n_selected - 1])
     units = dict(units or {})
-    return GanamModel(
+    return GanamModel._from_fit(
         response=response,
         inputs=inputs,
-        exponents=exponents,
+        exponents=list(exponents),
         coefficients=values,
-        units={name: units.get(name, "") for name in inputs + [response]},
+        units={name: str(units.get(name, "")) for name in inputs + [response]},
         ranges={name: (lo, hi) for name, lo, hi in zip(inputs, low.tolist(), high.tolist())},
         n_selected=n_selected,
         table=table,
@@ -497,6 +506,12 @@ def fit(
         settings=settings,
         statistics=statistics,
     )
+
+
+def _term_scale(magnitude: np.ndarray, exponents: Sequence[Exponents]) -> np.ndarray:
+    """prod_i magnitude_i^e_i of each term (the raw monomial over the scaled one)."""
+    values = magnitude.tolist()
+    return np.array([math.prod(v**p for v, p in zip(values, e) if p) for e in exponents])
 
 
 def _check_folds(folds) -> int:
@@ -528,7 +543,8 @@ def full_candidate_model(
     The options of the selection (``k``, ``sigma``, ``ranking``, ...) are accepted and ignored.
     """
     inputs = _input_names(inputs, response)
-    y, x = _fit_arrays(data, response, inputs)
+    stacked = _fit_arrays(data, response, inputs)
+    y, x = stacked[0], stacked[1:]
     plan = _candidate_set(inputs, max_order, max_degree, list(include or ()), list(exclude or ()), candidates)
     if y.size < len(plan.candidates):
         raise GanamInputError(f"{y.size} data points are fewer than the {len(plan.candidates)} candidate terms")

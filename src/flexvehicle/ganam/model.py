@@ -98,6 +98,22 @@ class GanamModel:
         self.statistics = dict(statistics or {})
         self.source = str(source)
 
+    @classmethod
+    def _from_fit(cls, response, inputs, exponents, coefficients, units, ranges, n_selected, table, dependent,
+                  settings, statistics, source: str = "") -> "GanamModel":
+        """Assemble a model from the fitter's own, already checked results (no re-validation).
+
+        The fitter builds every field in the checked form (exponent tuples of ints, one per
+        input, unique; a float array of coefficients; str units; float ranges); models from
+        users and files go through ``__init__``.
+        """
+        model = cls.__new__(cls)
+        model.response, model.inputs, model.exponents = response, inputs, exponents
+        model.coefficients, model.units, model.ranges = coefficients, units, ranges
+        model.n_selected, model.table, model.dependent = n_selected, table, dependent
+        model.settings, model.statistics, model.source = settings, statistics, source
+        return model
+
     # ------------------------------------------------------------------ description
     @property
     def terms(self) -> list[str]:

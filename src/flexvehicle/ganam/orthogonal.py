@@ -26,6 +26,7 @@ never divided by.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,9 +52,9 @@ class Ranking:
         Candidate index of each ranked function (dependent candidates left out).
     derr : numpy.ndarray
         DERR of each ranked function, (p' y)^2 / (p' p) (eq. 51).
-    dots : numpy.ndarray
+    dots : numpy.ndarray or None
         p' y of each ranked function.
-    norms_squared : numpy.ndarray
+    norms_squared : numpy.ndarray or None
         p' p of each ranked function.
     transform : numpy.ndarray, shape (n_ranked, n_candidates), or None
         Row ``i`` holds the coefficients of ranked function ``i`` over the candidates:
@@ -67,8 +68,8 @@ class Ranking:
 
     order: list[int]
     derr: np.ndarray
-    dots: np.ndarray
-    norms_squared: np.ndarray
+    dots: np.ndarray | None
+    norms_squared: np.ndarray | None
     transform: np.ndarray | None
     dependent: list[int] = field(default_factory=list)
     residual_sum_squares: float | None = None
@@ -207,21 +208,32 @@ def triangular_factor(rows: np.ndarray, y: np.ndarray, block_points: int = QR_BL
     n, m = rows.shape
     width = n + 1
 
+    below = _below_diagonal(width)
+
     def factor(start: int, stop: int) -> np.ndarray:
         block = np.empty((stop - start, width), order="F")
         block[:, :n] = rows[:, start:stop].T
         block[:, n] = y[start:stop]
         packed = lapack.dgeqrf(block, overwrite_a=1)[0]
-        return np.triu(packed[:width])
+        if packed.shape[0] < width:  # fewer points than columns: zero rows below
+            packed = np.vstack([packed, np.zeros((width - packed.shape[0], width))])
+        top = packed[:width]
+        top[below] = 0.0  # the Householder vectors
+        return top
 
     if m <= 2 * block_points:
-        top = factor(0, m)
-    else:
-        parts = [factor(start, min(start + block_points, m)) for start in range(0, m, block_points)]
-        top = np.triu(lapack.dgeqrf(np.asfortranarray(np.vstack(parts)), overwrite_a=1)[0][:width])
-    if top.shape[0] < width:
-        top = np.vstack([top, np.zeros((width - top.shape[0], width))])
+        return factor(0, m)
+    parts = [factor(start, min(start + block_points, m)) for start in range(0, m, block_points)]
+    top = lapack.dgeqrf(np.asfortranarray(np.vstack(parts)), overwrite_a=1)[0][:width]
+    top[below] = 0.0
     return top
+
+
+@functools.lru_cache(maxsize=64)
+def _below_diagonal(width: int) -> np.ndarray:
+    mask = np.tril(np.ones((width, width), dtype=bool), -1)
+    mask.flags.writeable = False
+    return mask
 
 
 def oneshot_ranking(
@@ -250,38 +262,40 @@ def oneshot_ranking(
     Returns
     -------
     Ranking
-        Ties in DERR keep the candidate order; ``transform`` is None unless ``track``.
+        Ties in DERR keep the candidate order; ``transform``, ``dots`` and ``norms_squared`` are
+        None unless ``track``.
     """
     n = rows.shape[0]
     r = triangular_factor(rows, y)
-    original = np.einsum("ij,ij->i", rows, rows)
+    threshold = tolerance**2 * np.einsum("ij,ij->i", rows, rows)
     keep = np.arange(n)
     dependent_list: list[int] = []
     while True:
         diagonal_sq = np.diagonal(r)[: keep.size] ** 2
-        bad = np.flatnonzero((diagonal_sq <= tolerance**2 * original[keep]) | (diagonal_sq == 0.0))
-        if not bad.size:
+        independent = diagonal_sq > threshold[keep] if dependent_list else diagonal_sq > threshold
+        if independent.all():
             break
-        first = int(bad[0])
+        first = int(np.argmin(independent))
         dependent_list.append(int(keep[first]))
         keep = np.delete(keep, first)
         r = np.linalg.qr(np.delete(r, first, axis=1), mode="r")
     size = keep.size
     diagonal = np.diagonal(r)[:size]
     column_y = r[:size, size]
-    derr_kept = column_y**2
+    derr_kept = column_y * column_y
     ranked = np.argsort(-derr_kept, kind="stable")
-    transform = None
+    transform = dots = norms_squared = None
     if track:
         inverse = solve_triangular(r[:size, :size], np.eye(size))
         transform = np.zeros((size, n))
         transform[:, keep] = (inverse * diagonal).T
         transform = transform[ranked]
+        dots, norms_squared = (diagonal * column_y)[ranked], (diagonal * diagonal)[ranked]
     return Ranking(
         order=keep[ranked].tolist(),
         derr=derr_kept[ranked],
-        dots=(diagonal * column_y)[ranked],
-        norms_squared=(diagonal**2)[ranked],
+        dots=dots,
+        norms_squared=norms_squared,
         transform=transform,
         dependent=sorted(dependent_list),
         residual_sum_squares=float(r[size, size] ** 2),
