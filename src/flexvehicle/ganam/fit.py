@@ -406,7 +406,10 @@ def fit(
     ranked_exponents = [candidate_list[j] for j in order]
     cv_mse = None
     if selection == "cv":
-        ranked_basis = scaled_basis(ranked_exponents)
+        if rows is not None and not centred:
+            ranked_basis = rows[order]
+        else:  # built in candidate order (each monomial one product), then ranked
+            ranked_basis = monomial_rows(x / magnitude[:, None], candidate_list)[order]
         cv_mse = nested_least_squares_cv(ranked_basis, y, folds, seed)
     if n_terms is not None:
         if isinstance(n_terms, bool) or not isinstance(n_terms, (int, np.integer)) or not 1 <= n_terms <= n_ranked:

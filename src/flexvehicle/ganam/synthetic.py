@@ -116,3 +116,33 @@ HEADER_COMMENT = (
     "SYNTHETIC vehicle A aerodynamic database (not CFD): the paper's models eqs. (77)-(83) "
     "+ documented nonlinear residual + seeded noise; see flexvehicle/ganam/synthetic.py"
 )
+
+
+def vehicle_a_truth(name: str, alpha_rad, beta_rad, mach) -> np.ndarray:
+    """The noise-free synthetic coefficient ``name``: the paper's model plus :func:`residual`."""
+    from ..aero import vehicle_a_model
+
+    key = "CA_motor_off" if name == "CA" else name
+    model = vehicle_a_model().models[key]
+    values = np.asarray(model.predict({"alpha": alpha_rad, "beta": beta_rad, "mach": mach}), dtype=float)
+    return values + residual(key, alpha_rad, beta_rad, mach)
+
+
+def vehicle_a_random_points(m: int, seed: int = DEFAULT_SEED, noise: bool = True) -> dict:
+    """``m`` points drawn uniformly over the synthetic database's domain, with the same truth and noise.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``alpha``, ``beta`` [rad], ``mach`` and the seven coefficients of :data:`RESPONSES`.
+    """
+    rng = np.random.default_rng(seed)
+    alpha = np.radians(rng.uniform(ALPHA_DEG[0], ALPHA_DEG[-1], m))
+    beta = np.radians(rng.uniform(BETA_DEG[0], BETA_DEG[-1], m))
+    mach = rng.uniform(MACH[0], MACH[-1], m)
+    columns = {"alpha": alpha, "beta": beta, "mach": mach}
+    for name in RESPONSES:
+        values = vehicle_a_truth(name, alpha, beta, mach)
+        draw = rng.standard_normal(m)
+        columns[name] = values + NOISE_STD[name] * draw if noise else values
+    return columns

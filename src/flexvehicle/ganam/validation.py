@@ -15,7 +15,7 @@ import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
-from scipy.linalg import solve_triangular
+from scipy.linalg import lapack
 
 from .errors import GanamInputError
 from .orthogonal import DEPENDENCE_TOLERANCE, triangular_factor
@@ -33,7 +33,7 @@ def check_seed(seed) -> int:
 
 
 def kfold_indices(m: int, folds: int, seed: int = 0) -> list[np.ndarray]:
-    """Shuffled K-fold test sets: a permutation of ``range(m)`` from ``default_rng(seed)`` cut in ``folds`` parts.
+    """Shuffled K-fold test sets: point ``permutation[i]`` goes to fold ``i mod folds``.
 
     Parameters
     ----------
@@ -42,7 +42,7 @@ def kfold_indices(m: int, folds: int, seed: int = 0) -> list[np.ndarray]:
     folds : int
         Number of folds, 2 <= folds <= m.
     seed : int
-        Seed of the permutation (same seed, same folds).
+        Seed of the permutation (``numpy.random.default_rng(seed)``; same seed, same folds).
 
     Returns
     -------
@@ -53,7 +53,7 @@ def kfold_indices(m: int, folds: int, seed: int = 0) -> list[np.ndarray]:
     if folds > m:
         raise GanamInputError(f"folds = {folds} exceeds the {m} data points")
     permutation = np.random.default_rng(check_seed(seed)).permutation(m)
-    return [np.sort(part) for part in np.array_split(permutation, folds)]
+    return [np.sort(permutation[start::folds]) for start in range(folds)]
 
 
 def nested_least_squares_cv(
@@ -61,10 +61,12 @@ def nested_least_squares_cv(
 ) -> np.ndarray:
     """K-fold cross-validated MSE of the least-squares fits of the first n ranked terms, n = 1..N.
 
-    For each fold the training rows of [B y] are factorized once (Householder QR, columns in
-    ranked order); the least-squares coefficients of the first n columns solve
-    R[:n, :n] c = R[:n, y], and since the inverse of a leading block of a triangular matrix is
-    the leading block of its inverse, all N solutions are columns of one triangular matrix.
+    Each fold's rows of [B y] are factorized once (Householder QR, columns in ranked order); the
+    triangular factor of a training set (all folds but one) is the factor of the stacked factors
+    of its folds, so the whole cross-validation costs about one QR of the data. The
+    least-squares coefficients of the first n columns solve R[:n, :n] c = R[:n, y]; since the
+    inverse of a leading block of a triangular matrix is the leading block of its inverse, all
+    N solutions are the columns of one triangular matrix.
 
     Parameters
     ----------
@@ -75,7 +77,7 @@ def nested_least_squares_cv(
     folds, seed : int
         See :func:`kfold_indices`.
     test_sets : sequence of index arrays, optional
-        Use these folds instead.
+        Use these folds (a partition of the points) instead.
 
     Returns
     -------
@@ -86,23 +88,27 @@ def nested_least_squares_cv(
     n_terms, m = basis.shape
     if test_sets is None:
         test_sets = kfold_indices(m, folds, seed)
-    squared_error = np.zeros(n_terms)
+    width = n_terms + 1
+    parts = []
     for test in test_sets:
-        train = np.ones(m, dtype=bool)
-        train[test] = False
-        train_basis = basis[:, train]
-        r = triangular_factor(train_basis, y[train])
+        rows = basis[:, test]
+        parts.append((test, rows, triangular_factor(rows, y[test]), np.einsum("ij,ij->i", rows, rows)))
+    total_norms = sum(part[3] for part in parts)
+    upper = np.triu(np.ones((n_terms, n_terms)))
+    squared_error = np.zeros(n_terms)
+    for index, (test, rows, _, fold_norms) in enumerate(parts):
+        stacked = np.vstack([part[2] for other, part in enumerate(parts) if other != index])
+        r = np.triu(lapack.dgeqrf(np.asfortranarray(stacked), overwrite_a=1)[0][:width])
+        scale = np.sqrt(np.maximum(total_norms - fold_norms, 0.0))
         diagonal = np.abs(np.diagonal(r)[:n_terms])
-        scale = np.sqrt(np.einsum("ij,ij->i", train_basis, train_basis))
         small = (diagonal <= DEPENDENCE_TOLERANCE * scale) | (diagonal == 0.0)
         usable = int(np.argmax(small)) if small.any() else n_terms
-        if usable < n_terms:
-            squared_error[usable:] = np.inf
+        squared_error[usable:] = np.inf
         if usable == 0:
             continue
-        inverse = solve_triangular(r[:usable, :usable], np.eye(usable))
-        solutions = np.triu(np.cumsum(inverse * r[:usable, n_terms][None, :], axis=1))
-        predicted = basis[:usable, test].T @ solutions
+        inverse, info = lapack.dtrtri(r[:usable, :usable], lower=0)
+        solutions = np.cumsum(inverse * r[:usable, n_terms][None, :], axis=1) * upper[:usable, :usable]
+        predicted = rows[:usable].T @ solutions
         squared_error[:usable] += np.sum((predicted - y[test][:, None]) ** 2, axis=0)
     return squared_error / m
 
