@@ -9,7 +9,14 @@ For each response it writes ``<name>_model.json`` (GANAM model file), ``<name>_t
 ``<name>_table.csv`` (the paper's table), ``<name>_pse.png`` (MSE, OFP, PSE versus the number of
 terms), and ``aero_model.json`` (a model set for :class:`flexvehicle.aero.AeroModel`) when the
 inputs are alpha, beta, mach and the responses cover CY, CN, Cl, Cm, Cn and CA (or both
-CA_motor_on and CA_motor_off). Files land only when every fit succeeded.
+CA_motor_on and CA_motor_off). With ``--holdout 0.2`` (or ``--holdout-folds 5``) it also
+reports the held-out RMS error of the selected model next to that of the full candidate model
+(``holdout.csv``). Files land only when every fit succeeded.
+
+Which settings for what: the defaults reproduce the paper (Morelli's sigma0^2 = var(y), k = 1);
+``--sigma residual`` (k = 2, Mallows' C_p) gives the best prediction from data with independent
+noise; ``--selection cv`` (shuffled K-fold cross-validation) suits noisy flight data and model
+error that is not independent noise.
 """
 
 from __future__ import annotations
@@ -59,9 +66,23 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-order", type=int, default=3, help="maximum total degree of the candidates (default 3)")
     parser.add_argument("--max-degree", default=None, metavar="NAME=N,...",
                         help="per-variable maximum exponent, e.g. mach=2 (model names, without _deg)")
-    parser.add_argument("--k", type=float, default=1.0, help="OFP weight k in PSE = MSE + k sigma0^2 n/m (default 1)")
-    parser.add_argument("--sigma", choices=("variance", "mean-square"), default="variance",
-                        help="sigma0^2: variance of y (default) or mean square y'y/m (the paper's tables)")
+    parser.add_argument("--k", type=float, default=None,
+                        help="OFP weight k in PSE = MSE + k sigma0^2 n/m (default 1; 2 with --sigma residual)")
+    parser.add_argument("--sigma", choices=("variance", "mean-square", "residual"), default="variance",
+                        help="sigma0^2: variance of y (default, Morelli: reproduces the paper), mean square y'y/m "
+                        "(the paper's tables) or the full model's residual variance (best prediction; k = 2 is "
+                        "Mallows' Cp)")
+    parser.add_argument("--selection", choices=("pse", "cv"), default="pse",
+                        help="model size at the PSE minimum (default) or by K-fold cross-validation of the ranked "
+                        "terms (noisy flight data)")
+    parser.add_argument("--folds", type=int, default=5, help="folds of --selection cv and --holdout-folds' default (5)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the shuffled folds and held-out split (default 0)")
+    check = parser.add_mutually_exclusive_group()
+    check.add_argument("--holdout", type=float, default=None, metavar="FRACTION",
+                       help="also report the held-out RMS error of the selected and of the full candidate model, "
+                       "fitted without a shuffled FRACTION of the points (e.g. 0.2); the written models use all points")
+    check.add_argument("--holdout-folds", type=int, default=None, metavar="K",
+                       help="the same report by K-fold cross-validation (every point held out once)")
     parser.add_argument("--ranking", choices=("oneshot", "greedy"), default="oneshot",
                         help="one-shot DERR ranking (default) or greedy forward selection")
     parser.add_argument("--coefficients", choices=("refit", "exact"), default="refit",
@@ -73,6 +94,40 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="results/fit", metavar="DIR", help="output folder (default results/fit)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
     parser.set_defaults(handler=run)
+
+
+def _selection_text(args) -> str:
+    if args.selection == "cv":
+        return f"cv ({args.folds} shuffled folds, seed {args.seed})"
+    return "pse"
+
+
+def _holdout_text(report: dict) -> str:
+    how = (f"{report['fraction']:g} held out" if report["method"] == "holdout"
+           else f"{report['folds']}-fold cross-validation")
+    if report["ratio"] < 0.98:
+        verdict = "the selection helped"
+    elif report["ratio"] > 1.02:
+        verdict = "the full model predicts better"
+    else:
+        verdict = "selection and full model predict alike (within 2 %)"
+    return (f"held-out rms ({how}, seed {report['seed']}, {report['n_test']} points): selected model "
+            f"{report['rms_selected']:.4g}, full candidate model ({report['n_candidates']} terms) "
+            f"{report['rms_full']:.4g}, ratio {report['ratio']:.3f}: {verdict}")
+
+
+def _write_holdout_csv(holdouts: dict, path) -> None:
+    import csv
+
+    with open(path, "w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["response", "method", "fraction_or_folds", "seed", "n_test", "rms_selected", "rms_full",
+                         "ratio", "n_terms_selected", "n_candidates"])
+        for response, report in holdouts.items():
+            writer.writerow([response, report["method"], report.get("fraction", report.get("folds")), report["seed"],
+                             report["n_test"], repr(report["rms_selected"]), repr(report["rms_full"]),
+                             repr(report["ratio"]), " ".join(str(n) for n in report["n_terms_selected"]),
+                             report["n_candidates"]])
 
 
 def _file_stem(name: str) -> str:
@@ -98,6 +153,7 @@ def run(args: argparse.Namespace) -> int:
     """Fit every response, write the reports atomically, print the summary or JSON."""
     from ..ganam import fit
     from ..ganam.dataio import CsvTable, fit_columns
+    from ..ganam.validation import holdout_report
     from ..ganam.report import table_markdown, table_rows, write_table_csv, write_table_markdown
     from ..output import atomic_output_dir
     from ..plots.ganam import plot_pse
@@ -109,21 +165,32 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--max-order must be >= 1, got {args.max_order}")
     if args.table_rows < 1:
         raise InputError(f"--table-rows must be >= 1, got {args.table_rows}")
+    if args.folds < 2:
+        raise InputError(f"--folds must be >= 2, got {args.folds}")
+    if args.seed < 0:
+        raise InputError(f"--seed must be >= 0, got {args.seed}")
+    if args.holdout is not None and not 0.0 < args.holdout < 1.0:
+        raise InputError(f"--holdout must be a fraction between 0 and 1 (exclusive), got {args.holdout:g}")
+    if args.holdout_folds is not None and args.holdout_folds < 2:
+        raise InputError(f"--holdout-folds must be >= 2, got {args.holdout_folds}")
     include = [t for t in (p.strip() for p in args.include.split(",")) if t]
     exclude = [t for t in (p.strip() for p in args.exclude.split(",")) if t]
     max_degree = _max_degree(args.max_degree)
 
     table = CsvTable(args.data)
     data, model_inputs, units = fit_columns(table, inputs, responses)
-    models = {}
+    models, holdouts = {}, {}
+    options = dict(max_order=args.max_order, k=args.k, sigma=args.sigma, ranking=args.ranking,
+                   coefficients=args.coefficients, include=include, exclude=exclude, max_degree=max_degree,
+                   selection=args.selection, folds=args.folds, seed=args.seed)
     progress = ProgressBar(len(responses), label="fit", enabled=sys.stderr.isatty())
     for index, response in enumerate(responses):
         try:
-            models[response] = fit(
-                data, response, model_inputs, max_order=args.max_order, k=args.k, sigma=args.sigma,
-                ranking=args.ranking, coefficients=args.coefficients, include=include, exclude=exclude,
-                max_degree=max_degree, units=units,
-            )
+            models[response] = fit(data, response, model_inputs, units=units, **options)
+            if args.holdout is not None or args.holdout_folds is not None:
+                holdouts[response] = holdout_report(data, response, model_inputs, fraction=args.holdout,
+                                                    holdout_folds=args.holdout_folds, holdout_seed=args.seed,
+                                                    **options)
         except InputError as error:
             raise InputError(f"{args.data}: {response}: {error}") from None
         progress.update(index + 1)
@@ -147,6 +214,8 @@ def run(args: argparse.Namespace) -> int:
             written[response] = files
         if aero is not None:
             aero.to_json(stage / "aero_model.json")
+        if holdouts:
+            _write_holdout_csv(holdouts, stage / "holdout.csv")
 
     if args.json:
         report = {
@@ -162,6 +231,9 @@ def run(args: argparse.Namespace) -> int:
                     "n_selected": model.n_selected,
                     "equation": model.equation(),
                     "pse": model.statistics["pse"],
+                    "pse_model": "orthogonal-function model of the first n ranked functions",
+                    "residual_mse": model.statistics["residual_mse"],
+                    "holdout": holdouts.get(response),
                     "dependent": model.dependent,
                     "files": written[response],
                     "table": table_rows(model, args.table_rows),
@@ -176,19 +248,23 @@ def run(args: argparse.Namespace) -> int:
     first = next(iter(models.values()))
     print(
         f"GANAM fit of {args.data}: m = {len(table)} points; inputs {units_text}; max order {args.max_order} "
-        f"({first.settings['n_candidates']} candidates); sigma0^2 {args.sigma}, k = {args.k:g}; "
-        f"ranking {args.ranking}; coefficients {args.coefficients}"
+        f"({first.settings['n_candidates']} candidates); sigma0^2 {args.sigma}, k = {first.settings['k']:g}; "
+        f"ranking {args.ranking}; selection {_selection_text(args)}; coefficients {args.coefficients}"
     )
     for response, model in models.items():
         print()
         print(f"{response}: {model.n_selected} term(s) selected ({', '.join(model.terms[: model.n_selected])}), "
-              f"PSE = {model.statistics['pse']:.6g}, residual rms = {model.statistics['residual_rms']:.4g}")
+              f"PSE = {model.statistics['pse']:.6g} (orthogonal-function model), "
+              f"refit residual rms = {model.statistics['residual_rms']:.4g}")
         print(f"  {model.equation()}")
+        if response in holdouts:
+            print(f"  {_holdout_text(holdouts[response])}")
         if model.dependent:
             print(f"  dependent candidates skipped: {', '.join(model.dependent)}")
     print()
     if len(models) == 1:
         print(table_markdown(first, rows=args.table_rows))
     tail = " and aero_model.json" if aero is not None else ""
+    tail += ", holdout.csv" if holdouts else ""
     print(f"Wrote model JSON, table (md, csv) and PSE plot per response{tail} to {args.out}")
     return 0

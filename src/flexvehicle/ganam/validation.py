@@ -141,13 +141,13 @@ def holdout_report(
     response: str,
     inputs: Sequence[str],
     fraction: float | None = None,
-    folds: int | None = None,
-    seed: int = 0,
+    holdout_folds: int | None = None,
+    holdout_seed: int = 0,
     **fit_options,
 ) -> dict:
     """Held-out RMS error of a fit: the selected model against the full candidate model.
 
-    The data are split once (``fraction`` held out) or in ``folds`` shuffled folds; on each
+    The data are split once (``fraction`` held out) or in ``holdout_folds`` shuffled folds; on each
     training part the fit is repeated with ``fit_options`` and, for comparison, all candidates
     are fitted by least squares (the full candidate model: no selection). Errors are collected
     on the held-out points only.
@@ -160,9 +160,9 @@ def holdout_report(
     inputs : sequence of str
     fraction : float, optional
         Held-out share, 0 < fraction < 1 (one split).
-    folds : int, optional
+    holdout_folds : int, optional
         Number of folds instead (every point held out once).
-    seed : int
+    holdout_seed : int
         Seed of the shuffling.
     **fit_options
         Passed to :func:`flexvehicle.ganam.fit` (``max_order``, ``sigma``, ``selection``, ...).
@@ -176,6 +176,7 @@ def holdout_report(
     """
     from .fit import fit, full_candidate_model
 
+    folds, seed = holdout_folds, holdout_seed
     if (fraction is None) == (folds is None):
         raise GanamInputError("give either a holdout fraction or a number of folds")
     y = np.asarray(data[response], dtype=float) if response in data else None
