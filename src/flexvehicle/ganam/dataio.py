@@ -120,3 +120,27 @@ def fit_columns(table: CsvTable, inputs: Sequence[str], responses: Sequence[str]
         data[column] = table.column(column, "response")
         units[column] = table.units.get(column, "")
     return data, names, units
+
+
+def load_database(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Every column of a database CSV as float arrays, ready for :func:`flexvehicle.ganam.fit`.
+
+    ``#`` lines are comments; a column named ``name_deg`` is converted to radians and named
+    ``name`` (``alpha_deg`` -> ``alpha``), unless a column ``name`` exists too. For the units of a
+    header ``name [unit]``, use :class:`CsvTable` and :func:`fit_columns`.
+
+    Raises
+    ------
+    GanamInputError
+        For a missing file, a bad header, a non-numeric, empty, NaN or infinite cell (naming
+        the line and column).
+    """
+    table = CsvTable(path)
+    data: dict[str, np.ndarray] = {}
+    for name in table.names:
+        values = table.column(name)
+        if name.endswith("_deg") and len(name) > 4 and name[: -len("_deg")] not in table.units:
+            data[name[: -len("_deg")]] = np.radians(values)
+        else:
+            data[name] = values
+    return data
