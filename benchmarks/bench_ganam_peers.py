@@ -54,7 +54,7 @@ from flexvehicle.ganam.synthetic import vehicle_a_truth  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 ORDER = 3
-GANAM_METHODS = ("ganam defaults (paper)", "ganam sigma=residual", "ganam selection=cv")
+GANAM_METHODS = ("ganam defaults (paper)", "ganam sigma=residual", "ganam selection=cv", "ganam sigma=residual greedy")
 SELECTING_PEERS = ("FROLS aic", "FROLS bic", "FROLS lilc", "sysidentpy ERR + PSE(Cp)", "OMP + PSE(Cp)",
                    "LassoCV", "LassoLarsIC bic")
 REFERENCES = ("numpy Householder (defaults)", "lstsq all candidates")
@@ -187,6 +187,7 @@ GANAM_OPTIONS = {
     "ganam defaults (paper)": {},
     "ganam sigma=residual": {"sigma": "residual"},
     "ganam selection=cv": {"selection": "cv"},
+    "ganam sigma=residual greedy": {"sigma": "residual", "ranking": "greedy"},
 }
 
 
@@ -236,13 +237,18 @@ def _timings(methods, data, response, repeats, z_full):
     """Best time of each method, all run alternately, and of one lstsq of the full matrix."""
     y = np.asarray(data[response], dtype=float)
     best = {method.name: math.inf for method in methods}
+    spent = {method.name: 0.0 for method in methods}
     best_lstsq = math.inf
     for _ in range(repeats):
         start = time.perf_counter()
         np.linalg.lstsq(z_full, y, rcond=None)
         best_lstsq = min(best_lstsq, time.perf_counter() - start)
         for method in methods:
-            best[method.name] = min(best[method.name], method.time_fit(data, response))
+            if spent[method.name] > 1.5:  # slow methods: their best of the runs so far
+                continue
+            elapsed = method.time_fit(data, response)
+            spent[method.name] += elapsed
+            best[method.name] = min(best[method.name], elapsed)
     return best, best_lstsq
 
 
@@ -260,7 +266,10 @@ def _test_points(m=20_000, seed=99):
 
 
 def run(quick: bool = False, only: str | None = None) -> dict:
-    from threadpoolctl import threadpool_limits
+    try:
+        from threadpoolctl import threadpool_limits  # the env variables above already ask for one thread
+    except ImportError:  # pragma: no cover
+        from contextlib import nullcontext as threadpool_limits
 
     method_names = list(GANAM_METHODS) + list(REFERENCES) + list(SELECTING_PEERS)
     results = {"rows": [], "summary": []}
@@ -282,6 +291,7 @@ def run(quick: bool = False, only: str | None = None) -> dict:
             for response in responses:
                 sets.append(("random1e5", response, random, ["alpha", "beta", "mach"], test))
         for name, response, data, inputs, test_points in sets:
+            print(f"bench_ganam_peers: {name} {response}", file=sys.stderr, flush=True)
             x = np.vstack([data[k] for k in inputs])
             candidates = Candidates(inputs, x)
             methods = [Method(method, inputs, candidates) for method in method_names]

@@ -136,3 +136,77 @@ def test_cli_failure_in_a_later_response_leaves_existing_output_untouched(tmp_pa
 def test_cli_missing_file(tmp_path, capsys):
     assert main(["fit", str(tmp_path / "nope.csv"), "--inputs", "a", "--responses", "b", "--out", str(tmp_path / "o")]) == 2
     assert "nope.csv: no such file" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- selection and held-out report
+def test_cli_holdout_report_matches_the_library(tmp_path, capsys):
+    from flexvehicle.ganam import holdout_report
+    from flexvehicle.ganam.dataio import CsvTable, fit_columns
+
+    out = tmp_path / "h"
+    code = main(["fit", str(SYNTHETIC), "--inputs", "alpha_deg,beta_deg,mach", "--responses", "CN,Cm", "--out", str(out),
+                 "--json", "--sigma", "residual", "--holdout", "0.2", "--seed", "3"])
+    assert code == 0
+    report = json.loads(capsys.readouterr().out)
+    data, inputs, _ = fit_columns(CsvTable(SYNTHETIC), ["alpha_deg", "beta_deg", "mach"], ["CN", "Cm"])
+    for name in ("CN", "Cm"):
+        entry = report["responses"][name]
+        expected = holdout_report(data, name, inputs, fraction=0.2, holdout_seed=3, sigma="residual")
+        assert entry["holdout"]["rms_selected"] == pytest.approx(expected["rms_selected"], rel=1e-12)
+        assert entry["holdout"]["rms_full"] == pytest.approx(expected["rms_full"], rel=1e-12)
+        assert entry["holdout"]["n_test"] == round(0.2 * 1458)
+        # The noise of the synthetic database bounds the held-out error from below.
+        assert entry["holdout"]["rms_selected"] > 0.5 * {"CN": 2e-3, "Cm": 1e-2}[name]
+        assert entry["pse_model"].startswith("orthogonal-function model")
+        model = GanamModel.from_json(out / f"{name}_model.json")
+        assert model.settings["sigma"] == "residual" and model.settings["k"] == 2.0
+    rows = (out / "holdout.csv").read_text().splitlines()
+    assert rows[0].startswith("response,method,fraction_or_folds,seed,n_test,rms_selected,rms_full")
+    assert [row.split(",")[0] for row in rows[1:]] == ["CN", "Cm"]
+    assert float(rows[1].split(",")[5]) == pytest.approx(report["responses"]["CN"]["holdout"]["rms_selected"], rel=1e-15)
+
+
+def test_cli_cv_selection_and_kfold_holdout_text(tmp_path, capsys):
+    out = tmp_path / "cv"
+    code = main(["fit", str(ROOT / "examples" / "f16" / "cx_alpha_elevator.csv"), "--inputs", "alpha_deg,elevator_deg",
+                 "--responses", "CX", "--out", str(out), "--selection", "cv", "--folds", "4", "--seed", "2",
+                 "--holdout-folds", "3"])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "selection cv (4 shuffled folds, seed 2)" in text
+    assert "held-out rms (3-fold cross-validation, seed 2, 60 points): selected model" in text
+    assert "(orthogonal-function model)" in text and "refit residual rms" in text
+    assert "CV-MSE" in (out / "CX_table.md").read_text()
+    assert (out / "CX_table.csv").read_text().splitlines()[0].endswith(",cv_mse")
+    model = GanamModel.from_json(out / "CX_model.json")
+    assert model.settings["folds"] == 4 and model.settings["seed"] == 2
+    cv = [row["cv_mse"] for row in model.table]
+    assert model.n_selected == int(np.argmin(cv)) + 1
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--holdout", "1.5"], "--holdout must be a fraction between 0 and 1 (exclusive), got 1.5"),
+    (["--holdout-folds", "1"], "--holdout-folds must be >= 2, got 1"),
+    (["--folds", "1", "--selection", "cv"], "--folds must be >= 2, got 1"),
+    (["--seed", "-4"], "--seed must be >= 0, got -4"),
+    (["--sigma", "residual", "--max-order", "5", "--include", "alpha^6"],
+     "sigma='residual' needs more data points than the"),
+])
+def test_cli_bad_selection_options_exit_2(tmp_path, capsys, extra, message):
+    data = small_csv(tmp_path, rows=57)
+    out = tmp_path / "out"
+    code = main(["fit", str(data), "--inputs", "alpha_deg,beta_deg,mach", "--responses", "CY", "--out", str(out)] + extra)
+    captured = capsys.readouterr()
+    assert code == 2 and message in captured.err and len(captured.err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_cli_holdout_and_holdout_folds_exclude_each_other(tmp_path, capsys):
+    data = small_csv(tmp_path)
+    try:
+        code = main(["fit", str(data), "--inputs", "alpha_deg,beta_deg,mach", "--responses", "CY",
+                     "--out", str(tmp_path / "o"), "--holdout", "0.2", "--holdout-folds", "3"])
+    except SystemExit as error:  # argparse's own exit
+        code = error.code
+    assert code == 2 and "not allowed with argument" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
