@@ -173,15 +173,17 @@ def test_cli_cv_selection_and_kfold_holdout_text(tmp_path, capsys):
                  "--holdout-folds", "3"])
     assert code == 0
     text = capsys.readouterr().out
-    assert "selection cv (4 shuffled folds, seed 2)" in text
+    assert "selection cv (4 shuffled folds, seed 2, one-standard-error rule)" in text
     assert "held-out rms (3-fold cross-validation, seed 2, 60 points): selected model" in text
     assert "(orthogonal-function model)" in text and "refit residual rms" in text
     assert "CV-MSE" in (out / "CX_table.md").read_text()
     assert (out / "CX_table.csv").read_text().splitlines()[0].endswith(",cv_mse")
     model = GanamModel.from_json(out / "CX_model.json")
     assert model.settings["folds"] == 4 and model.settings["seed"] == 2
-    cv = [row["cv_mse"] for row in model.table]
-    assert model.n_selected == int(np.argmin(cv)) + 1
+    cv = np.array([row["cv_mse"] for row in model.table])
+    se = np.array([row["cv_se"] for row in model.table])
+    best = int(np.argmin(cv))  # the smallest size within one standard error of the minimum
+    assert model.n_selected == int(np.argmax(cv <= cv[best] + se[best])) + 1 <= best + 1
 
 
 @pytest.mark.parametrize("extra, message", [

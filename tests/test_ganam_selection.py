@@ -134,8 +134,12 @@ def test_cv_selection_is_deterministic_and_picks_the_cv_minimum():
     second = fit(data, "y", XYZ, selection="cv", seed=3)
     cv = [row["cv_mse"] for row in first.table]
     assert cv == [row["cv_mse"] for row in second.table] and first.terms == second.terms
-    assert first.n_selected == int(np.argmin(cv)) + 1
-    assert first.settings["folds"] == 5 and first.settings["seed"] == 3
+    se = [row["cv_se"] for row in first.table]
+    best = int(np.argmin(cv))
+    assert first.n_selected == min(n for n in range(1, 21) if cv[n - 1] <= cv[best] + se[best])
+    minimum = fit(data, "y", XYZ, selection="cv", seed=3, cv_rule="min")
+    assert minimum.n_selected == best + 1 >= first.n_selected
+    assert first.settings["folds"] == 5 and first.settings["seed"] == 3 and first.settings["cv_rule"] == "1se"
     other = fit(data, "y", XYZ, selection="cv", seed=4)
     assert [row["cv_mse"] for row in other.table] != cv
     assert set(TRUE) <= set(first.terms)
@@ -149,6 +153,7 @@ def test_cv_selection_is_deterministic_and_picks_the_cv_minimum():
     ({"selection": "loo"}, "selection must be one of pse, cv"),
     ({"selection": "cv", "folds": 1}, "folds must be an integer >= 2"),
     ({"selection": "cv", "seed": -1}, "seed must be an integer >= 0"),
+    ({"selection": "cv", "cv_rule": "2se"}, "cv_rule must be one of 1se, min"),
     ({"sigma": "residual", "k": 0.0}, "k must be a positive number"),
 ])
 def test_bad_selection_options(kwargs, message):
@@ -277,3 +282,32 @@ def test_load_database_reads_comments_and_degrees():
     assert {"alpha", "beta", "mach", "CN"} <= set(data) and "alpha_deg" not in data
     assert np.max(np.abs(data["alpha"])) == pytest.approx(np.radians(6.0))
     assert data["mach"].size == 1458
+
+
+def test_table_says_which_model_its_mse_belongs_to():
+    data = grid()
+    data["y"] = polynomial(data) + NOISE * np.random.default_rng(12).standard_normal(data["x1"].size)
+    model = fit(data, "y", XYZ, exclude=["x3^3"])  # the refit of the selected monomials differs from the table model
+    text = table_markdown(model)
+    assert "of the orthogonal-function model of the first N ranked functions" in text
+    residual_mse = np.mean((model.predict(data) - data["y"]) ** 2)
+    assert model.statistics["residual_mse"] == pytest.approx(residual_mse, rel=1e-12)
+    assert (f"Reported model (least-squares refit of the selected monomials): residual MSE "
+            f"{model.statistics['residual_mse']:.6g}") in text
+    assert f"(table MSE at n = {model.n_selected}: {model.statistics['mse']:.6g})" in text
+
+
+def test_cv_standard_errors_are_those_of_the_pointwise_squared_errors():
+    rng = np.random.default_rng(4)
+    basis = rng.standard_normal((4, 200))
+    y = basis[1] + 0.3 * rng.standard_normal(200)
+    folds = kfold_indices(200, 5, seed=0)
+    mean, se = nested_least_squares_cv(basis, y, test_sets=folds, standard_errors=True)
+    for n in range(1, 5):
+        errors = np.empty(200)
+        for test in folds:
+            train = np.setdiff1d(np.arange(200), test)
+            c = np.linalg.lstsq(basis[:n, train].T, y[train], rcond=None)[0]
+            errors[test] = (basis[:n, test].T @ c - y[test]) ** 2
+        assert mean[n - 1] == pytest.approx(errors.mean(), rel=1e-10)
+        assert se[n - 1] == pytest.approx(errors.std() / np.sqrt(200), rel=1e-8)

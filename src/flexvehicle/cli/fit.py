@@ -75,6 +75,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--selection", choices=("pse", "cv"), default="pse",
                         help="model size at the PSE minimum (default) or by K-fold cross-validation of the ranked "
                         "terms (noisy flight data)")
+    parser.add_argument("--cv-rule", choices=("1se", "min"), default="1se",
+                        help="with --selection cv: the smallest size within one standard error of the minimum "
+                        "CV error (default) or the minimum")
     parser.add_argument("--folds", type=int, default=5, help="folds of --selection cv and --holdout-folds' default (5)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the shuffled folds and held-out split (default 0)")
     check = parser.add_mutually_exclusive_group()
@@ -98,7 +101,8 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def _selection_text(args) -> str:
     if args.selection == "cv":
-        return f"cv ({args.folds} shuffled folds, seed {args.seed})"
+        rule = "one-standard-error rule" if args.cv_rule == "1se" else "minimum"
+        return f"cv ({args.folds} shuffled folds, seed {args.seed}, {rule})"
     return "pse"
 
 
@@ -182,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
     models, holdouts = {}, {}
     options = dict(max_order=args.max_order, k=args.k, sigma=args.sigma, ranking=args.ranking,
                    coefficients=args.coefficients, include=include, exclude=exclude, max_degree=max_degree,
-                   selection=args.selection, folds=args.folds, seed=args.seed)
+                   selection=args.selection, folds=args.folds, seed=args.seed, cv_rule=args.cv_rule)
     progress = ProgressBar(len(responses), label="fit", enabled=sys.stderr.isatty())
     for index, response in enumerate(responses):
         try:

@@ -5,11 +5,16 @@ section 5:
 
 1. candidates: all monomials of total degree <= ``max_order`` (eq. 56), optionally limited per
    variable and edited with ``include``/``exclude``;
-2. orthogonal modeling functions by modified Gram-Schmidt in two passes (eqs. 57-59);
+2. orthogonal modeling functions in candidate order (eqs. 57-59): for the one-shot ranking
+   from the triangular factor of the blocked Householder QR of [X y] (the same functions as
+   modified Gram-Schmidt, see :mod:`flexvehicle.ganam.orthogonal`); greedy forward selection by
+   Gram-Schmidt with re-orthogonalization;
 3. ranking by DERR_j = (p_j' y)^2 / (p_j' p_j) (eq. 51), one-shot or greedy;
 4. for n = 1, 2, ... ranked functions: ERR_n = sum of the first n DERR, J_n = y'y - ERR_n,
    MSE_n = J_n / m, OFP_n = k sigma0^2 n / m, PSE_n = MSE_n + OFP_n (eqs. 51-55); the model size
-   is the global argmin of PSE;
+   is the global argmin of PSE, with sigma0^2 Morelli's var(y) (k = 1), the paper's y'y / m, or
+   the full model's residual variance (k = 2, Mallows' C_p); or the argmin of the shuffled
+   K-fold cross-validated MSE of the least-squares refits of the first n ranked terms;
 5. coefficients of the selected terms in the original variables: ordinary least squares on the
    raw monomials (``"refit"``, as the paper reports eqs. 77-83) or Morelli's exact mapping of the
    orthogonal-function coefficients back to monomials (``"exact"``).
@@ -37,6 +42,7 @@ from .validation import check_seed, nested_least_squares_cv
 
 SIGMA_CHOICES = ("variance", "mean-square", "residual")
 SELECTION_CHOICES = ("pse", "cv")
+CV_RULE_CHOICES = ("1se", "min")
 RANKING_CHOICES = ("oneshot", "greedy")
 COEFFICIENT_CHOICES = ("refit", "exact")
 
@@ -271,6 +277,7 @@ def fit(
     folds: int = 5,
     seed: int = 0,
     candidates: Sequence | None = None,
+    cv_rule: str = "1se",
 ) -> GanamModel:
     """Fit a global nonlinear aerodynamic model (GANAM) to one response (paper section 2.9).
 
@@ -321,6 +328,11 @@ def fit(
         gains a ``cv_mse`` column).
     folds, seed : int
         Number of shuffled folds and the seed of the shuffling (``selection="cv"``).
+    cv_rule : {"1se", "min"}
+        With ``selection="cv"``: the smallest model whose CV-MSE is within one standard error of
+        the minimum (the one-standard-error rule, Hastie, Tibshirani and Friedman, *The Elements
+        of Statistical Learning*, section 7.10: it guards against fitting the noise of the
+        cross-validation itself), or the minimum.
     candidates : sequence, optional
         An explicit candidate list (term names or exponent tuples, in candidate order) instead
         of the one made from ``max_order``, ``max_degree``, ``include`` and ``exclude`` (which
@@ -341,6 +353,7 @@ def fit(
     include, exclude = list(include or ()), list(exclude or ())
     if selection == "cv":
         folds, seed = _check_folds(folds), check_seed(seed)
+        _choice(cv_rule, CV_RULE_CHOICES, "cv_rule")
 
     stacked = _fit_arrays(data, response, inputs)
     y, x = stacked[0], stacked[1:]
@@ -410,13 +423,17 @@ def fit(
             ranked_basis = rows[order]
         else:  # built in candidate order (each monomial one product), then ranked
             ranked_basis = monomial_rows(x / magnitude[:, None], candidate_list)[order]
-        cv_mse = nested_least_squares_cv(ranked_basis, y, folds, seed)
+        cv_mse, cv_se = nested_least_squares_cv(ranked_basis, y, folds, seed, standard_errors=True)
     if n_terms is not None:
         if isinstance(n_terms, bool) or not isinstance(n_terms, (int, np.integer)) or not 1 <= n_terms <= n_ranked:
             raise GanamInputError(f"n_terms must be an integer in 1..{n_ranked}, got {n_terms!r}")
         n_selected = int(n_terms)
     elif cv_mse is not None:
-        n_selected = int(np.argmin(cv_mse)) + 1
+        best = int(np.argmin(cv_mse))
+        if cv_rule == "1se":
+            n_selected = int(np.argmax(cv_mse <= cv_mse[best] + cv_se[best])) + 1
+        else:
+            n_selected = best + 1
     else:
         n_selected = int(np.argmin(stats["pse"])) + 1
     selected = ranked_exponents[:n_selected]
@@ -457,8 +474,8 @@ def fit(
         for n, name, a, b, c, d, e in zip(range(1, n_ranked + 1), names, *columns)
     ]
     if cv_mse is not None:
-        for row, value in zip(table, cv_mse.tolist()):
-            row["cv_mse"] = value
+        for row, value, spread in zip(table, cv_mse.tolist(), cv_se.tolist()):
+            row["cv_mse"], row["cv_se"] = value, spread
     settings = {
         "max_order": int(max_order),
         "max_degree": {str(key): int(value) for key, value in dict(max_degree or {}).items()},
@@ -475,7 +492,7 @@ def fit(
     if candidates is not None:
         settings["candidates"] = list(plan.names)
     if selection == "cv":
-        settings.update(folds=folds, seed=seed)
+        settings.update(folds=folds, seed=seed, cv_rule=cv_rule)
     chosen = table[n_selected - 1]
     statistics = {
         "m": int(m),

@@ -27,6 +27,12 @@ def table_rows(model: GanamModel, rows: int | None = 10) -> list[dict]:
     return list(table[: max(int(rows), model.n_selected)])
 
 
+def _rule_text(model: GanamModel) -> str:
+    if model.settings.get("cv_rule", "1se") == "min":
+        return "CV-MSE minimum"
+    return "one-standard-error rule: smallest N within one standard error of the minimum"
+
+
 def table_markdown(model: GanamModel, rows: int | None = 10, digits: int = 6) -> str:
     """The paper's table as a markdown table (the selected size in bold).
 
@@ -46,7 +52,8 @@ def table_markdown(model: GanamModel, rows: int | None = 10, digits: int = 6) ->
         f"Terms ranked for {model.response} (m = {model.statistics.get('m', '?')}, "
         f"selected n = {model.n_selected}); MSE, OFP, PSE, J-hat and ERR of the orthogonal-function "
         f"model of the first N ranked functions (eqs. 51-53)"
-        + ("; CV-MSE: cross-validated MSE of the least-squares refit of the first N terms" if with_cv else "")
+        + (f"; CV-MSE: cross-validated MSE of the least-squares refit of the first N terms "
+           f"(size by the {_rule_text(model)})" if with_cv else "")
         + ":",
         "",
         "| " + " | ".join(headings) + " |",

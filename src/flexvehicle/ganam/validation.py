@@ -57,8 +57,13 @@ def kfold_indices(m: int, folds: int, seed: int = 0) -> list[np.ndarray]:
 
 
 def nested_least_squares_cv(
-    basis: np.ndarray, y: np.ndarray, folds: int = 5, seed: int = 0, test_sets: Sequence[np.ndarray] | None = None
-) -> np.ndarray:
+    basis: np.ndarray,
+    y: np.ndarray,
+    folds: int = 5,
+    seed: int = 0,
+    test_sets: Sequence[np.ndarray] | None = None,
+    standard_errors: bool = False,
+):
     """K-fold cross-validated MSE of the least-squares fits of the first n ranked terms, n = 1..N.
 
     Each fold's rows of [B y] are factorized once (Householder QR, columns in ranked order); the
@@ -79,11 +84,17 @@ def nested_least_squares_cv(
     test_sets : sequence of index arrays, optional
         Use these folds (a partition of the points) instead.
 
+    standard_errors : bool
+        Also return the standard error of each mean (the standard deviation of the points'
+        squared errors over sqrt(m)).
+
     Returns
     -------
     numpy.ndarray, shape (N,)
         Mean over all points of the squared prediction error on the fold that left the point
         out; a size whose first n terms are dependent on some training set gets ``inf``.
+    numpy.ndarray, shape (N,)
+        Its standard errors (only with ``standard_errors``).
     """
     n_terms, m = basis.shape
     if test_sets is None:
@@ -96,6 +107,7 @@ def nested_least_squares_cv(
     total_norms = sum(part[3] for part in parts)
     upper = np.triu(np.ones((n_terms, n_terms)))
     squared_error = np.zeros(n_terms)
+    fourth_power = np.zeros(n_terms)  # sum of squared squared errors, for the standard errors
     for index, (test, rows, _, fold_norms) in enumerate(parts):
         stacked = np.vstack([part[2] for other, part in enumerate(parts) if other != index])
         r = np.triu(lapack.dgeqrf(np.asfortranarray(stacked), overwrite_a=1)[0][:width])
@@ -109,8 +121,16 @@ def nested_least_squares_cv(
         inverse, info = lapack.dtrtri(r[:usable, :usable], lower=0)
         solutions = np.cumsum(inverse * r[:usable, n_terms][None, :], axis=1) * upper[:usable, :usable]
         predicted = rows[:usable].T @ solutions
-        squared_error[:usable] += np.sum((predicted - y[test][:, None]) ** 2, axis=0)
-    return squared_error / m
+        point_errors = (predicted - y[test][:, None]) ** 2
+        squared_error[:usable] += np.sum(point_errors, axis=0)
+        if standard_errors:
+            fourth_power[:usable] += np.sum(point_errors**2, axis=0)
+    mean = squared_error / m
+    if not standard_errors:
+        return mean
+    with np.errstate(invalid="ignore"):
+        spread = np.sqrt(np.maximum(fourth_power / m - mean**2, 0.0) / m)
+    return mean, np.where(np.isfinite(mean), spread, np.inf)
 
 
 def holdout_split(m: int, fraction: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
