@@ -32,8 +32,17 @@ def check_seed(seed) -> int:
     return _positive_int(seed, "seed", 0)
 
 
+def _fold_permutation(m: int, folds: int, seed: int) -> tuple[np.ndarray, list[int]]:
+    folds = _positive_int(folds, "folds", 2)
+    if folds > m:
+        raise GanamInputError(f"folds = {folds} exceeds the {m} data points")
+    permutation = np.random.default_rng(check_seed(seed)).permutation(m)
+    bounds = [len(part) for part in np.array_split(np.empty(m), folds)]
+    return permutation, np.concatenate([[0], np.cumsum(bounds)]).tolist()
+
+
 def kfold_indices(m: int, folds: int, seed: int = 0) -> list[np.ndarray]:
-    """Shuffled K-fold test sets: point ``permutation[i]`` goes to fold ``i mod folds``.
+    """Shuffled K-fold test sets: consecutive parts of a random permutation of the points.
 
     Parameters
     ----------
@@ -49,11 +58,8 @@ def kfold_indices(m: int, folds: int, seed: int = 0) -> list[np.ndarray]:
     list of numpy.ndarray
         Sorted test indices of each fold; sizes differ by at most one.
     """
-    folds = _positive_int(folds, "folds", 2)
-    if folds > m:
-        raise GanamInputError(f"folds = {folds} exceeds the {m} data points")
-    permutation = np.random.default_rng(check_seed(seed)).permutation(m)
-    return [np.sort(permutation[start::folds]) for start in range(folds)]
+    permutation, bounds = _fold_permutation(m, folds, seed)
+    return [np.sort(permutation[start:stop]) for start, stop in zip(bounds[:-1], bounds[1:])]
 
 
 def nested_least_squares_cv(
@@ -97,8 +103,10 @@ def nested_least_squares_cv(
         Its standard errors (only with ``standard_errors``).
     """
     n_terms, m = basis.shape
-    if test_sets is None:
-        test_sets = kfold_indices(m, folds, seed)
+    if test_sets is None:  # the folds of kfold_indices, as column slices of one shuffled copy
+        permutation, bounds = _fold_permutation(m, folds, seed)
+        basis, y = basis[:, permutation], y[permutation]
+        test_sets = [slice(start, stop) for start, stop in zip(bounds[:-1], bounds[1:])]
     width = n_terms + 1
     parts = []
     for test in test_sets:
