@@ -239,11 +239,12 @@ def _timings(methods, data, response, repeats, z_full):
     best = {method.name: math.inf for method in methods}
     spent = {method.name: 0.0 for method in methods}
     best_lstsq = math.inf
-    for _ in range(repeats):
+    for repeat in range(repeats):
         start = time.perf_counter()
         np.linalg.lstsq(z_full, y, rcond=None)
         best_lstsq = min(best_lstsq, time.perf_counter() - start)
-        for method in methods:
+        shift = repeat % len(methods)  # rotate the order: no method always runs after the same one
+        for method in methods[shift:] + methods[:shift]:
             if spent[method.name] > 1.5:  # slow methods: their best of the runs so far
                 continue
             elapsed = method.time_fit(data, response)
@@ -296,7 +297,7 @@ def run(quick: bool = False, only: str | None = None) -> dict:
             candidates = Candidates(inputs, x)
             methods = [Method(method, inputs, candidates) for method in method_names]
             m = x.shape[1]
-            repeats = 3 if quick else (20 if m <= 100 else 9 if m <= 2000 else 3)
+            repeats = 3 if quick else (26 if m <= 100 else 13 if m <= 2000 else 3)
             times, lstsq_s = _timings(methods, data, response, repeats, candidates.matrix(x))
             paper_terms = set(vehicle_a_model().models[response].terms) if name != "f16" else None
             rows = []
@@ -361,12 +362,65 @@ def _summary_markdown(results) -> str:
     return "\n".join(lines)
 
 
+SHORT = {
+    "ganam defaults (paper)": "defaults", "ganam sigma=residual": "residual", "ganam selection=cv": "cv",
+    "ganam sigma=residual greedy": "residual greedy", "numpy Householder (defaults)": "numpy QR",
+    "lstsq all candidates": "lstsq all", "FROLS aic": "FROLS aic", "FROLS bic": "FROLS bic", "FROLS lilc": "FROLS lilc",
+    "sysidentpy ERR + PSE(Cp)": "ERR+Cp", "OMP + PSE(Cp)": "OMP+Cp", "LassoCV": "LassoCV",
+    "LassoLarsIC bic": "LassoLarsIC",
+}
+
+
+def readme_tables(results) -> str:
+    """The README's two tables: held-out RMS over the best peer's, and times over one lstsq."""
+    methods = [name for name in SHORT if name != "numpy Householder (defaults)"]
+    head = "| data | response | best peer: RMS | " + " | ".join(SHORT[m] for m in methods) + " |"
+    lines = [head, "| --- | --- | --- | " + " | ".join("---:" for _ in methods) + " |"]
+    groups = {}
+    for row in results["rows"]:
+        groups.setdefault((row["data"], row["response"]), {})[row["method"]] = row
+    for (data, response), rows in groups.items():
+        peers = [rows[m] for m in SELECTING_PEERS + ("lstsq all candidates",)]
+        best = min(peers, key=lambda row: row["rms"])
+        cells = []
+        for method in methods:
+            row = rows[method]
+            text = f"{row['rms_over_best_peer']:.2f}"
+            if method == "ganam defaults (paper)" and row["paper_terms"]:
+                text += " (paper's terms)"
+            cells.append(text)
+        lines.append(f"| {data} | {response} | {SHORT[best['method']]}: {best['rms']:.3g} | " + " | ".join(cells) + " |")
+    lines += ["", "| method | " + " | ".join(f"{data} (m = {rows_m})" for data, rows_m in _sizes(results)) + " |",
+              "| --- | " + " | ".join("---:" for _ in _sizes(results)) + " |"]
+    for method in SHORT:
+        cells = []
+        for data, _ in _sizes(results):
+            rows = [row for row in results["rows"] if row["data"] == data and row["method"] == method]
+            ms = float(np.median([row["time_ms"] for row in rows]))
+            ratio = float(np.median([row["time_over_lstsq"] for row in rows]))
+            cells.append(f"{ms:.3g} ms ({ratio:.2g} x)")
+        lines.append(f"| {SHORT[method]} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _sizes(results):
+    seen = {}
+    for row in results["rows"]:
+        seen.setdefault(row["data"], row["m"])
+    return list(seen.items())
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="GANAM against sysidentpy, scikit-learn and numpy")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--quick", action="store_true", help="fewer responses and points (a smoke run)")
     parser.add_argument("--only", choices=("f16", "grid", "random1e5"), help="one data set")
+    parser.add_argument("--markdown", metavar="RESULTS.json", help="print the README tables of a saved --json run")
     args = parser.parse_args(argv)
+    if args.markdown:
+        with open(args.markdown, encoding="utf-8") as handle:
+            print(readme_tables(json.load(handle)))
+        return 0
     try:
         import sklearn  # noqa: F401
         import sysidentpy  # noqa: F401
