@@ -59,6 +59,11 @@ def _max_degree(text: str | None) -> dict[str, int]:
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the arguments of ``flexvehicle fit``."""
+    parser.epilog = (
+        "Which settings for what: reproduce the paper: the defaults (Morelli's sigma0^2 = var(y), k = 1); "
+        "best prediction from data with independent noise: --sigma residual (k = 2, Mallows' Cp); noisy flight "
+        "data or model error: --selection cv. --holdout 0.2 shows whether the selection helped."
+    )
     parser.add_argument("data", metavar="DATA.csv", help="aerodynamic database, header 'name' or 'name [unit]'")
     parser.add_argument("--inputs", required=True, help="explanatory variables, e.g. alpha_deg,beta_deg,mach "
                         "(columns ending in _deg are converted to radians and named without the suffix)")
@@ -78,7 +83,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cv-rule", choices=("1se", "min"), default="1se",
                         help="with --selection cv: the smallest size within one standard error of the minimum "
                         "CV error (default) or the minimum")
-    parser.add_argument("--folds", type=int, default=5, help="folds of --selection cv and --holdout-folds' default (5)")
+    parser.add_argument("--folds", type=int, default=5, help="folds of --selection cv (default 5)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the shuffled folds and held-out split (default 0)")
     check = parser.add_mutually_exclusive_group()
     check.add_argument("--holdout", type=float, default=None, metavar="FRACTION",
