@@ -33,6 +33,7 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 
 import argparse  # noqa: E402
+import gc  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
@@ -221,16 +222,23 @@ class Method:
         return [self.candidates.names[j] for j in piv], predict
 
     def time_fit(self, data, response):
-        """The fit's cost alone (peers: on the prebuilt candidate matrix)."""
+        """The fit's cost alone (peers: on the prebuilt candidate matrix), garbage collection off as in timeit."""  # noqa: E501
         if self.name in GANAM_OPTIONS or self.name == "numpy Householder (defaults)":
+            def work():
+                self.fit(data, response)
+        else:
+            x = np.vstack([data[name] for name in self.inputs])
+            z, y = self.candidates.matrix(x), np.asarray(data[response], dtype=float)
+
+            def work():
+                PEERS[self.name](z, y)
+        gc.disable()
+        try:
             start = time.perf_counter()
-            self.fit(data, response)
+            work()
             return time.perf_counter() - start
-        x = np.vstack([data[name] for name in self.inputs])
-        z, y = self.candidates.matrix(x), np.asarray(data[response], dtype=float)
-        start = time.perf_counter()
-        PEERS[self.name](z, y)
-        return time.perf_counter() - start
+        finally:
+            gc.enable()
 
 
 def _timings(methods, data, response, repeats, z_full):
@@ -243,6 +251,7 @@ def _timings(methods, data, response, repeats, z_full):
         start = time.perf_counter()
         np.linalg.lstsq(z_full, y, rcond=None)
         best_lstsq = min(best_lstsq, time.perf_counter() - start)
+        gc.collect()  # once per round, outside the timed calls
         shift = repeat % len(methods)  # rotate the order: no method always runs after the same one
         for method in methods[shift:] + methods[:shift]:
             if spent[method.name] > 1.5:  # slow methods: their best of the runs so far
