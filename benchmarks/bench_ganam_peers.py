@@ -247,13 +247,16 @@ def _timings(methods, data, response, repeats, z_full):
     best = {method.name: math.inf for method in methods}
     spent = {method.name: 0.0 for method in methods}
     best_lstsq = math.inf
-    for repeat in range(repeats):
+    order_rng = np.random.default_rng(0)
+    for _ in range(repeats):
         start = time.perf_counter()
         np.linalg.lstsq(z_full, y, rcond=None)
         best_lstsq = min(best_lstsq, time.perf_counter() - start)
         gc.collect()  # once per round, outside the timed calls
-        shift = repeat % len(methods)  # rotate the order: no method always runs after the same one
-        for method in methods[shift:] + methods[:shift]:
+        # A new random order each round: no method always runs after the same one (a method that
+        # follows a heavy peer pays for refilling the caches).
+        for index in order_rng.permutation(len(methods)):
+            method = methods[index]
             if spent[method.name] > 1.5:  # slow methods: their best of the runs so far
                 continue
             elapsed = method.time_fit(data, response)

@@ -203,6 +203,13 @@ def _input_names(inputs, response) -> list[str]:
 def _fit_arrays(data, response: str, inputs: list[str]) -> np.ndarray:
     """Response and inputs stacked (row 0: y, rows 1..l: x), checked: present, numeric, 1-D, same length, finite."""
     columns = _columns(data)
+    if isinstance(columns, dict) and response in columns and all(name in columns for name in inputs):
+        try:  # the common case in one call: numeric 1-D columns of one length
+            stacked = np.array([columns[response]] + [columns[name] for name in inputs], dtype=float)
+        except (TypeError, ValueError):
+            stacked = None
+        if stacked is not None and stacked.ndim == 2 and np.isfinite(stacked).all():
+            return stacked
     y = _numeric_column(columns, response, "response")
     variables = [_numeric_column(columns, name, "input") for name in inputs]
     for name, values in zip(inputs, variables):
