@@ -32,12 +32,10 @@ from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from scipy.linalg import lapack
-
 from .candidates import CandidatePlan, Exponents, candidate_plan, closest_name, is_down_closed, monomial_rows, parse_term, term_name
 from .errors import GanamInputError
 from .model import GanamModel
-from .orthogonal import greedy_ranking, oneshot_ranking
+from .orthogonal import greedy_ranking, oneshot_ranking, scipy_lapack
 from .validation import check_seed, nested_least_squares_cv
 
 SIGMA_CHOICES = ("variance", "mean-square", "residual")
@@ -241,7 +239,7 @@ def _candidate_set(inputs, max_order, max_degree, include, exclude, candidates) 
 def _least_squares(basis: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Least squares min ||basis' c - y|| by Householder QR (LAPACK dgels); basis is (n, m) C-ordered."""
     n = basis.shape[0]
-    solution, info = lapack.dgels(basis.T, y)[1:]
+    solution, info = scipy_lapack().dgels(basis.T, y)[1:]
     if info != 0:  # pragma: no cover - dgels reports an exactly singular triangle
         return np.linalg.lstsq(basis.T, y, rcond=None)[0]
     return solution[:n]

@@ -30,7 +30,18 @@ import functools
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import lapack, solve_triangular
+
+def scipy_lapack():
+    """scipy.linalg.lapack, imported on first use.
+
+    Imported lazily so that importing the fitter (e.g. ``flexvehicle fit`` before it has checked
+    that a database fits in memory) does not load scipy's BLAS: under a tight address-space
+    limit its initialization does not return.
+    """
+    from scipy.linalg import lapack
+
+    return lapack
+
 
 #: Relative norm below which an orthogonalized candidate counts as dependent on earlier ones.
 DEPENDENCE_TOLERANCE = 1e-10
@@ -209,12 +220,13 @@ def triangular_factor(rows: np.ndarray, y: np.ndarray, block_points: int = QR_BL
     width = n + 1
 
     below = _below_diagonal(width)
+    dgeqrf = scipy_lapack().dgeqrf
 
     def factor(start: int, stop: int) -> np.ndarray:
         block = np.empty((stop - start, width), order="F")
         block[:, :n] = rows[:, start:stop].T
         block[:, n] = y[start:stop]
-        packed = lapack.dgeqrf(block, overwrite_a=1)[0]
+        packed = dgeqrf(block, overwrite_a=1)[0]
         if packed.shape[0] < width:  # fewer points than columns: zero rows below
             packed = np.vstack([packed, np.zeros((width - packed.shape[0], width))])
         top = packed[:width]
@@ -224,7 +236,7 @@ def triangular_factor(rows: np.ndarray, y: np.ndarray, block_points: int = QR_BL
     if m <= 2 * block_points:
         return factor(0, m)
     parts = [factor(start, min(start + block_points, m)) for start in range(0, m, block_points)]
-    top = lapack.dgeqrf(np.asfortranarray(np.vstack(parts)), overwrite_a=1)[0][:width]
+    top = dgeqrf(np.asfortranarray(np.vstack(parts)), overwrite_a=1)[0][:width]
     top[below] = 0.0
     return top
 
@@ -286,7 +298,7 @@ def oneshot_ranking(
     ranked = np.argsort(-derr_kept, kind="stable")
     transform = dots = norms_squared = None
     if track:
-        inverse = solve_triangular(r[:size, :size], np.eye(size))
+        inverse = scipy_lapack().dtrtri(np.ascontiguousarray(r[:size, :size]), lower=0)[0]
         transform = np.zeros((size, n))
         transform[:, keep] = (inverse * diagonal).T
         transform = transform[ranked]

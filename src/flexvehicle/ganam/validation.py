@@ -15,10 +15,9 @@ import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
-from scipy.linalg import lapack
 
 from .errors import GanamInputError
-from .orthogonal import DEPENDENCE_TOLERANCE, triangular_factor
+from .orthogonal import DEPENDENCE_TOLERANCE, scipy_lapack, triangular_factor
 
 
 def _positive_int(value, name: str, low: int) -> int:
@@ -108,6 +107,7 @@ def nested_least_squares_cv(
         basis, y = basis[:, permutation], y[permutation]
         test_sets = [slice(start, stop) for start, stop in zip(bounds[:-1], bounds[1:])]
     width = n_terms + 1
+    lapack = scipy_lapack()
     parts = []
     for test in test_sets:
         rows = basis[:, test]
