@@ -166,6 +166,10 @@ def test_fit_command_restricts_and_reports(tmp_path):
     assert report["Cm"]["symmetry"] == {"checked": "cruciform", "breaking_terms": []}
     saved = json.loads((tmp_path / "sym" / "Cm_model.json").read_text())
     assert saved["settings"]["symmetry"] == "cruciform" and saved["settings"]["n_candidates"] == 5
+    held_out = run(*common, "--symmetry", "cruciform", "--holdout", "0.2", "--out", tmp_path / "held")
+    assert held_out.returncode == 0, held_out.stderr
+    assert "full candidate model (5 terms)" in held_out.stdout           # Cm's conforming candidates
+    assert "full candidate model (2 terms)" in held_out.stdout           # Cl's
     bad = run(*common, "--symmetry", "cruciform", "--include", "beta", "--out", tmp_path / "bad")
     assert bad.returncode == 2 and not (tmp_path / "bad").exists()
     assert "breaks the cruciform symmetry of Cm" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1

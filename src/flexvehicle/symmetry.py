@@ -199,14 +199,47 @@ def symmetric_candidates(response: str, inputs: Sequence[str], candidates: Itera
     return kept
 
 
+def symmetric_options(response: str, inputs: Sequence[str], symmetry: str = "cruciform", **options) -> dict:
+    """Fit ``options`` whose ``exclude`` also drops every candidate that ``symmetry`` forbids.
+
+    The candidate set that :func:`flexvehicle.ganam.fit` would make from ``max_order``,
+    ``max_degree``, ``include`` and ``exclude`` is restricted with :func:`symmetric_candidates`
+    (an included term that breaks the symmetry is an error).
+    """
+    from .ganam.candidates import candidate_exponents
+
+    if _check_symmetry(symmetry) == "none":
+        return dict(options)
+    include, exclude = list(options.get("include") or ()), list(options.get("exclude") or ())
+    candidates = candidate_exponents(list(inputs), options.get("max_order", 3), options.get("max_degree"), include,
+                                     exclude)
+    kept = set(symmetric_candidates(response, inputs, candidates, symmetry, include))
+    removed = [term_name(e, inputs) for e in candidates if e not in kept]
+    return {**options, "exclude": exclude + removed}
+
+
+def with_symmetry(function, symmetry: str = "cruciform"):
+    """``function(data, response, inputs, *args, **fit_options)`` on the conforming candidates only.
+
+    For functions that take :func:`flexvehicle.ganam.fit`'s options, such as
+    :func:`flexvehicle.ganam.holdout_report`.
+    """
+    def restricted(data, response, inputs, *args, **options):
+        if isinstance(inputs, str):
+            inputs = [name.strip() for name in inputs.split(",")]
+        inputs = [str(name) for name in inputs]
+        return function(data, response, inputs, *args, **symmetric_options(response, inputs, symmetry, **options))
+
+    return restricted
+
+
 def symmetric_fit(data, response: str, inputs: Sequence[str], symmetry: str = "cruciform", **options):
     """:func:`flexvehicle.ganam.fit` with the candidates restricted to what ``symmetry`` allows.
 
-    The candidate set that ``fit`` would make from ``max_order``, ``max_degree``, ``include``
-    and ``exclude`` loses the terms that break the symmetry (:func:`symmetric_candidates`; an
-    included term that breaks it is an error), then ``fit`` runs on the rest with its other
-    ``options`` unchanged. The model's settings record ``symmetry`` and the terms it removed
-    (``symmetry_excluded``); ``n_candidates`` is the restricted count.
+    The candidates that break the symmetry are excluded (:func:`symmetric_options`), then
+    ``fit`` runs with its other ``options`` unchanged. The model's settings record
+    ``symmetry`` and the terms it removed (``symmetry_excluded``); ``n_candidates`` is the
+    restricted count.
 
     Parameters
     ----------
@@ -215,20 +248,16 @@ def symmetric_fit(data, response: str, inputs: Sequence[str], symmetry: str = "c
     symmetry : {"none", "cruciform"}
     """
     from .ganam import fit
-    from .ganam.candidates import candidate_exponents
 
     if isinstance(inputs, str):
         inputs = [name.strip() for name in inputs.split(",")]
     inputs = [str(name) for name in inputs]
     if _check_symmetry(symmetry) == "none":
         return fit(data, response, inputs, **options)
-    include, exclude = list(options.get("include") or ()), list(options.get("exclude") or ())
-    candidates = candidate_exponents(inputs, options.get("max_order", 3), options.get("max_degree"), include,
-                                     exclude)
-    kept = set(symmetric_candidates(response, inputs, candidates, symmetry, include))
-    removed = [term_name(e, inputs) for e in candidates if e not in kept]
-    model = fit(data, response, inputs, **{**options, "exclude": exclude + removed})
-    model.settings.update(exclude=exclude, symmetry=symmetry, symmetry_excluded=removed)
+    exclude = list(options.get("exclude") or ())
+    restricted = symmetric_options(response, inputs, symmetry, **options)
+    model = fit(data, response, inputs, **restricted)
+    model.settings.update(exclude=exclude, symmetry=symmetry, symmetry_excluded=restricted["exclude"][len(exclude):])
     return model
 
 

@@ -193,8 +193,9 @@ def run(args: argparse.Namespace) -> int:
     if args.symmetry != "none":  # the candidates each coefficient may have (flexvehicle.symmetry)
         import functools
 
-        from ..symmetry import symmetric_fit
+        from ..symmetry import symmetric_fit, with_symmetry
         fit = functools.partial(symmetric_fit, symmetry=args.symmetry)
+        holdout_report = with_symmetry(holdout_report, args.symmetry)
 
     table = CsvTable(args.data)
     try:
