@@ -131,6 +131,11 @@ def release_pythonfmu(paths) -> None:
             finalize()
 
 
+def grid_time(n: int, step_s: float) -> float:
+    """Communication point t_n = n h as flexcosim's master computes it: a product, never accumulated."""
+    return n * step_s
+
+
 def exchange(fmus: dict, connections) -> None:
     """Gauss-Seidel exchange at a communication point, in the order of ``connections``."""
     for source, output, target, input_name in connections:
@@ -179,7 +184,7 @@ def run(build: Path, elastic: bool = True, stop_s: float = 10.0, step_s: float =
         reason = f"reached the end time {stop_s:g} s"
         n_steps = int(round(stop_s / step_s))
         for n in range(1, n_steps + 1):
-            t_start, t = (n - 1) * step_s, n * step_s
+            t_start, t = grid_time(n - 1, step_s), grid_time(n, step_s)
             for fmu in fmus.values():           # any order: the inputs are set already
                 fmu.fmu.doStep(currentCommunicationPoint=t_start, communicationStepSize=t - t_start)
             exchange(fmus, connections)
