@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from flexvehicle.aero import AeroModel, vehicle_a_model
+from flexvehicle.output import MARKER
 from flexvehicle.cli import main
 from flexvehicle.ganam import GanamModel
 
@@ -59,7 +60,8 @@ def test_cli_summary_text(tmp_path, capsys):
     assert code == 0
     text = capsys.readouterr().out
     assert "m = 60 points" in text and "Cm = " in text and "PSE = " in text and "| N | Term |" in text
-    assert sorted(p.name for p in out.iterdir()) == ["Cm_model.json", "Cm_pse.png", "Cm_table.csv", "Cm_table.md"]
+    assert sorted(p.name for p in out.iterdir() if p.name != MARKER) == [
+        "Cm_model.json", "Cm_pse.png", "Cm_table.csv", "Cm_table.md"]
     assert not (out / "aero_model.json").exists()
 
 
@@ -127,10 +129,11 @@ def test_cli_failure_in_a_later_response_leaves_existing_output_untouched(tmp_pa
     data = small_csv(tmp_path, rows=40, edit=lambda lines: [lines[0] + ",flat"] + [l + ",1.0" for l in lines[1:]])
     out = tmp_path / "out"
     out.mkdir()
+    (out / MARKER).write_text("{}")  # an earlier run's folder
     (out / "keep.txt").write_text("earlier results")
     code = main(["fit", str(data), "--inputs", "alpha_deg,beta_deg,mach", "--responses", "CY,flat", "--out", str(out)])
     assert code == 2 and "response 'flat' is constant" in capsys.readouterr().err
-    assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
+    assert sorted(p.name for p in out.iterdir()) == [MARKER, "keep.txt"]
 
 
 def test_cli_missing_file(tmp_path, capsys):

@@ -38,7 +38,7 @@ def test_simulate_elastic_only_with_low_alpha_limit(tmp_path, capsys):
 @pytest.mark.parametrize("arguments, message", [
     (["--config", "does-not-exist.json"], "does not exist"),
     (["--step", "-1"], "must be > 0"),
-    (["--alpha-limit", "0"], "alpha_limit_deg"),
+    (["--alpha-limit", "0"], "--alpha-limit 0: must be > 0"),
 ])
 def test_simulate_errors_exit_2_and_write_nothing(tmp_path, capsys, arguments, message):
     out = tmp_path / "never"

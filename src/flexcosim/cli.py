@@ -71,7 +71,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="output folder (default results/cosim)")
     run.add_argument("--json", action="store_true", help="print the summary as JSON (only JSON on stdout)")
     run.set_defaults(handler=run_command)
-    return parser
+    from flexvehicle.cli import accept_negative_numbers
+
+    return accept_negative_numbers(parser)
 
 
 def parse_parameters(items) -> dict[str, str]:
@@ -132,7 +134,7 @@ def run_command(args) -> int:
             system.parameters(name, overrides)
         flight = flight_component(system) is not None
         results = {}
-        with atomic_output_dir(args.out) as staging:
+        with atomic_output_dir(args.out, replace_all=True) as staging:
             for name in runs:
                 label = name or system.name
                 stop = args.stop if args.stop is not None else system.stop_time_s

@@ -1,45 +1,180 @@
-"""Writing results so that a failed run leaves nothing half-written.
+"""Writing results so that a failed run leaves nothing half-written and a folder holds one run.
 
 :func:`atomic_output_dir` gives a temporary folder next to the destination; the files written
-into it are moved into the destination only when the ``with`` block finishes without an
-exception. A run that fails leaves the destination as it was.
+into it reach the destination only when the ``with`` block finishes without an exception. A
+run that fails (or is interrupted) leaves the destination as it was and no staging folder.
+
+With ``replace_all=True`` (what every command line uses) the destination becomes exactly the
+staging folder: the old folder is moved aside and the new one renamed into its place, so the
+folder always holds the complete results of one run (never an old ``rigid.csv`` beside a new
+elastic summary), and two runs writing the same folder at once leave the results of one of
+them, whole. Such folders carry a marker file, :data:`MARKER`; a non-empty folder without it
+(files the user put there, ``--out .``) is refused rather than replaced. The swap is done
+under a lock (``fcntl.flock`` on ``.<name>.lock`` beside the folder, removed afterwards), so
+concurrent runs commit one after the other.
+
+:func:`check_output_dir` makes the same checks up front, so that a command can refuse a bad
+``--out`` (an existing file, a folder that cannot be created, a foreign folder) before it
+starts the work.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import tempfile
+import time
+import uuid
 from pathlib import Path
+
+from .errors import InputError
+
+#: The file that marks a folder as written by a flexvehicle or flexcosim run.
+MARKER = ".flexvehicle-output"
+
+
+def _first_existing_ancestor(path: Path) -> Path:
+    for candidate in (path, *path.parents):
+        if os.path.lexists(candidate):
+            return candidate
+    return Path(".")
+
+
+def check_output_dir(destination: str | os.PathLike, option: str = "--out",
+                     replace_all: bool = True) -> Path:
+    """Check that ``destination`` can become an output folder; return it as a Path.
+
+    Raises
+    ------
+    InputError
+        When it names an existing file, a folder that cannot be created (a file on the way, no
+        write permission) or, with ``replace_all``, a non-empty folder that no run wrote
+        (it holds no :data:`MARKER`).
+    """
+    text = os.fspath(destination)
+    if not text.strip():
+        raise InputError(f"{option} is empty: give an output folder")
+    destination = Path(text)
+    if os.path.lexists(destination) and not destination.is_dir():
+        kind = "a broken link" if destination.is_symlink() else "a file, not a folder"
+        raise InputError(f"{option} {text}: exists and is {kind}")
+    if destination.is_dir():
+        if replace_all and not (destination / MARKER).is_file() and any(destination.iterdir()):
+            raise InputError(f"{option} {text}: the folder holds files that no flexvehicle run "
+                             "wrote; give a new or empty folder")
+        parent = destination.resolve().parent
+    else:
+        parent = destination.parent
+    ancestor = _first_existing_ancestor(parent)
+    if not ancestor.is_dir():
+        raise InputError(f"{option} {text}: cannot create the folder: {ancestor} is not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise InputError(f"{option} {text}: cannot create the folder: no write permission in {ancestor}")
+    return destination
 
 
 @contextlib.contextmanager
-def atomic_output_dir(destination: str | os.PathLike):
+def _folder_lock(parent: Path, name: str):
+    """Hold an exclusive lock on ``parent/.<name>.lock`` (created, then removed)."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock, the swap is still whole-folder
+        yield
+        return
+    path = parent / f".{name}.lock"
+    while True:
+        handle = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX)
+            try:  # the holder before us may have removed the file: lock the current one
+                same = os.stat(path).st_ino == os.fstat(handle).st_ino
+            except FileNotFoundError:
+                same = False
+        except BaseException:
+            os.close(handle)
+            raise
+        if same:
+            break
+        os.close(handle)
+    try:
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+        os.close(handle)
+
+
+@contextlib.contextmanager
+def atomic_output_dir(destination: str | os.PathLike, replace_all: bool = False):
     """Yield a staging folder whose files land in ``destination`` only on success.
 
     Parameters
     ----------
     destination : path
-        The output folder; created if missing. Files already there with the same names are
-        replaced, other files are left alone.
+        The output folder; created if missing.
+    replace_all : bool
+        False: files already there with the same names are replaced, other files are left
+        alone (the FMU build folder). True: the destination is replaced as a whole by the new
+        results (see the module docstring); a non-empty folder that no run wrote is refused.
 
     Yields
     ------
     pathlib.Path
         The staging folder to write into.
+
+    Raises
+    ------
+    InputError
+        A destination that cannot be an output folder (:func:`check_output_dir`).
     """
-    destination = Path(destination)
+    destination = check_output_dir(destination, replace_all=replace_all)
+    if destination.is_symlink():  # replace the folder the link points to, keep the link
+        destination = destination.resolve()
     parent = destination.parent if str(destination.parent) else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise InputError(f"--out {destination}: cannot create the folder: {error.strerror}") from None
     staging = Path(tempfile.mkdtemp(prefix=f".{destination.name}.partial-", dir=parent))
+    if replace_all:  # the staging folder becomes the output folder: give it a folder's usual mode
+        mask = os.umask(0o022)
+        os.umask(mask)
+        os.chmod(staging, 0o777 & ~mask)
     try:
         yield staging
-        destination.mkdir(parents=True, exist_ok=True)
-        for item in sorted(staging.iterdir()):
-            target = destination / item.name
-            if target.is_dir() and not target.is_symlink():
-                shutil.rmtree(target)
-            os.replace(item, target)
+        if replace_all:
+            (staging / MARKER).write_text(json.dumps({
+                "written_by": "flexvehicle", "pid": os.getpid(),
+                "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}) + "\n",
+                encoding="utf-8")
+        with _folder_lock(parent, destination.name):
+            if replace_all:
+                _swap_in(staging, destination)
+            else:
+                destination.mkdir(parents=True, exist_ok=True)
+                for item in sorted(staging.iterdir()):
+                    target = destination / item.name
+                    if target.is_dir() and not target.is_symlink():
+                        shutil.rmtree(target)
+                    os.replace(item, target)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+
+
+def _swap_in(staging: Path, destination: Path) -> None:
+    """Replace ``destination`` (if any) by ``staging``; called under the folder lock."""
+    check_output_dir(destination)  # it may have changed while the run worked
+    old = None
+    if destination.is_dir():
+        old = destination.with_name(f".{destination.name}.old-{uuid.uuid4().hex[:12]}")
+        os.rename(destination, old)
+    try:
+        os.rename(staging, destination)
+    except BaseException:
+        if old is not None and not os.path.lexists(destination):
+            os.rename(old, destination)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)

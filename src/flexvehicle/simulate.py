@@ -33,6 +33,7 @@ from .dynamics import FlexibleVehicleModel, FlightInputs, InitialConditions, Mod
 from .errors import InputError
 from .integrate import renormalize_quaternion, rk4_step
 from .thrust import ThrustCurve
+from .timegrid import grid_times, whole_steps
 
 
 @dataclass(frozen=True)
@@ -112,48 +113,92 @@ _INITIAL_KEYS_DEG = {"flight_path_angle_deg", "heading_deg", "alpha_deg", "beta_
                      "p_deg_s", "q_deg_s", "r_deg_s"}
 
 
+_SCENARIO_NUMBERS = ("duration_s", "thrust_scale", "ignition_time_s", "temperature_offset_k", "alpha_limit_deg")
+_SCENARIO_FILES = ("vehicle_file", "aero_model_file", "thrust_curve_file")
+
+
+def _json_type(value) -> str:
+    return {bool: "a Boolean", str: "a string", list: "a list", dict: "an object", type(None): "null"}.get(
+        type(value), "a number")
+
+
+def _scenario_number(path, key: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"scenario file {path}: {key} = {json.dumps(value)} must be a number, "
+                         f"not {_json_type(value)}")
+    return float(value)
+
+
 def load_scenario(path: str | os.PathLike) -> Scenario:
     """Read a scenario from JSON.
 
-    The file holds the :class:`Scenario` fields; ``initial`` holds ``altitude_m``, ``mach``,
-    ``north_m``, ``east_m`` and the angles either in radians (``alpha_rad``, ...) or in degrees
-    (``alpha_deg``, ``p_deg_s``, ...). Relative file paths are relative to the scenario file.
-    Unknown keys are errors.
+    The file holds the :class:`Scenario` fields (every one optional; the defaults are scenario
+    A's); ``initial`` holds ``altitude_m``, ``mach``, ``north_m``, ``east_m`` and the angles
+    either in radians (``alpha_rad``, ...) or in degrees (``alpha_deg``, ``p_deg_s``, ...).
+    Relative file paths are relative to the scenario file. Unknown keys, values of the wrong
+    JSON type (a string for a number, ``"wind_ned_m_s": 3``) and out-of-range values are
+    :class:`InputError` naming the file, the key and the value. ``examples/scenario_a.json``
+    is scenario A written out.
     """
     path = Path(path)
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"scenario file {path} does not exist") from None
+    except IsADirectoryError:
+        raise InputError(f"scenario file {path} is a folder") from None
+    except UnicodeDecodeError:
+        raise InputError(f"scenario file {path} is not UTF-8 text") from None
     except json.JSONDecodeError as error:
         raise InputError(f"scenario file {path}: line {error.lineno}: {error.msg}") from None
+    except OSError as error:
+        raise InputError(f"scenario file {path}: {error.strerror}") from None
     if not isinstance(data, dict):
         raise InputError(f"scenario file {path}: the top level must be an object")
     known = {f.name for f in fields(Scenario)}
     unknown = sorted(set(data) - known)
     if unknown:
-        raise InputError(f"scenario file {path}: unknown key {unknown[0]!r}")
-    initial_data = dict(data.pop("initial", {}))
+        raise InputError(f"scenario file {path}: unknown key {unknown[0]!r} "
+                         f"(known: {', '.join(sorted(known))})")
+    initial_data = data.pop("initial", {})
+    if not isinstance(initial_data, dict):
+        raise InputError(f"scenario file {path}: initial = {json.dumps(initial_data)} must be an object, "
+                         f"not {_json_type(initial_data)}")
     initial_kwargs = {}
     initial_fields = {f.name for f in fields(InitialConditions)}
     for key, value in initial_data.items():
         if key in _INITIAL_KEYS_DEG:
             target = key.replace("_deg_s", "_rad_s").replace("_deg", "_rad")
-            initial_kwargs[target] = float(value) * RAD_PER_DEG
+            number = _scenario_number(path, f"initial.{key}", value) * RAD_PER_DEG
         elif key in initial_fields:
-            initial_kwargs[key] = float(value)
+            target, number = key, _scenario_number(path, f"initial.{key}", value)
         else:
             raise InputError(f"scenario file {path}: unknown initial-condition key {key!r}")
-    for key in ("vehicle_file", "aero_model_file", "thrust_curve_file"):
-        if data.get(key):
-            data[key] = str((path.parent / data[key]).resolve())
+        if target in initial_kwargs:
+            raise InputError(f"scenario file {path}: initial.{key} gives {target} a second time")
+        initial_kwargs[target] = number
+    if "name" in data and not isinstance(data["name"], str):
+        raise InputError(f"scenario file {path}: name = {json.dumps(data['name'])} must be a string")
+    for key in _SCENARIO_NUMBERS:
+        if key in data:
+            data[key] = _scenario_number(path, key, data[key])
+    for key in _SCENARIO_FILES:
+        if key in data:
+            if data[key] is not None and not isinstance(data[key], str):
+                raise InputError(f"scenario file {path}: {key} = {json.dumps(data[key])} must be a "
+                                 "file name (a string) or null")
+            data[key] = str((path.parent / data[key]).resolve()) if data[key] else None
     if "wind_ned_m_s" in data:
-        data["wind_ned_m_s"] = tuple(float(v) for v in data["wind_ned_m_s"])
+        wind = data["wind_ned_m_s"]
+        if not isinstance(wind, list) or len(wind) != 3:
+            raise InputError(f"scenario file {path}: wind_ned_m_s = {json.dumps(wind)} must be a list of "
+                             "3 numbers [north, east, down] in m/s")
+        data["wind_ned_m_s"] = tuple(_scenario_number(path, "wind_ned_m_s", v) for v in wind)
     try:
-        scenario = Scenario(initial=InitialConditions(**initial_kwargs), **data)
-    except TypeError as error:
+        scenario = Scenario(initial=InitialConditions(**initial_kwargs), **data).validated()
+    except InputError as error:
         raise InputError(f"scenario file {path}: {error}") from None
-    return scenario.validated()
+    return scenario
 
 
 class Environment:
@@ -327,6 +372,48 @@ class SimulationRun:
         write_csv(path, self.table, self.units)
 
 
+def time_grid(step_s: float, stop_s: float, output_interval_s: float, input_hold_s: float | None = None,
+              names: dict | None = None) -> tuple[float, int, int, int]:
+    """The fixed-step grid of a run; ``InputError`` unless every time is a whole number of steps.
+
+    Parameters
+    ----------
+    step_s, stop_s, output_interval_s, input_hold_s : float
+        As in :func:`simulate` [s].
+    names : dict, optional
+        How messages name the four values (default: the parameter names); the command line
+        passes its options, e.g. ``{"step_s": "--step", ...}``.
+
+    Returns
+    -------
+    interval_s : float
+        The interval between environment updates: the step, or the input hold.
+    substeps : int
+        RK4 steps per interval.
+    n_intervals : int
+        Intervals to the stop time.
+    record_every : int
+        Intervals per recorded row.
+    """
+    names = {key: key for key in ("step_s", "stop_s", "output_interval_s", "input_hold_s")} | dict(names or {})
+    if not (math.isfinite(step_s) and step_s > 0.0):
+        raise InputError(f"{names['step_s']} {step_s:g}: must be > 0")
+    if not (math.isfinite(stop_s) and stop_s > 0.0):
+        raise InputError(f"{names['stop_s']} {stop_s:g}: must be > 0")
+    if not (math.isfinite(output_interval_s) and output_interval_s > 0.0):
+        raise InputError(f"{names['output_interval_s']} {output_interval_s:g}: must be > 0")
+    if input_hold_s is None:
+        interval_s, interval_name, substeps = float(step_s), names["step_s"], 1
+    else:
+        interval_s, interval_name = float(input_hold_s), names["input_hold_s"]
+        if not (math.isfinite(interval_s) and interval_s > 0.0):
+            raise InputError(f"{interval_name} {interval_s:g}: must be > 0")
+        substeps = whole_steps(interval_s, step_s, interval_name, names["step_s"])
+    n_intervals = whole_steps(stop_s, interval_s, names["stop_s"], interval_name)
+    record_every = whole_steps(output_interval_s, interval_s, names["output_interval_s"], interval_name)
+    return interval_s, substeps, n_intervals, record_every
+
+
 def simulate(
     scenario: Scenario | None = None,
     options: ModelOptions | None = None,
@@ -350,13 +437,16 @@ def simulate(
     step_s : float
         RK4 step [s] (the internal step in input-hold mode).
     output_interval_s : float
-        Recording interval [s]; rounded to a whole number of steps (communication steps in
-        input-hold mode).
+        Recording interval [s]; a whole number of steps (communication steps in input-hold
+        mode).
     input_hold_s : float, optional
         Hold the environment inputs over intervals of this length [s] (co-simulation
-        communication step); it is split into ``round(input_hold_s / step_s)`` equal RK4 steps.
+        communication step); a whole number of steps, each interval is split into
+        ``input_hold_s / step_s`` equal RK4 steps.
     stop_s : float, optional
-        End time [s]; the scenario's duration by default.
+        End time [s], a whole number of steps (of input holds); the scenario's duration by
+        default. Times not on the grid raise :class:`InputError` (:func:`time_grid`); the
+        recorded times are the grid's decimal values (:mod:`flexvehicle.timegrid`).
     label : str, optional
         Name of the run; ``"elastic"`` or ``"rigid"`` by default.
     model : FlexibleVehicleModel, optional
@@ -373,23 +463,14 @@ def simulate(
     model = model or scenario_model(scenario, options)
     label = label or ("elastic" if model.options.elastic else "rigid")
     stop_s = scenario.duration_s if stop_s is None else float(stop_s)
-    for name, value in (("step_s", step_s), ("output_interval_s", output_interval_s), ("stop_s", stop_s)):
-        if not (math.isfinite(value) and value > 0.0):
-            raise InputError(f"{name} = {value} must be > 0")
+    interval_s, substeps, n_intervals, record_every = time_grid(step_s, stop_s, output_interval_s,
+                                                                input_hold_s)
     environment = scenario_environment(scenario, model.vehicle)
     start_air = atmosphere.us1976_scalar(scenario.initial.altitude_m, scenario.temperature_offset_k)
     state = model.initial_state(scenario.initial, start_air.speed_of_sound, scenario.wind_ned_m_s)
     limit_rad = scenario.alpha_limit_deg * RAD_PER_DEG
 
-    if input_hold_s is None:
-        interval_s, substeps = step_s, 1
-    else:
-        if not (math.isfinite(input_hold_s) and input_hold_s > 0.0):
-            raise InputError(f"input_hold_s = {input_hold_s} must be > 0")
-        interval_s = float(input_hold_s)
-        substeps = max(1, int(round(interval_s / step_s)))
-    n_intervals = int(round(stop_s / interval_s))
-    record_every = max(1, int(round(output_interval_s / interval_s)))
+    time_at = grid_times(interval_s)
 
     rhs = model.rhs
     inputs_at = environment.inputs
@@ -415,7 +496,7 @@ def simulate(
     diverged, reason = False, f"reached the end time {stop_s:g} s"
     wind_only = FlightInputs(0.0, False, 1.0, 1.0, *scenario.wind_ned_m_s)
     for n in range(1, n_intervals + 1):
-        t_start, t_next = (n - 1) * interval_s, n * interval_s
+        t_start, t_next = time_at(n - 1), time_at(n)
         try:
             if input_hold_s is None:
                 state = renormalize_quaternion(rk4_step(staged_rhs, t_start, state, t_next - t_start))
@@ -452,7 +533,7 @@ def simulate(
     table = np.array([tuple(row[name] for name in names) for row in rows], dtype=[(name, "f8") for name in names])
     units = {name: _EXTRA_COLUMNS.get(name) or output_unit(name) for name in names}
     settings = {
-        "step_s": step_s, "output_interval_s": record_every * interval_s,
+        "step_s": step_s, "output_interval_s": time_at(record_every),
         "input_hold_s": input_hold_s, "stop_s": stop_s,
         "options": asdict(model.options), "scenario": scenario.name,
     }

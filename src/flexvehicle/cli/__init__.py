@@ -15,9 +15,25 @@ import argparse
 import os
 import importlib
 import pkgutil
+import re
 import sys
 
 from ..errors import InputError
+
+#: What argparse takes for a negative number rather than an option: ``-1``, ``-.5``, ``-1e-3``,
+#: ``-inf`` (its own pattern misses the exponent form, so ``--step -1e-3`` was "expected one
+#: argument" instead of a range error).
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
+def accept_negative_numbers(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Let ``parser`` and its subparsers read ``-1e-3`` as a value (then range-checked)."""
+    parser._negative_number_matcher = _NEGATIVE_NUMBER  # noqa: SLF001 -- argparse has no public hook
+    for action in parser._actions:  # noqa: SLF001
+        if isinstance(action, argparse._SubParsersAction):  # noqa: SLF001
+            for sub in action.choices.values():
+                accept_negative_numbers(sub)
+    return parser
 
 
 def _command_modules():
@@ -41,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     for module in _command_modules():
         sub = subparsers.add_parser(module.COMMAND, help=module.HELP, description=module.HELP)
         module.register(sub)
-    return parser
+    return accept_negative_numbers(parser)
 
 
 def run_handler(prog: str, parser: argparse.ArgumentParser, argv: list[str] | None,
@@ -51,20 +67,32 @@ def run_handler(prog: str, parser: argparse.ArgumentParser, argv: list[str] | No
     The error contract of every command line of the project: an :class:`InputError` prints
     ``<prog> <command>: error: <reason>`` (one line) and gives 2; an exception of a class in
     ``failures`` (``(class, exit code)`` pairs, e.g. an FMU that failed) prints the same line
-    and gives its code; Ctrl-C gives 130; a closed pipe on standard output stops quietly.
+    and gives its code; Ctrl-C prints ``interrupted`` and gives 130, SIGTERM ``terminated``
+    and 143 (after the clean-up: no staging folder is left); a closed pipe on standard output
+    stops quietly. An ``--out`` that cannot be an output folder is refused before the work
+    starts (:func:`flexvehicle.output.check_output_dir`).
     """
+    from ..output import check_output_dir
+    from ..signals import Terminated, terminate_as_exception
+
     args = parser.parse_args(argv)
     if not getattr(args, "handler", None):
         parser.print_help()
         return 2
     try:
-        return int(args.handler(args) or 0)
+        with terminate_as_exception():
+            if getattr(args, "out", None) is not None:
+                check_output_dir(args.out)
+            return int(args.handler(args) or 0)
     except InputError as error:
         print(f"{prog} {args.command}: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{prog} {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print(f"{prog} {args.command}: terminated", file=sys.stderr)
+        return 143
     except BrokenPipeError:  # e.g. `flexvehicle fit ... | head`: stop quietly
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())

@@ -131,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
 
     aero = _aero_model_set(models, model_inputs)
     written = {}
-    with atomic_output_dir(args.out) as stage:
+    with atomic_output_dir(args.out, replace_all=True) as stage:
         for response, model in models.items():
             stem = _file_stem(response)
             files = {

@@ -185,7 +185,7 @@ def run(args) -> int:
         stiffness_scale=args.stiffness_scale,
     )
     result = summary(model)
-    with atomic_output_dir(args.out) as folder:
+    with atomic_output_dir(args.out, replace_all=True) as folder:
         _write_tables(model, folder)
         plot_mode_shapes(model, folder / "mode_shapes.png")
         plot_distributed_properties(vehicle, folder / "properties.png")

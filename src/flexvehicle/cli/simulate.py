@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 
 COMMAND = "simulate"
@@ -42,17 +43,26 @@ def run(args) -> int:
     from ..errors import InputError
     from ..output import atomic_output_dir
     from ..progress import ProgressBar
-    from ..simulate import format_summary, load_scenario, scenario_a, simulate
+    from ..simulate import format_summary, load_scenario, scenario_a, simulate, time_grid
 
+    for flag, value in (("--step", args.step), ("--stop", args.stop), ("--output-interval", args.output_interval),
+                        ("--input-hold", args.input_hold), ("--alpha-limit", args.alpha_limit)):
+        if value is not None and not (math.isfinite(value) and value > 0.0):
+            raise InputError(f"{flag} {value:g}: must be > 0")
+    for flag, value in (("--modes", args.modes), ("--torsion-modes", args.torsion_modes)):
+        if value < 0:
+            raise InputError(f"{flag} {value}: must be >= 0")
     scenario = load_scenario(args.config) if args.config else scenario_a()
     if args.alpha_limit is not None:
         scenario = replace(scenario, alpha_limit_deg=args.alpha_limit)
     scenario = scenario.validated()
-    if args.step <= 0 or (args.stop is not None and args.stop <= 0):
-        raise InputError(f"--step {args.step} and --stop {args.stop} must be > 0")
     stop_s = scenario.duration_s if args.stop is None else args.stop
+    stop_name = "--stop" if args.stop is not None else "the scenario's duration_s"
+    time_grid(args.step, stop_s, args.output_interval, args.input_hold,
+              names={"step_s": "--step", "stop_s": stop_name, "output_interval_s": "--output-interval",
+                     "input_hold_s": "--input-hold"})
     runs = {}
-    with atomic_output_dir(args.out) as staging:
+    with atomic_output_dir(args.out, replace_all=True) as staging:
         for label in args.runs:
             options = ModelOptions(elastic=(label == "elastic"), n_bending_modes=args.modes,
                                    n_torsion_modes=args.torsion_modes)
@@ -71,7 +81,8 @@ def run(args) -> int:
     if args.json:
         print(json.dumps({"runs": summary["runs"]}, indent=2))
     else:
-        print(f"scenario {scenario.name}, RK4 step {args.step:g} s, {stop_s:g} s")
+        print(f"scenario {scenario.name}, RK4 step {args.step:g} s, {stop_s:g} s, recorded every "
+              f"{args.output_interval:g} s")
         print(format_summary(summary["runs"]))
         print(f"results in {args.out}", file=sys.stderr)
     return 0

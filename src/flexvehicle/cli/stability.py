@@ -205,7 +205,7 @@ def run(args) -> int:
     }
     summary["units"]["divergence_boundary"] = "Pa (mach: 1)"
 
-    with atomic_output_dir(args.out) as folder:
+    with atomic_output_dir(args.out, replace_all=True) as folder:
         (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
         (folder / "table9.txt").write_text(result.format() + "\n", encoding="utf-8")
         sm_table = np.zeros(len(q_values), dtype=[(name, "f8") for name in curves])
