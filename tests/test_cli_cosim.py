@@ -142,12 +142,12 @@ ALTITUDE_OUT = '<ssd:Connector name="altitude" kind="output"><ssc:Real unit="m"/
      "connector FlexibleVehicle.height: FlexibleVehicle has no variable 'height'"),
     ("unit mismatch", {"SystemStructure.ssd": [(ALTITUDE_OUT, ALTITUDE_OUT.replace('unit="m"', 'unit="km"'))]},
      (), [], 2, "unit mismatch, the SSD gives km but the FMU variable is in m"),
-    ("FMU refuses a parameter", {}, (), ["--param", "FlexibleVehicle.n_bending_modes=9"], 1,
-     r"FlexibleVehicle: fmi2GetReal\(altitude\) logged an error: invalid parameter: "
-     "n_bending_modes = 9 must be within 0..6"),
+    ("FMU refuses a parameter", {}, (), ["--param", "FlexibleVehicle.n_bending_modes=9"], 2,
+     r"error: FlexibleVehicle: invalid parameter: n_bending_modes = 9 must be within 0..6$"),
     ("bad --param", {}, (), ["--param", "stiffness_scale=0.8"], 2, "must be Component.variable=value"),
     ("bad --param value", {}, (), ["--param", "FlexibleVehicle.elastic=maybe"], 2, "is not a Boolean"),
-    ("stop off the grid", {}, (), ["--stop", "0.0105"], 2, "is not a whole number of communication steps"),
+    ("stop off the grid", {}, (), ["--stop", "0.0105"], 2,
+     r"--stop 0.0105 s is not a whole number of the system's communication step 0.001 s \(10.5 steps\)"),
     ("bad algorithm", {}, (), ["--algorithm", "newton"], 2, "argument --algorithm: invalid choice"),
 ])
 def test_errors_are_one_line_non_zero_and_leave_no_results(ssp, tmp_path, case, edits, remove, arguments,
@@ -170,8 +170,8 @@ def test_an_fmu_failing_in_the_second_run_leaves_no_result_of_the_first(ssp, tmp
         ('<ssv:Integer value="3"/>', '<ssv:Integer value="9"/>')]})
     out = tmp_path / "out"
     completed = flexcosim("run", broken, "--stop", 0.1, "--out", out)
-    assert completed.returncode == 1
+    assert completed.returncode == 2                                     # the FMU refused its parameter
     assert "rigid" in completed.stderr                                   # the rigid run did run
     last = error_lines(completed)[-1]
-    assert last.startswith("flexcosim run: error: FlexibleVehicle: fmi2GetReal(altitude) logged an error: invalid parameter")
+    assert last == "flexcosim run: error: FlexibleVehicle: invalid parameter: n_bending_modes = 9 must be within 0..6"
     assert not out.exists() and not list(tmp_path.glob(".out.partial-*"))

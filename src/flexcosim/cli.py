@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -91,6 +92,37 @@ def parse_parameters(items) -> dict[str, str]:
     return parameters
 
 
+def check_overrides(system, overrides) -> None:
+    """Refuse ``--param`` on an input that a connection sets (the master overwrites it every step)."""
+    from flexvehicle.errors import InputError
+
+    sources = {(c.target_component, c.target_variable): f"{c.source_component}.{c.source_variable}"
+               for c in system.connections}
+    for reference in overrides:
+        component, _, variable = reference.partition(".")
+        if (component, variable) in sources:
+            raise InputError(f"--param {reference}: this input is connected to {sources[component, variable]}, "
+                             "which sets it at every step; a connected input cannot be given a value")
+
+
+def check_time_grid(system, args) -> None:
+    """Refuse a stop time or output interval that is not a whole number of communication steps."""
+    from flexvehicle.timegrid import whole_steps
+
+    from .runner import DEFAULT_STEP_S
+
+    if args.step is not None:
+        step, step_name = args.step, "--step"
+    elif system.step_s:
+        step, step_name = system.step_s, "the system's communication step"
+    else:
+        step, step_name = DEFAULT_STEP_S, "the default communication step"
+    stop, stop_name = (args.stop, "--stop") if args.stop is not None else (system.stop_time_s, "the system's stop time")
+    if stop is not None:
+        whole_steps(stop - (system.start_time_s or 0.0), step, stop_name, step_name)
+    whole_steps(args.output_interval, step, "--output-interval", step_name)
+
+
 def default_system() -> Path:
     """``build/VehicleA.ssp`` of the current folder (``InputError`` saying how to make it)."""
     from flexvehicle.errors import InputError
@@ -108,20 +140,20 @@ def run_command(args) -> int:
     from flexvehicle.progress import ProgressBar
     from flexvehicle.simulate import format_summary
 
+    from flexvehicle.signals import deferred_signals
+
     from .runner import flight_component, run_system
     from .ssp import read_system
 
     overrides = parse_parameters(args.param)
-    if args.step is not None and not args.step > 0:
-        raise InputError(f"--step {args.step} must be > 0")
-    if args.stop is not None and not args.stop > 0:
-        raise InputError(f"--stop {args.stop} must be > 0")
-    if not args.output_interval > 0:
-        raise InputError(f"--output-interval {args.output_interval} must be > 0")
-    if not args.alpha_limit > 0:
-        raise InputError(f"--alpha-limit {args.alpha_limit} must be > 0")
+    for flag, value in (("--step", args.step), ("--stop", args.stop), ("--output-interval", args.output_interval),
+                        ("--alpha-limit", args.alpha_limit)):
+        if value is not None and not (math.isfinite(value) and value > 0.0):
+            raise InputError(f"{flag} {value:g}: must be > 0")
     system_path = Path(args.system) if args.system else default_system()
-    with read_system(system_path) as system:
+    with deferred_signals(), read_system(system_path) as system:
+        check_overrides(system, overrides)
+        check_time_grid(system, args)
         if args.runs is not None:
             for name in args.runs:
                 if name not in system.runs:

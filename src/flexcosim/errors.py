@@ -15,9 +15,9 @@ status of a log message is the status the function returns).
 
 from __future__ import annotations
 
-from flexvehicle.errors import InputError
+from flexvehicle.errors import InputError, plain_text
 
-__all__ = ["CosimError", "FmuError", "InputError", "STATUS_NAMES", "status_name"]
+__all__ = ["CosimError", "FmuError", "InputError", "ParameterRefused", "STATUS_NAMES", "status_name"]
 
 #: FMI 2.0 status codes and their names.
 STATUS_NAMES = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal",
@@ -30,8 +30,9 @@ def status_name(status: int) -> str:
 
 
 def one_line(text: str) -> str:
-    """``text`` with every run of whitespace (newlines too) replaced by one space."""
-    return " ".join(str(text).split())
+    """``text`` with every run of whitespace (newlines too) replaced by one space, numpy scalar
+    reprs by their values (:func:`flexvehicle.errors.plain_text`)."""
+    return plain_text(text)
 
 
 class CosimError(Exception):
@@ -68,3 +69,30 @@ class FmuError(CosimError):
         verb = "logged an error" if logged else f"returned {status_name(status)}"
         text = self.fmu_message or "(the FMU logged no message)"
         super().__init__(f"{component}: {call} {verb}: {text}")
+
+
+#: How the FMUs of this project begin the message of a parameter they refuse (fmu/fmi_guard.py).
+INVALID_PARAMETER = "invalid parameter:"
+
+
+class ParameterRefused(InputError):
+    """An FMU refused a parameter value during initialization: bad input, with the FMU's message.
+
+    The message is ``<component>: <the FMU's message>``, e.g. ``FlexibleVehicle: invalid
+    parameter: n_bending_modes = 9 must be within 0..6``, whichever FMI call first reported it.
+    """
+
+    def __init__(self, component: str, fmu_message: str):
+        super().__init__(f"{component}: {fmu_message}")
+        self.component = component
+        self.fmu_message = fmu_message
+
+    @classmethod
+    def from_fmu_error(cls, error: "FmuError") -> "ParameterRefused | None":
+        """The refusal an :class:`FmuError` reports (its message says ``invalid parameter:``), or None."""
+        text = error.fmu_message
+        start = text.find(INVALID_PARAMETER)
+        if start < 0:
+            return None
+        end = text.find("; " + INVALID_PARAMETER, start)  # the same refusal logged again
+        return cls(error.component, text[start:end if end >= 0 else len(text)])

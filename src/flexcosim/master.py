@@ -2,9 +2,10 @@
 
 Time grid
 ---------
-Communication points are ``t_n = t_0 + n h`` (computed as a product, never accumulated, so
-there is no drift: after 10000 steps of 1 ms the last point is exactly 10 s); each step is
-``doStep(t_n, t_{n+1} - t_n)``. The stop time must be a whole number of steps.
+Communication points are ``t_n = t_0 + n h``, the float nearest to the exact decimal product
+(:func:`flexvehicle.timegrid.grid_times`: never accumulated, no drift, and 0.7 rather than
+0.7000000000000001); each step is ``doStep(t_n, t_{n+1} - t_n)``. The stop time and the
+output interval must be whole numbers of steps.
 
 Exchange of values at a communication point
 -------------------------------------------
@@ -52,9 +53,12 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
+from flexvehicle.signals import raise_if_pending
+from flexvehicle.timegrid import grid_times, whole_steps
+
 from .component import FMI_DISCARD, FmuComponent
 from .connection import Connection, check_connections, dependency_order
-from .errors import FmuError, InputError
+from .errors import FmuError, InputError, ParameterRefused
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
@@ -239,16 +243,24 @@ class Master:
         unknown = sorted(set(parameters) - set(self.components))
         if unknown:
             raise InputError(f"parameters for an unknown component {unknown[0]!r}")
-        for name, component in self.components.items():
-            component.set_values(parameters.get(name, {}))
-            component.setup_experiment(start_time_s, stop_time_s)
-            component.enter_initialization_mode()
-        for _ in range(len(self.components)):
+        try:
+            for name, component in self.components.items():
+                component.set_values(parameters.get(name, {}))
+                component.setup_experiment(start_time_s, stop_time_s)
+                component.enter_initialization_mode()
+                raise_if_pending()
+            for _ in range(len(self.components)):
+                self._read_outputs(self._output_names)
+                self._exchange()
+            for component in self.components.values():
+                component.exit_initialization_mode()
+                raise_if_pending()
             self._read_outputs(self._output_names)
-            self._exchange()
-        for component in self.components.values():
-            component.exit_initialization_mode()
-        self._read_outputs(self._output_names)
+        except FmuError as error:
+            refused = ParameterRefused.from_fmu_error(error)
+            if refused is None:
+                raise
+            raise refused from None
         self.start_time_s = self.time_s = float(start_time_s)
         self.initialized = True
 
@@ -297,7 +309,7 @@ class Master:
         components = [self.components[name] for name in self.order]
         if recorder is not None:
             recorder.bind(self.components)
-            record_every = max(1, int(round(recorder.interval_s / h)))
+            record_every = whole_steps(recorder.interval_s, h, "output interval", "communication step")
         if stop_condition is not None:
             stop_condition.bind(self.components)
         check = stop_condition.check if stop_condition is not None else (lambda t: None)
@@ -314,10 +326,12 @@ class Master:
 
         post_step, read_outputs, exchange = self._post_step_sources, self._read_outputs, self._exchange
         non_finite = self._non_finite
+        time_at = grid_times(h, t0)
         t = t0
         n = 0
         for n in range(1, n_steps + 1):
-            t_start, t = t0 + (n - 1) * h, t0 + n * h
+            raise_if_pending()  # Ctrl-C or SIGTERM between steps, never inside an FMU call
+            t_start, t = time_at(n - 1), time_at(n)
             states = [c.get_state() for c in components] if rollback else None
             try:
                 for component in components:

@@ -15,7 +15,9 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 
+from flexvehicle.signals import raise_if_pending
 from flexvehicle.simulate import SimulationRun
+from flexvehicle.timegrid import grid_time, whole_steps
 
 from .component import FmuComponent
 from .errors import InputError
@@ -130,6 +132,7 @@ def run_system(system: SystemDescription, run: str | None = None, *,
         raise InputError(f"{system.path}: no stop time (give one; the SSD has no DefaultExperiment stopTime)")
     stop = float(stop)
     time_grid(start_s, stop, step)  # bad steps fail before the FMUs are loaded
+    whole_steps(output_interval_s, step, "output interval", "communication step")
     stop_condition = None
     if alpha_limit_deg is not None:
         vehicle = flight_component(system)
@@ -150,6 +153,7 @@ def run_system(system: SystemDescription, run: str | None = None, *,
     try:
         for name in system.components:
             components.append(FmuComponent(system.model(name), name))
+            raise_if_pending()
         master = Master(components, system.connections, algorithm, system.units)
         master.initialize(start_s, stop, parameters)
         outcome = master.run(stop, step, recorder=recorder, stop_condition=stop_condition,
@@ -162,7 +166,8 @@ def run_system(system: SystemDescription, run: str | None = None, *,
     settings = {
         "system": str(system.path), "system_name": system.name, "run": run, "algorithm": algorithm,
         "step_s": step, "start_s": start_s, "stop_s": stop,
-        "output_interval_s": max(1, int(round(output_interval_s / step))) * step,
+        "output_interval_s": grid_time(whole_steps(output_interval_s, step, "output interval",
+                                                   "communication step"), step),
         "alpha_limit_deg": alpha_limit_deg, "parameters": parameters,
         "retries": [str(r) for r in retries], "notes": notes,
     }

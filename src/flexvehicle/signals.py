@@ -40,6 +40,9 @@ def terminate_as_exception():
     if not _in_main_thread():
         yield
         return
+    if signal.getsignal(signal.SIGTERM) is signal.SIG_IGN:
+        yield
+        return
     previous = signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         yield
@@ -73,7 +76,8 @@ def deferred_signals():
     if not _in_main_thread():
         yield
         return
-    previous = {number: signal.signal(number, _record) for number in (signal.SIGINT, signal.SIGTERM)}
+    previous = {number: signal.signal(number, _record) for number in (signal.SIGINT, signal.SIGTERM)
+                if signal.getsignal(number) is not signal.SIG_IGN}  # keep what the parent ignores
     _pending.clear()
     try:
         yield

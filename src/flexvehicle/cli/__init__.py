@@ -18,7 +18,7 @@ import pkgutil
 import re
 import sys
 
-from ..errors import InputError
+from ..errors import InputError, plain_text
 
 #: What argparse takes for a negative number rather than an option: ``-1``, ``-.5``, ``-1e-3``,
 #: ``-inf`` (its own pattern misses the exponent form, so ``--step -1e-3`` was "expected one
@@ -100,7 +100,7 @@ def run_handler(prog: str, parser: argparse.ArgumentParser, argv: list[str] | No
     except Exception as error:  # noqa: BLE001 -- only the listed failure classes are handled
         for kind, code in failures:
             if isinstance(error, kind):
-                print(f"{prog} {args.command}: error: {' '.join(str(error).split())}", file=sys.stderr)
+                print(f"{prog} {args.command}: error: {plain_text(error)}", file=sys.stderr)
                 return code
         raise
 
