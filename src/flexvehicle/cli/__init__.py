@@ -60,6 +60,14 @@ def build_parser() -> argparse.ArgumentParser:
     return accept_negative_numbers(parser)
 
 
+def _subcommand_parser(parser: argparse.ArgumentParser, command: str | None) -> argparse.ArgumentParser:
+    """The parser of subcommand ``command`` (``parser`` itself when there is none)."""
+    for action in parser._actions:  # noqa: SLF001 -- argparse has no public accessor
+        if isinstance(action, argparse._SubParsersAction) and command in action.choices:  # noqa: SLF001
+            return action.choices[command]
+    return parser
+
+
 def run_handler(prog: str, parser: argparse.ArgumentParser, argv: list[str] | None,
                 failures: tuple = ()) -> int:
     """Parse ``argv`` and run the chosen subcommand's handler; returns the exit code.
@@ -75,7 +83,10 @@ def run_handler(prog: str, parser: argparse.ArgumentParser, argv: list[str] | No
     from ..output import check_output_dir
     from ..signals import Terminated, terminate_as_exception
 
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # argparse would report them with the top-level usage: use the subcommand's
+        _subcommand_parser(parser, getattr(args, "command", None)).error(
+            f"unrecognized arguments: {' '.join(unknown)}")
     if not getattr(args, "handler", None):
         parser.print_help()
         return 2

@@ -1,0 +1,388 @@
+"""The error contract of every command line, as users meet it (issue 12): one line, exit 2,
+nothing written; Ctrl-C and SIGTERM; an output folder holds the results of one run; times on
+the grid. Every command runs in a subprocess, as users run it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmu_support import ROOT
+from flexvehicle.errors import InputError, plain_text
+from flexvehicle.output import MARKER, atomic_output_dir, check_output_dir
+from flexvehicle.results import read_csv
+from flexvehicle.timegrid import grid_times, whole_steps
+
+FLEXVEHICLE = [sys.executable, "-m", "flexvehicle"]
+FLEXCOSIM = [sys.executable, "-m", "flexcosim.cli"]
+F16_CM = ROOT / "examples" / "f16" / "cm_alpha_elevator.csv"
+
+
+def run(command, *args, cwd, timeout=600):
+    return subprocess.run([*command, *map(str, args)], capture_output=True, text=True, cwd=cwd,
+                          timeout=timeout)
+
+
+def error_line(completed) -> str:
+    """The only non-empty line of standard error (fails when there are more)."""
+    lines = [line for line in completed.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, completed.stderr
+    return lines[0]
+
+
+def nothing_written(folder: Path) -> bool:
+    """True when ``folder`` holds no output and no hidden staging, old or lock entry."""
+    return not any(p.name.startswith(("out", ".out")) for p in folder.iterdir())
+
+
+@pytest.fixture(scope="module")
+def ssp(fmu_provider):
+    return fmu_provider.ssp_path()
+
+
+# ----------------------------------------------------------------------------- scenario files
+@pytest.mark.parametrize("content, message", [
+    ({"duration_s": "abc"}, 'duration_s = "abc" must be a number, not a string'),
+    ({"wind_ned_m_s": 3}, "wind_ned_m_s = 3 must be a list of 3 numbers"),
+    ({"wind_ned_m_s": [1, 2]}, "wind_ned_m_s = [1, 2] must be a list of 3 numbers"),
+    ({"wind_ned_m_s": [1, "2", 3]}, 'wind_ned_m_s = "2" must be a number, not a string'),
+    ({"windspeed": 3}, "unknown key 'windspeed'"),
+    ({"initial": {"alpha_deg": "x"}}, 'initial.alpha_deg = "x" must be a number, not a string'),
+    ({"initial": {"altitude": 1000}}, "unknown initial-condition key 'altitude'"),
+    ({"initial": 5}, "initial = 5 must be an object, not a number"),
+    ({"initial": {"alpha_deg": 1, "alpha_rad": 0.02}}, "initial.alpha_rad gives alpha_rad a second time"),
+    ({"thrust_scale": True}, "thrust_scale = true must be a number, not a Boolean"),
+    ({"vehicle_file": 7}, "vehicle_file = 7 must be a file name (a string) or null"),
+    ({"name": ["A"]}, 'name = ["A"] must be a string'),
+    ({"duration_s": -1}, "duration_s = -1.0 must be > 0"),
+])
+def test_scenario_file_errors_are_one_line_exit_2(tmp_path, content, message):
+    config = tmp_path / "scenario.json"
+    config.write_text(json.dumps(content), encoding="utf-8")
+    completed = run(FLEXVEHICLE, "simulate", "--config", config, "--stop", "0.01", "--out", tmp_path / "out",
+                    cwd=tmp_path)
+    assert completed.returncode == 2
+    line = error_line(completed)
+    assert line.startswith(f"flexvehicle simulate: error: scenario file {config}: ") and message in line, line
+    assert "Traceback" not in completed.stderr and completed.stdout == ""
+    assert nothing_written(tmp_path)
+
+
+def test_the_example_scenario_file_is_scenario_a(tmp_path):
+    from flexvehicle.simulate import load_scenario, scenario_a
+
+    example = load_scenario(ROOT / "examples" / "scenario_a.json")
+    reference = scenario_a()
+    for name in ("altitude_m", "mach", "alpha_rad", "beta_rad", "flight_path_angle_rad", "heading_rad"):
+        assert getattr(example.initial, name) == pytest.approx(getattr(reference.initial, name), abs=1e-15), name
+    assert example.duration_s == reference.duration_s and example.wind_ned_m_s == reference.wind_ned_m_s
+    assert example.thrust_scale == reference.thrust_scale and example.alpha_limit_deg == reference.alpha_limit_deg
+
+
+# ----------------------------------------------------------------------------- --out checks
+COMMANDS = {
+    "fit": (FLEXVEHICLE, ["fit", F16_CM, "--inputs", "alpha_deg,elevator_deg", "--responses", "Cm"]),
+    "modes": (FLEXVEHICLE, ["modes"]),
+    "simulate": (FLEXVEHICLE, ["simulate", "--stop", "0.01"]),
+    "stability": (FLEXVEHICLE, ["stability"]),
+    "flexcosim run": (FLEXCOSIM, ["run", "SSP", "--stop", "0.01"]),
+}
+
+
+@pytest.mark.parametrize("command", list(COMMANDS))
+@pytest.mark.parametrize("where, message", [
+    ("a_file", "exists and is a file, not a folder"),
+    ("a_file/sub", "cannot create the folder: a_file is not a folder"),
+    ("foreign", "the folder holds files that no flexvehicle run wrote; give a new or empty folder"),
+])
+def test_a_bad_out_is_refused_before_the_work_starts(tmp_path, ssp, command, where, message):
+    (tmp_path / "a_file").write_text("not a folder")
+    (tmp_path / "foreign").mkdir()
+    (tmp_path / "foreign" / "notes.txt").write_text("my own file")
+    program, arguments = COMMANDS[command]
+    arguments = [ssp if a == "SSP" else a for a in arguments]
+    completed = run(program, *arguments, "--out", where, cwd=tmp_path)
+    assert completed.returncode == 2
+    prog = "flexcosim run" if command == "flexcosim run" else f"flexvehicle {command}"
+    # one line and nothing else: no progress output, so no work was started
+    assert error_line(completed) == f"{prog}: error: --out {where}: {message}"
+    assert (tmp_path / "a_file").read_text() == "not a folder"
+    assert sorted(p.name for p in (tmp_path / "foreign").iterdir()) == ["notes.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file", "foreign"]
+
+
+def test_check_output_dir_accepts_new_empty_and_earlier_output_folders(tmp_path):
+    assert check_output_dir(tmp_path / "new" / "deeper") == tmp_path / "new" / "deeper"
+    (tmp_path / "empty").mkdir()
+    check_output_dir(tmp_path / "empty")
+    (tmp_path / "earlier").mkdir()
+    (tmp_path / "earlier" / MARKER).write_text("{}")
+    (tmp_path / "earlier" / "rigid.csv").write_text("time [s]\n0.0\n")
+    check_output_dir(tmp_path / "earlier")
+    with pytest.raises(InputError, match="is empty"):
+        check_output_dir("")
+
+
+# ----------------------------------------------------------------------------- steps and times
+@pytest.mark.parametrize("arguments, message", [
+    (["--step", "1", "--stop", "0.5"], "--step 1 s is longer than --stop 0.5 s"),
+    (["--stop", "0.3", "--step", "7e-4"], "--stop 0.3 s is not a whole number of --step 0.0007 s (428.571 steps)"),
+    (["--step", "3e-4"], "the scenario's duration_s 10 s is not a whole number of --step 0.0003 s (33333.3 steps)"),
+    (["--stop", "0.1", "--output-interval", "0.0101"],
+     "--output-interval 0.0101 s is not a whole number of --step 0.00025 s (40.4 steps)"),
+    (["--stop", "0.1", "--output-interval", "1e-4"], "--step 0.00025 s is longer than --output-interval 0.0001 s"),
+    (["--stop", "0.1", "--input-hold", "1e-3", "--step", "3e-4"],
+     "--input-hold 0.001 s is not a whole number of --step 0.0003 s (3.33333 steps)"),
+    (["--stop", "0.1", "--input-hold", "3e-3"], "--stop 0.1 s is not a whole number of --input-hold 0.003 s"),
+    (["--step", "-1e-3"], "--step -0.001: must be > 0"),
+    (["--step", "0"], "--step 0: must be > 0"),
+    (["--stop", "-inf"], "--stop -inf: must be > 0"),
+    (["--output-interval", "nan"], "--output-interval nan: must be > 0"),
+    (["--modes", "-1"], "--modes -1: must be >= 0"),
+])
+def test_simulate_time_grid_errors(tmp_path, arguments, message):
+    completed = run(FLEXVEHICLE, "simulate", *arguments, "--out", tmp_path / "out", cwd=tmp_path)
+    assert completed.returncode == 2
+    line = error_line(completed)
+    assert line == f"flexvehicle simulate: error: {message}" or line.startswith(
+        f"flexvehicle simulate: error: {message}"), line
+    assert nothing_written(tmp_path)
+
+
+def test_step_zero_names_only_the_step(tmp_path):
+    line = error_line(run(FLEXVEHICLE, "simulate", "--step", "0", "--out", tmp_path / "out", cwd=tmp_path))
+    assert "--step" in line and "--stop" not in line and "None" not in line
+
+
+def test_argparse_errors_show_the_subcommand_usage(tmp_path):
+    completed = run(FLEXVEHICLE, "simulate", "--step", "abc", cwd=tmp_path)
+    assert completed.returncode == 2
+    assert completed.stderr.startswith("usage: flexvehicle simulate ")
+    assert completed.stderr.rstrip().splitlines()[-1] == \
+        "flexvehicle simulate: error: argument --step: invalid float value: 'abc'"
+    completed = run(FLEXVEHICLE, "stability", "--bogus", cwd=tmp_path)
+    assert completed.returncode == 2 and completed.stderr.startswith("usage: flexvehicle stability ")
+    assert "unrecognized arguments: --bogus" in completed.stderr
+
+
+def test_negative_numbers_reach_the_range_checks(tmp_path):
+    line = error_line(run(FLEXVEHICLE, "stability", "--thrust", "-1e4", "--out", tmp_path / "o", cwd=tmp_path))
+    assert line == "flexvehicle stability: error: --thrust = -10000.0: must be >= 0"
+    line = error_line(run(FLEXCOSIM, "run", "--step", "-1e-3", cwd=tmp_path))
+    assert line == "flexcosim run: error: --step -0.001: must be > 0"
+
+
+def test_times_are_the_grid_values(tmp_path):
+    out = tmp_path / "out"
+    completed = run(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.7", "--step", "1e-3", "--out", out, "--json",
+                    cwd=tmp_path)
+    assert completed.returncode == 0, completed.stderr
+    assert json.loads(completed.stdout)["runs"]["rigid"]["t_end"] == 0.7
+    table, _ = read_csv(out / "rigid.csv")
+    assert table["time"].tolist() == [float(f"{k / 100}") for k in range(71)]
+    text = (out / "rigid.csv").read_text()
+    assert "\n0.7," in text and "0.7000000000000001" not in text and "0.30000000000000004" not in text
+    settings = json.loads((out / "summary.json").read_text())["settings"]["rigid"]
+    assert settings["output_interval_s"] == 0.01 and settings["stop_s"] == 0.7
+
+
+def test_grid_times_and_whole_steps():
+    at = grid_times(0.01)
+    assert [at(n) for n in (3, 7, 70, 1000)] == [0.03, 0.07, 0.7, 10.0]
+    assert 70 * 0.01 != 0.7  # what the grid avoids
+    assert grid_times(2.5e-4)(2800) == 0.7 and grid_times(1e-3, 0.1)(200) == 0.3
+    assert whole_steps(10.0, 2.5e-4, "stop", "step") == 40000
+    assert whole_steps(0.1 + 0.2, 0.1, "stop", "step") == 3       # round-off is not an error
+    with pytest.raises(InputError, match=r"^stop 0.3 s is not a whole number of step 0.0007 s \(428.571 steps\)$"):
+        whole_steps(0.3, 7e-4, "stop", "step")
+
+
+# ----------------------------------------------------------------------------- one run per folder
+def test_an_output_folder_holds_one_run(tmp_path):
+    out = tmp_path / "out"
+    first = run(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.02", "--out", out, cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    assert (out / "rigid.csv").is_file() and (out / MARKER).is_file()
+    second = run(FLEXVEHICLE, "simulate", "--elastic", "--stop", "0.02", "--out", out, cwd=tmp_path)
+    assert second.returncode == 0, second.stderr
+    assert not (out / "rigid.csv").exists()                              # no stale rigid run
+    assert (out / "elastic.csv").is_file()
+    assert list(json.loads((out / "summary.json").read_text())["runs"]) == ["elastic"]
+    assert oct((out).stat().st_mode & 0o777) == oct(0o777 & ~_umask())
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]        # no staging, old copy or lock
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def test_a_failed_run_leaves_the_earlier_results(tmp_path):
+    out = tmp_path / "out"
+    assert run(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.02", "--out", out, cwd=tmp_path).returncode == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    failed = run(FLEXVEHICLE, "simulate", "--elastic", "--stop", "0.3", "--step", "7e-4", "--out", out,
+                 cwd=tmp_path)
+    assert failed.returncode == 2
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_two_runs_writing_the_same_folder_at_once_leave_one_whole_run(tmp_path):
+    out = tmp_path / "out"
+    processes = [subprocess.Popen([*FLEXVEHICLE, "simulate", f"--{label}", "--stop", "0.05", "--out", str(out)],
+                                  cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                 for label in ("rigid", "elastic")]
+    for process in processes:
+        assert process.wait(timeout=600) == 0, process.stderr.read()
+        process.stderr.close()
+    csvs = sorted(p.name for p in out.glob("*.csv"))
+    assert csvs in (["rigid.csv"], ["elastic.csv"])                       # never mixed
+    assert list(json.loads((out / "summary.json").read_text())["runs"]) == [csvs[0][:-4]]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_concurrent_commits_are_serialized_by_the_lock(tmp_path):
+    """Many threads commit into one folder: every commit lands whole, the last one wins."""
+    out = tmp_path / "out"
+    errors = []
+
+    def commit(index: int) -> None:
+        try:
+            with atomic_output_dir(out, replace_all=True) as staging:
+                for k in range(20):
+                    (staging / f"part{k}.txt").write_text(str(index))
+                time.sleep(0.01)
+        except Exception as error:  # noqa: BLE001 -- collected and asserted below
+            errors.append(error)
+
+    threads = [threading.Thread(target=commit, args=(i,)) for i in range(8)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert errors == []
+    values = {p.read_text() for p in out.glob("part*.txt")}
+    assert len(list(out.glob("part*.txt"))) == 20 and len(values) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_replace_all_keeps_a_link_and_replaces_its_target(tmp_path):
+    target = tmp_path / "real"
+    with atomic_output_dir(target, replace_all=True) as staging:
+        (staging / "a.txt").write_text("1")
+    link = tmp_path / "link"
+    link.symlink_to(target, target_is_directory=True)
+    with atomic_output_dir(link, replace_all=True) as staging:
+        (staging / "b.txt").write_text("2")
+    assert link.is_symlink() and sorted(p.name for p in target.iterdir()) == [MARKER, "b.txt"]
+
+
+# ----------------------------------------------------------------------------- signals
+def _start_and_signal(command, tmp_path, signum):
+    """Start ``command``, send ``signum`` once its progress output shows it is working."""
+    process = subprocess.Popen([*map(str, command)], cwd=tmp_path, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    lines = []
+    for line in process.stderr:
+        lines.append(line)
+        if "%" in line and not line.split()[1].startswith("0%"):  # the run has made progress
+            process.send_signal(signum)
+            break
+    rest = process.stderr.read()
+    process.stdout.read()
+    process.wait(timeout=120)
+    process.stderr.close()
+    process.stdout.close()
+    return process.returncode, "".join(lines) + rest
+
+
+@pytest.mark.parametrize("signum, code, word", [(signal.SIGINT, 130, "interrupted"),
+                                                (signal.SIGTERM, 143, "terminated")])
+def test_simulate_interrupted_or_terminated_leaves_nothing(tmp_path, signum, code, word):
+    returncode, stderr = _start_and_signal([*FLEXVEHICLE, "simulate", "--rigid", "--out", "out"], tmp_path, signum)
+    assert returncode == code
+    assert stderr.rstrip().splitlines()[-1] == f"flexvehicle simulate: {word}"
+    assert "Traceback" not in stderr
+    assert list(tmp_path.iterdir()) == []                                 # no staging folder either
+
+
+@pytest.mark.parametrize("signum, code, word", [(signal.SIGINT, 130, "interrupted"),
+                                                (signal.SIGTERM, 143, "terminated")])
+def test_flexcosim_interrupted_or_terminated_leaves_nothing(tmp_path, ssp, signum, code, word):
+    returncode, stderr = _start_and_signal([*FLEXCOSIM, "run", ssp, "--rigid", "--out", "out"], tmp_path, signum)
+    assert returncode == code, stderr
+    assert stderr.rstrip().splitlines()[-1] == f"flexcosim run: {word}"
+    assert "Traceback" not in stderr and "fmi2" not in stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+# ----------------------------------------------------------------------------- flexcosim parameters
+@pytest.mark.parametrize("parameter, message", [
+    ("FlexibleVehicle.thrust=5", "--param FlexibleVehicle.thrust: this input is connected to "
+     "ThrustAtmosphere.thrust, which sets it at every step; a connected input cannot be given a value"),
+    ("ThrustAtmosphere.altitude=100", "--param ThrustAtmosphere.altitude: this input is connected to "
+     "FlexibleVehicle.altitude"),
+    ("FlexibleVehicle.stiffness_scale=-1", "FlexibleVehicle: invalid parameter: stiffness_scale = -1.0 must be > 0"),
+    ("FlexibleVehicle.n_bending_modes=9", "FlexibleVehicle: invalid parameter: n_bending_modes = 9 must be within 0..6"),
+    ("FlexibleVehicle.vehicle_file=missing.json", "FlexibleVehicle: invalid parameter: vehicle_file = "),
+    ("ThrustAtmosphere.thrust_scale=-1", "ThrustAtmosphere: invalid parameter: thrust_scale = -1.0"),
+])
+def test_flexcosim_parameter_errors_exit_2_with_the_fmu_message(tmp_path, ssp, parameter, message):
+    completed = run(FLEXCOSIM, "run", ssp, "--elastic", "--stop", "0.01", "--param", parameter, "--out", "out",
+                    cwd=tmp_path)
+    assert completed.returncode == 2, completed.stderr
+    line = error_line(completed)
+    assert line.startswith(f"flexcosim run: error: {message}"), line
+    assert "fmi2GetReal" not in line and "logged an error" not in line
+    assert completed.stdout == "" and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--stop", "0.0105"], "--stop 0.0105 s is not a whole number of the system's communication step 0.001 s"),
+    (["--stop", "0.01", "--output-interval", "0.0015"],
+     "--output-interval 0.0015 s is not a whole number of the system's communication step 0.001 s (1.5 steps)"),
+    (["--stop", "0.01", "--step", "0.02"], "--step 0.02 s is longer than --stop 0.01 s"),
+    (["--step", "0"], "--step 0: must be > 0"),
+])
+def test_flexcosim_time_grid_errors(tmp_path, ssp, arguments, message):
+    completed = run(FLEXCOSIM, "run", ssp, *arguments, "--out", "out", cwd=tmp_path)
+    assert completed.returncode == 2
+    assert error_line(completed).startswith(f"flexcosim run: error: {message}")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_flexcosim_times_are_the_grid_values(tmp_path, ssp):
+    completed = run(FLEXCOSIM, "run", ssp, "--rigid", "--stop", "0.7", "--out", "out", "--json", cwd=tmp_path)
+    assert completed.returncode == 0, completed.stderr
+    assert json.loads(completed.stdout)["runs"]["rigid"]["t_end"] == 0.7
+    table, _ = read_csv(tmp_path / "out" / "rigid.csv")
+    assert table["time"].tolist() == [float(f"{k / 100}") for k in range(71)]
+
+
+# ----------------------------------------------------------------------------- messages
+def test_no_numpy_reprs_in_messages(tmp_path):
+    data = tmp_path / "flat.csv"
+    rng = np.random.default_rng(1)
+    rows = [f"{a},{b},{m},0.5" for a, b, m in rng.uniform([-5, -5, 1.5], [5, 5, 4], size=(60, 3))]
+    data.write_text("alpha_deg,beta_deg,mach,CY\n" + "\n".join(rows) + "\n")
+    completed = run(FLEXVEHICLE, "fit", data, "--inputs", "alpha_deg,beta_deg,mach", "--responses", "CY",
+                    "--out", "out", cwd=tmp_path)
+    assert completed.returncode == 2
+    assert error_line(completed) == f"flexvehicle fit: error: {data}: CY: response 'CY' is constant (0.5): nothing to fit"
+
+
+def test_plain_text_removes_numpy_scalar_reprs():
+    text = f"{np.float64(0.5)!r} {[np.int64(3), np.float32(1.5)]} {np.True_!r} {np.float64(-1e-300)!r}\n x"
+    assert plain_text(text) == "0.5 [3, 1.5] True -1e-300 x"
+    assert str(InputError(f"value {np.float64(2.0)!r}")) == "value 2.0"
