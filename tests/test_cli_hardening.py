@@ -386,3 +386,49 @@ def test_plain_text_removes_numpy_scalar_reprs():
     text = f"{np.float64(0.5)!r} {[np.int64(3), np.float32(1.5)]} {np.True_!r} {np.float64(-1e-300)!r}\n x"
     assert plain_text(text) == "0.5 [3, 1.5] True -1e-300 x"
     assert str(InputError(f"value {np.float64(2.0)!r}")) == "value 2.0"
+
+
+# ----------------------------------------------------------------------------- figures and tables
+def _legend_texts(fig) -> list[list[str]]:
+    return [[text.get_text() for text in ax.get_legend().get_texts()] if ax.get_legend() else []
+            for ax in fig.axes]
+
+
+def test_reference_lines_of_the_modal_figures_have_legend_entries(monkeypatch, tmp_path):
+    from flexvehicle.plots import modes as modes_plots
+    from flexvehicle.structure import modal_analysis
+    from flexvehicle.vehicle import vehicle_a
+
+    figures = []
+    monkeypatch.setattr(modes_plots, "save_figure", lambda fig, path: figures.append(fig))
+    vehicle = vehicle_a()
+    model = modal_analysis(vehicle, n_bending=2, n_torsion=1, n_elements=60)
+    modes_plots.plot_mode_shapes(model, tmp_path / "mode_shapes.png")
+    modes_plots.plot_distributed_properties(vehicle, tmp_path / "properties.png")
+    shapes, properties = (_legend_texts(fig) for fig in figures)
+    cg = f"CG, s = {model.cg_station_m:.3f} m"
+    assert shapes == [["1: " + f"{model.bending_frequency_hz[0]:.2f} Hz", f"2: {model.bending_frequency_hz[1]:.2f} Hz", cg],
+                      [f"1: {model.torsion_frequency_hz[0]:.2f} Hz", cg]]
+    fins, nozzle = f"fins, s = {vehicle.fin_station_m:.3f} m", f"nozzle, s = {vehicle.nozzle_station_m:.3f} m"
+    assert properties[0] == [fins, nozzle]
+    assert properties[4][-2:] == [fins, nozzle] and len(properties[4]) == len(vehicle.lift_parts) + 2
+    # every kind of dashed or dotted reference line drawn is explained by a legend of its figure
+    for fig in figures:
+        drawn = {line.get_linestyle() for ax in fig.axes for line in ax.get_lines()
+                 if line.get_linestyle() in ("--", "-.", ":")}
+        explained = {handle.get_linestyle() for ax in fig.axes if ax.get_legend()
+                     for handle in ax.get_legend().legend_handles}
+        assert drawn and drawn <= explained
+
+
+def test_the_table9_text_says_which_case_the_published_values_are_for():
+    from flexvehicle.stability.table9 import Table9
+
+    other = Table9(3.0, 0.0, 90000.0, 3, 1)
+    assert ("  (the published values are for Mach 3.3 without thrust, not for this case: Mach 3, "
+            "thrust 90000 N)") in other.format().splitlines()
+    assert other.to_dict()["published_case"] == {"mach": 3.3, "thrust": 0.0}
+    assert other.to_dict()["published_case_matches"] is False
+    published = Table9(3.3, 0.0, 0.0, 3, 1)
+    assert "published values are for" not in published.format() and published.to_dict()["published_case_matches"]
+    assert "not for this case" in Table9(3.3, 0.0, 1000.0, 3, 1).format()

@@ -40,7 +40,6 @@ def plot_mode_shapes(model, path, n_points: int = 501) -> None:
             bending_ax.plot(
                 stations, phi[index], label=f"{index + 1}: {model.bending_frequency_hz[index]:.2f} Hz"
             )
-        bending_ax.legend(fontsize=8, ncol=2)
     bending_ax.set_ylabel("bending mode phi [-]")
     bending_ax.set_title(f"{vehicle.name}: free-free modes (unit nose value), {model.n_elements} elements")
     if model.n_torsion:
@@ -49,12 +48,13 @@ def plot_mode_shapes(model, path, n_points: int = 501) -> None:
             torsion_ax.plot(
                 stations, theta[index], label=f"{index + 1}: {model.torsion_frequency_hz[index]:.2f} Hz"
             )
-        torsion_ax.legend(fontsize=8, ncol=2)
     torsion_ax.set_ylabel("torsion mode theta [-]")
     torsion_ax.set_xlabel("station s from the nose [m]")
     for ax in (bending_ax, torsion_ax):
-        ax.axvline(model.cg_station_m, color="0.4", linestyle=":", linewidth=1.0)
+        ax.axvline(model.cg_station_m, color="0.4", linestyle=":", linewidth=1.0,
+                   label=f"CG, s = {model.cg_station_m:.3f} m")
         ax.axhline(0.0, color="0.6", linewidth=0.8)
+        ax.legend(fontsize=8, ncol=2)
     save_figure(fig, path)
 
 
@@ -82,12 +82,14 @@ def plot_distributed_properties(vehicle, path, n_points: int = 1001) -> None:
         lift_ax.plot(stations, part.density(stations), label=f"{part.name} ({part.shape}, {kind})")
     lift_ax.set_ylabel("lift shape g [1/m]")
     lift_ax.set_xlabel("station s from the nose [m]")
-    lift_ax.legend(fontsize=8)
     axes[0, 0].set_title(f"{vehicle.name}: distributed properties")
-    for ax in axes[:, 0]:
-        for station, style in (
-            (vehicle.fin_station_m, "--"),
-            (vehicle.nozzle_station_m, "-."),
+    for row, ax in enumerate(axes[:, 0]):
+        for station, style, name in (
+            (vehicle.fin_station_m, "--", "fins"),
+            (vehicle.nozzle_station_m, "-.", "nozzle"),
         ):
-            ax.axvline(station, color="0.5", linestyle=style, linewidth=0.8)
+            ax.axvline(station, color="0.5", linestyle=style, linewidth=0.8,
+                       label=f"{name}, s = {station:.3f} m" if row in (0, 4) else None)
+    axes[0, 0].legend(fontsize=8, loc="upper left")
+    lift_ax.legend(fontsize=8)
     save_figure(fig, path)

@@ -29,6 +29,8 @@ from .time_domain import time_domain_divergence
 
 #: The paper's Table 9 [Pa].
 PUBLISHED_Q_DIV_PA = {"Elyada (1989)": 1.149e6, "Haddadpour (2006)": 1.087e6, "paper": 1.013e6}
+#: The case the published values are for: Mach 3.3, no thrust.
+PUBLISHED_CASE = {"mach": 3.3, "thrust": 0.0}
 
 #: Methods of :func:`table9` (the three main ones; the variants come with ``quasi_static``).
 TABLE9_METHODS = ("quasi_static", "eigen", "time_domain")
@@ -92,6 +94,11 @@ class Table9:
     rigid_static_margin: float = math.nan
     rigid_coupled_stability_lost_mach: float = math.nan
 
+    @property
+    def matches_published_case(self) -> bool:
+        """Whether this is the case of the published values (Mach 3.3, no thrust)."""
+        return math.isclose(self.mach, PUBLISHED_CASE["mach"], rel_tol=1e-9) and self.thrust_n == PUBLISHED_CASE["thrust"]
+
     def to_dict(self) -> dict:
         """JSON-ready summary (non-finite values as null), with a ``units`` entry."""
         return {
@@ -102,6 +109,8 @@ class Table9:
             "n_torsion_modes": self.n_torsion_modes,
             "q_div": {key: _finite_or_none(self.q_div.get(key)) for key in Q_DIV_KEYS},
             "published_q_div": dict(PUBLISHED_Q_DIV_PA),
+            "published_case": dict(PUBLISHED_CASE),
+            "published_case_matches": self.matches_published_case,
             "rigid_static_margin": _finite_or_none(self.rigid_static_margin),
             "rigid_coupled_stability_lost_mach": _finite_or_none(self.rigid_coupled_stability_lost_mach),
             "details": _jsonable(self.details),
@@ -121,6 +130,9 @@ class Table9:
         ]
         for source, value in PUBLISHED_Q_DIV_PA.items():
             lines.append(f"  {'published: ' + source:46s} {value:14.4e}")
+        if not self.matches_published_case:
+            lines.append(f"  (the published values are for Mach {PUBLISHED_CASE['mach']:g} without thrust, "
+                         f"not for this case: Mach {self.mach:g}, thrust {self.thrust_n:g} N)")
         for key in Q_DIV_KEYS:
             value = self.q_div.get(key)
             text = "(not run)" if value is None else ("stable" if math.isinf(value) else f"{value:.4e}")
