@@ -432,3 +432,31 @@ def test_the_table9_text_says_which_case_the_published_values_are_for():
     published = Table9(3.3, 0.0, 0.0, 3, 1)
     assert "published values are for" not in published.format() and published.to_dict()["published_case_matches"]
     assert "not for this case" in Table9(3.3, 0.0, 1000.0, 3, 1).format()
+
+
+# ----------------------------------------------------------------------------- README claims
+def test_the_f16_example_prints_its_r_squared_where_the_readme_says(tmp_path):
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    for csv, response in (("cm_alpha_elevator.csv", "Cm"), ("cx_alpha_elevator.csv", "CX")):
+        command = next(line for line in readme.splitlines()
+                       if line.startswith(f"flexvehicle fit examples/f16/{csv}"))
+        arguments = command.split()[2:]
+        out = arguments[arguments.index("--out") + 1]
+        assert out.startswith("results/f16_") and out != "results/fit"   # vehicle A's fit stays
+        completed = run(FLEXVEHICLE, "fit", *[str(ROOT / a) if a.startswith("examples/") else a for a in arguments],
+                        cwd=tmp_path)
+        assert completed.returncode == 0, completed.stderr
+        printed = completed.stdout.splitlines()
+        equation = next(i for i, line in enumerate(printed) if line.startswith(f"  {response} = "))
+        claimed = readme.split(command, 1)[1].splitlines()[2].strip("# ").strip()
+        assert printed[equation + 1].strip() == claimed                  # R^2 = 0.9xxx (...)
+        model = json.loads((tmp_path / out / f"{response}_model.json").read_text())
+        assert claimed.startswith(f"R^2 = {model['statistics']['r_squared']:.4f}")
+
+
+def test_the_readme_does_not_claim_json_for_build_py():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert "Every command prints a readable summary, takes `--json`" not in readme
+    build = (ROOT / "build.py").read_text(encoding="utf-8")
+    if '"--json"' not in build:
+        assert "`python build.py` prints one line per FMU instead" in readme

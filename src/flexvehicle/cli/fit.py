@@ -162,6 +162,7 @@ def run(args: argparse.Namespace) -> int:
                     "n_selected": model.n_selected,
                     "equation": model.equation(),
                     "pse": model.statistics["pse"],
+                    "r_squared": model.statistics["r_squared"],
                     "dependent": model.dependent,
                     "files": written[response],
                     "table": table_rows(model, args.table_rows),
@@ -184,6 +185,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"{response}: {model.n_selected} term(s) selected ({', '.join(model.terms[: model.n_selected])}), "
               f"PSE = {model.statistics['pse']:.6g}, residual rms = {model.statistics['residual_rms']:.4g}")
         print(f"  {model.equation()}")
+        print(f"  R^2 = {model.statistics['r_squared']:.4f} (fit of the selected terms to the data)")
         if model.dependent:
             print(f"  dependent candidates skipped: {', '.join(model.dependent)}")
     print()
