@@ -14,10 +14,14 @@ Runs: the runs the system names (the SSD's ``org.flexvehicle.runs`` annotation, 
 the system's own bindings when it names none.
 
 Errors: bad input (a missing system, an SSP that does not validate, an unknown variable, a unit
-mismatch, a bad ``--param``) prints one line ``flexcosim run: error: ...`` and exits with 2;
-an FMU that fails (e.g. refuses a parameter, or discards a step that cannot be made smaller)
-prints the same kind of line, naming the component, the FMI call and the FMU's message, and
-exits with 1. Either way nothing is written into ``--out`` (:func:`flexvehicle.output.atomic_output_dir`).
+mismatch, a bad ``--param``, ``--param`` on a connected input, a stop time or output interval
+off the communication grid, a parameter value the FMU refuses when it initializes -- reported
+with the FMU's own message) prints one line ``flexcosim run: error: ...`` and exits with 2; an
+FMU that fails otherwise (e.g. discards a step that cannot be made smaller) prints the same kind
+of line, naming the component, the FMI call and the FMU's message, and exits with 1. Ctrl-C
+exits with 130, SIGTERM with 143, both acted on between FMU calls. In every case nothing is
+written into ``--out`` (:func:`flexvehicle.output.atomic_output_dir`) and no staging folder is
+left.
 """
 
 from __future__ import annotations
@@ -151,7 +155,7 @@ def run_command(args) -> int:
         if value is not None and not (math.isfinite(value) and value > 0.0):
             raise InputError(f"{flag} {value:g}: must be > 0")
     system_path = Path(args.system) if args.system else default_system()
-    with deferred_signals(), read_system(system_path) as system:
+    with read_system(system_path) as system:
         check_overrides(system, overrides)
         check_time_grid(system, args)
         if args.runs is not None:
@@ -170,7 +174,7 @@ def run_command(args) -> int:
             for name in runs:
                 label = name or system.name
                 stop = args.stop if args.stop is not None else system.stop_time_s
-                with ProgressBar(stop or 1.0, label=f"{label:8s}") as progress:
+                with ProgressBar(stop or 1.0, label=f"{label:8s}") as progress, deferred_signals():
                     result = run_system(
                         system, name, overrides=overrides, step_s=args.step, stop_s=args.stop,
                         algorithm=args.algorithm, output_interval_s=args.output_interval,
