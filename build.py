@@ -669,6 +669,9 @@ def main(argv: list[str] | None = None) -> int:
         for problem in error.problems:
             print(f"  - {problem}", file=sys.stderr)
         return 1
+    except ValueError as error:  # flexvehicle.errors.InputError: a bad --out
+        print(f"build.py: error: {error}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -121,6 +121,18 @@ def test_a_bad_out_is_refused_before_the_work_starts(tmp_path, ssp, command, whe
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file", "foreign"]
 
 
+@pytest.mark.parametrize("where, message", [
+    ("a_file", "exists and is a file, not a folder"),
+    ("a_file/sub", "cannot create the folder: a_file is not a folder"),
+])
+def test_build_py_refuses_a_bad_out_before_building(tmp_path, where, message):
+    (tmp_path / "a_file").write_text("not a folder")
+    completed = run([sys.executable, ROOT / "build.py"], "--out", where, cwd=tmp_path)
+    assert completed.returncode == 2
+    assert error_line(completed) == f"build.py: error: --out {where}: {message}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
 def test_check_output_dir_accepts_new_empty_and_earlier_output_folders(tmp_path):
     assert check_output_dir(tmp_path / "new" / "deeper") == tmp_path / "new" / "deeper"
     (tmp_path / "empty").mkdir()
