@@ -240,6 +240,19 @@ def _umask() -> int:
     return mask
 
 
+def test_out_dot_replaces_the_contents_of_the_current_folder(tmp_path):
+    here = tmp_path / "here"
+    here.mkdir()
+    assert run(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.02", "--out", ".", cwd=here).returncode == 0
+    assert (here / "rigid.csv").is_file()
+    assert run(FLEXVEHICLE, "simulate", "--elastic", "--stop", "0.02", "--out", ".", cwd=here).returncode == 0
+    assert (here / "elastic.csv").is_file() and not (here / "rigid.csv").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["here"]
+    (here / "mine.txt").write_text("x")  # now a folder with a file of the user's: still replaced
+    assert run(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.02", "--out", ".", cwd=here).returncode == 0
+    assert not (here / "mine.txt").exists() and (here / "rigid.csv").is_file()
+
+
 def test_a_failed_run_leaves_the_earlier_results(tmp_path):
     out = tmp_path / "out"
     assert run(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.02", "--out", out, cwd=tmp_path).returncode == 0

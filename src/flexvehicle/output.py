@@ -130,8 +130,8 @@ def atomic_output_dir(destination: str | os.PathLike, replace_all: bool = False)
         A destination that cannot be an output folder (:func:`check_output_dir`).
     """
     destination = check_output_dir(destination, replace_all=replace_all)
-    if destination.is_symlink():  # replace the folder the link points to, keep the link
-        destination = destination.resolve()
+    # absolute ("--out ." has no name); through a link: replace the folder it points to, keep the link
+    destination = destination.resolve() if destination.is_symlink() else Path(os.path.abspath(destination))
     parent = destination.parent if str(destination.parent) else Path(".")
     try:
         parent.mkdir(parents=True, exist_ok=True)
@@ -166,6 +166,16 @@ def atomic_output_dir(destination: str | os.PathLike, replace_all: bool = False)
 def _swap_in(staging: Path, destination: Path) -> None:
     """Replace ``destination`` (if any) by ``staging``; called under the folder lock."""
     check_output_dir(destination)  # it may have changed while the run worked
+    if destination.is_dir() and Path(os.getcwd()).resolve().is_relative_to(destination.resolve()):
+        # the current folder (or one above it): keep the folder itself, replace what it holds
+        for item in destination.iterdir():
+            if item.is_dir() and not item.is_symlink():
+                shutil.rmtree(item)
+            else:
+                item.unlink()
+        for item in staging.iterdir():
+            os.replace(item, destination / item.name)
+        return
     old = None
     if destination.is_dir():
         old = destination.with_name(f".{destination.name}.old-{uuid.uuid4().hex[:12]}")
