@@ -314,10 +314,10 @@ def test_replace_all_keeps_a_link_and_replaces_its_target(tmp_path):
 
 
 # ----------------------------------------------------------------------------- signals
-def _start_and_signal(command, tmp_path, signum):
+def _start_and_signal(command, tmp_path, signum, env=None):
     """Start ``command``, send ``signum`` once its progress output shows it is working."""
     process = subprocess.Popen([*map(str, command)], cwd=tmp_path, stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+                               stderr=subprocess.PIPE, text=True, env=env)
     lines = []
     for line in process.stderr:
         lines.append(line)
@@ -345,11 +345,16 @@ def test_simulate_interrupted_or_terminated_leaves_nothing(tmp_path, signum, cod
 @pytest.mark.parametrize("signum, code, word", [(signal.SIGINT, 130, "interrupted"),
                                                 (signal.SIGTERM, 143, "terminated")])
 def test_flexcosim_interrupted_or_terminated_leaves_nothing(tmp_path, ssp, signum, code, word):
-    returncode, stderr = _start_and_signal([*FLEXCOSIM, "run", ssp, "--rigid", "--out", "out"], tmp_path, signum)
+    work, temporary = tmp_path / "work", tmp_path / "tmp"   # TMPDIR: the SSP and FMU extractions
+    work.mkdir()
+    temporary.mkdir()
+    returncode, stderr = _start_and_signal([*FLEXCOSIM, "run", ssp, "--rigid", "--out", "out"], work, signum,
+                                           env={**os.environ, "TMPDIR": str(temporary)})
     assert returncode == code, stderr
     assert stderr.rstrip().splitlines()[-1] == f"flexcosim run: {word}"
     assert "Traceback" not in stderr and "fmi2" not in stderr
-    assert list(tmp_path.iterdir()) == []
+    assert list(work.iterdir()) == []
+    assert list(temporary.iterdir()) == []                                # extracted FMUs removed too
 
 
 # ----------------------------------------------------------------------------- flexcosim parameters
