@@ -53,7 +53,7 @@ class Recorder:
     references : sequence of str
         ``Component.variable`` of every recorded variable (Real, Integer or Boolean).
     interval_s : float
-        Output interval [s]; the master rounds it to a whole number of communication steps.
+        Output interval [s]; a whole number of communication steps (the master refuses others).
     names : sequence of str, optional
         Column names (default :func:`column_names`).
     """

@@ -99,7 +99,7 @@ def run_system(system: SystemDescription, run: str | None = None, *,
         End time [s]; default the DefaultExperiment's stopTime.
     algorithm : {"gauss-seidel", "jacobi"}
     output_interval_s : float
-        Recording interval [s] (rounded to whole communication steps).
+        Recording interval [s], a whole number of communication steps.
     record : sequence of str, optional
         ``Component.variable`` to record; :func:`default_recording` by default.
     alpha_limit_deg : float or None
@@ -119,7 +119,12 @@ def run_system(system: SystemDescription, run: str | None = None, *,
     Raises
     ------
     InputError
-        Bad parameters, steps or times (before any FMU is instantiated where possible).
+        Bad parameters, steps or times (before any FMU is instantiated where possible), or
+        :class:`~flexcosim.errors.ParameterRefused`: a parameter an FMU refused when it
+        initialized, with the FMU's message.
+    KeyboardInterrupt, flexvehicle.signals.Terminated
+        Ctrl-C or SIGTERM recorded by :func:`flexvehicle.signals.deferred_signals`, raised
+        between FMU calls (the components are closed first).
     FmuError
         An FMU failed (the components are closed before it propagates).
     """
