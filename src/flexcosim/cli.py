@@ -142,9 +142,8 @@ def run_command(args) -> int:
     from flexvehicle.errors import InputError
     from flexvehicle.output import atomic_output_dir
     from flexvehicle.progress import ProgressBar
-    from flexvehicle.simulate import format_summary
-
     from flexvehicle.signals import deferred_signals
+    from flexvehicle.simulate import format_summary
 
     from .runner import flight_component, run_system
     from .ssp import read_system
