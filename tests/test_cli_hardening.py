@@ -490,3 +490,21 @@ def test_the_readme_does_not_claim_json_for_build_py():
     build = (ROOT / "build.py").read_text(encoding="utf-8")
     if '"--json"' not in build:
         assert "`python build.py` prints one line per FMU instead" in readme
+
+
+def test_the_readme_documents_every_scenario_key():
+    from dataclasses import fields
+
+    from flexvehicle.dynamics import InitialConditions
+    from flexvehicle.simulate import Scenario
+
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = readme.split("**Scenario files**", 1)[1].split("**Time grid.**", 1)[0]
+    assert "examples/scenario_a.json" in section
+    for field in fields(Scenario):
+        assert f"`{field.name}`" in section, field.name
+    for field in fields(InitialConditions):  # by name or by its degree form
+        degrees = field.name.replace("_rad_s", "_deg_s").replace("_rad", "_deg")
+        assert f"`{field.name}`" in section or f"`{degrees}`" in section, field.name
+    example = json.loads((ROOT / "examples" / "scenario_a.json").read_text(encoding="utf-8"))
+    assert set(example) == {field.name for field in fields(Scenario)}
