@@ -240,40 +240,50 @@ def _umask() -> int:
     return mask
 
 
+def _modes(out, n_modes, cwd):
+    return run(FLEXVEHICLE, "modes", "--modes", n_modes, "--torsion-modes", 1, "--out", out, cwd=cwd)
+
+
+def _modes_folder_is_one_run(folder: Path) -> int:
+    """The number of bending modes of the run in ``folder``, checked in every file that has it."""
+    summary = json.loads((folder / "summary.json").read_text())
+    n_modes = len(summary["bending_hz"])
+    table, _ = read_csv(folder / "bending_modes.csv")
+    shapes, _ = read_csv(folder / "mode_shapes.csv")
+    assert len(table) == n_modes and sum(name.startswith("phi_") for name in shapes.dtype.names) == n_modes
+    return n_modes
+
+
 def test_out_dot_replaces_the_contents_of_the_current_folder(tmp_path):
     here = tmp_path / "here"
     here.mkdir()
-    assert run(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.02", "--out", ".", cwd=here).returncode == 0
-    assert (here / "rigid.csv").is_file()
-    assert run(FLEXVEHICLE, "simulate", "--elastic", "--stop", "0.02", "--out", ".", cwd=here).returncode == 0
-    assert (here / "elastic.csv").is_file() and not (here / "rigid.csv").exists()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["here"]
-    (here / "mine.txt").write_text("x")  # now a folder with a file of the user's: still replaced
-    assert run(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.02", "--out", ".", cwd=here).returncode == 0
-    assert not (here / "mine.txt").exists() and (here / "rigid.csv").is_file()
+    assert _modes(".", 1, here).returncode == 0
+    assert _modes_folder_is_one_run(here) == 1
+    (here / "mine.txt").write_text("x")  # a file put into an output folder goes with the next run
+    assert _modes(".", 2, here).returncode == 0
+    assert _modes_folder_is_one_run(here) == 2 and not (here / "mine.txt").exists() and (here / MARKER).is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["here"]     # no staging, old copy or lock
 
 
 def test_a_failed_run_leaves_the_earlier_results(tmp_path):
     out = tmp_path / "out"
-    assert run(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.02", "--out", out, cwd=tmp_path).returncode == 0
+    assert _modes(out, 1, tmp_path).returncode == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    failed = run(FLEXVEHICLE, "simulate", "--elastic", "--stop", "0.3", "--step", "7e-4", "--out", out,
-                 cwd=tmp_path)
+    failed = run(FLEXVEHICLE, "modes", "--elements", "0", "--out", out, cwd=tmp_path)
     assert failed.returncode == 2
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
 def test_two_runs_writing_the_same_folder_at_once_leave_one_whole_run(tmp_path):
     out = tmp_path / "out"
-    processes = [subprocess.Popen([*FLEXVEHICLE, "simulate", f"--{label}", "--stop", "0.05", "--out", str(out)],
-                                  cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-                 for label in ("rigid", "elastic")]
+    processes = [subprocess.Popen([*FLEXVEHICLE, "modes", "--modes", str(n), "--out", str(out)], cwd=tmp_path,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                 for n in (1, 2)]
     for process in processes:
         assert process.wait(timeout=600) == 0, process.stderr.read()
         process.stderr.close()
-    csvs = sorted(p.name for p in out.glob("*.csv"))
-    assert csvs in (["rigid.csv"], ["elastic.csv"])                       # never mixed
-    assert list(json.loads((out / "summary.json").read_text())["runs"]) == [csvs[0][:-4]]
+    assert _modes_folder_is_one_run(out) in (1, 2)                      # never a mix of two runs
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
