@@ -22,9 +22,10 @@ def register(parser) -> None:
                        help="rigid and elastic (default)")
     parser.set_defaults(runs=("rigid", "elastic"))
     parser.add_argument("--step", type=float, default=2.5e-4, metavar="S", help="RK4 step [s] (default 2.5e-4)")
-    parser.add_argument("--stop", type=float, default=None, metavar="S", help="end time [s] (default: the scenario's, 10)")
+    parser.add_argument("--stop", type=float, default=None, metavar="S",
+                        help="end time [s], a whole number of steps (default: the scenario's, 10)")
     parser.add_argument("--output-interval", type=float, default=0.01, metavar="S",
-                        help="recording interval [s] (default 0.01)")
+                        help="recording interval [s], a whole number of steps (default 0.01)")
     parser.add_argument("--modes", type=int, default=3, help="bending modes per plane (default 3)")
     parser.add_argument("--torsion-modes", type=int, default=1, help="torsion modes (default 1)")
     parser.add_argument("--alpha-limit", type=float, default=None, metavar="DEG",
