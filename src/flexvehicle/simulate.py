@@ -5,7 +5,11 @@ A :class:`Scenario` names the vehicle, the motor, the atmosphere and the initial
 outputs. Two ways to feed the environment:
 
 * default: the atmosphere (at the current altitude) and the thrust (at the current time) are
-  evaluated at every RK4 stage;
+  evaluated at every RK4 stage. A step that contains a thrust breakpoint (ignition, burn-out,
+  a table point: :attr:`ThrustCurve.breakpoints_s`) is split there, and the last stage of a
+  step (or piece) that ends at a breakpoint sees the thrust just before it, so that the
+  delivered impulse keeps the integrator's fourth order (a stage at burn-out that saw the
+  motor off would lose ``T h / 6``, an error of first order in h);
 * input hold (``input_hold_s = H``): they are evaluated at ``t_n = n H`` from the state at
   ``t_n`` and held over ``[t_n, t_n + H]``, exactly as a co-simulation master feeds the
   FlexibleVehicle FMU, which sub-steps ``H`` with ``round(H / step_s)`` RK4 steps. Runs in
@@ -13,6 +17,16 @@ outputs. Two ways to feed the environment:
 
 The run stops with the reason when ``|alpha|`` or ``|beta|`` exceeds the scenario's limit
 (10 deg by default, SPEC section 6) or the state becomes non-finite.
+
+Closed loop (SPEC section 10): ``simulate(..., autopilot=AutopilotParameters(...))`` flies the
+vehicle with the discrete autopilot of :mod:`flexvehicle.autopilot`, in input-hold mode (the hold
+defaults to the sample period), exchanging exactly as the co-simulation master does with the
+Autopilot FMU (neither has direct feedthrough): at ``t_n`` the vehicle receives the actuator
+positions the autopilot has at ``t_n`` and holds them over ``[t_n, t_n + H]``, and the autopilot
+receives the gyro rates of the vehicle's state at ``t_n`` (``imu_p, imu_q, imu_r`` at the model's
+``imu_station_m``) and advances over the same step. The table gains the columns ``fin_pitch``,
+``fin_yaw``, ``fin_roll`` (the positions the vehicle holds from ``t``) and
+``fin_pitch_command`` etc. (the autopilot's held commands).
 """
 
 from __future__ import annotations
@@ -27,11 +41,12 @@ import numpy as np
 
 from . import aero as aero_module
 from . import atmosphere
+from . import autopilot as autopilot_module
 from . import vehicle as vehicle_module
 from .constants import RAD_PER_DEG, rad_to_deg
 from .dynamics import FlexibleVehicleModel, FlightInputs, InitialConditions, ModelOptions, build_model, output_unit
 from .errors import InputError
-from .integrate import renormalize_quaternion, rk4_step
+from .integrate import renormalize_quaternion, rk4_step_across_breakpoints
 from .thrust import ThrustCurve
 from .timegrid import grid_times, whole_steps
 
@@ -220,10 +235,14 @@ class Environment:
         self.temperature_offset_k = float(temperature_offset_k)
         self.wind_ned_m_s = tuple(float(v) for v in wind_ned_m_s)
 
-    def inputs(self, t_s: float, altitude_m: float) -> FlightInputs:
-        """The vehicle's inputs at time ``t_s`` and altitude ``altitude_m``."""
+    def inputs(self, t_s: float, altitude_m: float, side: int = 0) -> FlightInputs:
+        """The vehicle's inputs at time ``t_s`` and altitude ``altitude_m``.
+
+        ``side`` -1 (+1) takes the thrust just before (after) ``t_s``, its limit from the left
+        (right), see :meth:`ThrustCurve.thrust_n_scalar`; the motor state follows that thrust.
+        """
         air = atmosphere.us1976_scalar(altitude_m, self.temperature_offset_k)
-        thrust_n = self.thrust_curve.thrust_n_scalar(t_s)
+        thrust_n = self.thrust_curve.thrust_n_scalar(t_s, side)
         return FlightInputs(thrust_n, thrust_n > 0.0, air.density, air.speed_of_sound, *self.wind_ned_m_s)
 
 
@@ -425,6 +444,7 @@ def simulate(
     label: str | None = None,
     model: FlexibleVehicleModel | None = None,
     progress=None,
+    autopilot: "autopilot_module.AutopilotParameters | None" = None,
 ) -> SimulationRun:
     """Simulate a scenario with fixed-step RK4.
 
@@ -453,6 +473,9 @@ def simulate(
         A prebuilt model of the scenario (skips the modal analysis).
     progress : ProgressBar, optional
         Updated with the simulated time.
+    autopilot : flexvehicle.autopilot.AutopilotParameters, optional
+        Close the loop with this autopilot (module docstring); ``input_hold_s`` defaults to its
+        sample period.
 
     Returns
     -------
@@ -463,6 +486,11 @@ def simulate(
     model = model or scenario_model(scenario, options)
     label = label or ("elastic" if model.options.elastic else "rigid")
     stop_s = scenario.duration_s if stop_s is None else float(stop_s)
+    if autopilot is not None:
+        autopilot = autopilot.validated()
+        autopilot_state = autopilot_module.initial_state()
+        if input_hold_s is None:
+            input_hold_s = autopilot.sample_period_s
     interval_s, substeps, n_intervals, record_every = time_grid(step_s, stop_s, output_interval_s,
                                                                 input_hold_s)
     environment = scenario_environment(scenario, model.vehicle)
@@ -470,13 +498,20 @@ def simulate(
     state = model.initial_state(scenario.initial, start_air.speed_of_sound, scenario.wind_ned_m_s)
     limit_rad = scenario.alpha_limit_deg * RAD_PER_DEG
 
+    def with_fins(inputs):
+        if autopilot is None:
+            return inputs
+        pitch, yaw, roll = autopilot_module.outputs(autopilot_state)[:3].tolist()
+        return inputs._replace(fin_pitch_rad=pitch, fin_yaw_rad=yaw, fin_roll_rad=roll)
+
     time_at = grid_times(interval_s)
 
     rhs = model.rhs
     inputs_at = environment.inputs
+    breakpoints = sorted(environment.thrust_curve.breakpoints_s)
 
-    def staged_rhs(t, y):
-        return rhs(t, y, inputs_at(t, -y[2]))
+    def staged_rhs(t, y, side):
+        return rhs(t, y, inputs_at(t, -y[2], side))
 
     rows = []
     outputs_at = model.outputs
@@ -488,20 +523,27 @@ def simulate(
         row["motor_on"] = float(inputs.motor_on)
         row["air_density"] = inputs.air_density_kg_m3
         row["speed_of_sound"] = inputs.speed_of_sound_m_s
+        if autopilot is not None:
+            for name, value in zip(autopilot_module.OUTPUT_NAMES, autopilot_module.outputs(autopilot_state).tolist()):
+                row[name] = value
         rows.append(row)
         return row
 
     t = 0.0
-    record(t, state, inputs_at(t, -state[2]))
+    record(t, state, with_fins(inputs_at(t, -state[2])))
     diverged, reason = False, f"reached the end time {stop_s:g} s"
     wind_only = FlightInputs(0.0, False, 1.0, 1.0, *scenario.wind_ned_m_s)
     for n in range(1, n_intervals + 1):
         t_start, t_next = time_at(n - 1), time_at(n)
         try:
             if input_hold_s is None:
-                state = renormalize_quaternion(rk4_step(staged_rhs, t_start, state, t_next - t_start))
+                state = renormalize_quaternion(rk4_step_across_breakpoints(
+                    staged_rhs, t_start, state, t_next - t_start, breakpoints))
             else:
-                held = inputs_at(t_start, -state[2])
+                held = with_fins(inputs_at(t_start, -state[2]))
+                if autopilot is not None:
+                    autopilot_state, _ = autopilot_module.step(autopilot_state, model.imu_rates(state), autopilot,
+                                                               t_next - t_start)
                 sub_h = (t_next - t_start) / substeps
                 for k in range(substeps):
                     state = model.step(t_start + k * sub_h, state, sub_h, held)
@@ -520,10 +562,10 @@ def simulate(
             diverged = True
             reason = (f"|{which}| = {abs(rad_to_deg(value)):.3f} deg exceeded the limit "
                       f"{scenario.alpha_limit_deg:g} deg at t = {t:.6g} s")
-            record(t, state, inputs_at(t, -state[2]))
+            record(t, state, with_fins(inputs_at(t, -state[2])))
             break
         if n % record_every == 0 or n == n_intervals:
-            record(t, state, inputs_at(t, -state[2]))
+            record(t, state, with_fins(inputs_at(t, -state[2])))
         if progress is not None and n % 200 == 0:
             progress.update(t)
     if progress is not None:
@@ -531,10 +573,13 @@ def simulate(
 
     names = ["time"] + [name for name in rows[0] if name != "time"]
     table = np.array([tuple(row[name] for name in names) for row in rows], dtype=[(name, "f8") for name in names])
-    units = {name: _EXTRA_COLUMNS.get(name) or output_unit(name) for name in names}
+    units = {name: _EXTRA_COLUMNS.get(name) or ("rad" if name in autopilot_module.OUTPUT_NAMES else output_unit(name))
+             for name in names}
     settings = {
         "step_s": step_s, "output_interval_s": time_at(record_every),
         "input_hold_s": input_hold_s, "stop_s": stop_s,
         "options": asdict(model.options), "scenario": scenario.name,
     }
+    if autopilot is not None:
+        settings["autopilot"] = asdict(autopilot)
     return SimulationRun(label, table, units, diverged, t, reason, settings)

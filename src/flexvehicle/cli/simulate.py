@@ -32,6 +32,15 @@ def register(parser) -> None:
                         help="divergence limit on |alpha| and |beta| [deg] (default: the scenario's, 10)")
     parser.add_argument("--input-hold", type=float, default=None, metavar="S",
                         help="hold atmosphere and thrust over intervals of this length [s] (co-simulation mode)")
+    loop = parser.add_argument_group("closed loop (SPEC section 10; the loop closes when --rate-gain is given)")
+    loop.add_argument("--rate-gain", type=float, default=None, metavar="K",
+                      help="autopilot pitch and yaw rate gain [s]: fly with the Autopilot of flexvehicle.autopilot")
+    loop.add_argument("--roll-gain", type=float, default=0.0, metavar="K", help="roll rate gain [s] (default 0)")
+    loop.add_argument("--imu-station", type=float, default=None, metavar="S",
+                      help="gyro station from the nose [m] (default: the vehicle's, 2.5)")
+    loop.add_argument("--notch", type=float, default=0.0, metavar="HZ", help="notch frequency [Hz] (default 0: none)")
+    loop.add_argument("--sample-period", type=float, default=1e-3, metavar="S",
+                      help="autopilot sample period [s] (default 1e-3; also the input hold)")
     parser.add_argument("--out", default="results/simulate", metavar="DIR", help="output folder (default results/simulate)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.set_defaults(handler=run)
@@ -59,17 +68,36 @@ def run(args) -> int:
     scenario = scenario.validated()
     stop_s = scenario.duration_s if args.stop is None else args.stop
     stop_name = "--stop" if args.stop is not None else "the scenario's duration_s"
-    time_grid(args.step, stop_s, args.output_interval, args.input_hold,
+    hold_s, hold_name = args.input_hold, "--input-hold"
+    if hold_s is None and args.rate_gain is not None:  # the closed loop holds over its sample period
+        hold_s, hold_name = args.sample_period, "--sample-period"
+    if hold_s is not None and not (math.isfinite(hold_s) and hold_s > 0.0):
+        raise InputError(f"{hold_name} {hold_s:g}: must be > 0")
+    time_grid(args.step, stop_s, args.output_interval, hold_s,
               names={"step_s": "--step", "stop_s": stop_name, "output_interval_s": "--output-interval",
-                     "input_hold_s": "--input-hold"})
+                     "input_hold_s": hold_name})
+    autopilot = None
+    if args.rate_gain is not None:
+        from ..autopilot import AutopilotParameters
+
+        try:
+            autopilot = AutopilotParameters(rate_gain_s=args.rate_gain, roll_gain_s=args.roll_gain,
+                                            notch_frequency_hz=args.notch, sample_period_s=args.sample_period)
+        except InputError as error:  # name the flags
+            message = str(error)
+            for field, flag in (("rate_gain_s", "--rate-gain"), ("roll_gain_s", "--roll-gain"),
+                                ("notch_frequency_hz", "--notch"), ("sample_period_s", "--sample-period")):
+                message = message.replace(field, flag)
+            raise InputError(message) from None
     runs = {}
     with atomic_output_dir(args.out, replace_all=True) as staging:
         for label in args.runs:
             options = ModelOptions(elastic=(label == "elastic"), n_bending_modes=args.modes,
-                                   n_torsion_modes=args.torsion_modes)
+                                   n_torsion_modes=args.torsion_modes, imu_station_m=args.imu_station)
             with ProgressBar(stop_s, label=f"{label:8s}") as progress:
                 result = simulate(scenario, options, step_s=args.step, output_interval_s=args.output_interval,
-                                  input_hold_s=args.input_hold, stop_s=stop_s, label=label, progress=progress)
+                                  input_hold_s=args.input_hold, stop_s=stop_s, label=label, progress=progress,
+                                  autopilot=autopilot)
             result.write_csv(staging / f"{label}.csv")
             runs[label] = result
         from ..plots.flight import plot_flight_comparison
@@ -78,6 +106,14 @@ def run(args) -> int:
                                title=f"scenario {scenario.name}: ")
         summary = {"runs": {label: r.summary() for label, r in runs.items()},
                    "settings": {label: r.settings for label, r in runs.items()}}
+        if autopilot is not None:
+            from ..closed_loop import bending_growth
+            from ..plots.closed_loop import plot_closed_loop
+
+            for label, r in runs.items():
+                summary["runs"][label]["bending_growth"] = bending_growth(r.table)
+            plot_closed_loop({label: r.table for label, r in runs.items()}, staging,
+                             title=f"scenario {scenario.name}, closed loop: ")
         (staging / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     if args.json:
         print(json.dumps({"runs": summary["runs"]}, indent=2))
@@ -85,5 +121,9 @@ def run(args) -> int:
         print(f"scenario {scenario.name}, RK4 step {args.step:g} s, {stop_s:g} s, recorded every "
               f"{args.output_interval:g} s")
         print(format_summary(summary["runs"]))
+        if autopilot is not None:
+            from ..closed_loop import format_growth
+
+            print(format_growth({label: run["bending_growth"] for label, run in summary["runs"].items()}))
         print(f"results in {args.out}", file=sys.stderr)
     return 0
