@@ -77,7 +77,7 @@ def rigid_speed_at():
 
     def speed(h):
         if h not in cache:
-            cache[h] = simulate(scenario, model=model, step_s=h, output_interval_s=0.4, stop_s=4.8).table[-1]["airspeed"]
+            cache[h] = simulate(scenario, model=model, step_s=h, output_interval_s=4.8, stop_s=4.8).table[-1]["airspeed"]
         return cache[h]
 
     return speed
@@ -100,7 +100,7 @@ def test_the_old_last_stage_gave_a_first_order_speed_error(rigid_speed_at, monke
     model = scenario_model(scenario, ModelOptions(elastic=False))
     original = ThrustCurve.thrust_n_scalar
     monkeypatch.setattr(ThrustCurve, "thrust_n_scalar", lambda self, t, side=0: original(self, t))
-    errors = [abs(simulate(scenario, model=model, step_s=h, output_interval_s=0.4, stop_s=4.8).table[-1]["airspeed"]
+    errors = [abs(simulate(scenario, model=model, step_s=h, output_interval_s=4.8, stop_s=4.8).table[-1]["airspeed"]
                   - reference) for h in (8e-3, 4e-3)]
     assert math.log2(errors[0] / errors[1]) == pytest.approx(1.0, abs=0.05)
     assert errors[1] == pytest.approx(9.0e4 * 4e-3 / (6.0 * MASS_KG), rel=0.2)  # 0.061 m/s

@@ -95,6 +95,7 @@ COMMANDS = {
     "modes": (FLEXVEHICLE, ["modes"]),
     "simulate": (FLEXVEHICLE, ["simulate", "--stop", "0.01"]),
     "stability": (FLEXVEHICLE, ["stability"]),
+    "ase": (FLEXVEHICLE, ["ase"]),
     "flexcosim run": (FLEXCOSIM, ["run", "SSP", "--stop", "0.01"]),
 }
 

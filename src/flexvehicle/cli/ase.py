@@ -231,7 +231,7 @@ def run(args) -> int:
         sweep["slope_station_m"] = fine
         sweep["slope_fine_per_m"] = plant.modal.bending_at(fine)[1][0]
 
-    with atomic_output_dir(args.out) as folder:
+    with atomic_output_dir(args.out, replace_all=True) as folder:
         (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
         response = analysis.loop_response
         table = np.zeros(len(response), dtype=[(n, "f8") for n in ("frequency", "gain_db", "phase_deg", "real", "imag")])
