@@ -157,6 +157,8 @@ def test_check_output_dir_accepts_new_empty_and_earlier_output_folders(tmp_path)
     (["--stop", "0.1", "--input-hold", "1e-3", "--step", "3e-4"],
      "--input-hold 0.001 s is not a whole number of --step 0.0003 s (3.33333 steps)"),
     (["--stop", "0.1", "--input-hold", "3e-3"], "--stop 0.1 s is not a whole number of --input-hold 0.003 s"),
+    (["--stop", "0.1", "--rate-gain", "0.05", "--sample-period", "3e-3"],
+     "--stop 0.1 s is not a whole number of --sample-period 0.003 s (33.3333 steps)"),
     (["--step", "-1e-3"], "--step -0.001: must be > 0"),
     (["--step", "0"], "--step 0: must be > 0"),
     (["--stop", "-inf"], "--stop -inf: must be > 0"),
