@@ -9,7 +9,9 @@ Code that calls into FMUs must not see an exception raised in the middle of an F
 slave of a pythonfmu FMU runs in the host's interpreter, and an exception there becomes
 fmi2Fatal). :func:`deferred_signals` therefore only records SIGINT and SIGTERM, and
 :func:`raise_if_pending` (called by the co-simulation master between FMU calls) raises the
-recorded one. A second Ctrl-C while one is pending raises at once.
+recorded one. A second Ctrl-C while one is pending raises at once. SIGTERM is recorded by the
+handler of :func:`terminate_as_exception` (what the command lines install), so that handlers
+chained in front of it (``flexcosim.temporary``) still run.
 """
 
 from __future__ import annotations
@@ -24,36 +26,43 @@ class Terminated(BaseException):
 
 
 _pending: list[int] = []
+#: Depth of :func:`deferred_signals` blocks; while > 0 the handlers only record the signal.
+_deferring = 0
 
 
 def _in_main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-def _raise_terminated(signum, frame):  # noqa: ARG001 -- signal handler signature
+def _on_sigterm(signum, frame):  # noqa: ARG001 -- signal handler signature
+    if _deferring:
+        _pending.append(signal.SIGTERM)
+        return
     raise Terminated()
 
 
 @contextlib.contextmanager
 def terminate_as_exception():
-    """Within the block, SIGTERM raises :class:`Terminated` (no-op outside the main thread)."""
-    if not _in_main_thread():
+    """Within the block, SIGTERM raises :class:`Terminated` (no-op outside the main thread).
+
+    Inside a :func:`deferred_signals` block the same handler only records the signal. Handlers
+    that other code installs on top of this one and then calls (``flexcosim.temporary`` removes
+    the run's temporary folders first) keep working.
+    """
+    if not _in_main_thread() or signal.getsignal(signal.SIGTERM) is signal.SIG_IGN:
         yield
         return
-    if signal.getsignal(signal.SIGTERM) is signal.SIG_IGN:
-        yield
-        return
-    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
 
 
-def _record(signum, frame):  # noqa: ARG001
-    if signum == signal.SIGINT and signal.SIGINT in _pending:
+def _on_sigint(signum, frame):  # noqa: ARG001
+    if signal.SIGINT in _pending:  # a second Ctrl-C: at once
         raise KeyboardInterrupt
-    _pending.append(signum)
+    _pending.append(signal.SIGINT)
 
 
 def raise_if_pending() -> None:
@@ -68,21 +77,27 @@ def raise_if_pending() -> None:
 
 @contextlib.contextmanager
 def deferred_signals():
-    """Within the block, SIGINT and SIGTERM are recorded for :func:`raise_if_pending`.
+    """Within the block, SIGINT (and SIGTERM, under :func:`terminate_as_exception`) are only
+    recorded, for :func:`raise_if_pending`.
 
     On leaving the block a signal still pending is raised (unless an exception is already
-    propagating).
+    propagating). Outside the main thread it does nothing.
     """
+    global _deferring
     if not _in_main_thread():
         yield
         return
-    previous = {number: signal.signal(number, _record) for number in (signal.SIGINT, signal.SIGTERM)
-                if signal.getsignal(number) is not signal.SIG_IGN}  # keep what the parent ignores
-    _pending.clear()
+    previous = None
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:  # keep what the parent ignores
+        previous = signal.signal(signal.SIGINT, _on_sigint)
+    if not _deferring:
+        _pending.clear()
+    _deferring += 1
     try:
         yield
-        raise_if_pending()
     finally:
-        for number, handler in previous.items():
-            signal.signal(number, handler)
-        _pending.clear()
+        _deferring -= 1
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+    if not _deferring:
+        raise_if_pending()

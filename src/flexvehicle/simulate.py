@@ -40,13 +40,13 @@ from pathlib import Path
 import numpy as np
 
 from . import aero as aero_module
-from . import atmosphere
+from . import atmosphere, files
 from . import autopilot as autopilot_module
 from . import vehicle as vehicle_module
 from .constants import RAD_PER_DEG, rad_to_deg
 from .dynamics import FlexibleVehicleModel, FlightInputs, InitialConditions, ModelOptions, build_model, output_unit
 from .errors import InputError
-from .integrate import renormalize_quaternion, rk4_step_across_breakpoints
+from .integrate import check_step, renormalize_quaternion, rk4_step_across_breakpoints
 from .thrust import ThrustCurve
 from .timegrid import grid_times, whole_steps
 
@@ -157,7 +157,9 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
     """
     path = Path(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = files.parse_json(files.read_text(path, f"scenario file {path}", files.MAX_JSON_BYTES,
+                                               missing=" does not exist"),
+                                f"scenario file {path}")
     except FileNotFoundError:
         raise InputError(f"scenario file {path} does not exist") from None
     except IsADirectoryError:
@@ -493,6 +495,7 @@ def simulate(
             input_hold_s = autopilot.sample_period_s
     interval_s, substeps, n_intervals, record_every = time_grid(step_s, stop_s, output_interval_s,
                                                                 input_hold_s)
+    check_step(step_s, "step_s")
     environment = scenario_environment(scenario, model.vehicle)
     start_air = atmosphere.us1976_scalar(scenario.initial.altitude_m, scenario.temperature_offset_k)
     state = model.initial_state(scenario.initial, start_air.speed_of_sound, scenario.wind_ned_m_s)

@@ -51,6 +51,7 @@ def run(args) -> int:
 
     from ..dynamics import ModelOptions
     from ..errors import InputError
+    from ..integrate import check_step
     from ..output import atomic_output_dir
     from ..progress import ProgressBar
     from ..simulate import format_summary, load_scenario, scenario_a, simulate, time_grid
@@ -59,6 +60,7 @@ def run(args) -> int:
                         ("--input-hold", args.input_hold), ("--alpha-limit", args.alpha_limit)):
         if value is not None and not (math.isfinite(value) and value > 0.0):
             raise InputError(f"{flag} {value:g}: must be > 0")
+    check_step(args.step, "--step")
     for flag, value in (("--modes", args.modes), ("--torsion-modes", args.torsion_modes)):
         if value < 0:
             raise InputError(f"{flag} {value}: must be >= 0")
