@@ -346,7 +346,7 @@ def _start_and_signal(command, tmp_path, signum, env=None):
 
 
 @pytest.mark.parametrize("signum, code, word", [(signal.SIGINT, 130, "interrupted"),
-                                                (signal.SIGTERM, 143, "terminated")])
+                                                (signal.SIGTERM, -signal.SIGTERM, "terminated")])
 def test_simulate_interrupted_or_terminated_leaves_nothing(tmp_path, signum, code, word):
     returncode, stderr = _start_and_signal([*FLEXVEHICLE, "simulate", "--rigid", "--out", "out"], tmp_path, signum)
     assert returncode == code
@@ -356,7 +356,7 @@ def test_simulate_interrupted_or_terminated_leaves_nothing(tmp_path, signum, cod
 
 
 @pytest.mark.parametrize("signum, code, word", [(signal.SIGINT, 130, "interrupted"),
-                                                (signal.SIGTERM, 143, "terminated")])
+                                                (signal.SIGTERM, -signal.SIGTERM, "terminated")])
 def test_flexcosim_interrupted_or_terminated_leaves_nothing(tmp_path, ssp, signum, code, word):
     work, temporary = tmp_path / "work", tmp_path / "tmp"   # TMPDIR: the SSP and FMU extractions
     work.mkdir()
@@ -521,3 +521,42 @@ def test_the_readme_documents_every_scenario_key():
         assert f"`{field.name}`" in section or f"`{degrees}`" in section, field.name
     example = json.loads((ROOT / "examples" / "scenario_a.json").read_text(encoding="utf-8"))
     assert set(example) == {field.name for field in fields(Scenario)}
+
+
+SIGNAL_CHAIN = r"""
+import os, signal, sys, tempfile
+from flexcosim import temporary
+from flexvehicle.signals import Terminated, deferred_signals, raise_if_pending, terminate_as_exception
+
+events = []
+with terminate_as_exception():
+    outer = temporary.make_temporary("outer-")          # like the .ssp copy
+    try:
+        with deferred_signals():
+            inner = temporary.make_temporary("inner-")  # like an FMU's extraction
+            os.kill(os.getpid(), signal.SIGTERM)         # inside an "FMU call": only recorded
+            events.append("recorded")
+            temporary.remove_temporary(inner)
+    except Terminated:
+        events.append("raised on leaving the block")
+    events.append(f"outer removed: {not os.path.exists(outer)}")
+    second = temporary.make_temporary("second-")
+    try:
+        with deferred_signals():
+            pass
+        os.kill(os.getpid(), signal.SIGTERM)             # after the block (plots): raised at once
+        events.append("not raised")
+    except Terminated:
+        events.append("raised at once")
+    events.append(f"second removed: {not os.path.exists(second)}")
+print(";".join(events))
+"""
+
+
+def test_sigterm_handlers_chain_with_the_temporary_folder_cleanup(tmp_path):
+    completed = subprocess.run([sys.executable, "-c", SIGNAL_CHAIN], capture_output=True, text=True,
+                               timeout=60, env={**os.environ, "TMPDIR": str(tmp_path)})
+    assert completed.returncode == 0, completed.stderr
+    assert completed.stdout.strip() == ("recorded;raised on leaving the block;outer removed: True;"
+                                        "raised at once;second removed: True")
+    assert list(tmp_path.iterdir()) == []

@@ -25,7 +25,8 @@ off the communication grid, a parameter value the FMU refuses when it initialize
 with the FMU's own message) prints one line ``flexcosim run: error: ...`` and exits with 2; an
 FMU that fails otherwise (e.g. discards a step that cannot be made smaller) prints the same kind
 of line, naming the component, the FMI call and the FMU's message, and exits with 1. Ctrl-C
-exits with 130, SIGTERM with 143, both acted on between FMU calls. In every case nothing is
+exits with 130; SIGTERM prints ``terminated`` and ends the process by the signal (143 in a
+shell); both are acted on between FMU calls. In every case nothing is
 written into ``--out`` (:func:`flexvehicle.output.atomic_output_dir`) and no staging folder is
 left.
 """

@@ -68,6 +68,21 @@ def _subcommand_parser(parser: argparse.ArgumentParser, command: str | None) -> 
     return parser
 
 
+def _end_by_sigterm() -> int:
+    """After the clean-up, end the process by SIGTERM again, so that its parent sees the signal
+    (a shell shows exit status 143); returns 143 where the signal does not end it."""
+    import signal
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    try:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGTERM)
+    except (ValueError, OSError, AttributeError):  # not the main thread, or no such signal here
+        pass
+    return 143
+
+
 def run_handler(prog: str, parser: argparse.ArgumentParser, argv: list[str] | None,
                 failures: tuple = ()) -> int:
     """Parse ``argv`` and run the chosen subcommand's handler; returns the exit code.
@@ -75,8 +90,9 @@ def run_handler(prog: str, parser: argparse.ArgumentParser, argv: list[str] | No
     The error contract of every command line of the project: an :class:`InputError` prints
     ``<prog> <command>: error: <reason>`` (one line) and gives 2; an exception of a class in
     ``failures`` (``(class, exit code)`` pairs, e.g. an FMU that failed) prints the same line
-    and gives its code; Ctrl-C prints ``interrupted`` and gives 130, SIGTERM ``terminated``
-    and 143 (after the clean-up: no staging folder is left); a closed pipe on standard output
+    and gives its code; Ctrl-C prints ``interrupted`` and gives 130, SIGTERM prints
+    ``terminated`` and, after the clean-up (no staging folder is left), ends the process by the
+    signal again (exit status 143 in a shell); a closed pipe on standard output
     stops quietly. An ``--out`` that cannot be an output folder is refused before the work
     starts (:func:`flexvehicle.output.check_output_dir`).
     """
@@ -103,7 +119,7 @@ def run_handler(prog: str, parser: argparse.ArgumentParser, argv: list[str] | No
         return 130
     except Terminated:
         print(f"{prog} {args.command}: terminated", file=sys.stderr)
-        return 143
+        return _end_by_sigterm()
     except BrokenPipeError:  # e.g. `flexvehicle fit ... | head`: stop quietly
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
