@@ -3,6 +3,7 @@ the default system, and every error path (the command runs in a subprocess, as u
 """
 
 import json
+import re
 import subprocess
 import sys
 import tomllib
