@@ -153,8 +153,6 @@ ALTITUDE_OUT = '<ssd:Connector name="altitude" kind="output"><ssc:Real unit="m"/
 ])
 def test_errors_are_one_line_non_zero_and_leave_no_results(ssp, tmp_path, case, edits, remove, arguments,
                                                           code, message):
-    import re
-
     system = edited_ssp_dir(ssp, tmp_path / "system", edits, remove) if edits or remove else ssp
     out = tmp_path / "out"
     completed = flexcosim("run", system, "--stop", 0.1, "--out", out, *arguments)
