@@ -481,8 +481,9 @@ def test_the_table9_text_says_which_case_the_published_values_are_for():
 def test_the_f16_example_prints_its_r_squared_where_the_readme_says(tmp_path):
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     for csv, response in (("cm_alpha_elevator.csv", "Cm"), ("cx_alpha_elevator.csv", "CX")):
-        command = next(line for line in readme.splitlines()
-                       if line.startswith(f"flexvehicle fit examples/f16/{csv}"))
+        command = next(line for line in readme.splitlines()  # the F-16 example's one-line command
+                       if line.startswith(f"flexvehicle fit examples/f16/{csv}") and "--out results/f16_" in line
+                       and not line.endswith("\\"))
         arguments = command.split()[2:]
         out = arguments[arguments.index("--out") + 1]
         assert out.startswith("results/f16_") and out != "results/fit"   # vehicle A's fit stays
