@@ -15,9 +15,25 @@ import argparse
 import os
 import importlib
 import pkgutil
+import re
 import sys
 
-from ..errors import InputError
+from ..errors import InputError, plain_text
+
+#: What argparse takes for a negative number rather than an option: ``-1``, ``-.5``, ``-1e-3``,
+#: ``-inf`` (its own pattern misses the exponent form, so ``--step -1e-3`` was "expected one
+#: argument" instead of a range error).
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
+def accept_negative_numbers(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Let ``parser`` and its subparsers read ``-1e-3`` as a value (then range-checked)."""
+    parser._negative_number_matcher = _NEGATIVE_NUMBER  # noqa: SLF001 -- argparse has no public hook
+    for action in parser._actions:  # noqa: SLF001
+        if isinstance(action, argparse._SubParsersAction):  # noqa: SLF001
+            for sub in action.choices.values():
+                accept_negative_numbers(sub)
+    return parser
 
 
 def _command_modules():
@@ -41,7 +57,30 @@ def build_parser() -> argparse.ArgumentParser:
     for module in _command_modules():
         sub = subparsers.add_parser(module.COMMAND, help=module.HELP, description=module.HELP)
         module.register(sub)
+    return accept_negative_numbers(parser)
+
+
+def _subcommand_parser(parser: argparse.ArgumentParser, command: str | None) -> argparse.ArgumentParser:
+    """The parser of subcommand ``command`` (``parser`` itself when there is none)."""
+    for action in parser._actions:  # noqa: SLF001 -- argparse has no public accessor
+        if isinstance(action, argparse._SubParsersAction) and command in action.choices:  # noqa: SLF001
+            return action.choices[command]
     return parser
+
+
+def _end_by_sigterm() -> int:
+    """After the clean-up, end the process by SIGTERM again, so that its parent sees the signal
+    (a shell shows exit status 143); returns 143 where the signal does not end it."""
+    import signal
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    try:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGTERM)
+    except (ValueError, OSError, AttributeError):  # not the main thread, or no such signal here
+        pass
+    return 143
 
 
 def run_handler(prog: str, parser: argparse.ArgumentParser, argv: list[str] | None,
@@ -51,20 +90,36 @@ def run_handler(prog: str, parser: argparse.ArgumentParser, argv: list[str] | No
     The error contract of every command line of the project: an :class:`InputError` prints
     ``<prog> <command>: error: <reason>`` (one line) and gives 2; an exception of a class in
     ``failures`` (``(class, exit code)`` pairs, e.g. an FMU that failed) prints the same line
-    and gives its code; Ctrl-C gives 130; a closed pipe on standard output stops quietly.
+    and gives its code; Ctrl-C prints ``interrupted`` and gives 130, SIGTERM prints
+    ``terminated`` and, after the clean-up (no staging folder is left), ends the process by the
+    signal again (exit status 143 in a shell); a closed pipe on standard output
+    stops quietly. An ``--out`` that cannot be an output folder is refused before the work
+    starts (:func:`flexvehicle.output.check_output_dir`).
     """
-    args = parser.parse_args(argv)
+    from ..output import check_output_dir
+    from ..signals import Terminated, terminate_as_exception
+
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # argparse would report them with the top-level usage: use the subcommand's
+        _subcommand_parser(parser, getattr(args, "command", None)).error(
+            f"unrecognized arguments: {' '.join(unknown)}")
     if not getattr(args, "handler", None):
         parser.print_help()
         return 2
     try:
-        return int(args.handler(args) or 0)
+        with terminate_as_exception():
+            if getattr(args, "out", None) is not None:
+                check_output_dir(args.out)
+            return int(args.handler(args) or 0)
     except InputError as error:
         print(f"{prog} {args.command}: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{prog} {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print(f"{prog} {args.command}: terminated", file=sys.stderr)
+        return _end_by_sigterm()
     except BrokenPipeError:  # e.g. `flexvehicle fit ... | head`: stop quietly
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
@@ -72,7 +127,7 @@ def run_handler(prog: str, parser: argparse.ArgumentParser, argv: list[str] | No
     except Exception as error:  # noqa: BLE001 -- only the listed failure classes are handled
         for kind, code in failures:
             if isinstance(error, kind):
-                print(f"{prog} {args.command}: error: {' '.join(str(error).split())}", file=sys.stderr)
+                print(f"{prog} {args.command}: error: {plain_text(error)}", file=sys.stderr)
                 return code
         raise
 

@@ -227,7 +227,7 @@ def run(args: argparse.Namespace) -> int:
         from ..symmetry import check_model
         violations = {response: check_model(model, checked) for response, model in models.items()}
     written = {}
-    with atomic_output_dir(args.out) as stage:
+    with atomic_output_dir(args.out, replace_all=True) as stage:
         for response, model in models.items():
             stem = _file_stem(response)
             files = {
@@ -260,6 +260,7 @@ def run(args: argparse.Namespace) -> int:
                     "n_selected": model.n_selected,
                     "equation": model.equation(),
                     "pse": model.statistics["pse"],
+                    "r_squared": model.statistics["r_squared"],
                     "pse_model": "orthogonal-function model of the first n ranked functions",
                     "residual_mse": model.statistics["residual_mse"],
                     "holdout": holdouts.get(response),
@@ -293,6 +294,7 @@ def run(args: argparse.Namespace) -> int:
               f"PSE = {model.statistics['pse']:.6g} (orthogonal-function model), "
               f"refit residual rms = {model.statistics['residual_rms']:.4g}")
         print(f"  {model.equation()}")
+        print(f"  R^2 = {model.statistics['r_squared']:.4f} (fit of the selected terms to the data)")
         if response in holdouts:
             print(f"  {_holdout_text(holdouts[response])}")
         if model.dependent:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 
 COMMAND = "simulate"
@@ -21,9 +22,10 @@ def register(parser) -> None:
                        help="rigid and elastic (default)")
     parser.set_defaults(runs=("rigid", "elastic"))
     parser.add_argument("--step", type=float, default=2.5e-4, metavar="S", help="RK4 step [s] (default 2.5e-4)")
-    parser.add_argument("--stop", type=float, default=None, metavar="S", help="end time [s] (default: the scenario's, 10)")
+    parser.add_argument("--stop", type=float, default=None, metavar="S",
+                        help="end time [s], a whole number of steps (default: the scenario's, 10)")
     parser.add_argument("--output-interval", type=float, default=0.01, metavar="S",
-                        help="recording interval [s] (default 0.01)")
+                        help="recording interval [s], a whole number of steps (default 0.01)")
     parser.add_argument("--modes", type=int, default=3, help="bending modes per plane (default 3)")
     parser.add_argument("--torsion-modes", type=int, default=1, help="torsion modes (default 1)")
     parser.add_argument("--alpha-limit", type=float, default=None, metavar="DEG",
@@ -49,17 +51,33 @@ def run(args) -> int:
 
     from ..dynamics import ModelOptions
     from ..errors import InputError
+    from ..integrate import check_step
     from ..output import atomic_output_dir
     from ..progress import ProgressBar
-    from ..simulate import format_summary, load_scenario, scenario_a, simulate
+    from ..simulate import format_summary, load_scenario, scenario_a, simulate, time_grid
 
+    for flag, value in (("--step", args.step), ("--stop", args.stop), ("--output-interval", args.output_interval),
+                        ("--input-hold", args.input_hold), ("--alpha-limit", args.alpha_limit)):
+        if value is not None and not (math.isfinite(value) and value > 0.0):
+            raise InputError(f"{flag} {value:g}: must be > 0")
+    check_step(args.step, "--step")
+    for flag, value in (("--modes", args.modes), ("--torsion-modes", args.torsion_modes)):
+        if value < 0:
+            raise InputError(f"{flag} {value}: must be >= 0")
     scenario = load_scenario(args.config) if args.config else scenario_a()
     if args.alpha_limit is not None:
         scenario = replace(scenario, alpha_limit_deg=args.alpha_limit)
     scenario = scenario.validated()
-    if args.step <= 0 or (args.stop is not None and args.stop <= 0):
-        raise InputError(f"--step {args.step} and --stop {args.stop} must be > 0")
     stop_s = scenario.duration_s if args.stop is None else args.stop
+    stop_name = "--stop" if args.stop is not None else "the scenario's duration_s"
+    hold_s, hold_name = args.input_hold, "--input-hold"
+    if hold_s is None and args.rate_gain is not None:  # the closed loop holds over its sample period
+        hold_s, hold_name = args.sample_period, "--sample-period"
+    if hold_s is not None and not (math.isfinite(hold_s) and hold_s > 0.0):
+        raise InputError(f"{hold_name} {hold_s:g}: must be > 0")
+    time_grid(args.step, stop_s, args.output_interval, hold_s,
+              names={"step_s": "--step", "stop_s": stop_name, "output_interval_s": "--output-interval",
+                     "input_hold_s": hold_name})
     autopilot = None
     if args.rate_gain is not None:
         from ..autopilot import AutopilotParameters
@@ -74,7 +92,7 @@ def run(args) -> int:
                 message = message.replace(field, flag)
             raise InputError(message) from None
     runs = {}
-    with atomic_output_dir(args.out) as staging:
+    with atomic_output_dir(args.out, replace_all=True) as staging:
         for label in args.runs:
             options = ModelOptions(elastic=(label == "elastic"), n_bending_modes=args.modes,
                                    n_torsion_modes=args.torsion_modes, imu_station_m=args.imu_station)
@@ -102,7 +120,8 @@ def run(args) -> int:
     if args.json:
         print(json.dumps({"runs": summary["runs"]}, indent=2))
     else:
-        print(f"scenario {scenario.name}, RK4 step {args.step:g} s, {stop_s:g} s")
+        print(f"scenario {scenario.name}, RK4 step {args.step:g} s, {stop_s:g} s, recorded every "
+              f"{args.output_interval:g} s")
         print(format_summary(summary["runs"]))
         if autopilot is not None:
             from ..closed_loop import format_growth
