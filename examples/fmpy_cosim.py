@@ -30,7 +30,8 @@ What a master has to do with these FMUs (and what fmpy's ``simulate_ssp`` does n
    thrust at t_n, set them as the vehicle's inputs, and step both FMUs;
 4. stop when |alpha| or |beta| exceeds 10 deg (SPEC section 6's divergence criterion).
 
-The time grid is t_n = n h computed as a product (never accumulated), and every step is
+The time grid is t_n = n h, the float nearest to the exact decimal product (never accumulated;
+n / 1000 for 1 ms), and every step is
 ``doStep(t_n, t_n+1 - t_n)``, exactly as flexcosim's master does: that is what makes the two
 agree bit for bit.
 """
@@ -42,6 +43,7 @@ import csv
 import math
 import shutil
 import sys
+from fractions import Fraction
 from pathlib import Path
 
 from fmpy import extract, read_model_description
@@ -132,8 +134,10 @@ def release_pythonfmu(paths) -> None:
 
 
 def grid_time(n: int, step_s: float) -> float:
-    """Communication point t_n = n h as flexcosim's master computes it: a product, never accumulated."""
-    return n * step_s
+    """Communication point t_n = n h as flexcosim's master computes it: never accumulated, and the
+    float nearest to the exact decimal product (n / 1000 for 1 ms: 0.007, not 0.007000000000000001)."""
+    step = Fraction(repr(step_s))
+    return n * step.numerator / step.denominator
 
 
 def exchange(fmus: dict, connections) -> None:
@@ -264,8 +268,7 @@ def main(argv=None) -> int:
         writer.writerow(["time [s]", "alpha [rad]", "beta [rad]", "q [rad/s]", "r [rad/s]", "mach [1]",
                          "dynamic_pressure [Pa]", "altitude [m]"]
                         + (["zeta_1 [m]", "imu_q [rad/s]", "fin_pitch [rad]", "fin_yaw [rad]"] if autopilot else []))
-        # times as grid values (0.07, not 0.07000000000000001), every value exact (repr)
-        writer.writerows([[repr(round(row[0], 12))] + [repr(value) for value in row[1:]] for row in rows])
+        writer.writerows([[repr(value) for value in row] for row in rows])   # repr: exact floats
     label = ("rigid" if args.rigid else "elastic") + (", closed loop" if args.autopilot else "")
     plot(rows, args.out.with_suffix(".png"), f"Scenario A, {label}, fmpy Gauss-Seidel at {args.step:g} s")
     print(f"{label}: {reason}; wrote {args.out.with_suffix('.csv')} and {args.out.with_suffix('.png')}")
