@@ -217,6 +217,35 @@ static void record_row(double t)
     printf("\n");
 }
 
+/* The shortest decimal p / 10^k that reads back as x (Python's repr), k <= 15. */
+static void decimal_of(double x, long long *p, int *k)
+{
+    double scale = 1.0;
+    for (*k = 0; *k <= 15; (*k)++, scale *= 10.0) {
+        *p = llround(x * scale);
+        if ((double)*p / scale == x) return;
+    }
+    fail("time %.17g is not a short decimal", x);
+}
+
+/* Grid time t_n = start + n h as flexvehicle.timegrid.grid_times makes it: the double nearest the
+ * exact decimal value (one correctly rounded division), so the C host's time points are the
+ * same floats as flexcosim's. */
+static double grid_time(double start, double h, int n)
+{
+    long long ph, ps, numerator;
+    int kh, ks, k;
+    double denominator = 1.0;
+    decimal_of(h, &ph, &kh);
+    decimal_of(start, &ps, &ks);
+    k = kh > ks ? kh : ks;
+    for (; kh < k; kh++) ph *= 10;
+    for (; ks < k; ks++) ps *= 10;
+    for (; k > 0; k--) denominator *= 10.0;
+    numerator = ps + (long long)n * ph;
+    return (double)numerator / denominator;
+}
+
 static void run(double start, double stop, double h, int every)
 {
     int k, i, n, n_steps = (int)lround((stop - start) / h), reason = 0;
@@ -240,7 +269,7 @@ static void run(double start, double stop, double h, int every)
     if (!reason) { exchange(); reason = non_finite() || over_limit(); }
     record_row(start);
     for (n = 1; n <= n_steps && !reason; n++) {
-        double t_start = start + (n - 1) * h, t = start + n * h;
+        double t_start = grid_time(start, h, n - 1), t = grid_time(start, h, n);
         for (k = 0; k < n_order; k++) {
             Slot *s = &slots[order[k]];
             checked("fmi2DoStep", order[k], s->do_step(s->c, t_start, t - t_start, 1));
