@@ -98,6 +98,7 @@ def test_the_elastic_vehicle_diverges_like_the_monolithic_run(ssp, tmp_path):
     assert summary["t_divergence"] == pytest.approx(4.29, abs=0.05)          # SPEC section 6
     assert summary["mach_at_divergence"] == pytest.approx(3.60, abs=0.02)
     assert "exceeded the limit 10 deg" in summary["reason"]
+    assert completed.stdout.count(f"elastic: {summary['reason']}") == 1     # the reason once
 
 
 def test_stiffness_scale_in_the_ssv_changes_elastic_not_rigid_and_param_overrides(ssp, tmp_path, default_run):

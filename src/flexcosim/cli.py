@@ -223,7 +223,7 @@ def run_command(args) -> int:
             from flexvehicle.closed_loop import format_growth
 
             print(format_growth({label: summary["bending_growth"] for label, summary in summaries.items()}))
-        else:
+        elif not flight:                 # format_summary already gives the reasons
             for label, summary in summaries.items():
                 print(f"{label}: {summary['reason']}")
         print(f"results in {args.out}", file=sys.stderr)
