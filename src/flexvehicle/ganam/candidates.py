@@ -183,27 +183,7 @@ def _candidate_exponents(
     include: Iterable[str] = (),
     exclude: Iterable[str] = (),
 ) -> list[Exponents]:
-    """The candidate monomials of a fit (paper eq. 56 generalized to ``l`` variables).
-
-    Parameters
-    ----------
-    inputs : sequence of str
-        Explanatory variables.
-    max_order : int
-        Maximum total degree (>= 1).
-    max_degree : mapping, optional
-        Maximum exponent of single variables, e.g. ``{"mach": 2}``.
-    include : iterable of str
-        Extra candidate terms (e.g. ``alpha^5`` beyond ``max_order``), appended after the
-        graded set in the order given; terms already present are ignored.
-    exclude : iterable of str
-        Terms removed from the candidate set.
-
-    Returns
-    -------
-    list of tuple
-        Exponent tuples in candidate order.
-    """
+    """Uncached body of :func:`candidate_exponents` (same parameters): validate, then build the list."""
     if isinstance(max_order, bool) or not isinstance(max_order, (int, np.integer)):
         raise GanamInputError(f"max_order must be an integer >= 1, got {max_order!r}")
     if max_order < 1:
