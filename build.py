@@ -507,13 +507,17 @@ def build_interpreter() -> str:
 
 _NATIVE_CACHE: dict[tuple, bytes | None] = {}
 
+#: Where the native layer finds pythonfmu's linux64 library (``SHIM_INNER_DIRECTORY`` and
+#: ``SHIM_INNER_SUFFIX`` of ``native/fmi2_python_shim.c``, inside the resources folder).
+PYTHONFMU_LIBRARY_ENTRY = "resources/linux64/{identifier}.pythonfmu"
+
 
 def native_layer(echo: Callable[[str], None] = print) -> bytes | None:
     """The native layer (``native/fmi2_python_shim.c``) compiled for linux64, or None.
 
     Compiled once per configuration with the system C compiler (``$CC``, default ``cc``) as a
     shared library that build.py ships as ``binaries/linux64/<modelIdentifier>.so`` in front
-    of pythonfmu's library (renamed ``<modelIdentifier>.pythonfmu.so``). It records the build
+    of pythonfmu's library (moved to ``resources/linux64/<modelIdentifier>.pythonfmu``). It records the build
     interpreter (:func:`build_interpreter`) as the fallback Python of native hosts. Nothing in it is
     FMU-specific. Without a compiler (or if compiling fails) it returns None after printing
     a notice: the FMU then keeps pythonfmu's own binary, which loads only in Python hosts.
@@ -562,7 +566,9 @@ def native_binaries(identifier: str, entries: Mapping[str, bytes],
 
     Returns ``{}`` when there is no native layer (see :func:`native_layer`) or no linux64
     binary; else ``binaries/linux64/<identifier>.so`` (the layer) and
-    ``binaries/linux64/<identifier>.pythonfmu.so`` (pythonfmu's library).
+    :data:`PYTHONFMU_LIBRARY_ENTRY` (pythonfmu's library). The latter lives in ``resources/``,
+    not ``binaries/``: it resolves its Python symbols only once the layer has loaded a
+    libpython, so nothing that loads every library of ``binaries/linux64`` may find it there.
     """
     library = f"binaries/linux64/{identifier}.so"
     if library not in entries:
@@ -570,7 +576,7 @@ def native_binaries(identifier: str, entries: Mapping[str, bytes],
     shim = native_layer(echo)
     if shim is None:
         return {}
-    return {library: shim, f"binaries/linux64/{identifier}.pythonfmu.so": entries[library]}
+    return {library: shim, PYTHONFMU_LIBRARY_ENTRY.format(identifier=identifier): entries[library]}
 
 
 def rewrite_fmu(path: Path, model_description: bytes, identifier: str | None = None) -> None:

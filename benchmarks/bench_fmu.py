@@ -11,7 +11,7 @@ run, each repeated ``--repeat`` times (minimum kept):
 
 - in the plain C host of ``native/fmi2_host.c`` through the native layer (the FMU as built,
   clean environment: the layer starts the build interpreter);
-- in the same C host calling pythonfmu's library directly (``<id>.pythonfmu.so``, with
+- in the same C host calling pythonfmu's library directly (``resources/linux64/<id>.pythonfmu``, with
   libpython in ``LD_PRELOAD`` and the build interpreter's ``bin`` first on PATH -- the only
   way pythonfmu's binary loads in a native host): the ratio of the two is the cost of the
   native layer per step (target: at most 2 %);
@@ -96,7 +96,7 @@ def run_c_host(host: Path, unzip_dir: Path, references: dict, n_steps: int, step
     resources = (unzip_dir / "resources").as_uri()
     environment = {"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/tmp")}
     if direct:
-        library = binaries / "FlexibleVehicle.pythonfmu.so"
+        library = unzip_dir / "resources" / "linux64" / "FlexibleVehicle.pythonfmu"
         libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
         environment.update(LD_PRELOAD=str(libpython), PATH=f"{Path(sys.prefix) / 'bin'}:/usr/bin:/bin")
     else:
@@ -145,7 +145,7 @@ def native_figures(path: str, n_steps: int, repeat: int) -> dict:
 
     compiler = shutil.which(os.environ.get("CC", "cc"))
     with zipfile.ZipFile(path) as archive:
-        if "binaries/linux64/FlexibleVehicle.pythonfmu.so" not in archive.namelist():
+        if "resources/linux64/FlexibleVehicle.pythonfmu" not in archive.namelist():
             return {"native": "the FMU has no native layer (built without a C compiler)"}
     if compiler is None:
         return {"native": "no C compiler for the C host"}
@@ -202,9 +202,13 @@ def layer_call_cost(compiler: str, host: Path, work: Path, resources: Path, n_ca
     a stub library, minus the same loop calling the stub directly (minimum of 5 runs each)."""
     stub_dir = work / "stub" / "binaries" / "linux64"
     stub_dir.mkdir(parents=True)
+    stub_resources = work / "stub" / "resources"              # the layer's layout, with the stub
+    (stub_resources / "linux64").mkdir(parents=True)          # in place of pythonfmu's library
+    shutil.copy(resources / "slavemodule.txt", stub_resources / "slavemodule.txt")
+    stub_library = stub_resources / "linux64" / "Stub.pythonfmu"
     source = work / "stub.c"
     source.write_text(STUB_SOURCE, encoding="utf-8")
-    subprocess.run([compiler, "-O2", "-shared", "-fPIC", "-o", str(stub_dir / "Stub.pythonfmu.so"), str(source)],
+    subprocess.run([compiler, "-O2", "-shared", "-fPIC", "-o", str(stub_library), str(source)],
                    check=True, timeout=300)
     subprocess.run([compiler, "-std=gnu99", "-O2", "-shared", "-fPIC", "-fvisibility=hidden",
                     "-Wno-format-truncation", f'-DSHIM_BUILD_PYTHON="{Path(sys.prefix) / "bin" / "python3"}"',
@@ -212,9 +216,9 @@ def layer_call_cost(compiler: str, host: Path, work: Path, resources: Path, n_ca
                     "-ldl", "-lpthread"], check=True, timeout=300)
     environment = {"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/tmp")}
     times = {}
-    for label, library in (("layer", stub_dir / "Stub.so"), ("direct", stub_dir / "Stub.pythonfmu.so")):
+    for label, library in (("layer", stub_dir / "Stub.so"), ("direct", stub_library)):
         plan = work / f"stub-{label}.txt"
-        plan.write_text(f"library 0 {library}\nresources 0 {resources.as_uri()}\nquiet 0\n"
+        plan.write_text(f"library 0 {library}\nresources 0 {stub_resources.as_uri()}\nquiet 0\n"
                         f"instantiate 0 stub\nloop 0 {n_calls} 0.001\n", encoding="utf-8")
         runs = []
         for _ in range(5):

@@ -2,9 +2,10 @@
  * fmi2_python_shim.c -- the native layer in front of pythonfmu's FMI 2.0 library.
  *
  * build.py compiles this file once per FMU (nothing in it is FMU-specific) and ships it as
- * binaries/linux64/<modelIdentifier>.so, with pythonfmu's own library beside it as
- * binaries/linux64/<modelIdentifier>.pythonfmu.so. Every FMI 2.0 co-simulation function is
- * exported here and forwarded to that library. The layer adds what pythonfmu 0.7.0 lacks
+ * binaries/linux64/<modelIdentifier>.so, with pythonfmu's own library in the FMU's resources as
+ * resources/linux64/<modelIdentifier>.pythonfmu (outside binaries/: that library cannot be
+ * loaded before a libpython is, so no host or checker must take it for a platform binary).
+ * Every FMI 2.0 co-simulation function is exported here and forwarded to that library. The layer adds what pythonfmu 0.7.0 lacks
  * in a native (non-Python) host:
  *
  *  1. A Python. On the first fmi2Instantiate of a process without a running interpreter it
@@ -70,8 +71,11 @@
 #ifndef SHIM_PYTHON_VARIABLE         /* environment variable naming the interpreter */
 #define SHIM_PYTHON_VARIABLE "FLEXVEHICLE_PYTHON"
 #endif
-#ifndef SHIM_INNER_SUFFIX            /* pythonfmu's library: <this library without .so> + suffix */
-#define SHIM_INNER_SUFFIX ".pythonfmu.so"
+#ifndef SHIM_INNER_DIRECTORY         /* pythonfmu's library: <resources>/<directory>/<name>  */
+#define SHIM_INNER_DIRECTORY "linux64"  /* with <name> = this library's file name, .so replaced */
+#endif                                  /* by the suffix */
+#ifndef SHIM_INNER_SUFFIX
+#define SHIM_INNER_SUFFIX ".pythonfmu"
 #endif
 
 #define EXPORT __attribute__((visibility("default")))
@@ -742,16 +746,20 @@ static void at_exit(void)
     pthread_mutex_unlock(&lock);
 }
 
-static int load_inner(char *why, size_t why_size)
+/* pythonfmu's library, from the resources folder of the instance (checked by fmi2Instantiate). */
+static int load_inner(const char *resources, char *why, size_t why_size)
 {
     char path[PATH_MAX], self[PATH_MAX];
+    const char *name;
     void *library;
     size_t n;
     if (inner_loaded) return 0;
     if (own_path(self, sizeof self) != 0) { snprintf(why, why_size, "cannot find this library's path"); return -1; }
-    n = strlen(self);
-    if (n > 3 && strcmp(self + n - 3, ".so") == 0) self[n - 3] = '\0';
-    snprintf(path, sizeof path, "%s%s", self, SHIM_INNER_SUFFIX);
+    name = strrchr(self, '/');
+    name = name ? name + 1 : self;
+    n = strlen(name);
+    if (n > 3 && strcmp(name + n - 3, ".so") == 0) n -= 3;
+    snprintf(path, sizeof path, "%s/" SHIM_INNER_DIRECTORY "/%.*s" SHIM_INNER_SUFFIX, resources, (int)n, name);
     library = dlopen(path, RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
     if (library == NULL) { snprintf(why, why_size, "cannot load pythonfmu's library: %s", dlerror()); return -1; }
 #define LOAD_POINTER(ret, name, args) \
@@ -761,7 +769,6 @@ static int load_inner(char *why, size_t why_size)
 #undef LOAD_POINTER
     inner.finalizePythonInterpreter = (void (*)(void))dlsym(library, "finalizePythonInterpreter");
     /* This library stays too: a host's dlclose must not unmap the callbacks pythonfmu holds. */
-    self[n - 3] = '.';
     dlopen(self, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
     inner_loaded = 1;
     return 0;
@@ -839,7 +846,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
         return NULL;
     }
     free(report.data);
-    if (load_inner(why, sizeof why) != 0) {
+    if (load_inner(resources, why, sizeof why) != 0) {
         pthread_mutex_unlock(&lock);
         host_log(functions, name, fmi2Error, "logStatusError", why);
         free(resources);

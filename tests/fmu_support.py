@@ -80,7 +80,8 @@ def has_native_layer(path) -> bool:
     fmi2Error where the slave logs an error; False for pythonfmu's own binary (no C compiler at
     build time), whose statuses are only fmi2OK, fmi2Discard (doStep) and fmi2Fatal."""
     with zipfile.ZipFile(path) as archive:
-        return any(name.endswith(".pythonfmu.so") for name in archive.namelist())
+        return any(name.startswith("resources/linux64/") and name.endswith(".pythonfmu")
+                   for name in archive.namelist())
 
 
 def fmu_guid(path: Path) -> str | None:

@@ -24,12 +24,14 @@ PYTHONFMU_LIBRARY = (Path(__import__("pythonfmu").__file__).parent / "resources"
 def test_the_native_layer_is_in_front_of_pythonfmu_and_exports_fmi_only(thrust_atmosphere_fmu, tmp_path):
     with zipfile.ZipFile(thrust_atmosphere_fmu) as archive:
         names = archive.namelist()
-        if "binaries/linux64/ThrustAtmosphere.pythonfmu.so" not in names:
+        if "resources/linux64/ThrustAtmosphere.pythonfmu" not in names:
             pytest.skip("built without a C compiler")
-        inner = archive.read("binaries/linux64/ThrustAtmosphere.pythonfmu.so")
+        inner = archive.read("resources/linux64/ThrustAtmosphere.pythonfmu")
         shim = archive.read("binaries/linux64/ThrustAtmosphere.so")
     assert inner == PYTHONFMU_LIBRARY.read_bytes()
     assert "binaries/win64/ThrustAtmosphere.dll" in names          # win64 stays pythonfmu's
+    # binaries/linux64 holds the layer alone: pythonfmu's library cannot be loaded by itself
+    assert [n for n in names if n.startswith("binaries/linux64/")] == ["binaries/linux64/ThrustAtmosphere.so"]
     if shutil.which("nm") is None:
         return
     (tmp_path / "shim.so").write_bytes(shim)
@@ -42,6 +44,41 @@ def test_the_native_layer_is_in_front_of_pythonfmu_and_exports_fmi_only(thrust_a
     assert b"undefined symbol" not in shim and b"_Py_NoneStruct" not in shim
 
 
+DLOPEN_SOURCE = r"""
+#include <dlfcn.h>
+#include <stdio.h>
+int main(int argc, char **argv)
+{
+    int i, failed = 0;
+    for (i = 1; i < argc; i++) {
+        if (dlopen(argv[i], RTLD_NOW | RTLD_LOCAL) == NULL) { printf("fail %s\n", dlerror()); failed++; }
+        else printf("ok %s\n", argv[i]);
+    }
+    return failed;
+}
+"""
+
+
+@pytest.mark.parametrize("name", ["FlexibleVehicle", "ThrustAtmosphere", "Autopilot"])
+def test_every_linux64_binary_opens_in_a_native_process_without_python(fmu_provider, name, tmp_path):
+    """What a native host (or a checker) does first: dlopen every shared library of
+    binaries/linux64 in a process with no libpython; pythonfmu's library, which needs one, is
+    not among them."""
+    unzipped = extract_fmu(Path(fmu_provider.path(name)), tmp_path / name)
+    libraries = sorted(str(p) for p in (unzipped / "binaries" / "linux64").iterdir())
+    assert libraries == [str(unzipped / "binaries" / "linux64" / f"{name}.so")]
+    source = tmp_path / "dlopen_all.c"
+    source.write_text(DLOPEN_SOURCE, encoding="utf-8")
+    program = compile_host(tmp_path / "dlopen_all", source, libraries=("-ldl",))
+    completed = subprocess.run([str(program), *libraries], capture_output=True, text=True,
+                               env=clean_environment(), timeout=120)
+    assert completed.returncode == 0, completed.stdout + completed.stderr
+    # the library the layer forwards to still needs the layer's Python: it does not open alone
+    inner = subprocess.run([str(program), str(unzipped / "resources" / "linux64" / f"{name}.pythonfmu")],
+                           capture_output=True, text=True, env=clean_environment(), timeout=120)
+    assert inner.returncode == 1 and "undefined symbol" in inner.stdout
+
+
 def test_without_a_compiler_the_build_keeps_pythonfmus_binary_and_says_so(tmp_path):
     environment = dict(os.environ, CC=str(tmp_path / "no-such-cc"))
     completed = subprocess.run([sys.executable, str(ROOT / "build.py"), "--out", str(tmp_path / "out"),
@@ -51,7 +88,7 @@ def test_without_a_compiler_the_build_keeps_pythonfmus_binary_and_says_so(tmp_pa
     assert "notice: no C compiler" in completed.stdout and "loads only in Python hosts" in completed.stdout
     with zipfile.ZipFile(tmp_path / "out" / "ThrustAtmosphere.fmu") as archive:
         assert archive.read("binaries/linux64/ThrustAtmosphere.so") == PYTHONFMU_LIBRARY.read_bytes()
-        assert not any(name.endswith(".pythonfmu.so") for name in archive.namelist())
+        assert not any(name.endswith(".pythonfmu") for name in archive.namelist())
     # the GUID records the difference: the same sources with a compiler give another FMU
     build = load_build_module()
     definition = next(d for d in build.FMU_DEFINITIONS if d.name == "ThrustAtmosphere")
