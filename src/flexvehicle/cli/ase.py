@@ -91,6 +91,17 @@ def _check_arguments(args) -> None:
             raise InputError(f"{flag} = {value}: {reason}")
 
 
+def _margin_cells(band) -> tuple[str, str]:
+    """Gain and phase margin of a band as table cells, each with the frequency it is read at."""
+    gm = _fmt(band.gain_margin_db, "dB", ".2f")
+    if band.gain_margin_db is not None:
+        gm += f" @ {band.phase_crossover_hz:.2f} Hz"
+    pm = _fmt(band.phase_margin_deg, "deg", ".1f")
+    if band.phase_margin_deg is not None:
+        pm += f" @ {band.crossover_hz:.2f} Hz"
+    return gm, pm
+
+
 def _fmt(value, unit: str, digits: str = ".3g") -> str:
     if value is None or not math.isfinite(value):
         return "undefined"
@@ -116,20 +127,10 @@ def format_report(analysis) -> str:
         f"  {'band':<12} {'plane':<6} {'frequency':>10} {'gain margin':>22} {'phase margin':>24}",
     ]
     rigid = analysis.rigid
-    gm = _fmt(rigid.gain_margin_db, "dB", ".2f")
-    if rigid.gain_margin_db is not None:
-        gm += f" @ {rigid.phase_crossover_hz:.2f} Hz"
-    pm = _fmt(rigid.phase_margin_deg, "deg", ".1f")
-    if rigid.phase_margin_deg is not None:
-        pm += f" @ {rigid.crossover_hz:.2f} Hz"
+    gm, pm = _margin_cells(rigid)
     lines.append(f"  {'rigid':<12} {rigid.plane:<6} {'< ' + format(rigid.band_hz[1], '.1f') + ' Hz':>10} {gm:>22} {pm:>24}")
     for band in analysis.modes:
-        gm = _fmt(band.gain_margin_db, "dB", ".2f")
-        if band.gain_margin_db is not None:
-            gm += f" @ {band.phase_crossover_hz:.2f} Hz"
-        pm = _fmt(band.phase_margin_deg, "deg", ".1f")
-        if band.phase_margin_deg is not None:
-            pm += f" @ {band.crossover_hz:.2f} Hz"
+        gm, pm = _margin_cells(band)
         lines.append(f"  {band.name:<12} {band.plane:<6} {band.frequency_hz:>7.2f} Hz {gm:>22} {pm:>24}")
     lines.append("  (undefined: the loop does not cross -180 deg / unity gain in that band)")
     critical = analysis.critical
