@@ -121,7 +121,7 @@ def _edited(tmp_path, edit):
     [
         (lambda c: c["models"].pop("Cn"), "missing model(s) Cn"),
         (lambda c: c["models"].update(CX=c["models"]["CY"]), "unknown model(s) CX"),
-        (lambda c: c.update(format="x"), "format 'x' is not 'flexvehicle.aero-model-set'"),
+        (lambda c: c.update(format="x"), "format (a string of 1 character) is not 'flexvehicle.aero-model-set'"),
         (lambda c: c.update(version=2), "unsupported version 2"),
         (lambda c: c["models"]["CY"]["inputs"][0].update(unit="deg"), "model CY: input 'alpha' has unit 'deg', expected 'rad'"),
         (lambda c: c["models"]["CY"]["inputs"][0].update(name="gamma"), "model CY: input 'gamma' is not one of alpha, beta, mach"),

@@ -52,18 +52,18 @@ def ssp(fmu_provider):
 
 # ----------------------------------------------------------------------------- scenario files
 @pytest.mark.parametrize("content, message", [
-    ({"duration_s": "abc"}, 'duration_s = "abc" must be a number, not a string'),
+    ({"duration_s": "abc"}, 'duration_s = a string of 3 characters must be a number, not a string'),
     ({"wind_ned_m_s": 3}, "wind_ned_m_s = 3 must be a list of 3 numbers"),
-    ({"wind_ned_m_s": [1, 2]}, "wind_ned_m_s = [1, 2] must be a list of 3 numbers"),
-    ({"wind_ned_m_s": [1, "2", 3]}, 'wind_ned_m_s = "2" must be a number, not a string'),
+    ({"wind_ned_m_s": [1, 2]}, "wind_ned_m_s = a list of 2 items must be a list of 3 numbers"),
+    ({"wind_ned_m_s": [1, "2", 3]}, 'wind_ned_m_s = a string of 1 character must be a number, not a string'),
     ({"windspeed": 3}, "unknown key 'windspeed'"),
-    ({"initial": {"alpha_deg": "x"}}, 'initial.alpha_deg = "x" must be a number, not a string'),
+    ({"initial": {"alpha_deg": "x"}}, 'initial.alpha_deg = a string of 1 character must be a number, not a string'),
     ({"initial": {"altitude": 1000}}, "unknown initial-condition key 'altitude'"),
     ({"initial": 5}, "initial = 5 must be an object, not a number"),
     ({"initial": {"alpha_deg": 1, "alpha_rad": 0.02}}, "initial.alpha_rad gives alpha_rad a second time"),
     ({"thrust_scale": True}, "thrust_scale = true must be a number, not a Boolean"),
     ({"vehicle_file": 7}, "vehicle_file = 7 must be a file name (a string) or null"),
-    ({"name": ["A"]}, 'name = ["A"] must be a string'),
+    ({"name": ["A"]}, 'name = a list of 1 item must be a string'),
     ({"duration_s": -1}, "duration_s = -1.0 must be > 0"),
 ])
 def test_scenario_file_errors_are_one_line_exit_2(tmp_path, content, message):

@@ -120,7 +120,7 @@ def test_report_table_markdown_and_csv(tmp_path):
         (lambda c: c["terms"].__setitem__(0, [0, 1]), "terms[0] = [0, 1] must be 3 non-negative integers"),
         (lambda c: c["terms"].__setitem__(0, [0, -1, 0]), "must be 3 non-negative integers"),
         (lambda c: c["coefficients"].__setitem__(1, "big"), "coefficients[1] = 'big' is not a finite number"),
-        (lambda c: c.update(format="something-else"), "format 'something-else' is not 'flexvehicle.ganam-model'"),
+        (lambda c: c.update(format="something-else"), "format (a string of 14 characters) is not 'flexvehicle.ganam-model'"),
         (lambda c: c.update(version=7), "unsupported version 7"),
         (lambda c: c["inputs"][0].pop("max"), "inputs[0] (alpha): 'min' and 'max' must both be numbers"),
     ],

@@ -152,7 +152,7 @@ def test_from_spec_errors(tmp_path, spec, match):
 
 @pytest.mark.parametrize("text, match", [
     ("", "no header"),
-    ("time,force\n0,1\n1,0\n", "line 1: header 'time,force' must be 'time_s,thrust_N'"),
+    ("time,force\n0,1\n1,0\n", "line 1: the header must be 'time_s,thrust_N'"),
     ("time_s,thrust_N\n0,1\n", "at least 2 points, got 1"),
     ("time_s,thrust_N\n0,1\n1,abc\n", "line 3: thrust 'abc' is not a number"),
     ("time_s,thrust_N\n0,1\n1\n", "line 3: 1 cells, expected 2"),
@@ -173,7 +173,7 @@ def test_malformed_csv_files(tmp_path, text, match):
 @pytest.mark.parametrize("text, match", [
     ("; only comments\n", "no RASP header"),
     ("M 1 2 0 0.1\n0.1 5\n", "line 1: RASP header has 5 fields, expected 7"),
-    ("M wide 2 0 0.1 0.2 X\n0.1 5\n", "line 1: header diameter_mm 'wide' is not a number"),
+    ("M wide 2 0 0.1 0.2 X\n0.1 5\n", "line 1: header diameter_mm = a string of 4 characters is not a number"),
     ("M 1 2 0 0.1 0.2 X\n", "no data points"),
     ("M 1 2 0 0.1 0.2 X\n0.1 5\n0.2\n", "line 3: 1 fields, expected 2"),
     ("; c\nM 1 2 0 0.1 0.2 X\n0.1 5\n0.05 4\n", "line 4: time = 0.05 s does not increase"),

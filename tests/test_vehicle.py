@@ -195,7 +195,7 @@ INVALID = [
     (_set(("diameter_m",), float("nan")), ["diameter_m", "nan", "finite"]),
     (_set(("name",), ""), ["name", "empty"]),
     (_set(("name",), 3), ["name", "3", "string"]),
-    (_set(("colour",), "red"), ["colour", "red", "unknown key"]),
+    (_set(("colour",), "red"), ["colour", "a string of 3 characters", "unknown key"]),  # not yet a vehicle file
     (_delete(("fin_station_m",)), ["fin_station_m", "missing"]),
     (_set(SEG + (1, "mass_per_length_kg_per_m"), -100.0), ["segments[1].mass_per_length_kg_per_m", "-100.0", "positive"]),
     (_set(SEG + (0, "bending_stiffness_n_m2"), 0.0), ["segments[0].bending_stiffness_n_m2", "0.0", "positive"]),

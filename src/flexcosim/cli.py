@@ -149,6 +149,7 @@ def default_system() -> Path:
 def run_command(args) -> int:
     """``flexcosim run``: see the module docstring."""
     from flexvehicle.errors import InputError
+    from flexvehicle.limits import staged_file
     from flexvehicle.output import atomic_output_dir
     from flexvehicle.progress import ProgressBar
     from flexvehicle.signals import deferred_signals
@@ -190,7 +191,7 @@ def run_command(args) -> int:
                         progress=progress,
                         on_retry=lambda retry, label=label: print(f"{PROG} run: {label}: {retry}",
                                                                   file=sys.stderr))
-                result.write_csv(staging / f"{label}.csv")
+                result.write_csv(staged_file(staging, f"{label}.csv", "run name"))
                 results[label] = result
             summaries = {label: r.summary() for label, r in results.items()} if flight else {
                 label: {"t_end": r.t_end_s, "reason": r.reason, "stopped_early": r.diverged}

@@ -63,6 +63,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from flexvehicle.limits import check_label, check_name, check_text, shown_name
+
 from .component import FmuModel, coerce_value
 from .connection import Connection, check_connections, units_agree
 from .errors import InputError, one_line
@@ -628,6 +630,7 @@ def _read(given: Path, root: Path, read_ssd) -> SystemDescription:
 
     components: dict[str, ComponentSpec] = {}
     for element in ssd.system.elements:
+        check_name(element.name or "", f"{label}: component name")
         if element.name in components:
             raise InputError(f"{label}: two components are named {element.name!r}")
         bindings = [[p for ps in binding.parameterValues
@@ -663,7 +666,9 @@ def _read(given: Path, root: Path, read_ssd) -> SystemDescription:
         for run in annotation.findall("fv:Runs/fv:Run", NS):
             name = run.get("name")
             if not name or name in runs:
-                raise InputError(f"{label}: every run needs a unique name (got {name!r})")
+                raise InputError(f"{label}: every run needs a unique name (got {shown_name(name or '')})")
+            check_label(name, f"{label}: run name")
+            check_text(run.get("description", ""), f"{label}: run {name}: description")
             bindings: dict[str, list[list[ParameterValue]]] = {}
             for binding in run.findall("fv:ParameterBinding", NS):
                 component, source = binding.get("component"), binding.get("source")
@@ -676,9 +681,11 @@ def _read(given: Path, root: Path, read_ssd) -> SystemDescription:
                 bindings.setdefault(component, []).append(_prefixed(values, binding.get("prefix")))
             runs[name] = RunSpec(name, run.get("description", ""), bindings)
 
+    system_name = check_label(xml.get("name") or system_node.get("name") or "", f"{label}: system name")
+    description = check_text(xml.get("description") or system_node.get("description") or "",
+                             f"{label}: system description")
     return SystemDescription(
-        path=given, root=root, name=xml.get("name") or system_node.get("name"),
-        description=xml.get("description") or system_node.get("description") or "",
+        path=given, root=root, name=system_name, description=description,
         components=components, connections=connections,
         units={unit.name: unit for unit in ssd.units}, start_time_s=start_time,
         stop_time_s=stop_time, step_s=step, system_bindings=system_bindings, runs=runs)

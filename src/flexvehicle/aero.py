@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .limits import shown
 from .ganam.model import GanamModel, read_json, write_json
 
 AERO_FORMAT = "flexvehicle.aero-model-set"
@@ -127,10 +128,10 @@ class AeroModel:
         if not isinstance(content, Mapping):
             raise InputError(f"{where}: expected a JSON object, got {type(content).__name__}")
         if content.get("format") != AERO_FORMAT:
-            raise InputError(f"{where}: format {content.get('format')!r} is not {AERO_FORMAT!r}")
+            raise InputError(f"{where}: format ({shown(content.get('format'))}) is not {AERO_FORMAT!r}")
         if content.get("version") != AERO_VERSION:
             raise InputError(
-                f"{where}: unsupported version {content.get('version')!r} (this code reads {AERO_VERSION})"
+                f"{where}: unsupported version {shown(content.get('version'))} (this code reads {AERO_VERSION})"
             )
         models_field = content.get("models")
         if not isinstance(models_field, Mapping):

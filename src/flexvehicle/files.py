@@ -177,15 +177,29 @@ def json_depth(value) -> int:
     return deepest
 
 
+class _LongInteger(Exception):
+    """An integer literal longer than :data:`flexvehicle.limits.MAX_JSON_INTEGER_DIGITS` digits."""
+
+
 def parse_json(text: str, what: str):
     """Parse JSON text; nesting deeper than :data:`MAX_JSON_DEPTH` is an :class:`InputError`.
 
     ``json.JSONDecodeError`` is passed on (callers word it with line and column).
     """
+    from .limits import MAX_JSON_INTEGER_DIGITS
+
+    def parse_int(digits: str) -> int:
+        if len(digits.lstrip("-")) > MAX_JSON_INTEGER_DIGITS:
+            raise _LongInteger(len(digits.lstrip("-")))
+        return int(digits)
+
     try:
-        content = json.loads(text)
+        content = json.loads(text, parse_int=parse_int)
     except RecursionError:
         raise InputError(f"{what}: nested more than {MAX_JSON_DEPTH} levels deep") from None
+    except _LongInteger as error:
+        raise InputError(f"{what}: an integer of {error.args[0]} digits, more than the "
+                         f"{MAX_JSON_INTEGER_DIGITS} read (write a large number as a float, 1e40)") from None
     if json_depth(content) > MAX_JSON_DEPTH:
         raise InputError(f"{what}: nested more than {MAX_JSON_DEPTH} levels deep")
     return content

@@ -10,8 +10,11 @@ folder always holds the complete results of one run (never an old ``rigid.csv`` 
 elastic summary), and two runs writing the same folder at once leave the results of one of
 them, whole. Such folders carry a marker file, :data:`MARKER`; a non-empty folder without it
 (files the user put there, ``--out .``) is refused rather than replaced. The swap is done
-under a lock (``fcntl.flock`` on ``.<name>.lock`` beside the folder, removed afterwards), so
-concurrent runs commit one after the other.
+under a lock (``fcntl.flock`` on ``.<name>.lock`` beside the folder, opened without following
+a link, removed afterwards), so concurrent runs commit one after the other. The current folder
+(``--out .``) cannot be renamed: its entries are replaced in place, recoverably
+(:func:`recover_replacement`: an interrupted replacement is undone at once, or finished or
+undone by the next run into the folder).
 
 :func:`check_output_dir` makes the same checks up front, so that a command can refuse a bad
 ``--out`` (an existing file, a folder that cannot be created, a foreign folder) before it
@@ -24,6 +27,7 @@ import contextlib
 import json
 import os
 import shutil
+import stat
 import tempfile
 import time
 import uuid
@@ -33,6 +37,10 @@ from .errors import InputError
 
 #: The file that marks a folder as written by a flexvehicle or flexcosim run.
 MARKER = ".flexvehicle-output"
+#: Inside an output folder replaced in place (``--out .``): the old entries while the new ones
+#: move in, and the names of the new ones (:func:`recover_replacement`).
+ASIDE = ".flexvehicle-replacing"
+JOURNAL = ".flexvehicle-replacing.json"
 
 
 def _first_existing_ancestor(path: Path) -> Path:
@@ -61,7 +69,8 @@ def check_output_dir(destination: str | os.PathLike, option: str = "--out",
         kind = "a broken link" if destination.is_symlink() else "a file, not a folder"
         raise InputError(f"{option} {text}: exists and is {kind}")
     if destination.is_dir():
-        if replace_all and not (destination / MARKER).is_file() and any(destination.iterdir()):
+        if replace_all and not (destination / MARKER).is_file() and not _is_real_dir(destination / ASIDE) \
+                and any(destination.iterdir()):
             raise InputError(f"{option} {text}: the folder holds files that no flexvehicle run "
                              "wrote; give a new or empty folder")
         parent = destination.resolve().parent
@@ -84,8 +93,17 @@ def _folder_lock(parent: Path, name: str):
         yield
         return
     path = parent / f".{name}.lock"
+    flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
     while True:
-        handle = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:  # O_NOFOLLOW: a planted link must not make the run create (or lock) its target
+            handle = os.open(path, flags, 0o644)
+        except OSError as error:
+            if os.path.islink(path):
+                raise InputError(f"--out: the lock file {path} is a symbolic link; remove it") from None
+            raise InputError(f"--out: cannot create the lock file {path}: {error.strerror}") from None
+        if not stat.S_ISREG(os.fstat(handle).st_mode):
+            os.close(handle)
+            raise InputError(f"--out: the lock file {path} is not a regular file; remove it")
         try:
             fcntl.flock(handle, fcntl.LOCK_EX)
             try:  # the holder before us may have removed the file: lock the current one
@@ -163,18 +181,93 @@ def atomic_output_dir(destination: str | os.PathLike, replace_all: bool = False)
         shutil.rmtree(staging, ignore_errors=True)
 
 
+def _is_real_dir(path: Path) -> bool:
+    return path.is_dir() and not path.is_symlink()
+
+
+def _remove(path: Path) -> None:
+    if _is_real_dir(path):
+        shutil.rmtree(path)
+    elif os.path.lexists(path):
+        path.unlink()
+
+
+def recover_replacement(destination: Path) -> None:
+    """Finish or undo an in-place replacement of ``destination`` that was interrupted.
+
+    The in-place replacement (:func:`_replace_contents`) moves the old entries into
+    :data:`ASIDE`, writes the names of the new entries into :data:`JOURNAL`, moves the new
+    entries in (the :data:`MARKER` last) and then removes :data:`ASIDE`. With the marker in the
+    folder and the journal written the new entries are all in: the old ones are removed
+    (finish); otherwise the new ones named in the journal are removed and the old ones moved
+    back (undo). Called under the folder lock, before every replacement of the folder.
+    """
+    aside, journal = destination / ASIDE, destination / JOURNAL
+    partial = destination / (JOURNAL + ".partial")
+    if os.path.lexists(partial):
+        _remove(partial)
+    if not os.path.lexists(aside):
+        if os.path.lexists(journal):
+            _remove(journal)
+        return
+    if not _is_real_dir(aside):
+        raise InputError(f"--out {destination}: {ASIDE} is not a folder; remove it")
+    if journal.is_file() and not journal.is_symlink() and (destination / MARKER).is_file():
+        shutil.rmtree(aside)  # finish: the new entries are all in
+        journal.unlink()
+        return
+    if journal.is_file() and not journal.is_symlink():  # undo: the new entries out, the old ones back
+        try:
+            names = json.loads(journal.read_text(encoding="utf-8"))
+        except (ValueError, OSError):
+            names = []
+        for name in names if isinstance(names, list) else []:
+            if isinstance(name, str) and name not in (ASIDE, JOURNAL) and "/" not in name:
+                _remove(destination / name)
+    for item in aside.iterdir():
+        target = destination / item.name
+        if os.path.lexists(target):
+            _remove(target)
+        os.replace(item, target)
+    aside.rmdir()
+    if os.path.lexists(journal):
+        _remove(journal)
+
+
+def _replace_contents(staging: Path, destination: Path) -> None:
+    """Replace what ``destination`` holds by what ``staging`` holds, keeping the folder itself
+    (the current folder), recoverably (:func:`recover_replacement`); called under the lock."""
+    aside, journal = destination / ASIDE, destination / JOURNAL
+    try:
+        aside.mkdir()
+        if os.path.lexists(destination / MARKER):  # the marker first: a half-moved folder is not "done"
+            os.replace(destination / MARKER, aside / MARKER)
+        for item in destination.iterdir():
+            if item.name not in (ASIDE, JOURNAL):
+                os.replace(item, aside / item.name)
+        names = sorted(item.name for item in staging.iterdir() if item.name != MARKER)
+        partial = destination / (JOURNAL + ".partial")
+        partial.write_text(json.dumps(names + [MARKER]), encoding="utf-8")
+        os.replace(partial, journal)
+        for name in names:
+            os.replace(staging / name, destination / name)
+        os.replace(staging / MARKER, destination / MARKER)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            (destination / (JOURNAL + ".partial")).unlink()
+        recover_replacement(destination)  # undo (or finish, when only the clean-up was left)
+        raise
+    recover_replacement(destination)  # finish: remove the old entries
+
+
 def _swap_in(staging: Path, destination: Path) -> None:
     """Replace ``destination`` (if any) by ``staging``; called under the folder lock."""
+    if _is_real_dir(destination):
+        recover_replacement(destination)  # an earlier replacement that was interrupted
     check_output_dir(destination)  # it may have changed while the run worked
     if destination.is_dir() and Path(os.getcwd()).resolve().is_relative_to(destination.resolve()):
         # the current folder (or one above it): keep the folder itself, replace what it holds
-        for item in destination.iterdir():
-            if item.is_dir() and not item.is_symlink():
-                shutil.rmtree(item)
-            else:
-                item.unlink()
-        for item in staging.iterdir():
-            os.replace(item, destination / item.name)
+        _replace_contents(staging, destination)
         return
     old = None
     if destination.is_dir():

@@ -46,6 +46,7 @@ from . import vehicle as vehicle_module
 from .constants import RAD_PER_DEG, rad_to_deg
 from .dynamics import FlexibleVehicleModel, FlightInputs, InitialConditions, ModelOptions, build_model, output_unit
 from .errors import InputError
+from .limits import check_name, shown
 from .integrate import check_step, renormalize_quaternion, rk4_step_across_breakpoints
 from .thrust import ThrustCurve
 from .timegrid import grid_times, whole_steps
@@ -139,7 +140,7 @@ def _json_type(value) -> str:
 
 def _scenario_number(path, key: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(f"scenario file {path}: {key} = {json.dumps(value)} must be a number, "
+        raise InputError(f"scenario file {path}: {key} = {shown(value)} must be a number, "
                          f"not {_json_type(value)}")
     return float(value)
 
@@ -179,7 +180,7 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
                          f"(known: {', '.join(sorted(known))})")
     initial_data = data.pop("initial", {})
     if not isinstance(initial_data, dict):
-        raise InputError(f"scenario file {path}: initial = {json.dumps(initial_data)} must be an object, "
+        raise InputError(f"scenario file {path}: initial = {shown(initial_data)} must be an object, "
                          f"not {_json_type(initial_data)}")
     initial_kwargs = {}
     initial_fields = {f.name for f in fields(InitialConditions)}
@@ -195,20 +196,22 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
             raise InputError(f"scenario file {path}: initial.{key} gives {target} a second time")
         initial_kwargs[target] = number
     if "name" in data and not isinstance(data["name"], str):
-        raise InputError(f"scenario file {path}: name = {json.dumps(data['name'])} must be a string")
+        raise InputError(f"scenario file {path}: name = {shown(data['name'])} must be a string")
+    if "name" in data:
+        check_name(data["name"], f"scenario file {path}: name")
     for key in _SCENARIO_NUMBERS:
         if key in data:
             data[key] = _scenario_number(path, key, data[key])
     for key in _SCENARIO_FILES:
         if key in data:
             if data[key] is not None and not isinstance(data[key], str):
-                raise InputError(f"scenario file {path}: {key} = {json.dumps(data[key])} must be a "
+                raise InputError(f"scenario file {path}: {key} = {shown(data[key])} must be a "
                                  "file name (a string) or null")
             data[key] = str((path.parent / data[key]).resolve()) if data[key] else None
     if "wind_ned_m_s" in data:
         wind = data["wind_ned_m_s"]
         if not isinstance(wind, list) or len(wind) != 3:
-            raise InputError(f"scenario file {path}: wind_ned_m_s = {json.dumps(wind)} must be a list of "
+            raise InputError(f"scenario file {path}: wind_ned_m_s = {shown(wind)} must be a list of "
                              "3 numbers [north, east, down] in m/s")
         data["wind_ned_m_s"] = tuple(_scenario_number(path, "wind_ned_m_s", v) for v in wind)
     try:

@@ -43,6 +43,7 @@ import numpy as np
 
 from . import files
 from .errors import InputError
+from .limits import shown, shown_name
 
 #: Vehicle A's motor (SPEC section 6): 90 kN constant thrust from t = 0 to 4 s.
 VEHICLE_A_THRUST_N = 90.0e3
@@ -54,11 +55,13 @@ _CSV_THRUST_HEADERS = {"thrust_n", "thrust [n]", "force_n", "force [n]"}
 
 def _finite_float(value, field: str) -> float:
     if isinstance(value, bool):
-        raise InputError(f"{field} = {value!r} is not a number")
+        raise InputError(f"{field} = {shown(value)} is not a number")
     try:
         number = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{field} = {value!r} is not a number") from None
+    except (TypeError, ValueError):  # from a vehicle file recognized as one
+        raise InputError(f"{field} = {shown(value, True)} is not a number") from None
+    except OverflowError:
+        number = math.inf
     if not math.isfinite(number):
         raise InputError(f"{field} = {number!r} must be finite")
     return number
@@ -191,11 +194,12 @@ class ThrustCurve:
             Folder of the vehicle file.
         """
         if not isinstance(spec, Mapping):
-            raise InputError(f"motor = {spec!r} must be an object with a 'kind'")
+            raise InputError(f"motor = {shown(spec)} must be an object with a 'kind'")
         kind = spec.get("kind")
         required = {"constant": {"thrust_n", "burn_time_s"}, "file": {"path"}}
         if kind not in required:
-            raise InputError(f"motor.kind = {kind!r} must be 'constant' or 'file'")
+            raise InputError(f"motor.kind = {shown_name(kind) if isinstance(kind, str) else shown(kind)} "
+                             "must be 'constant' or 'file'")
         allowed = required[kind] | {"kind", "thrust_scale", "ignition_time_s"}
         for key in spec:
             if key not in allowed:
@@ -209,7 +213,7 @@ class ThrustCurve:
             return cls.constant(spec["thrust_n"], spec["burn_time_s"], **options)
         path = spec["path"]
         if not isinstance(path, str) or not path.strip():
-            raise InputError(f"motor.path = {path!r} must be a file name")
+            raise InputError(f"motor.path = {shown(path)} must be a file name")
         full = Path(path)
         if not full.is_absolute():
             full = Path(base_dir) / full
@@ -355,7 +359,7 @@ def _point(path: Path, line_number: int, time_text: str, thrust_text: str,
         try:
             value = float(text)
         except ValueError:
-            raise InputError(f"{where}: {name} {text.strip()!r} is not a number") from None
+            raise InputError(f"{where}: {name} {shown(text.strip(), True)} is not a number") from None
         if not math.isfinite(value) or value < 0.0:
             raise InputError(f"{where}: {name} = {value!r} {unit} must be finite and >= 0")
         values.append(value)
@@ -378,8 +382,8 @@ def _read_csv_points(path: Path) -> tuple[list[float], list[float]]:
             names = [cell.lower() for cell in cells]
             if (len(names) != 2 or names[0] not in _CSV_TIME_HEADERS
                     or names[1] not in _CSV_THRUST_HEADERS):
-                raise InputError(f"{path}: line {line_number}: header {','.join(cells)!r} "
-                                 "must be 'time_s,thrust_N'")
+                raise InputError(f"{path}: line {line_number}: the header must be 'time_s,thrust_N' "
+                                 f"(it has {len(cells)} cells)")
             header_seen = True
             continue
         if len(cells) != 2:
@@ -414,8 +418,8 @@ def _read_eng_points(path: Path) -> tuple[list[float], list[float]]:
                 try:
                     float(fields[index])
                 except ValueError:
-                    raise InputError(f"{path}: line {line_number}: header {name} "
-                                     f"{fields[index]!r} is not a number") from None
+                    raise InputError(f"{path}: line {line_number}: header {name} = {shown(fields[index])} "
+                                     "is not a number") from None
             header_seen = True
             continue
         if len(fields) != 2:

@@ -88,6 +88,7 @@ import numpy as np
 
 from . import files
 from .errors import InputError
+from .limits import check_name, check_text, shown
 
 #: Names of the four distributed properties, in the order of :class:`PropertyTable` fields.
 PROPERTY_KEYS = (
@@ -478,9 +479,12 @@ class _Context:
 
     def __init__(self, source: str):
         self.source = source
+        #: True once the top level has exactly a vehicle file's keys: only then are values
+        #: shown (a credentials file named as a vehicle file must not be printed).
+        self.recognized = False
 
     def fail(self, field_path: str, value, reason: str):
-        raise InputError(f"{self.source}: field {field_path!r} = {_show(value)}: {reason}")
+        raise InputError(f"{self.source}: field {field_path!r} = {_show(value, self.recognized)}: {reason}")
 
     def object(self, value, field_path: str, required, optional=()) -> dict:
         if not isinstance(value, dict):
@@ -499,7 +503,10 @@ class _Context:
     def number(self, value, field_path: str) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.fail(field_path, value, "must be a number")
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:
+            number = math.inf
         if not math.isfinite(number):
             self.fail(field_path, value, "must be finite")
         return number
@@ -528,16 +535,23 @@ class _Context:
         return min(max(station, 0.0), length_m)
 
 
-def _show(value) -> str:
-    text = json.dumps(value) if isinstance(value, (dict, list, str, bool, type(None))) else repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
+def _show(value, recognized: bool = True) -> str:
+    """The value in a message: as JSON, cut to 60 characters, in a file recognized as a vehicle
+    file; else only a number (cut) or the type and size (:func:`flexvehicle.limits.shown`), since
+    a file named as a vehicle file may be any JSON file and its content is not to be printed."""
+    if recognized and isinstance(value, str):
+        text = json.dumps(value)
+        return text if len(text) <= 60 else text[:57] + "..."
+    return shown(value, recognized)
 
 
 def _build_vehicle(data, base_dir: Path, source: str, source_path: str | None) -> Vehicle:
     ctx = _Context(source)
     ctx.object(data, "", _TOP_LEVEL_REQUIRED, _TOP_LEVEL_OPTIONAL)
-    name = ctx.string(data["name"], "name")
-    description = ctx.string(data.get("description", ""), "description", allow_empty=True)
+    ctx.recognized = True
+    name = check_name(ctx.string(data["name"], "name"), f"{source}: field 'name'")
+    description = check_text(ctx.string(data.get("description", ""), "description", allow_empty=True),
+                             f"{source}: field 'description'")
     length_m = ctx.positive(data["length_m"], "length_m")
     diameter_m = ctx.positive(data["diameter_m"], "diameter_m")
     properties = _build_properties(ctx, data["properties"], length_m)

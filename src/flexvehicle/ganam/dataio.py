@@ -18,6 +18,7 @@ import numpy as np
 
 from .. import files
 from ..errors import InputError
+from ..limits import shown, shown_name
 from .candidates import closest_name
 from .errors import GanamInputError
 
@@ -89,7 +90,7 @@ class CsvTable:
         for cell in header:
             match = _HEADER_CELL.match(cell)
             if not match:
-                raise GanamInputError(f"{path}: line {header_line}: bad header cell {cell!r}")
+                raise GanamInputError(f"{path}: line {header_line}: bad header cell {shown_name(cell)}")
             name = match.group("name")
             if name in self.units:
                 raise GanamInputError(f"{path}: line {header_line}: duplicate column {name!r}")
@@ -118,7 +119,7 @@ class CsvTable:
             try:
                 value = float(text)
             except ValueError:
-                what = "empty cell" if not text else f"non-numeric value {text!r}"
+                what = "empty cell" if not text else f"non-numeric value ({shown(text)})"
                 raise GanamInputError(f"{self.path}: line {number}, column {name!r}: {what}") from None
             if not math.isfinite(value):
                 raise GanamInputError(

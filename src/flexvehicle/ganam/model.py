@@ -27,6 +27,7 @@ import numpy as np
 
 from .. import files
 from ..errors import InputError
+from ..limits import shown, shown_name
 from .candidates import evaluate_monomials, parse_term, term_name
 from .errors import GanamInputError
 
@@ -296,10 +297,10 @@ class GanamModel:
         if not isinstance(content, Mapping):
             raise GanamInputError(f"{where}: expected a JSON object, got {type(content).__name__}")
         if content.get("format", MODEL_FORMAT) != MODEL_FORMAT:
-            raise GanamInputError(f"{where}: format {content.get('format')!r} is not {MODEL_FORMAT!r}")
+            raise GanamInputError(f"{where}: format ({shown(content.get('format'))}) is not {MODEL_FORMAT!r}")
         version = content.get("version", MODEL_VERSION)
         if version != MODEL_VERSION:
-            raise GanamInputError(f"{where}: unsupported version {version!r} (this code reads {MODEL_VERSION})")
+            raise GanamInputError(f"{where}: unsupported version {shown(version)} (this code reads {MODEL_VERSION})")
         for key in ("response", "inputs", "terms", "coefficients"):
             if key not in content:
                 raise GanamInputError(f"{where}: missing key {key!r}")
@@ -313,6 +314,8 @@ class GanamModel:
             if not isinstance(item, Mapping) or not isinstance(item.get("name"), str):
                 raise GanamInputError(f"{where}: inputs[{index}] needs a 'name'")
             name = item["name"]
+            if name in units:  # a second column of the same name would be read as the first's
+                raise GanamInputError(f"{where}: inputs[{index}]: {shown_name(name)} is given twice")
             inputs.append(name)
             units[name] = str(item.get("unit", ""))
             if "min" in item or "max" in item:
@@ -336,7 +339,7 @@ class GanamModel:
                 or not all(isinstance(p, int) and not isinstance(p, bool) and p >= 0 for p in term)
             ):
                 raise GanamInputError(
-                    f"{where}: terms[{index}] = {term!r} must be {len(inputs)} non-negative integers (one per input)"
+                    f"{where}: terms[{index}] = {shown(term, True)} must be {len(inputs)} non-negative integers (one per input)"
                 )
             exponents.append(tuple(term))
         values = []

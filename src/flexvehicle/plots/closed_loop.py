@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..closed_loop import DEFAULT_WINDOW_S, oscillation_envelope
+from ..limits import staged_file
 from . import new_figure, save_figure
 
 _DEG = np.degrees(1.0)
@@ -55,7 +56,7 @@ def plot_closed_loop(runs: Mapping[str, np.ndarray], out_dir, title: str = "",
                       "bending mode 1 [mm nose]")
         axes[0, 0].set_title(f"{title}{label}: fins, gyro, bending mode 1", fontsize="medium")
         axes[2, 0].set_xlabel("time [s]")
-        path = out_dir / f"closed_loop_{label}.png"
+        path = staged_file(out_dir, f"closed_loop_{label}.png", "run name")
         save_figure(fig, path)
         written.append(path)
 
