@@ -188,6 +188,26 @@ static size_t utf8_decode(const unsigned char *s, size_t length, unsigned long *
     return n;
 }
 
+size_t fv_utf8_invalid_at(const char *text, size_t length)
+{
+    const unsigned char *s = (const unsigned char *)text;
+    size_t i = 0;
+    unsigned long code;
+    while (i < length) {
+        size_t n;
+        if (s[i] < 0x80) {
+            ++i;
+            continue;
+        }
+        n = utf8_decode(s + i, length - i, &code);
+        if (n == 0) {
+            return i;
+        }
+        i += n;
+    }
+    return length;
+}
+
 static int unicode_space(unsigned long c)
 {
     return (c >= 0x09 && c <= 0x0D) || (c >= 0x1C && c <= 0x20) || c == 0x85 || c == 0xA0 || c == 0x1680

@@ -36,6 +36,10 @@ size_t fv_space_length(const char *text, size_t length);
    Returns 0 and *value, or -1 if Python would raise ValueError (ASCII digits only). */
 int fv_parse_float(const char *text, size_t length, double *value);
 
+/* Index of the first byte of the first invalid UTF-8 sequence (Python's UnicodeDecodeError
+   start), or length when all of text is valid UTF-8. */
+size_t fv_utf8_invalid_at(const char *text, size_t length);
+
 /* strtod of a plain "[-]d.ddde[+-]dd" / "[-]ddd.ddd" string with '.' as the decimal point,
    independent of the locale. */
 double fv_strtod_c(const char *text);
