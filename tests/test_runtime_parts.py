@@ -328,3 +328,158 @@ def test_bad_thrust_options_are_named_as_python_names_them(parameter, value):
         assert model.exit_status == 3
         assert model.last_message() == python_messages(reference)[-1]
         assert model.last_message().startswith(f"invalid parameter: {parameter} = {value!r}")
+
+
+# ============================================================================ autopilot
+from flexvehicle import autopilot  # noqa: E402
+from autopilot_fmu import OUTPUTS as AP_OUTPUT_TABLE, PARAMETERS as AP_PARAMETER_TABLE  # noqa: E402
+from autopilot_fmu import Autopilot as PythonAutopilot, autopilot_parameters  # noqa: E402
+
+AP_OUTPUTS = tuple(name for name, _ in AP_OUTPUT_TABLE)
+GYRO = ("imu_p", "imu_q", "imu_r")
+
+AUTOPILOT_CASES = {  # name: (parameters, gyro amplitude [rad/s], step sizes cycled [s], steps)
+    # (the limited cases are few steps: the Python RK4 sub-steps of 0.1 ms cost ~0.1 ms each)
+    "defaults": ({}, 0.5, [1e-3], 2500),
+    "notch_roll": ({"notch_frequency": 60.0, "roll_gain": 0.02}, 2.0, [1e-3], 1000),
+    "limits_substeps": ({"notch_frequency": 45.0, "roll_gain": 0.05}, 20.0, [2.5e-4, 2.7e-3, 1e-3], 400),
+    "slow_sampling": ({"notch_frequency": 45.0, "sample_period": 2e-3, "fin_rate_limit": 2.0},
+                      8.0, [1e-3, 3e-4, 5e-3], 300),
+    "no_notch_limits": ({"rate_gain": 0.2, "actuator_frequency": 12.0, "actuator_damping": 0.45,
+                         "fin_limit": 0.1}, 6.0, [7e-4, 1.3e-3], 400),
+}
+
+
+def gyro_sequence(rng, amplitude, count):
+    t = np.arange(count) * 1e-3
+    smooth = np.stack([np.sin(7 * t), np.sin(40 * t + 1), np.cos(55 * t)], axis=1)
+    steps = np.repeat(rng.standard_normal((count // 50 + 1, 3)), 50, axis=0)[:count]  # jumps: rate limits
+    return amplitude * (smooth + 0.3 * rng.standard_normal((count, 3)) + 0.5 * steps)
+
+
+def run_c_autopilot(parameters, gyro, steps):
+    with c_model(AP_CLASS, parameters) as model:
+        assert model.exit_status == 0, model.last_message()
+        t, rows = 0.0, []
+        for k, values in enumerate(gyro):
+            for name, value in zip(GYRO, values):
+                assert model.set(name, float(value)) == 0
+            dt = steps[k % len(steps)]
+            assert model.do_step(t, dt) == 0, model.last_message()
+            rows.append([model.get(name) for name in AP_OUTPUTS])
+            t += dt
+    return np.array(rows)
+
+
+def run_python_autopilot(parameters, gyro, steps):
+    """flexvehicle.autopilot.step itself, with the FMU's parameter mapping."""
+    values = {name: getattr(autopilot.AutopilotParameters(), field) for name, field, _, _ in AP_PARAMETER_TABLE}
+    values.update(parameters)
+    params = autopilot_parameters(values)
+    state, rows = autopilot.initial_state(), []
+    for k, values in enumerate(gyro):
+        state, outputs = autopilot.step(state, [float(v) for v in values], params, steps[k % len(steps)])
+        rows.append(outputs.tolist())
+    return np.array(rows), params
+
+
+def channel_errors(actual, expected):
+    """Per output: max |c - p| over the run / max |p| over the run (0 where both stay 0)."""
+    errors = {}
+    for k, name in enumerate(AP_OUTPUTS):
+        scale = np.max(np.abs(expected[:, k]))
+        difference = np.max(np.abs(actual[:, k] - expected[:, k]))
+        errors[name] = float(difference / scale) if scale > 0 else float(difference)
+    return errors
+
+
+@pytest.mark.parametrize("case", sorted(AUTOPILOT_CASES))
+def test_autopilot_equals_flexvehicle_autopilot_step_for_step(case):
+    parameters, amplitude, steps, count = AUTOPILOT_CASES[case]
+    gyro = gyro_sequence(np.random.default_rng(len(case)), amplitude, count)
+    actual = run_c_autopilot(parameters, gyro, steps)
+    expected, params = run_python_autopilot(parameters, gyro, steps)
+    errors = channel_errors(actual, expected)
+    exact = int(np.sum(np.all(actual == expected, axis=1)))
+    print(f"autopilot {case}: {len(gyro)} steps, {exact} bit-identical, max relative error "
+          + ", ".join(f"{name} {value:.2g}" for name, value in errors.items()))
+    assert max(errors.values()) <= RTOL, errors
+    # the held commands come from the notch and the gains alone: the same operations, the same bits
+    np.testing.assert_array_equal(actual[:, 3:], expected[:, 3:])
+    if case in ("limits_substeps", "no_notch_limits"):  # the position limit was reached and held
+        assert np.max(np.abs(expected[:, :3])) == params.fin_limit_rad
+        assert np.max(np.abs(actual[:, :3])) == params.fin_limit_rad
+
+
+def test_autopilot_samples_at_multiples_of_the_period_and_holds():
+    """A gyro step at t = 0 with sample_period 2 ms and 0.5 ms communication steps: the command
+    changes at the step that starts at 0 and at no other; a new gyro value set at 1 ms is read
+    by the sample at 2 ms, not earlier."""
+    with c_model(AP_CLASS, {"sample_period": 2e-3, "rate_gain": 0.1}) as model:
+        commands = []
+        t = 0.0
+        for k in range(12):
+            model.set("imu_q", 1.0 if k < 2 else 3.0)
+            model.do_step(t, 5e-4)
+            commands.append(model.get("fin_pitch_command"))
+            t = (k + 1) * 5e-4
+    assert commands[:4] == [0.1] * 4  # sampled at 0, held to 2 ms
+    assert commands[4:8] == [0.1 * 3.0] * 4  # the value set at 1 ms, sampled at 2 ms
+    assert commands[8:] == [0.1 * 3.0] * 4
+
+
+@pytest.mark.parametrize("name, value", [
+    ("rate_gain", -0.1), ("roll_gain", math.nan), ("sample_period", 0.0), ("sample_period", -1e-3),
+    ("notch_frequency", 500.0), ("notch_frequency", 812.5), ("notch_frequency", -1.0),
+    ("notch_zero_damping", -0.1), ("notch_pole_damping", 0.0), ("actuator_frequency", math.inf),
+    ("actuator_damping", 0.0), ("fin_limit", -0.2), ("fin_rate_limit", 0.0),
+])
+def test_autopilot_invalid_parameters_are_errors_named_as_python_names_them(name, value):
+    reference = python_slave(PythonAutopilot, {name: value})
+    expected = python_messages(reference)
+    assert expected and expected[-1].startswith("invalid parameter: ")
+    with c_model(AP_CLASS, {name: value}) as model:
+        assert model.exit_status == 3
+        assert model.messages[-1][:2] == ("Error", "logStatusError")
+        assert model.last_message() == expected[-1]
+        assert f"{name} = {value!r}" in model.last_message()
+        assert all(math.isnan(model.get(output)) for output in AP_OUTPUTS)
+        assert model.do_step(0.0, 1e-3) == 3 and model.last_message() == expected[-1]
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("gyro", GYRO)
+def test_autopilot_non_finite_gyro_is_discarded_and_changes_nothing(gyro, value):
+    reference = python_slave(PythonAutopilot)
+    with c_model(AP_CLASS) as model:
+        for step in range(5):
+            model.set("imu_q", 0.3)
+            model.do_step(step * 1e-3, 1e-3)
+        before = model.save_state()
+        assert model.set(gyro, value) == 2
+        assert model.messages[-1][:2] == ("Discard", "logStatusDiscard")
+        assert f"input {gyro} = {value!r}" in model.last_message()
+        set_python(reference, gyro, value)
+        reference.do_step(5e-3, 1e-3)
+        assert model.do_step(5e-3, 1e-3) == 2
+        assert model.last_message() == python_messages(reference)[-1]
+        after = model.save_state()
+        # only the input itself changed in the block
+        assert len(after) == len(before) and after != before
+        assert model.set(gyro, 0.0) == 0 and model.set("imu_q", 0.3) == 0
+        assert model.save_state() == before
+        assert model.do_step(5e-3, 1e-3) == 0
+
+
+def test_fixed_parameters_set_after_initialization_are_ignored_with_a_warning():
+    for symbol, cls, name, value in ((AP_CLASS, PythonAutopilot, "rate_gain", 0.3),
+                                     (TA_CLASS, PythonThrustAtmosphere, "thrust_scale", 2.0),
+                                     (TA_CLASS, PythonThrustAtmosphere, "thrust_curve_file", "x.csv")):
+        reference = python_slave(cls)
+        set_python(reference, name, value)
+        with c_model(symbol) as model:
+            before = model.get(name)
+            assert model.set(name, value) == 1
+            assert model.messages[-1][:2] == ("Warning", "logStatusWarning")
+            assert model.last_message() == python_messages(reference)[-1]
+            assert model.get(name) == before
