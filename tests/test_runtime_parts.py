@@ -483,3 +483,150 @@ def test_fixed_parameters_set_after_initialization_are_ignored_with_a_warning():
             assert model.messages[-1][:2] == ("Warning", "logStatusWarning")
             assert model.last_message() == python_messages(reference)[-1]
             assert model.get(name) == before
+
+
+# ============================================================================ FMU state
+def _bits(values):
+    return struct.pack(f"{len(values)}d", *values)
+
+
+def _run_ta(model, start_step, altitudes, dt=1e-3):
+    rows = []
+    for k, altitude in enumerate(altitudes, start=start_step):
+        model.set("altitude", float(altitude))
+        rows.append(_bits([model.get(name) for name in TA_OUTPUTS]) + bytes([model.get("motor_on")]))
+        assert model.do_step(k * dt, dt) == 0
+    rows.append(_bits([model.get(name) for name in TA_OUTPUTS]))
+    return rows
+
+
+def _run_ap(model, start_step, gyro, dt=1e-3):
+    rows = []
+    for k, values in enumerate(gyro, start=start_step):
+        for name, value in zip(GYRO, values):
+            model.set(name, float(value))
+        assert model.do_step(k * dt, dt) == 0
+        rows.append(_bits([model.get(name) for name in AP_OUTPUTS]))
+    return rows
+
+
+def test_thrust_atmosphere_state_restores_bit_for_bit_also_in_a_new_instance(motor_files):
+    altitudes = np.random.default_rng(5).uniform(0.0, 30000.0, 1600)
+    parameters = {"thrust_curve_file": str(motor_files["eng"]), "thrust_scale": 1.3, "ignition_time": 0.1,
+                  "temperature_offset": -12.0}
+    with c_model(TA_CLASS, parameters) as model, c_model(TA_CLASS) as other:
+        _run_ta(model, 0, altitudes[:400])
+        saved = model.save_state()
+        first = _run_ta(model, 400, altitudes[400:])
+        assert model.restore_state(saved) == 0
+        assert _run_ta(model, 400, altitudes[400:]) == first
+        # a fresh instance (vehicle A's motor) takes the block and reads the curve file again
+        assert other.restore_state(saved) == 0
+        assert other.get("thrust_curve_file") == str(motor_files["eng"])
+        assert _run_ta(other, 400, altitudes[400:]) == first
+        # and back to vehicle A with the block of a fresh instance
+        with ModelInstance(TA_CLASS) as fresh:
+            assert model.restore_state(fresh.save_state()) == 0
+            assert model.get("thrust") == 90e3
+        # a curve file changed since the state was saved: the block is refused, with a message
+        motor_files["eng"].write_text(ENG_TEXT.replace("100.0", "101.0"), encoding="utf-8")
+        with ModelInstance(TA_CLASS) as third:
+            assert third.restore_state(saved) == 3
+            assert "has changed since the state was saved" in third.last_message()
+            assert math.isnan(third.get("thrust"))
+
+
+def test_autopilot_state_restores_bit_for_bit_also_in_a_new_instance():
+    gyro = gyro_sequence(np.random.default_rng(9), 3.0, 900)
+    parameters = {"notch_frequency": 55.0, "roll_gain": 0.03, "fin_rate_limit": 3.0}
+    with c_model(AP_CLASS, parameters) as model, ModelInstance(AP_CLASS) as other:
+        _run_ap(model, 0, gyro[:300])
+        saved = model.save_state()
+        first = _run_ap(model, 300, gyro[300:])
+        assert model.restore_state(saved) == 0
+        assert _run_ap(model, 300, gyro[300:]) == first
+        assert other.restore_state(saved) == 0
+        assert other.get("notch_frequency") == 55.0
+        assert _run_ap(other, 300, gyro[300:]) == first
+
+
+# ============================================================================ beside the built Python FMUs
+FMU_RUN_SNIPPET = textwrap.dedent("""
+    driver = FmuDriver(ARGS["fmu"])
+    status = driver.initialize(0.0, ARGS["parameters"])
+    rows = []
+    t = 0.0
+    for k, inputs in enumerate(ARGS["inputs"]):
+        for name, value in inputs.items():
+            driver.set(name, value)
+        before = driver.get_many(ARGS["outputs"])
+        step_status = driver.do_step(t, ARGS["dt"])
+        after = driver.get_many(ARGS["outputs"])
+        rows.append([step_status, [before[n] for n in ARGS["outputs"]], [after[n] for n in ARGS["outputs"]]])
+        t = (k + 1) * ARGS["dt"]
+    driver.close()
+    emit({"status": status, "rows": rows})
+""")
+
+
+def _c_run(symbol, parameters, inputs, outputs, dt):
+    rows = []
+    with c_model(symbol, parameters) as model:
+        assert model.exit_status == 0, model.last_message()
+        t = 0.0
+        for k, values in enumerate(inputs):
+            for name, value in values.items():
+                model.set(name, value)
+            before = [model.get(n) for n in outputs]
+            status = model.do_step(t, dt)
+            rows.append([status, before, [model.get(n) for n in outputs]])
+            t = (k + 1) * dt
+    return rows
+
+
+def _compare_runs(c_rows, python_rows, outputs, label):
+    assert [row[0] for row in c_rows] == [row[0] for row in python_rows]
+    worst = {}
+    for index, name in enumerate(outputs):
+        for phase in (1, 2):
+            actual = np.array([float(row[phase][index]) for row in c_rows])
+            expected = np.array([float(row[phase][index]) for row in python_rows])
+            scale = np.max(np.abs(expected))
+            error = np.max(np.abs(actual - expected)) / scale if scale > 0 else np.max(np.abs(actual - expected))
+            worst[name] = max(worst.get(name, 0.0), float(error))
+    print(f"{label}: {len(c_rows)} steps beside the Python FMU, max relative error "
+          + ", ".join(f"{name} {value:.2g}" for name, value in worst.items()))
+    return worst
+
+
+def test_thrust_atmosphere_runs_beside_the_python_fmu_with_equal_outputs(fmu_provider, motor_files):
+    from fmu_support import run_snippet
+
+    dt = 1e-3
+    altitudes = np.cumsum(np.random.default_rng(11).normal(20.0, 30.0, 1800)) + 500.0
+    inputs = [{"altitude": float(a)} for a in altitudes]
+    parameters = {"thrust_curve_file": str(motor_files["csv"]), "thrust_scale": 1.1, "ignition_time": 0.05,
+                  "temperature_offset": 8.0}
+    outputs = list(TA_OUTPUTS) + ["motor_on"]
+    python = run_snippet(FMU_RUN_SNIPPET, {"fmu": str(fmu_provider.path("ThrustAtmosphere")), "parameters": parameters,
+                                           "inputs": inputs, "outputs": outputs, "dt": dt})
+    assert python["status"] == 0
+    c_rows = _c_run(TA_CLASS, parameters, inputs, outputs, dt)
+    worst = _compare_runs(c_rows, python["rows"], outputs, "ThrustAtmosphere")
+    assert max(worst.values()) <= RTOL
+    assert any(row[2][-1] for row in c_rows) and not all(row[2][-1] for row in c_rows)  # the burn ends
+
+
+def test_autopilot_runs_beside_the_python_fmu_with_equal_outputs(fmu_provider):
+    from fmu_support import run_snippet
+
+    dt = 1e-3
+    gyro = gyro_sequence(np.random.default_rng(13), 3.0, 1200)
+    inputs = [dict(zip(GYRO, map(float, values))) for values in gyro]
+    parameters = {"notch_frequency": 50.0, "roll_gain": 0.02, "fin_rate_limit": 4.0}
+    python = run_snippet(FMU_RUN_SNIPPET, {"fmu": str(fmu_provider.path("Autopilot")), "parameters": parameters,
+                                           "inputs": inputs, "outputs": list(AP_OUTPUTS), "dt": dt})
+    assert python["status"] == 0
+    c_rows = _c_run(AP_CLASS, parameters, inputs, list(AP_OUTPUTS), dt)
+    worst = _compare_runs(c_rows, python["rows"], list(AP_OUTPUTS), "Autopilot")
+    assert max(worst.values()) <= RTOL
