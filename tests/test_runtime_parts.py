@@ -630,3 +630,56 @@ def test_autopilot_runs_beside_the_python_fmu_with_equal_outputs(fmu_provider):
     c_rows = _c_run(AP_CLASS, parameters, inputs, list(AP_OUTPUTS), dt)
     worst = _compare_runs(c_rows, python["rows"], list(AP_OUTPUTS), "Autopilot")
     assert max(worst.values()) <= RTOL
+
+
+# ============================================================================ random thrust files
+_TOKENS = ["0", "1", "0.5", "2.25", "-3", "1e3", "1_0", "_1", "1__0", ".5", "5.", "nan", "inf", "-inf", "abc",
+           "1e", "0x10", " ", "  ", "\t", "\u00a0", "\u2003", ",", ",", '"', '"1"', "#", ";", ";c", "\r", "\n",
+           "\r\n", "\x0b", "\x0c", "\x1c", "\x85", "\u2028", "time_s", "thrust_N", "TIME [S]", "Thrust [N]",
+           "\x00", "\u00e9", "+2", "1e400", "\x1f"]
+
+
+def _random_curve_file(rng, kind) -> bytes:
+    lines = []
+    if rng.random() < 0.8:
+        lines.append(rng.choice(["time_s,thrust_N", "Time_S , Thrust_N", "t [s],force [N]", "time,force", "# c"]
+                                if kind == "csv" else
+                                ["M 29 124 6-10 0.06 0.12 Test", "M 29 124 6 0.06 0.12", "M x 1 2 3 4 5 ; c", ";c"]))
+    t = 0.0
+    for _ in range(rng.randint(0, 6)):
+        if rng.random() < 0.6:
+            t += rng.choice([0.1, 0.25, 0.0, -0.1, 0.5])
+            separator = "," if kind == "csv" else rng.choice([" ", "\t", "  "])
+            lines.append(f"{t:g}{separator}{rng.choice(['0', '10', '100.5', '3e2', '-1', '7'])}")
+        else:
+            lines.append("".join(rng.choice(_TOKENS) for _ in range(rng.randint(0, 5))))
+    newline = rng.choice(["\n", "\r\n", "\r"])
+    data = (newline.join(lines) + (newline if rng.random() < 0.7 else "")).encode()
+    if rng.random() < 0.1:
+        data = b"\xef\xbb\xbf" + data
+    if rng.random() < 0.05:
+        cut = rng.randint(0, len(data))
+        data = data[:cut] + b"\xff" + data[cut:]
+    return data
+
+
+def test_random_thrust_files_are_read_or_refused_exactly_as_python_does(tmp_path):
+    """300 files from a grammar of numbers, words, separators, quotes, comments, Unicode spaces and
+    line breaks, NULs, BOMs and bad UTF-8: the same message, or the same curve."""
+    import random
+
+    rng = random.Random(2026)
+    read = 0
+    for case in range(300):
+        kind = rng.choice(["csv", "eng"])
+        path = tmp_path / f"f{case}.{kind}"
+        path.write_bytes(_random_curve_file(rng, kind))
+        reference = python_slave(PythonThrustAtmosphere, {"thrust_curve_file": str(path)})
+        with c_model(TA_CLASS, {"thrust_curve_file": str(path)}) as model:
+            assert [message for _, _, message in model.messages] == python_messages(reference), path.read_bytes()
+            if not model.messages:
+                read += 1
+                curve = ThrustCurve.from_file(path)
+                times = list(curve.time_s) + list(0.5 * (curve.time_s[1:] + curve.time_s[:-1]))
+                assert [c_thrust_at(model, float(t))[0] for t in times] == [curve.thrust_n_scalar(float(t)) for t in times]
+    assert read > 0
