@@ -26,6 +26,12 @@
 #if !defined(_WIN32)
 #include <fcntl.h>
 #include <unistd.h>
+#else /* the Windows CRT's names */
+#if !defined(S_IFMT) && defined(_S_IFMT)
+#define S_IFMT _S_IFMT
+#define S_IFREG _S_IFREG
+#define S_IFDIR _S_IFDIR
+#endif
 #endif
 
 #define MIB (1024.0 * 1024.0)
@@ -142,6 +148,7 @@ static void say(char *message, size_t size, const char *format, ...)
 }
 
 /* ------------------------------------------------------------------------------ reading */
+#if !defined(_WIN32)
 /* flexvehicle.files._kind */
 static const char *file_kind(mode_t mode)
 {
@@ -170,6 +177,7 @@ static const char *file_kind(mode_t mode)
 #endif
     return "not a regular file";
 }
+#endif
 
 /* flexvehicle.files.read_bytes(path, what, FV_MAX_THRUST_CURVE_BYTES, missing=" does not exist"):
    *data is malloc'd (NUL-terminated). */
