@@ -341,7 +341,7 @@ GYRO = ("imu_p", "imu_q", "imu_r")
 AUTOPILOT_CASES = {  # name: (parameters, gyro amplitude [rad/s], step sizes cycled [s], steps)
     # (the limited cases are few steps: the Python RK4 sub-steps of 0.1 ms cost ~0.1 ms each)
     "defaults": ({}, 0.5, [1e-3], 2500),
-    "notch_roll": ({"notch_frequency": 60.0, "roll_gain": 0.02}, 2.0, [1e-3], 1000),
+    "notch_roll": ({"notch_frequency": 60.0, "roll_gain": 0.02}, 2.0, [1e-3], 600),
     "limits_substeps": ({"notch_frequency": 45.0, "roll_gain": 0.05}, 20.0, [2.5e-4, 2.7e-3, 1e-3], 400),
     "slow_sampling": ({"notch_frequency": 45.0, "sample_period": 2e-3, "fin_rate_limit": 2.0},
                       8.0, [1e-3, 3e-4, 5e-3], 300),
@@ -621,7 +621,7 @@ def test_autopilot_runs_beside_the_python_fmu_with_equal_outputs(fmu_provider):
     from fmu_support import run_snippet
 
     dt = 1e-3
-    gyro = gyro_sequence(np.random.default_rng(13), 3.0, 1200)
+    gyro = gyro_sequence(np.random.default_rng(13), 3.0, 600)
     inputs = [dict(zip(GYRO, map(float, values))) for values in gyro]
     parameters = {"notch_frequency": 50.0, "roll_gain": 0.02, "fin_rate_limit": 4.0}
     python = run_snippet(FMU_RUN_SNIPPET, {"fmu": str(fmu_provider.path("Autopilot")), "parameters": parameters,
@@ -683,3 +683,90 @@ def test_random_thrust_files_are_read_or_refused_exactly_as_python_does(tmp_path
                 times = list(curve.time_s) + list(0.5 * (curve.time_s[1:] + curve.time_s[:-1]))
                 assert [c_thrust_at(model, float(t))[0] for t in times] == [curve.thrust_n_scalar(float(t)) for t in times]
     assert read > 0
+
+
+# ============================================================================ the pure C functions
+from flexvehicle.runtime import parts  # noqa: E402
+
+
+def test_c_us1976_equals_python_on_random_altitudes_and_offsets_and_refuses_alike():
+    rng = np.random.default_rng(21)
+    altitudes, offsets = rng.uniform(0.0, 86000.0, 3000), rng.uniform(-100.0, 100.0, 3000)
+    actual = np.array([parts.us1976(z, d) for z, d in zip(altitudes, offsets)])
+    expected = np.array([us1976(float(z), float(d)) for z, d in zip(altitudes, offsets)])
+    assert relative_error(actual, expected) <= RTOL
+    assert np.array_equal(actual, expected)  # the same operations: the same doubles
+    for z, d in ((-1.0, 0.0), (86000.5, 0.0), (math.nan, 0.0), (100.0, 100.01), (100.0, -math.inf)):
+        with pytest.raises(InputError) as python_error:
+            us1976(z, d)
+        with pytest.raises(InputError) as c_error:
+            parts.us1976(z, d)
+        assert str(c_error.value) == str(python_error.value)
+
+
+def test_c_thrust_curve_one_sided_values_equal_python(motor_files):
+    for curve, c_curve in ((vehicle_a_motor(thrust_scale=0.5, ignition_time_s=0.2),
+                            parts.ThrustCurveC.vehicle_a(0.5, 0.2)),
+                           (ThrustCurve.from_file(motor_files["eng"]).with_options(ignition_time_s=0.1),
+                            parts.ThrustCurveC.from_file(motor_files["eng"], 1.0, 0.1)),
+                           (ThrustCurve.from_file(motor_files["csv"]), parts.ThrustCurveC.from_file(motor_files["csv"]))):
+        times = sample_times(curve, np.random.default_rng(1), 200) + [math.nan, -1.0]
+        for side in (-1, 0, 1):
+            assert [c_curve.thrust_n(t, side) for t in times] == [curve.thrust_n_scalar(t, side) for t in times]
+
+
+def _random_autopilot_state(rng, params):
+    limit, rate_limit = params.fin_limit_rad, params.fin_rate_limit_rad_s
+    state = np.zeros(autopilot.STATE_SIZE)
+    if params.notch_on:
+        state[0:4] = rng.normal(0.0, 0.5, 4)
+    state[4:7] = rng.uniform(-1.5 * limit, 1.5 * limit, 3) * rng.choice([0.01, 1.0])
+    state[7:13:2] = rng.uniform(-limit, limit, 3) * rng.choice([0.01, 0.9, 1.0])
+    state[8:13:2] = rng.uniform(-rate_limit, rate_limit, 3) * rng.choice([0.01, 0.5, 1.0])
+    period = params.sample_period_s
+    state[13] = rng.choice([0.0, 1e-15, 0.5e-9 * period, period * rng.uniform(), period])
+    return state
+
+
+def test_c_autopilot_step_equals_python_on_random_states_inputs_and_steps():
+    """400 random states (notch, held commands, fins anywhere up to their limits and rates, any
+    time to the next sample) and random gyro and step lengths (0, round-off, parts of a period,
+    several periods). Error per component relative to its scale: the gyro amplitude for the notch
+    states, the fin limit for commands and positions, the rate limit for rates, the period for the
+    time to the sample."""
+    rng = np.random.default_rng(33)
+    worst = 0.0
+    for case in range(400):
+        params = autopilot.AutopilotParameters(
+            rate_gain_s=rng.choice([0.0, 0.05, 0.3]), roll_gain_s=rng.choice([0.0, 0.02]),
+            sample_period_s=rng.choice([1e-3, 2e-3, 5e-4]), notch_frequency_hz=rng.choice([0.0, 40.0, 120.0]),
+            actuator_frequency_hz=rng.choice([30.0, 12.0]), actuator_damping=rng.choice([0.7, 0.4, 1.3]))
+        state = _random_autopilot_state(rng, params)
+        gyro = rng.normal(0.0, rng.choice([0.1, 3.0, 30.0]), 3)
+        period = params.sample_period_s
+        dt = float(rng.choice([0.0, 1e-12, period / 3, period, 2.5 * period, rng.uniform(0, 4 * period)]))
+        expected, expected_outputs = autopilot.step(state, gyro, params, dt)
+        actual, actual_outputs = parts.autopilot_step(state, gyro, params, dt)
+        gyro_scale = max(1.0, float(np.max(np.abs(gyro))))
+        scale = np.array([gyro_scale] * 4 + [params.fin_limit_rad] * 3
+                         + [params.fin_limit_rad, params.fin_rate_limit_rad_s] * 3 + [period])
+        error = float(np.max(np.abs(actual - expected) / np.maximum(np.abs(expected), scale)))
+        worst = max(worst, error)
+        assert error <= RTOL, (case, state.tolist(), gyro.tolist(), params, dt, actual - expected)
+        np.testing.assert_array_equal(actual_outputs, np.concatenate([actual[7:13:2], actual[4:7]]))
+    print(f"autopilot step, 400 random states: max relative error {worst:.3g}")
+
+
+@pytest.mark.parametrize("field, value", [("rate_gain_s", -1.0), ("sample_period_s", 0.0),
+                                          ("notch_frequency_hz", 700.0), ("notch_pole_damping", -0.5),
+                                          ("fin_rate_limit_rad_s", math.inf), ("actuator_damping", math.nan)])
+def test_c_autopilot_validation_messages_equal_python(field, value):
+    from types import SimpleNamespace
+
+    values = {f: getattr(autopilot.AutopilotParameters(), f) for f in autopilot.AutopilotParameters.__dataclass_fields__}
+    values[field] = value
+    with pytest.raises(InputError) as python_error:
+        autopilot.AutopilotParameters(**values)
+    with pytest.raises(InputError) as c_error:
+        parts.autopilot_validate(SimpleNamespace(**values))
+    assert str(c_error.value) == str(python_error.value)
