@@ -770,3 +770,27 @@ def test_c_autopilot_validation_messages_equal_python(field, value):
     with pytest.raises(InputError) as c_error:
         parts.autopilot_validate(SimpleNamespace(**values))
     assert str(c_error.value) == str(python_error.value)
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/kmsg"), reason="no /proc/kmsg here")
+def test_a_link_to_proc_kmsg_named_like_a_curve_file_is_refused_without_blocking(tmp_path):
+    """/proc/kmsg is a 'regular' file of size 0 whose reads wait for kernel messages. The C keeps
+    the descriptor non-blocking while it reads, so it answers at once (EAGAIN, or EACCES when not
+    root). (flexvehicle.files switches the descriptor back to blocking and would wait here.)"""
+    import threading
+
+    link = tmp_path / "motor.csv"
+    link.symlink_to("/proc/kmsg")
+    result = {}
+
+    def initialize():
+        with c_model(TA_CLASS, {"thrust_curve_file": str(link)}) as model:
+            result["status"], result["message"] = model.exit_status, model.last_message()
+
+    worker = threading.Thread(target=initialize, daemon=True)
+    worker.start()
+    worker.join(timeout=20.0)
+    assert not worker.is_alive(), "reading /proc/kmsg blocked"
+    assert result["status"] == 3
+    assert result["message"].startswith(f"invalid parameter: thrust_curve_file = {str(link)!r}: "
+                                        f"thrust curve file {str(link)!r}: ")

@@ -214,12 +214,9 @@ static int read_bounded(const char *path, const char *what, char **data, size_t 
         say(message, size, "%s: is %s; only regular files are read", what, file_kind(info.st_mode));
         goto finish;
     }
-    {
-        int current = fcntl(descriptor, F_GETFL);
-        if (current != -1) {
-            (void)fcntl(descriptor, F_SETFL, current & ~O_NONBLOCK);
-        }
-    }
+    /* The descriptor stays non-blocking (flexvehicle.files switches it back to blocking): reads of
+       a regular file never wait anyway, and a "regular" file that would (/proc/kmsg through a
+       link named motor.csv) gives EAGAIN here, a message instead of a host that hangs. */
     if ((double)info.st_size > (double)limit) {
         say(message, size, "%s: %.1f MiB is larger than the limit of 16 MiB", what, (double)info.st_size / MIB);
         goto finish;
