@@ -48,7 +48,8 @@
 #include <sys/types.h>
 
 #define TA_MESSAGE_SIZE 1024
-#define TA_PATH_SIZE (2 * FV_MAX_STRING + 2)
+#define TA_PATH_SIZE FV_MAX_STRING /* a resolved curve file name, NUL included */
+#define TA_WORK_SIZE (2 * FV_MAX_STRING + 2)
 
 enum {
     VR_THRUST_CURVE_FILE = 0,
@@ -196,12 +197,13 @@ static void refresh_outputs(ta_instance *m)
     s->air_temperature = air.temperature_k;
 }
 
-/* str(pathlib.PurePosixPath(path)): no empty or "." parts, no trailing slash, "//" kept. */
-static void normalize_path(const char *path, char *out, size_t size)
+/* str(pathlib.PurePosixPath(path)): no empty or "." parts, no trailing slash, "//" kept.
+   Returns 0, or -1 if the result does not fit in out. */
+static int normalize_path(const char *path, char *out, size_t size)
 {
     size_t i = 0, pos = 0, length = strlen(path), slashes = 0;
-    if (size == 0) {
-        return;
+    if (size < 3) {
+        return -1;
     }
     while (slashes < length && path[slashes] == '/') {
         ++slashes;
@@ -222,7 +224,8 @@ static void normalize_path(const char *path, char *out, size_t size)
         if (part > 0 && !(part == 1 && path[start] == '.')) {
             int needs_slash = pos > 0 && out[pos - 1] != '/';
             if (pos + part + (size_t)needs_slash + 1 >= size) {
-                break;
+                out[0] = '\0';
+                return -1;
             }
             if (needs_slash) {
                 out[pos++] = '/';
@@ -238,6 +241,7 @@ static void normalize_path(const char *path, char *out, size_t size)
         out[pos++] = '.';
     }
     out[pos] = '\0';
+    return 0;
 }
 
 static int path_exists(const char *path)
@@ -262,9 +266,9 @@ static int hex_value(int c)
 
 /* ThrustAtmosphere._resolve_file: file: URI, ~ (from $HOME), relative to the working
    directory, else to the resources folder; then str(Path(...)). */
-static void resolve_file(const ta_instance *m, const char *name, char *out, size_t size)
+static int resolve_file(const ta_instance *m, const char *name, char *out, size_t size)
 {
-    char path[TA_PATH_SIZE];
+    char path[TA_WORK_SIZE];
     size_t length = strlen(name);
     if (length >= 5 && (name[0] == 'f' || name[0] == 'F') && (name[1] == 'i' || name[1] == 'I')
         && (name[2] == 'l' || name[2] == 'L') && (name[3] == 'e' || name[3] == 'E') && name[4] == ':') {
@@ -290,8 +294,7 @@ static void resolve_file(const ta_instance *m, const char *name, char *out, size
             }
         }
         path[pos] = '\0';
-        normalize_path(path, out, size);
-        return;
+        return normalize_path(path, out, size);
     }
     if (name[0] == '~' && (name[1] == '/' || name[1] == '\0') && getenv("HOME") != NULL) {
         /* os.path.expanduser: $HOME without its trailing slashes, then the rest */
@@ -301,7 +304,7 @@ static void resolve_file(const ta_instance *m, const char *name, char *out, size
             --home_length;
         }
         if (home_length + length >= sizeof path) {
-            home_length = 0;
+            return -1;
         }
         memcpy(path, home, home_length);
         format_text(path + home_length, sizeof path - home_length, "%s", name + 1);
@@ -312,13 +315,20 @@ static void resolve_file(const ta_instance *m, const char *name, char *out, size
         format_text(path, sizeof path, "%s", name);
     }
     if (path[0] == '/' || path_exists(path) || m->resource_dir == NULL || m->resource_dir[0] == '\0') {
-        normalize_path(path, out, size);
-        return;
+        return normalize_path(path, out, size);
     }
     {
-        char bundled[TA_PATH_SIZE * 2];
-        format_text(bundled, sizeof bundled, "%s/%s", m->resource_dir, path);
-        normalize_path(path_exists(bundled) ? bundled : path, out, size);
+        char *bundled = (char *)malloc(strlen(m->resource_dir) + strlen(path) + 2);
+        int status;
+        if (bundled == NULL) {
+            return normalize_path(path, out, size);
+        }
+        memcpy(bundled, m->resource_dir, strlen(m->resource_dir));
+        bundled[strlen(m->resource_dir)] = '/';
+        memcpy(bundled + strlen(m->resource_dir) + 1, path, strlen(path) + 1);
+        status = normalize_path(path_exists(bundled) ? bundled : path, out, size);
+        free(bundled);
+        return status;
     }
 }
 
@@ -588,9 +598,13 @@ static int apply_parameters(ta_instance *m, char *problem, size_t size)
     strip_text(s->thrust_curve_file, name, sizeof name);
     if (name[0] != '\0') {
         char path[TA_PATH_SIZE];
-        resolve_file(m, name, path, sizeof path);
+        fv_repr_string(name, strlen(name), name_repr, sizeof name_repr);
+        if (resolve_file(m, name, path, sizeof path) != 0) {
+            format_text(problem, size, "invalid parameter: thrust_curve_file = %s: the file's path is longer than %d bytes",
+                        name_repr, TA_PATH_SIZE - 1);
+            return -1;
+        }
         if (fv_thrust_curve_read_file(path, &curve, reason, sizeof reason) != 0) {
-            fv_repr_string(name, strlen(name), name_repr, sizeof name_repr);
             format_text(problem, size, "invalid parameter: thrust_curve_file = %s: %s", name_repr, reason);
             return -1;
         }
