@@ -794,3 +794,45 @@ def test_a_link_to_proc_kmsg_named_like_a_curve_file_is_refused_without_blocking
     assert result["status"] == 3
     assert result["message"].startswith(f"invalid parameter: thrust_curve_file = {str(link)!r}: "
                                         f"thrust curve file {str(link)!r}: ")
+
+
+# ============================================================================ Python's text rules in C
+def test_c_repr_format_and_float_follow_python():
+    """pyrepr.c: repr(float) and format(x, 'g') on 12000 random doubles (random bit patterns,
+    decimals) and the edge values; float() on 3000 random numeric-looking strings. Every message
+    the C logs uses them."""
+    import ctypes
+    import random
+
+    from flexvehicle.runtime import library
+
+    lib = library()
+    lib.fv_repr_double.argtypes = lib.fv_format_g.argtypes = [ctypes.c_double, ctypes.c_char_p, ctypes.c_size_t]
+    lib.fv_parse_float.argtypes = [ctypes.c_char_p, ctypes.c_size_t, ctypes.POINTER(ctypes.c_double)]
+    buffer = ctypes.create_string_buffer(64)
+    rng = random.Random(7)
+    values = [struct.unpack("d", struct.pack("Q", rng.getrandbits(64)))[0] for _ in range(8000)]
+    values += [round(rng.uniform(-1e4, 1e4), rng.randint(0, 7)) for _ in range(4000)]
+    values += [10.0 ** k for k in range(-323, 308)] + [5e-324, 2.2250738585072014e-308, 1.7976931348623157e308,
+                                                      0.1 + 0.2, 1e16, 1e15, 9.999999999999999e15, -0.0, 0.0]
+    for value in values:
+        lib.fv_repr_double(value, buffer, 64)
+        assert buffer.value.decode() == repr(value)
+        lib.fv_format_g(value, buffer, 64)
+        assert math.isnan(value) or buffer.value.decode() == format(value, "g")
+    pieces = ["1", "0", "9", "_", ".", "e", "E", "+", "-", "inf", "nan", "Infinity", "x", " "]
+    parsed = 0
+    for _ in range(3000):
+        text = "".join(rng.choice(pieces) for _ in range(rng.randint(1, 7)))
+        result = ctypes.c_double()
+        status = lib.fv_parse_float(text.encode(), len(text.encode()), ctypes.byref(result))
+        try:
+            expected = float(text) if text == text.strip() else None
+        except ValueError:
+            expected = None
+        if expected is None:
+            assert status != 0 or text != text.strip(), text
+        else:
+            parsed += 1
+            assert status == 0 and (result.value == expected or (math.isnan(expected) and math.isnan(result.value))), text
+    assert parsed > 100
