@@ -13,6 +13,12 @@
 #include <math.h>
 #include <stdio.h>
 
+/* The same doubles as the Python: no fused multiply-add (GCC does not contract in ISO C mode;
+   clang would, within an expression, unless told not to). */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#endif
+
 #define GAS_CONSTANT_J_MOL_K 8.31432
 #define MOLAR_MASS_SEA_LEVEL_KG_MOL 28.9644e-3
 #define GRAVITY_SEA_LEVEL_M_S2 9.80665

@@ -14,6 +14,12 @@
 #include <stdio.h>
 #include <string.h>
 
+/* The same doubles as the Python: no fused multiply-add (GCC does not contract in ISO C mode;
+   clang would, within an expression, unless told not to). */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#endif
+
 #define PI 3.141592653589793 /* math.pi */
 
 const char *const fv_autopilot_field_names[FV_AUTOPILOT_N_PARAMETERS] = {

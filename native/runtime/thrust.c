@@ -23,6 +23,12 @@
 #include <sys/stat.h>
 #include <sys/types.h>
 
+/* The same doubles as the Python: no fused multiply-add (GCC does not contract in ISO C mode;
+   clang would, within an expression, unless told not to). */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#endif
+
 #if !defined(_WIN32)
 #include <fcntl.h>
 #include <unistd.h>
