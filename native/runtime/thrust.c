@@ -386,10 +386,38 @@ static int next_line(const char *text, size_t length, size_t *position, span *li
     return 1;
 }
 
-static int repr_span(span s, char *out, size_t size)
+/* Characters (code points) of UTF-8 text: Python's len() of the decoded string. */
+static size_t char_count(const char *text, size_t length)
 {
-    fv_repr_string(s.text, s.length, out, size);
-    return 0;
+    size_t k, n = 0;
+    for (k = 0; k < length; ++k) {
+        if (((unsigned char)text[k] & 0xC0u) != 0x80u) {
+            ++n;
+        }
+    }
+    return n;
+}
+
+/* flexvehicle.limits.shown(text, recognized=True): repr(text), cut to 60 characters
+   (57 and "..." when longer), so a message shows at most a short prefix of a file's text. */
+static void shown_span(span s, char *out, size_t size)
+{
+    enum { SHOWN_CHARS = 60 };
+    char repr[1024];
+    size_t length, k, n = 0;
+    fv_repr_string(s.text, s.length, repr, sizeof repr);
+    length = strlen(repr);
+    if (char_count(repr, length) > SHOWN_CHARS) {
+        for (k = 0; k < length; ++k) {
+            if (((unsigned char)repr[k] & 0xC0u) != 0x80u && n++ == SHOWN_CHARS - 3) {
+                break;
+            }
+        }
+        repr[k] = '\0';
+        (void)snprintf(out, size, "%s...", repr);
+        return;
+    }
+    (void)snprintf(out, size, "%s", repr);
 }
 
 /* ------------------------------------------------------------------------------ points */
@@ -429,14 +457,14 @@ static int parse_point(const char *path, size_t line_number, span time_text, spa
     const char *units[2] = {"s", "N"};
     span texts[2];
     double values[2];
-    char text[256], repr[FV_REPR_SIZE], previous[FV_REPR_SIZE];
+    char text[1024], repr[FV_REPR_SIZE], previous[FV_REPR_SIZE];
     int k;
     texts[0] = time_text;
     texts[1] = thrust_text;
     for (k = 0; k < 2; ++k) {
         span stripped = strip(texts[k]);
         if (fv_parse_float(stripped.text, stripped.length, &values[k]) != 0) {
-            repr_span(stripped, text, sizeof text);
+            shown_span(stripped, text, sizeof text);
             say(message, size, "%s: line %lu: %s %s is not a number", path, (unsigned long)line_number,
                 names[k], text);
             return -1;
@@ -621,34 +649,8 @@ static int csv_row_done(const char *path, size_t row_number, const csv_row *row,
     }
     if (!*header_seen) {
         if (!csv_header_ok(row)) {
-            /* header {','.join(cells)!r} */
-            size_t total = 0;
-            char *joined, *repr;
-            for (k = 0; k < row->n_cells; ++k) {
-                total += row_cell(row, k).length + 1;
-            }
-            joined = (char *)malloc(total + 1);
-            repr = (char *)malloc(1024);
-            if (joined == NULL || repr == NULL) {
-                free(joined);
-                free(repr);
-                say(message, size, "%s: out of memory", path);
-                return -1;
-            }
-            total = 0;
-            for (k = 0; k < row->n_cells; ++k) {
-                span cell = row_cell(row, k);
-                if (k > 0) {
-                    joined[total++] = ',';
-                }
-                memcpy(joined + total, cell.text, cell.length);
-                total += cell.length;
-            }
-            fv_repr_string(joined, total, repr, 1024);
-            say(message, size, "%s: line %lu: header %s must be 'time_s,thrust_N'", path,
-                (unsigned long)row_number, repr);
-            free(joined);
-            free(repr);
+            say(message, size, "%s: line %lu: the header must be 'time_s,thrust_N' (it has %lu cells)", path,
+                (unsigned long)row_number, (unsigned long)row->n_cells);
             return -1;
         }
         *header_seen = 1;
@@ -770,7 +772,6 @@ static int read_eng_points(const char *path, const char *text, size_t length, po
     size_t position = 0, line_number = 0, count;
     int header_seen = 0, k;
     span line, fields[ENG_FIELDS];
-    char repr[1024];
 
     while (next_line(text, length, &position, &line)) {
         ++line_number;
@@ -790,9 +791,10 @@ static int read_eng_points(const char *path, const char *text, size_t length, po
                 double ignored;
                 span field = fields[numbers[k].index];
                 if (fv_parse_float(field.text, field.length, &ignored) != 0) {
-                    repr_span(field, repr, sizeof repr);
-                    say(message, size, "%s: line %lu: header %s %s is not a number", path,
-                        (unsigned long)line_number, numbers[k].name, repr);
+                    size_t n_chars = char_count(field.text, field.length);
+                    say(message, size, "%s: line %lu: header %s = a string of %lu character%s is not a number",
+                        path, (unsigned long)line_number, numbers[k].name, (unsigned long)n_chars,
+                        n_chars == 1 ? "" : "s");
                     return -1;
                 }
             }
@@ -873,7 +875,7 @@ int fv_thrust_curve_read_file(const char *path, fv_thrust_curve *curve, char *me
         is_csv = ascii_lower_equal(suffix, ".csv");
         if (!is_csv && !ascii_lower_equal(suffix, ".eng")) {
             char repr[256];
-            repr_span(suffix, repr, sizeof repr);
+            fv_repr_string(suffix.text, suffix.length, repr, sizeof repr);
             say(message, message_size, "%s: unknown suffix %s (expected .csv or .eng)", what, repr);
             free(what);
             return -1;
