@@ -914,7 +914,8 @@ def build_model(vehicle=None, aero=None, options: ModelOptions | None = None, mo
     options : ModelOptions, optional
     modal : flexvehicle.structure.ModalModel, optional
         A modal model to reuse (it must carry at least the modes the options ask for and the
-        same stiffness scale); computed when omitted.
+        same stiffness scale); computed when omitted, always with at least
+        :data:`MAX_BENDING_MODES` + :data:`MAX_TORSION_MODES` modes, then truncated.
     """
     options = (options or ModelOptions()).validated()
     if vehicle is None:
@@ -924,7 +925,12 @@ def build_model(vehicle=None, aero=None, options: ModelOptions | None = None, mo
                 else aero_module.vehicle_a_model())
     n, nt = options.modes
     if modal is None:
-        modal = structure.modal_analysis(vehicle, n_bending=max(n, 1), n_torsion=max(nt, 1),
+        # Always the largest mode counts of the FMU interface, truncated below: the eigensolver
+        # returns slightly different vectors (1e-9 relative) for different subset sizes, and a
+        # model's modes must not depend on how many of them it carries (the C runtime exports
+        # the 6 + 3 modes once and carries any number of them: SPEC section 11).
+        modal = structure.modal_analysis(vehicle, n_bending=max(n, MAX_BENDING_MODES),
+                                         n_torsion=max(nt, MAX_TORSION_MODES),
                                          n_elements=options.n_elements,
                                          stiffness_scale=options.stiffness_scale)
     if modal.n_bending < n or modal.n_torsion < nt:

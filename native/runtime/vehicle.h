@@ -1,0 +1,180 @@
+/*
+ * vehicle.h -- the FlexibleVehicle model of the standalone C runtime (SPEC sections 4, 8, 10, 11).
+ *
+ * The C code evaluates the constants that flexvehicle.runtime_data exports from a built
+ * flexvehicle.dynamics.FlexibleVehicleModel (a versioned binary data file, resources/vehicle.fvd):
+ *   vehicle_data.c   reads and validates the data file (bounded; a short or corrupt file is an error);
+ *   vehicle_model.c  assembles the term matrices of FlexibleVehicleModel._init_term_matrices for the
+ *                    run-time parameters (mode counts, damping, stiffness scale, options) into sparse
+ *                    rows, and evaluates the right-hand side, RK4 step, outputs and initial state
+ *                    exactly as flexvehicle.dynamics does;
+ *   vehicle_fmu.c    the fv_model_class adapter: variables with the value references of the Python
+ *                    FMU (fmu/flexiblevehicle_fmu.py), parameter checks with its messages, doStep.
+ * The functions below besides the class are for the in-process binding and the tests
+ * (src/flexvehicle/runtime/vehicle.py).
+ */
+#ifndef FV_VEHICLE_H
+#define FV_VEHICLE_H
+
+#include <stddef.h>
+
+#include "fv_model.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define FV_VEHICLE_MAX_BENDING 6
+#define FV_VEHICLE_MAX_TORSION 3
+#define FV_VEHICLE_MAX_STATE (13 + 4 * FV_VEHICLE_MAX_BENDING + 2 * FV_VEHICLE_MAX_TORSION)
+#define FV_VEHICLE_MAX_PARTS 8
+#define FV_VEHICLE_MAX_TERMS (2 * FV_VEHICLE_MAX_PARTS + 10)
+#define FV_VEHICLE_MAX_ROWS (4 * FV_VEHICLE_MAX_BENDING + 2 * FV_VEHICLE_MAX_TORSION + 4)
+#define FV_VEHICLE_MAX_Y (4 * FV_VEHICLE_MAX_BENDING + 2 * FV_VEHICLE_MAX_TORSION + 5)
+#define FV_VEHICLE_N_INPUTS 10
+#define FV_VEHICLE_DATA_FILE "vehicle.fvd"
+/* Largest data file accepted (a 1000-element, 6 + 3 mode vehicle is about 120 kB). */
+#define FV_VEHICLE_MAX_DATA_BYTES (64L * 1024L * 1024L)
+
+extern const fv_model_class fv_flexible_vehicle_class;
+
+/* ------------------------------------------------------------------ exported data (immutable) */
+typedef struct {
+    int n_terms;
+    int n_inputs;
+    int inputs[3];            /* variable index (0 alpha, 1 beta, 2 mach) of each position */
+    const int *exponents;     /* 3 per term, in the order of inputs */
+    const double *coefficients;
+} fv_ganam_model;
+
+typedef struct {
+    int nb, nt, n_elements, n_parts;
+    double mass, cg, inertia_roll, inertia_pitch;
+    double area, diameter, length;
+    double fin_station, nozzle_station, axial_station, imu_station_default;
+    double clp, fin_cn_delta, fin_cy_delta, fin_cl_delta;
+    double bending_damping_default, torsion_damping_default, gravity;
+    const double *bending_omega, *bending_mass, *torsion_omega, *torsion_inertia;
+    const double *part_fixed, *part_centroid, *part_x, *part_xx;
+    const double *part_phi, *part_x_phi, *part_dphi, *part_x_dphi;   /* [part][nb] */
+    const double *part_phi_phi, *part_phi_dphi;                      /* [part][nb][nb] */
+    const double *nozzle_phi, *nozzle_dphi, *nozzle_geometric;       /* [nb], [nb], [nb][nb] */
+    const double *axial_phi, *axial_dphi, *axial_geometric;
+    const double *phi_nose, *phi_fin, *theta_fin, *theta_nose;
+    const double *nodes;          /* n_elements + 1 */
+    const double *bending_dofs;   /* [nb][2 (n_elements + 1)] */
+    const double *torsion_dofs;   /* [nt][n_elements + 1] */
+    fv_ganam_model aero[7];       /* CA_motor_on, CA_motor_off, CY, CN, Cl, Cm, Cn */
+    int aero_max_exponent[3];
+    int n_cn_alpha, n_cm_alpha;
+    const double *cn_alpha_coefficients, *cm_alpha_coefficients;
+    const int *cn_alpha_exponents, *cm_alpha_exponents;
+    int max_lift_exponent;
+    const char *vehicle_file, *aero_model_file;   /* NUL-terminated copies */
+    void *storage;                /* one allocation holding everything above */
+} fv_vehicle_data;
+
+/* Parse a data file's bytes; returns NULL with a message in `error` on any problem. */
+fv_vehicle_data *fv_vehicle_data_parse(const unsigned char *bytes, size_t size, char *error, size_t error_size);
+/* Read resource_dir/vehicle.fvd (regular file, bounded size) and parse it. */
+fv_vehicle_data *fv_vehicle_data_read(const char *resource_dir, char *error, size_t error_size);
+void fv_vehicle_data_free(fv_vehicle_data *data);
+
+/* ------------------------------------------------------------------ run-time configuration */
+typedef struct {
+    int n, nt;                     /* modes carried (0, 0 for the rigid vehicle) */
+    double bending_damping, torsion_damping, stiffness_scale, imu_station;
+    int axial_force_follower, geometric_stiffness;
+} fv_vehicle_options;
+
+/* Sparse row of one term: out[row] += c_term * sum(values[k] * y[cols[k]]) */
+typedef struct {
+    int n_entries;
+    int row;
+} fv_sparse_row;
+
+typedef struct {
+    const fv_vehicle_data *data;
+    fv_vehicle_options options;
+    int n, nt, n_el, n_y, n_rows, n_out, n_terms, size;
+    int thrust_term;
+    /* lift-part weights (FlexibleVehicleModel._init_lift_parts) */
+    int free_0, free_1;
+    double fixed_fraction_sum, fixed_centroid_moment, centroid_1, centroid_2;
+    /* dense unplaced term matrices [term][n_out][n_y] (FlexibleVehicleModel.term_matrices) */
+    double term_matrices[FV_VEHICLE_MAX_TERMS * (2 * FV_VEHICLE_MAX_BENDING + FV_VEHICLE_MAX_TORSION + 4) * FV_VEHICLE_MAX_Y];
+    /* sparse placed stack: per term a list of rows, per row its entries */
+    int term_row_start[FV_VEHICLE_MAX_TERMS + 1];
+    fv_sparse_row rows[FV_VEHICLE_MAX_TERMS * FV_VEHICLE_MAX_ROWS];
+    int entry_start[FV_VEHICLE_MAX_TERMS * FV_VEHICLE_MAX_ROWS + 1];
+    int cols[FV_VEHICLE_MAX_TERMS * FV_VEHICLE_MAX_ROWS * FV_VEHICLE_MAX_Y];
+    double values[FV_VEHICLE_MAX_TERMS * FV_VEHICLE_MAX_ROWS * FV_VEHICLE_MAX_Y];
+    /* thrust increments (unplaced rows r_fy..r_mz of the thrust term), dense over y */
+    double thrust_rows[4][FV_VEHICLE_MAX_Y];
+    /* station values */
+    double theta_fin[FV_VEHICLE_MAX_TORSION], theta_nose[FV_VEHICLE_MAX_TORSION];
+    double phi_nose[FV_VEHICLE_MAX_BENDING], fin_modal_gain[FV_VEHICLE_MAX_BENDING];
+    double phi_imu[FV_VEHICLE_MAX_BENDING], dphi_imu[FV_VEHICLE_MAX_BENDING];
+    double theta_imu[FV_VEHICLE_MAX_TORSION];
+    double fin_arm, imu_arm;
+} fv_vehicle_model;
+
+/* Inputs in FlightInputs order: thrust, motor_on, air_density, speed_of_sound, wind_north,
+   wind_east, wind_down, fin_pitch, fin_yaw, fin_roll. */
+typedef struct {
+    double thrust;
+    int motor_on;
+    double air_density, speed_of_sound;
+    double wind_north, wind_east, wind_down;
+    double fin_pitch, fin_yaw, fin_roll;
+} fv_vehicle_inputs;
+
+/* Initial conditions (InitialConditions, angles in rad). */
+typedef struct {
+    double altitude, mach, flight_path_angle, heading, alpha, beta, roll, p, q, r, north, east;
+} fv_vehicle_conditions;
+
+/* Every derived output (FlexibleVehicleModel.outputs), in the order of fv_vehicle_output_names. */
+#define FV_VEHICLE_N_OUTPUTS 40
+extern const char *const fv_vehicle_output_names[FV_VEHICLE_N_OUTPUTS];
+
+/* Assemble the model for options; returns 0, or -1 with a message in error. */
+int fv_vehicle_model_setup(fv_vehicle_model *model, const fv_vehicle_data *data, const fv_vehicle_options *options,
+                           char *error, size_t error_size);
+void fv_vehicle_rhs(const fv_vehicle_model *model, const double *state, const fv_vehicle_inputs *inputs,
+                    double *derivative);
+void fv_vehicle_step(const fv_vehicle_model *model, double *state, double h, const fv_vehicle_inputs *inputs);
+void fv_vehicle_outputs(const fv_vehicle_model *model, const double *state, const fv_vehicle_inputs *inputs,
+                        double *outputs);
+void fv_vehicle_imu_rates(const fv_vehicle_model *model, const double *state, double *rates);
+/* air data: u, v, w, airspeed, alpha, beta, mach, dynamic_pressure */
+void fv_vehicle_air_data(const double *state, const fv_vehicle_inputs *inputs, double *air);
+void fv_vehicle_lift_part_weights(const fv_vehicle_model *model, double mach, double *weights);
+void fv_vehicle_lift_slope_and_margin(const fv_vehicle_data *data, double mach, double *cn_alpha, double *margin);
+void fv_vehicle_coefficients(const fv_vehicle_data *data, double alpha, double beta, double mach, int motor_on,
+                             double *coefficients);
+void fv_vehicle_initial_state(const fv_vehicle_model *model, const fv_vehicle_conditions *conditions,
+                              double speed_of_sound, double *state);
+/* U.S. Standard Atmosphere 1976 (flexvehicle.atmosphere.us1976_scalar): 0 or -1 out of range. */
+int fv_vehicle_us1976(double altitude, double temperature_offset, double *density, double *speed_of_sound);
+
+/* Python's repr() of a float (shortest round-trip digits), for messages equal to the Python FMU's. */
+void fv_vehicle_repr(char *buffer, size_t size, double value);
+
+/* -- in-process binding helpers (ctypes) -- */
+fv_vehicle_model *fv_vehicle_model_new(const unsigned char *bytes, size_t size, const fv_vehicle_options *options,
+                                       char *error, size_t error_size);
+void fv_vehicle_model_free(fv_vehicle_model *model);
+int fv_vehicle_model_size(const fv_vehicle_model *model);
+int fv_vehicle_model_term_count(const fv_vehicle_model *model);
+/* copy the dense term matrices (n_terms x n_out x n_y) */
+void fv_vehicle_model_term_matrices(const fv_vehicle_model *model, double *out);
+/* monolithic loop helpers: n RK4 steps with held inputs */
+void fv_vehicle_steps(const fv_vehicle_model *model, double *state, double h, int n_steps,
+                      const fv_vehicle_inputs *inputs);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* FV_VEHICLE_H */

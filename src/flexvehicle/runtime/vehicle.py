@@ -1,0 +1,259 @@
+"""In-process binding of the C vehicle model (``native/runtime/vehicle_*.c``), no FMI in between.
+
+:func:`vehicle_data` exports a model's constants (:mod:`flexvehicle.runtime_data`);
+:class:`CVehicleModel` hands those bytes to the C code (from memory) and calls its right-hand
+side, RK4 step, outputs and initial state with the arguments of
+:class:`flexvehicle.dynamics.FlexibleVehicleModel`, so that tests compare the two and
+``flexvehicle simulate --runtime c`` runs on it. :func:`vehicle_resources` writes the data file
+into a cache folder laid out like an FMU's ``resources`` (for
+``ModelInstance("fv_flexible_vehicle_class", folder)``, the FMU adapter itself).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import hashlib
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .. import dynamics, runtime_data
+from ..errors import InputError
+from .library import _cache_root, library
+
+_D, _I, _P = ctypes.c_double, ctypes.c_int, ctypes.c_void_p
+_DP = ctypes.POINTER(ctypes.c_double)
+#: Sizes of the C arrays (vehicle.h).
+MAX_STATE = 13 + 4 * dynamics.MAX_BENDING_MODES + 2 * dynamics.MAX_TORSION_MODES
+N_OUTPUTS = 40
+
+
+class _Options(ctypes.Structure):
+    _fields_ = [("n", _I), ("nt", _I), ("bending_damping", _D), ("torsion_damping", _D),
+                ("stiffness_scale", _D), ("imu_station", _D), ("axial_force_follower", _I),
+                ("geometric_stiffness", _I)]
+
+
+class _Inputs(ctypes.Structure):
+    _fields_ = [("thrust", _D), ("motor_on", _I), ("air_density", _D), ("speed_of_sound", _D),
+                ("wind_north", _D), ("wind_east", _D), ("wind_down", _D), ("fin_pitch", _D),
+                ("fin_yaw", _D), ("fin_roll", _D)]
+
+
+class _Conditions(ctypes.Structure):
+    _fields_ = [(name, _D) for name in ("altitude", "mach", "flight_path_angle", "heading", "alpha", "beta",
+                                        "roll", "p", "q", "r", "north", "east")]
+
+
+@functools.lru_cache(maxsize=1)
+def _functions() -> ctypes.CDLL:
+    lib = library()
+    signatures = {
+        "fv_vehicle_model_new": (_P, [ctypes.c_char_p, ctypes.c_size_t, ctypes.POINTER(_Options),
+                                      ctypes.c_char_p, ctypes.c_size_t]),
+        "fv_vehicle_model_free": (None, [_P]),
+        "fv_vehicle_model_size": (_I, [_P]),
+        "fv_vehicle_model_term_count": (_I, [_P]),
+        "fv_vehicle_model_term_matrices": (None, [_P, _DP]),
+        "fv_vehicle_rhs": (None, [_P, _DP, ctypes.POINTER(_Inputs), _DP]),
+        "fv_vehicle_step": (None, [_P, _DP, _D, ctypes.POINTER(_Inputs)]),
+        "fv_vehicle_steps": (None, [_P, _DP, _D, _I, ctypes.POINTER(_Inputs)]),
+        "fv_vehicle_outputs": (None, [_P, _DP, ctypes.POINTER(_Inputs), _DP]),
+        "fv_vehicle_imu_rates": (None, [_P, _DP, _DP]),
+        "fv_vehicle_initial_state": (None, [_P, ctypes.POINTER(_Conditions), _D, _DP]),
+        "fv_vehicle_lift_part_weights": (None, [_P, _D, _DP]),
+        "fv_vehicle_us1976": (_I, [_D, _D, _DP, _DP]),
+        "fv_vehicle_repr": (None, [ctypes.c_char_p, ctypes.c_size_t, _D]),
+    }
+    for name, (result, arguments) in signatures.items():
+        function = getattr(lib, name)
+        function.restype = result
+        function.argtypes = arguments
+    return lib
+
+
+def vehicle_data(model: dynamics.FlexibleVehicleModel | None = None, *, vehicle_file: str = "",
+                 aero_model_file: str = "") -> bytes:
+    """The data file's bytes of a model built for export (vehicle A by default).
+
+    ``model`` must carry the largest mode counts (:func:`flexvehicle.runtime_data.build_export_model`);
+    without it the default export of vehicle A is built (and cached).
+    """
+    if model is None:
+        return _default_vehicle_data()
+    return runtime_data.export_vehicle_data(model, vehicle_file=vehicle_file, aero_model_file=aero_model_file)
+
+
+@functools.lru_cache(maxsize=1)
+def _default_vehicle_data() -> bytes:
+    return runtime_data.export_vehicle_data(runtime_data.build_export_model())
+
+
+def vehicle_resources(data: bytes | None = None) -> Path:
+    """A folder holding ``vehicle.fvd`` with ``data`` (an FMU's ``resources``), cached by content."""
+    data = _default_vehicle_data() if data is None else data
+    folder = _cache_root() / f"vehicle-{hashlib.sha256(data).hexdigest()[:16]}"
+    target = folder / runtime_data.DATA_FILE_NAME
+    if not target.is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        handle, partial = tempfile.mkstemp(prefix=".data-", dir=folder)
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(data)
+        os.replace(partial, target)
+    return folder
+
+
+def _inputs(inputs: dynamics.FlightInputs) -> _Inputs:
+    return _Inputs(float(inputs.thrust_n), 1 if inputs.motor_on else 0, float(inputs.air_density_kg_m3),
+                   float(inputs.speed_of_sound_m_s), float(inputs.wind_north_m_s), float(inputs.wind_east_m_s),
+                   float(inputs.wind_down_m_s), float(inputs.fin_pitch_rad), float(inputs.fin_yaw_rad),
+                   float(inputs.fin_roll_rad))
+
+
+def _pointer(array: np.ndarray):
+    return array.ctypes.data_as(_DP)
+
+
+class CVehicleModel:
+    """The C model of a parameter set: the counterpart of a FlexibleVehicleModel.
+
+    Parameters
+    ----------
+    options : flexvehicle.dynamics.ModelOptions, optional
+        Run-time options (modes up to 6 + 3, damping, stiffness scale, sensor station, axial
+        options); ``n_elements`` must be the exported one; ``paper_diagonal`` and
+        ``gravity = False`` are not part of the C runtime.
+    data : bytes, optional
+        The exported data (:func:`vehicle_data`); vehicle A by default.
+
+    Raises
+    ------
+    InputError
+        When the C code refuses the data or the options.
+    """
+
+    def __init__(self, options: dynamics.ModelOptions | None = None, data: bytes | None = None):
+        options = (options or dynamics.ModelOptions()).validated()
+        if options.paper_diagonal or not options.gravity:
+            raise InputError("the C runtime carries neither paper_diagonal nor gravity = False")
+        data = _default_vehicle_data() if data is None else bytes(data)
+        records = runtime_data.decode_records(data)
+        built_elements = int(records["sizes"][2])
+        if options.n_elements != built_elements:
+            raise InputError(f"n_elements = {options.n_elements}: the data was exported with {built_elements}")
+        damping = records["damping"]
+        n, nt = options.modes
+        imu = float(records["stations"][3]) if options.imu_station_m is None else float(options.imu_station_m)
+        self.options = options
+        self.layout = dynamics.StateLayout(n, nt)
+        c_options = _Options(
+            n, nt,
+            float(damping[0] if options.bending_damping_ratio is None else options.bending_damping_ratio),
+            float(damping[1] if options.torsion_damping_ratio is None else options.torsion_damping_ratio),
+            float(options.stiffness_scale), imu,
+            1 if options.axial_force_follower else 0, 1 if options.geometric_stiffness else 0)
+        self._lib = _functions()
+        error = ctypes.create_string_buffer(1024)
+        self._data = data
+        self._handle = self._lib.fv_vehicle_model_new(data, len(data), ctypes.byref(c_options), error, len(error))
+        if not self._handle:
+            raise InputError(f"C vehicle model: {error.value.decode('utf-8', 'replace')}")
+        self.size = self._lib.fv_vehicle_model_size(self._handle)
+        self.n_terms = self._lib.fv_vehicle_model_term_count(self._handle)
+        self._state = np.zeros(MAX_STATE)
+        self._derivative = np.zeros(MAX_STATE)
+        self._outputs = np.zeros(N_OUTPUTS)
+
+    def close(self) -> None:
+        if getattr(self, "_handle", None):
+            self._lib.fv_vehicle_model_free(self._handle)
+            self._handle = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown
+            pass
+
+    def _load(self, state) -> np.ndarray:
+        state = np.asarray(state, dtype=float)
+        if state.shape != (self.size,):
+            raise ValueError(f"state of shape {state.shape}; the model has {self.size} elements")
+        self._state[:self.size] = state
+        return self._state
+
+    def rhs(self, t: float, state, inputs: dynamics.FlightInputs) -> np.ndarray:
+        """Time derivative of the state (:meth:`FlexibleVehicleModel.rhs`)."""
+        x = self._load(state)
+        c_inputs = _inputs(inputs)
+        self._lib.fv_vehicle_rhs(self._handle, _pointer(x), ctypes.byref(c_inputs), _pointer(self._derivative))
+        return self._derivative[:self.size].copy()
+
+    def step(self, t: float, state, h: float, inputs: dynamics.FlightInputs, n_steps: int = 1) -> np.ndarray:
+        """``n_steps`` RK4 steps of ``h`` with the inputs held (:meth:`FlexibleVehicleModel.step`)."""
+        x = self._load(state)
+        c_inputs = _inputs(inputs)
+        self._lib.fv_vehicle_steps(self._handle, _pointer(x), float(h), int(n_steps), ctypes.byref(c_inputs))
+        return x[:self.size].copy()
+
+    def outputs(self, state, inputs: dynamics.FlightInputs) -> dict[str, float]:
+        """The derived outputs (:meth:`FlexibleVehicleModel.outputs`), modal coordinates included."""
+        x = self._load(state)
+        c_inputs = _inputs(inputs)
+        self._lib.fv_vehicle_outputs(self._handle, _pointer(x), ctypes.byref(c_inputs), _pointer(self._outputs))
+        result = dict(zip(dynamics.OUTPUT_UNITS, self._outputs.tolist()))
+        ordered = {name: result[name] for name in list(dynamics.OUTPUT_UNITS)[:24]}
+        for name, value in zip(self.layout.names[13:], x[13:self.size].tolist()):
+            ordered[name] = value
+        for name in list(dynamics.OUTPUT_UNITS)[24:]:
+            ordered[name] = result[name]
+        return ordered
+
+    def imu_rates(self, state) -> tuple[float, float, float]:
+        x = self._load(state)
+        rates = np.zeros(3)
+        self._lib.fv_vehicle_imu_rates(self._handle, _pointer(x), _pointer(rates))
+        return tuple(rates.tolist())
+
+    def lift_part_weights(self, mach: float) -> list[float]:
+        weights = np.zeros(8)
+        self._lib.fv_vehicle_lift_part_weights(self._handle, float(mach), _pointer(weights))
+        return weights[:len(runtime_data.decode_records(self._data)["part_fixed"])].tolist()
+
+    def term_matrices(self) -> np.ndarray:
+        """The assembled term matrices (K, n_out, n_y): :attr:`FlexibleVehicleModel.term_matrices`."""
+        n, nt = self.layout.n_bending, self.layout.n_torsion
+        shape = (self.n_terms, 2 * n + nt + 4, 4 * n + 2 * nt + 5)
+        out = np.zeros(shape)
+        self._lib.fv_vehicle_model_term_matrices(self._handle, _pointer(out))
+        return out
+
+    def initial_state(self, conditions: dynamics.InitialConditions, speed_of_sound_m_s: float) -> np.ndarray:
+        """:meth:`FlexibleVehicleModel.initial_state` without wind."""
+        c = conditions.validated()
+        c_conditions = _Conditions(c.altitude_m, c.mach, c.flight_path_angle_rad, c.heading_rad, c.alpha_rad,
+                                   c.beta_rad, c.roll_rad, c.p_rad_s, c.q_rad_s, c.r_rad_s, c.north_m, c.east_m)
+        state = np.zeros(MAX_STATE)
+        self._lib.fv_vehicle_initial_state(self._handle, ctypes.byref(c_conditions), float(speed_of_sound_m_s),
+                                           _pointer(state))
+        return state[:self.size].copy()
+
+
+def us1976(altitude_m: float, temperature_offset_k: float = 0.0) -> tuple[float, float]:
+    """(density, speed of sound) of the C atmosphere helper; ``math.nan`` pair out of range."""
+    density, speed = _D(), _D()
+    if _functions().fv_vehicle_us1976(float(altitude_m), float(temperature_offset_k), ctypes.byref(density),
+                                      ctypes.byref(speed)) != 0:
+        return math.nan, math.nan
+    return density.value, speed.value
+
+
+def python_repr(value: float) -> str:
+    """The C code's rendering of a float in messages (meant to equal Python's ``repr``)."""
+    buffer = ctypes.create_string_buffer(64)
+    _functions().fv_vehicle_repr(buffer, len(buffer), float(value))
+    return buffer.value.decode()

@@ -1,0 +1,270 @@
+"""Export of a built vehicle model as data for the standalone C runtime (SPEC section 11).
+
+The Python package is the single source of the model: :func:`export_vehicle_data` takes a
+:class:`~flexvehicle.dynamics.FlexibleVehicleModel` built with the largest mode counts the FMU
+carries (6 bending modes per plane, 3 torsion modes: :func:`build_export_model`) and writes every
+constant the C code (``native/runtime/vehicle_*.c``) needs into one binary data file. The C code
+assembles from these constants, for the run-time parameters, exactly the term matrices of
+:meth:`FlexibleVehicleModel._init_term_matrices` (SPEC section 4) and evaluates the right-hand
+side of :meth:`FlexibleVehicleModel.rhs` in the same stacked form.
+
+Why a data file and not generated C arrays
+------------------------------------------
+The same compiled code serves every vehicle: ``python build.py --vehicle FILE --aero FILE`` only
+writes a new ``resources/vehicle.fvd``, and the in-process binding
+(:mod:`flexvehicle.runtime.vehicle`) hands the C code the data of any model built in Python
+without compiling anything. The file is versioned and read with size checks (a short, corrupt or
+foreign file is a clean error at instantiation, never a crash), and it carries a checksum.
+
+What is exported (per build)
+----------------------------
+* mass properties: m, s_cg, I_x, I = I_yy = I_zz; reference area S and length D; length L;
+  roll damping Clp; fin, nozzle, axial-force and default sensor stations; fin control
+  derivatives; the vehicle's damping ratios; gravity;
+* the modes (unit nose value): omega_i, M_i (generalized masses), psi_j, J_j (generalized
+  inertias) computed with ``stiffness_scale`` = 1; the C code multiplies omega_i^2 and psi_j^2 by
+  the run-time ``stiffness_scale`` and omega_i, psi_j by its square root (the shapes of a
+  uniformly scaled EI and GJ are unchanged);
+* per lift part: the fixed fraction (NaN for the two free parts), the centroid, and the modal
+  integrals of :class:`~flexvehicle.structure.PartIntegrals` (``x, xx, phi, x_phi, dphi,
+  x_dphi, phi_phi, phi_dphi``);
+* follower forces: mode values and slopes at the nozzle and at the axial-force station and the
+  geometric stiffness ``G`` of a unit axial force at each (d'Alembert axial inertia included);
+* mode values at the nose and the fins (``phi``, ``theta``);
+* the mesh nodes and the nodal degrees of freedom of every mode (bending: deflection and slope
+  per node, Hermite cubic; torsion: twist per node, linear), so that the sensor station, a
+  run-time parameter, is interpolated in C with the shape functions of
+  :func:`flexvehicle.structure._hermite` and :meth:`~flexvehicle.structure.ModalModel.locate`;
+* the GANAM model set: for each of CA motor-on, CA motor-off, CY, CN, Cl, Cm, Cn the inputs in the
+  model's order, the exponent tuples and the coefficients; and the lift-slope polynomials
+  CN_alpha(M), Cm_alpha(M) at zero angles (the terms of d/d(alpha) without alpha or beta left,
+  coefficient times exponent) that set the part weights (SPEC section 6);
+* what the build fixed: ``vehicle_file``, ``aero_model_file`` and ``n_elements``, so the FMU can
+  refuse a different value with a message.
+
+File format (little-endian)
+---------------------------
+A 32-byte header: magic ``b"FVVEHDAT"``, ``uint32`` format version, ``uint32`` header size
+(32), ``uint64`` total file size, ``uint64`` FNV-1a checksum of every byte after the header.
+Then records, each: a 24-byte name (ASCII, NUL padded), ``uint32`` type (0 float64, 1 int32,
+2 bytes), ``uint32`` element count, and the data padded to a multiple of 8 bytes.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from pathlib import Path
+
+import numpy as np
+
+from . import dynamics
+from .errors import InputError
+
+MAGIC = b"FVVEHDAT"
+FORMAT_VERSION = 1
+HEADER_SIZE = 32
+NAME_SIZE = 24
+TYPE_FLOAT64, TYPE_INT32, TYPE_BYTES = 0, 1, 2
+#: File name of the data inside an FMU's ``resources`` folder (and of the in-process cache).
+DATA_FILE_NAME = "vehicle.fvd"
+#: Order of the GANAM models in the file.
+AERO_MODEL_KEYS = ("CA_motor_on", "CA_motor_off", "CY", "CN", "Cl", "Cm", "Cn")
+AERO_VARIABLES = ("alpha", "beta", "mach")
+
+
+def fnv1a64(data: bytes) -> int:
+    """64-bit FNV-1a hash (the checksum of the data file)."""
+    value = 0xCBF29CE484222325
+    for byte in data:
+        value ^= byte
+        value = (value * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return value
+
+
+def build_export_model(vehicle=None, aero=None, n_elements: int = 200) -> dynamics.FlexibleVehicleModel:
+    """The model whose constants are exported: the largest mode counts, default options.
+
+    Parameters
+    ----------
+    vehicle, aero : optional
+        As :func:`flexvehicle.dynamics.build_model` (vehicle A and its model by default).
+    n_elements : int
+        Finite elements of the modal analysis (fixed at build time).
+    """
+    options = dynamics.ModelOptions(elastic=True, n_bending_modes=dynamics.MAX_BENDING_MODES,
+                                    n_torsion_modes=dynamics.MAX_TORSION_MODES, n_elements=n_elements)
+    return dynamics.build_model(vehicle, aero, options)
+
+
+def _lift_slope_polynomial(model, with_respect_to: str = "alpha"):
+    """(coefficients, Mach exponents) of d(model)/d(alpha) at alpha = beta = 0 (aero._compile)."""
+    coefficients, exponents = [], []
+    for term, value in zip(model.exponents, model.coefficients):
+        powers = dict(zip(model.inputs, term))
+        if not powers.get(with_respect_to):
+            continue
+        factor = float(value) * powers[with_respect_to]
+        powers[with_respect_to] -= 1
+        if powers.get("alpha") or powers.get("beta"):
+            continue
+        coefficients.append(factor)
+        exponents.append(int(powers.get("mach", 0)))
+    return coefficients, exponents
+
+
+def vehicle_records(model: dynamics.FlexibleVehicleModel, vehicle_file: str = "",
+                    aero_model_file: str = "") -> list[tuple[str, int, object]]:
+    """The named records of the data file of ``model`` (see the module docstring).
+
+    Parameters
+    ----------
+    model : FlexibleVehicleModel
+        Built with the largest mode counts and ``stiffness_scale`` 1 (:func:`build_export_model`).
+    vehicle_file, aero_model_file : str
+        The build-time values of the FMU parameters of these names ("" = embedded vehicle A).
+    """
+    modal = model.modal
+    vehicle = model.vehicle
+    if modal.stiffness_scale != 1.0:
+        raise InputError("the exported modes must be computed with stiffness_scale = 1 "
+                         "(the C runtime scales the modal stiffness)")
+    if model.options.paper_diagonal:
+        raise InputError("the C runtime evaluates the full modal coupling matrices (paper_diagonal = False)")
+    nb, nt = modal.n_bending, modal.n_torsion
+    if nb < 1 or nt < 1:
+        raise InputError("the exported model needs at least one bending and one torsion mode")
+    f64 = lambda name, values: (name, TYPE_FLOAT64, np.ascontiguousarray(values, dtype="<f8").ravel())  # noqa: E731
+    i32 = lambda name, values: (name, TYPE_INT32, np.ascontiguousarray(values, dtype="<i4").ravel())  # noqa: E731
+    records = [
+        i32("sizes", [nb, nt, modal.n_elements, len(model.lift_parts)]),
+        f64("mass", [model.mass_kg, model.cg_station_m, model.inertia_roll_kg_m2, model.inertia_pitch_kg_m2]),
+        f64("reference", [model.reference_area_m2, model.reference_length_m, float(vehicle.length_m)]),
+        f64("stations", [float(vehicle.fin_station_m), float(vehicle.nozzle_station_m),
+                         float(vehicle.axial_force_station_m), float(vehicle.imu_station_m)]),
+        f64("fins", [model.roll_damping_clp, model.fin_cn_delta, model.fin_cy_delta, model.fin_cl_delta]),
+        f64("damping", [float(vehicle.bending_damping_ratio), float(vehicle.torsion_damping_ratio)]),
+        f64("gravity", [dynamics.STANDARD_GRAVITY_M_S2]),
+        f64("bending_omega", modal.bending_omega_rad_s[:nb]),
+        f64("bending_mass", modal.bending_generalized_mass_kg[:nb]),
+        f64("torsion_omega", modal.torsion_omega_rad_s[:nt]),
+        f64("torsion_inertia", modal.torsion_generalized_inertia_kg_m2[:nt]),
+    ]
+    parts = model.lift_parts
+    integrals = [modal.part_integrals(part) for part in parts]
+    records += [
+        f64("part_fixed", [math.nan if part.fixed_fraction is None else float(part.fixed_fraction) for part in parts]),
+        f64("part_centroid", [float(part.centroid_m) for part in parts]),
+        f64("part_x", [float(p.x) for p in integrals]),
+        f64("part_xx", [float(p.xx) for p in integrals]),
+    ]
+    for field in ("phi", "x_phi", "dphi", "x_dphi"):
+        records.append(f64(f"part_{field}", np.array([getattr(p, field) for p in integrals]).reshape(len(parts), nb)))
+    for field in ("phi_phi", "phi_dphi"):
+        records.append(f64(f"part_{field}", np.array([np.asarray(getattr(p, field)).reshape(nb, nb)
+                                                       for p in integrals])))
+    for label, station in (("nozzle", vehicle.nozzle_station_m), ("axial", vehicle.axial_force_station_m)):
+        phi_s, dphi_s = (np.asarray(v, dtype=float)[:, 0] for v in modal.bending_at(np.array([station])))
+        records += [
+            f64(f"{label}_phi", phi_s),
+            f64(f"{label}_dphi", dphi_s),
+            f64(f"{label}_geometric", np.asarray(modal.geometric_stiffness(modal.unit_axial_load(station)))),
+        ]
+    phi_nose, _ = modal.bending_at(np.array([0.0]))
+    records += [
+        f64("phi_nose", np.asarray(phi_nose, dtype=float)[:, 0]),
+        f64("phi_fin", modal.at_fin.phi[:nb]),
+        f64("theta_fin", np.asarray(modal.torsion_at(np.array([vehicle.fin_station_m])), dtype=float)[:, 0]),
+        f64("theta_nose", np.asarray(modal.torsion_at(np.array([0.0])), dtype=float)[:, 0]),
+        f64("nodes", modal.nodes_m),
+        f64("bending_dofs", modal._bending_dofs),  # (nb, 2 (ne + 1)): w, w' per node
+        f64("torsion_dofs", modal._torsion_dofs),  # (nt, ne + 1)
+    ]
+    # GANAM model set: inputs (variable index per position, -1 padded), exponents, coefficients
+    aero = model.aero
+    n_terms, inputs, exponents, coefficients = [], [], [], []
+    for key in AERO_MODEL_KEYS:
+        ganam = aero.models[key]
+        names = list(ganam.inputs)
+        if len(names) > 3 or len(set(names)) != len(names):
+            raise InputError(f"aero model {key}: inputs {names} must be distinct among {AERO_VARIABLES}")
+        inputs.extend([AERO_VARIABLES.index(name) for name in names] + [-1] * (3 - len(names)))
+        n_terms.append(len(ganam.exponents))
+        for term, value in zip(ganam.exponents, ganam.coefficients):
+            exponents.extend(list(term) + [0] * (3 - len(term)))
+            coefficients.append(float(value))
+    cn_coefficients, cn_exponents = _lift_slope_polynomial(aero.models["CN"])
+    cm_coefficients, cm_exponents = _lift_slope_polynomial(aero.models["Cm"])
+    records += [
+        i32("aero_terms", n_terms),
+        i32("aero_inputs", inputs),
+        i32("aero_exponents", exponents if exponents else np.zeros(0)),
+        f64("aero_coefficients", coefficients),
+        f64("cn_alpha_coefficients", cn_coefficients),
+        i32("cn_alpha_exponents", cn_exponents),
+        f64("cm_alpha_coefficients", cm_coefficients),
+        i32("cm_alpha_exponents", cm_exponents),
+        ("vehicle_file", TYPE_BYTES, vehicle_file.encode("utf-8")),
+        ("aero_model_file", TYPE_BYTES, aero_model_file.encode("utf-8")),
+    ]
+    return records
+
+
+def encode_records(records) -> bytes:
+    """The data file's bytes for a list of ``(name, type, values)`` records."""
+    body = bytearray()
+    for name, kind, values in records:
+        encoded_name = name.encode("ascii")
+        if len(encoded_name) >= NAME_SIZE:
+            raise ValueError(f"record name {name!r} is too long")
+        if kind == TYPE_BYTES:
+            payload, count = bytes(values), len(values)
+        else:
+            array = np.asarray(values, dtype="<f8" if kind == TYPE_FLOAT64 else "<i4").ravel()
+            payload, count = array.tobytes(), array.size
+        body += encoded_name.ljust(NAME_SIZE, b"\0") + struct.pack("<II", kind, count) + payload
+        body += b"\0" * (-len(payload) % 8)
+    body = bytes(body)
+    header = MAGIC + struct.pack("<IIQQ", FORMAT_VERSION, HEADER_SIZE, HEADER_SIZE + len(body), fnv1a64(body))
+    return header + body
+
+
+def decode_records(data: bytes) -> dict[str, object]:
+    """Read the records back (numpy arrays, bytes): the Python reference of the C reader."""
+    if len(data) < HEADER_SIZE or data[:8] != MAGIC:
+        raise InputError("not a flexvehicle vehicle data file")
+    version, header_size, total, checksum = struct.unpack_from("<IIQQ", data, 8)
+    if version != FORMAT_VERSION or header_size != HEADER_SIZE or total != len(data):
+        raise InputError("vehicle data file of another version or truncated")
+    if fnv1a64(data[HEADER_SIZE:]) != checksum:
+        raise InputError("vehicle data file checksum mismatch")
+    records, offset = {}, HEADER_SIZE
+    while offset < len(data):
+        name = data[offset:offset + NAME_SIZE].rstrip(b"\0").decode("ascii")
+        kind, count = struct.unpack_from("<II", data, offset + NAME_SIZE)
+        offset += NAME_SIZE + 8
+        size = count * (8 if kind == TYPE_FLOAT64 else 4 if kind == TYPE_INT32 else 1)
+        raw = data[offset:offset + size]
+        records[name] = (np.frombuffer(raw, "<f8") if kind == TYPE_FLOAT64
+                         else np.frombuffer(raw, "<i4") if kind == TYPE_INT32 else bytes(raw))
+        offset += size + (-size % 8)
+    return records
+
+
+def export_vehicle_data(model: dynamics.FlexibleVehicleModel, path: str | Path | None = None, *,
+                        vehicle_file: str = "", aero_model_file: str = "") -> bytes:
+    """The data file of ``model`` as bytes, also written to ``path`` when given.
+
+    Parameters
+    ----------
+    model : FlexibleVehicleModel
+        See :func:`build_export_model`.
+    path : path-like, optional
+        Where to write the file (an FMU's ``resources/vehicle.fvd``).
+    vehicle_file, aero_model_file : str
+        Build-time values of the FMU parameters of these names.
+    """
+    data = encode_records(vehicle_records(model, vehicle_file, aero_model_file))
+    if path is not None:
+        Path(path).write_bytes(data)
+    return data
