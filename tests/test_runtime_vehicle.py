@@ -1,0 +1,454 @@
+"""The C vehicle model (native/runtime/vehicle_*.c) against flexvehicle.dynamics (SPEC section 11).
+
+The C code evaluates the data flexvehicle.runtime_data exports; these tests tie it to the Python
+model, so that a change of the physics in one language and not the other fails here: the term
+matrices, the right-hand side on 1000 random states and inputs (1e-12 relative), the outputs,
+the RK4 step, the FMU adapter (variable table equal to the Python FMU's modelDescription, the
+parameter and input checks with the Python FMU's messages, FMU state save/restore bit for bit)
+and scenario A rigid and elastic (every recorded output within 1e-10, the divergence time).
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import zipfile
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from flexvehicle import dynamics, runtime_data
+from flexvehicle.atmosphere import us1976_scalar
+from flexvehicle.errors import InputError
+
+runtime = pytest.importorskip("flexvehicle.runtime.vehicle")
+try:
+    runtime._functions()
+except Exception as error:  # no C compiler: the whole module is skipped with the reason
+    pytest.skip(f"C runtime unavailable: {error}", allow_module_level=True)
+
+from flexvehicle.runtime import ModelInstance  # noqa: E402
+from flexvehicle.runtime.vehicle import CVehicleModel, vehicle_data, vehicle_resources  # noqa: E402
+
+#: Groups of the state derivative compared with one scale each (a component that is the
+#: difference of large terms, e.g. -omega^2 zeta + Q/M, is compared on the scale of its group).
+def derivative_groups(layout):
+    return {"position": slice(0, 3), "acceleration": slice(3, 6), "quaternion": slice(6, 10),
+            "rates": slice(10, 13), "zeta_dot": layout.zeta, "zeta_ddot": layout.zeta_dot,
+            "eta_dot": layout.eta, "eta_ddot": layout.eta_dot, "gamma_dot": layout.gamma,
+            "gamma_ddot": layout.gamma_dot}
+
+
+@pytest.fixture(scope="module")
+def export_model():
+    return runtime_data.build_export_model()
+
+
+@pytest.fixture(scope="module")
+def data(export_model):
+    return vehicle_data(export_model)
+
+
+def python_model(**options):
+    return dynamics.build_model(None, None, dynamics.ModelOptions(**options))
+
+
+def random_case(rng, layout, fins=True):
+    """A state and inputs spread over and beyond scenario A's flight."""
+    state = np.zeros(layout.size)
+    state[0:3] = rng.normal(0.0, 500.0, 3) + (0.0, 0.0, -3000.0)
+    attitude = rng.normal(size=4)
+    state[6:10] = attitude / np.linalg.norm(attitude)
+    a, b, c, d = state[6:10]
+    dcm = np.array([[a * a + b * b - c * c - d * d, 2 * (b * c - a * d), 2 * (a * c + b * d)],
+                    [2 * (a * d + b * c), a * a - b * b + c * c - d * d, 2 * (c * d - a * b)],
+                    [2 * (b * d - a * c), 2 * (a * b + c * d), a * a - b * b - c * c + d * d]])
+    wind = rng.normal(0.0, 10.0, 3)
+    body = rng.uniform(600.0, 1300.0) * np.array([1.0, *rng.normal(0.0, 0.06, 2)])
+    state[3:6] = dcm @ body + wind
+    state[10:13] = rng.normal(0.0, 0.5, 3)
+    n, nt = layout.n_bending, layout.n_torsion
+    scale = 1e-3 / (1.0 + np.arange(n))
+    state[layout.zeta] = rng.normal(0.0, 1.0, n) * scale
+    state[layout.zeta_dot] = rng.normal(0.0, 20.0, n) * scale
+    state[layout.eta] = rng.normal(0.0, 1.0, n) * scale
+    state[layout.eta_dot] = rng.normal(0.0, 20.0, n) * scale
+    state[layout.gamma] = rng.normal(0.0, 1e-3, nt)
+    state[layout.gamma_dot] = rng.normal(0.0, 0.3, nt)
+    fin = rng.normal(0.0, 0.05, 3) if fins and rng.random() < 0.7 else np.zeros(3)
+    inputs = dynamics.FlightInputs(float(rng.uniform(0.0, 1.2e5)), bool(rng.integers(2)),
+                                   float(rng.uniform(0.05, 1.3)), float(rng.uniform(280.0, 345.0)),
+                                   *wind.tolist(), *fin.tolist())
+    return state, inputs
+
+
+# --------------------------------------------------------------------------- the exported data
+def test_data_file_round_trips_and_names_the_build(data, export_model):
+    records = runtime_data.decode_records(data)
+    assert records["sizes"].tolist() == [6, 3, 200, 2]
+    np.testing.assert_array_equal(records["bending_omega"], export_model.modal.bending_omega_rad_s)
+    assert records["vehicle_file"] == b"" and records["aero_model_file"] == b""
+    # the lift-slope polynomial reproduces the aerodynamic model's CN_alpha and margin
+    for mach in (1.5, 3.0, 3.3, 4.9):
+        cn_alpha, margin = export_model.aero.lift_slope_and_margin(mach)
+        powers = mach ** records["cn_alpha_exponents"]
+        assert float(records["cn_alpha_coefficients"] @ powers) == pytest.approx(cn_alpha, rel=1e-14)
+
+
+def test_corrupt_or_short_data_is_a_clean_error(data, tmp_path):
+    cases = {
+        "empty": b"",
+        "foreign": b"PK\x03\x04" + bytes(60),
+        "truncated": data[:len(data) // 2],
+        "flipped byte": data[:400] + bytes([data[400] ^ 0xFF]) + data[401:],
+        "wrong size in header": data[:16] + struct.pack("<Q", len(data) + 8) + data[24:],
+    }
+    for label, blob in cases.items():
+        with pytest.raises(InputError, match="vehicle data"):
+            CVehicleModel(data=blob)  # decode_records or the C parser refuses it
+        folder = tmp_path / label.replace(" ", "_")
+        folder.mkdir()
+        (folder / runtime_data.DATA_FILE_NAME).write_bytes(blob)
+        with pytest.raises(Exception, match="vehicle data"):
+            ModelInstance("fv_flexible_vehicle_class", folder)
+    # a record the C code needs, with a wrong count but a valid checksum: the C parser's own check
+    records = runtime_data.vehicle_records(runtime_data.build_export_model(n_elements=60))
+    bad = [(name, kind, values[:-1] if name == "bending_mass" else values) for name, kind, values in records]
+    blob = runtime_data.encode_records(bad)
+    folder = tmp_path / "short_record"
+    folder.mkdir()
+    (folder / runtime_data.DATA_FILE_NAME).write_bytes(blob)
+    with pytest.raises(Exception, match="record bending_mass has the wrong type or size"):
+        ModelInstance("fv_flexible_vehicle_class", folder)
+    with pytest.raises(Exception, match="vehicle data"):
+        ModelInstance("fv_flexible_vehicle_class", tmp_path / "no_such_folder")
+
+
+# --------------------------------------------------------------------------- matrices, rhs, outputs
+@pytest.mark.parametrize("options", [
+    {}, {"n_bending_modes": 6, "n_torsion_modes": 3}, {"n_bending_modes": 1, "n_torsion_modes": 0},
+    {"elastic": False}, {"axial_force_follower": False}, {"geometric_stiffness": False},
+    {"bending_damping_ratio": 0.05, "torsion_damping_ratio": 0.1, "imu_station_m": 5.2},
+])
+def test_term_matrices_equal_the_python_model(options):
+    python = python_model(**options)
+    c_model = CVehicleModel(dynamics.ModelOptions(**options))
+    expected = python.term_matrices
+    actual = c_model.term_matrices()
+    assert actual.shape == expected.shape
+    scale = np.abs(expected).max(axis=(1, 2), keepdims=True)
+    assert np.all(np.abs(actual - expected) <= 1e-14 * np.maximum(scale, 1e-300))
+    np.testing.assert_array_equal(actual != 0.0, expected != 0.0)  # the same sparsity
+
+
+def assert_rhs_agree(python, c_model, rng, n_cases, tolerance=1e-12):
+    worst = 0.0
+    groups = derivative_groups(python.layout)
+    for _ in range(n_cases):
+        state, inputs = random_case(rng, python.layout)
+        expected = python.rhs(0.0, state, inputs)
+        actual = c_model.rhs(0.0, state, inputs)
+        for name, block in groups.items():
+            if block.stop == block.start:
+                continue
+            scale = float(np.max(np.abs(expected[block])))
+            error = float(np.max(np.abs(actual[block] - expected[block])))
+            assert error <= tolerance * scale, (name, error, scale, state.tolist(), inputs)
+            worst = max(worst, error / scale)
+    return worst
+
+
+def test_rhs_on_1000_random_states_agrees_with_dynamics():
+    """The test that fails when the Python physics changes and the C does not."""
+    python = python_model()
+    c_model = CVehicleModel()
+    worst = assert_rhs_agree(python, c_model, np.random.default_rng(17), 1000)
+    assert worst < 1e-12
+
+
+@pytest.mark.parametrize("options", [
+    {"n_bending_modes": 6, "n_torsion_modes": 3}, {"elastic": False}, {"n_bending_modes": 2, "n_torsion_modes": 2},
+    {"axial_force_follower": False, "geometric_stiffness": False, "imu_station_m": 9.0},
+])
+def test_rhs_agrees_for_the_runtime_options(options):
+    python = python_model(**options)
+    c_model = CVehicleModel(dynamics.ModelOptions(**options))
+    assert_rhs_agree(python, c_model, np.random.default_rng(len(options)), 100)
+
+
+def test_stiffness_scale_scales_the_modal_stiffness():
+    """The C runtime scales omega^2 and psi^2 of the exported modes; Python solves the scaled
+    beam again. The shapes are the same up to the eigensolver's accuracy (about 1e-9)."""
+    python = python_model(stiffness_scale=2.25)
+    c_model = CVehicleModel(dynamics.ModelOptions(stiffness_scale=2.25))
+    np.testing.assert_allclose(c_model.term_matrices()[0], python.term_matrices[0], rtol=1e-9, atol=1e-6)
+    assert_rhs_agree(python, c_model, np.random.default_rng(3), 50, tolerance=1e-7)
+
+
+def test_outputs_agree_with_dynamics():
+    python = python_model()
+    c_model = CVehicleModel()
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        state, inputs = random_case(rng, python.layout)
+        expected = python.outputs(state, inputs)
+        actual = c_model.outputs(state, inputs)
+        assert set(actual) == set(expected)
+        for name, value in expected.items():
+            scale = max(abs(value), 1e-300)
+            if name.startswith(("aero_", "imu_a")):  # sums of loads of both signs
+                scale = max(scale, abs(expected["aero_force_x"]) if name.startswith("aero_force")
+                            else abs(value), 1e-6)
+            assert abs(actual[name] - value) <= 1e-12 * scale + 1e-13 * abs(inputs.thrust_n) / 1099.0, name
+        assert c_model.imu_rates(state) == pytest.approx(python.imu_rates(state), rel=1e-13, abs=1e-15)
+
+
+def test_rk4_steps_agree_with_dynamics():
+    python = python_model()
+    c_model = CVehicleModel()
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        state, inputs = random_case(rng, python.layout)
+        expected = state
+        for k in range(4):
+            expected = python.step(k * 2.5e-4, expected, 2.5e-4, inputs)
+        actual = c_model.step(0.0, state, 2.5e-4, inputs, n_steps=4)
+        np.testing.assert_allclose(actual, expected, rtol=1e-12, atol=1e-14)
+
+
+def test_initial_state_and_atmosphere_equal_python():
+    c_model = CVehicleModel()
+    python = python_model()
+    conditions = dynamics.InitialConditions(altitude_m=2500.0, mach=2.2, flight_path_angle_rad=0.1,
+                                            heading_rad=-0.4, alpha_rad=0.03, beta_rad=-0.02, roll_rad=0.3,
+                                            p_rad_s=0.1, q_rad_s=-0.05, r_rad_s=0.02)
+    np.testing.assert_allclose(c_model.initial_state(conditions, 330.0), python.initial_state(conditions, 330.0),
+                               rtol=2e-16, atol=1e-17)
+    for altitude in (0.0, 1000.0, 11000.0, 15000.0, 25000.0, 50000.0, 80000.0, 84321.5, 86000.0):
+        air = us1976_scalar(altitude)
+        assert runtime.us1976(altitude) == (air.density, air.speed_of_sound)
+    assert all(math.isnan(v) for v in runtime.us1976(-1.0))
+
+
+@pytest.mark.parametrize("value", [0.02, 2.5e-4, 1.0, 1000.0, 1e16, 1e-7, -0.5, 0.1 + 0.2, 123456.789,
+                                   math.nan, math.inf, -math.inf, 1e22, 5e-324, 0.0])
+def test_messages_render_floats_as_python_repr(value):
+    assert runtime.python_repr(value) == repr(value)
+
+
+# --------------------------------------------------------------------------- the FMU adapter
+@pytest.fixture(scope="module")
+def resources():
+    return vehicle_resources()
+
+
+def make_instance(resources, **parameters):
+    instance = ModelInstance("fv_flexible_vehicle_class", resources)
+    for name, value in parameters.items():
+        assert instance.set(name, value) == 0, instance.messages
+    return instance
+
+
+def test_variable_table_equals_the_python_fmu_model_description(fmu_provider, resources):
+    path = fmu_provider.path("FlexibleVehicle")
+    root = ET.fromstring(zipfile.ZipFile(path).read("modelDescription.xml"))
+    kinds = {"Real": 0, "Integer": 1, "Boolean": 2, "String": 3}
+    causalities = {"parameter": 0, "input": 2, "output": 3}
+    expected = {}
+    starts = {}
+    for variable in root.iter("ScalarVariable"):
+        element = list(variable)[0]
+        expected[variable.get("name")] = (int(variable.get("valueReference")), kinds[element.tag],
+                                          causalities[variable.get("causality")])
+        if element.get("start") is not None:
+            starts[variable.get("name")] = element.get("start")
+    instance = make_instance(resources)
+    assert instance.variables == expected
+    for name, start in starts.items():  # the C model's defaults are the Python FMU's start values
+        value = instance.get(name)
+        if isinstance(value, bool):
+            assert value == (start == "true"), name
+        elif isinstance(value, str):
+            assert value == start, name
+        else:
+            assert value == pytest.approx(float(start), rel=1e-15), name
+
+
+FMU_PARAMETERS = {"bending_damping_ratio": 0.02, "torsion_damping_ratio": 0.02, "stiffness_scale": 1.0,
+                  "internal_step": 2.5e-4, "altitude0": 1000.0, "mach0": 3.0, "flight_path_angle0": 0.0,
+                  "heading0": 0.0, "alpha0": math.radians(1.0), "beta0": math.radians(0.5), "roll0": 0.0,
+                  "p0": 0.0, "q0": 0.0, "r0": 0.0, "imu_station": 2.5, "n_bending_modes": 3,
+                  "n_torsion_modes": 1, "n_elements": 200, "elastic": True, "axial_force_follower": True,
+                  "geometric_stiffness": True, "vehicle_file": "", "aero_model_file": ""}
+
+
+def python_fmu_message(**changes):
+    """The message of fmu/flexiblevehicle_fmu.build_vehicle_model for a parameter set."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fmu"))
+    try:
+        import flexiblevehicle_fmu
+    finally:
+        sys.path.pop(0)
+    try:
+        flexiblevehicle_fmu.build_vehicle_model({**FMU_PARAMETERS, **changes})
+    except InputError as error:
+        return f"invalid parameter: {error}"
+    return None
+
+
+@pytest.mark.parametrize("changes", [
+    {"mach0": 0.001}, {"mach0": math.nan}, {"internal_step": 1e-7}, {"n_bending_modes": 7},
+    {"n_torsion_modes": -1}, {"bending_damping_ratio": 1.0}, {"torsion_damping_ratio": -0.1},
+    {"stiffness_scale": 0.0}, {"stiffness_scale": 1e7}, {"imu_station": 10.5}, {"altitude0": 90000.0},
+    {"alpha0": math.inf},
+])
+def test_invalid_parameters_give_the_python_fmu_messages(resources, changes):
+    expected = python_fmu_message(**changes)
+    assert expected is not None
+    instance = make_instance(resources, **changes)
+    assert instance.enter_initialization(0.0) == 0
+    assert instance.exit_initialization() == 3  # FV_ERROR
+    assert instance.messages[-1] == ("Error", "logStatusError", expected)
+    assert instance.do_step(0.0, 1e-3) == 3
+    assert math.isnan(instance.get("alpha"))
+
+
+def test_build_time_parameters_refuse_other_values(resources):
+    instance = make_instance(resources)
+    assert instance.set("n_elements", 200) == 0 and instance.set("vehicle_file", " ") == 0
+    assert instance.set("n_elements", 100) == 3
+    assert "built with n_elements = 200" in instance.last_message()
+    assert instance.set("vehicle_file", "other.json") == 3
+    assert "vehicle_file = 'other.json' refused" in instance.last_message()
+    assert instance.set("aero_model_file", "aero.json") == 3
+    assert instance.get("n_elements") == 200 and instance.get("aero_model_file") == ""
+
+
+def initialized(resources, **parameters):
+    instance = make_instance(resources, **parameters)
+    instance.enter_initialization(0.0)
+    assert instance.exit_initialization() == 0, instance.messages
+    return instance
+
+
+def test_bad_inputs_discard_naming_the_input_and_state_stays(resources):
+    instance = initialized(resources)
+    before = instance.save_state()
+    for name, value, text in (("air_density", math.nan, "input air_density = nan is not finite"),
+                              ("wind_east", math.inf, "input wind_east = inf is not finite"),
+                              ("speed_of_sound", -3.0, "input speed_of_sound = -3.0 must be > 0"),
+                              ("air_density", 0.0, "input air_density = 0.0 must be > 0")):
+        instance.set(name, value)
+        assert instance.do_step(0.0, 1e-3) == 2  # FV_DISCARD
+        assert instance.messages[-1] == ("Discard", "logStatusDiscard", f"doStep at t = 0.0 s rejected: {text}")
+        instance.set(name, 1.0 if name != "speed_of_sound" else 336.0)
+    instance.set("air_density", 1.1)
+    assert instance.do_step(0.0, 300.0) == 2
+    assert instance.last_message() == ("doStep at t = 0.0 s rejected: an interval of 300.0 s would take more than "
+                                       "1000000 RK4 steps of internal_step = 0.00025 s; use shorter intervals or "
+                                       "a longer step")
+    assert instance.do_step(0.0, -1.0) == 3 and instance.do_step(math.nan, 1e-3) == 3
+    instance.restore_state(before)
+    # a state that turns non-finite: discard, the state stays at the start of the step
+    instance.set("thrust", 1e300)
+    assert instance.do_step(0.0, 1e-3) == 2
+    assert instance.last_message().startswith("state became non-finite in the step from t = 0.0 s (h = 0.001 s)")
+    instance.set("thrust", 0.0)
+    assert instance.save_state() == before  # state, time and everything else as before the step
+    assert instance.set("mach0", 2.0) == 1  # fixed after initialization: warning, ignored
+    assert instance.get("mach0") == 3.0
+
+
+def test_state_save_and_restore_is_bit_exact(resources):
+    instance = initialized(resources)
+    instance.set("thrust", 9e4)
+    instance.set("motor_on", True)
+    for n in range(20):
+        assert instance.do_step(n * 1e-3, 1e-3) == 0
+    saved = instance.save_state()
+    outputs = [instance.get(name) for name in ("alpha", "zeta_1", "imu_az", "aero_moment_y")]
+    for n in range(20, 40):
+        instance.do_step(n * 1e-3, 1e-3)
+    first = instance.save_state()
+    assert instance.restore_state(saved) == 0
+    assert [instance.get(name) for name in ("alpha", "zeta_1", "imu_az", "aero_moment_y")] == outputs
+    for n in range(20, 40):
+        instance.do_step(n * 1e-3, 1e-3)
+    assert instance.save_state() == first
+    # a foreign or damaged block is refused
+    damaged = bytearray(saved)
+    damaged[0] ^= 0xFF
+    assert instance.restore_state(bytes(damaged)) == 3
+
+
+# --------------------------------------------------------------------------- scenario A
+def gauss_seidel_scenario_a(resources, elastic: bool, stop_s: float):
+    """Scenario A with the C model class, the Python atmosphere and motor held over 1 ms steps
+    (the co-simulation's Gauss-Seidel loop), recorded every 10 ms and at divergence."""
+    from flexvehicle.simulate import Environment
+    from flexvehicle.thrust import vehicle_a_motor
+    from flexvehicle.timegrid import grid_times
+
+    environment = Environment(vehicle_a_motor())
+    instance = initialized(resources, elastic=elastic)
+    time_at = grid_times(1e-3)
+    names = [name for name in instance.variables if instance.variables[name][2] == 3]
+    rows = []
+
+    def set_inputs(t):
+        inputs = environment.inputs(t, instance.get("altitude"))
+        for name, value in zip(("thrust", "motor_on", "air_density", "speed_of_sound"), inputs[:4]):
+            instance.set(name, value)
+
+    def record(t):
+        rows.append({"time": t, **{name: instance.get(name) for name in names}})
+
+    set_inputs(0.0)
+    record(0.0)
+    limit = math.radians(10.0)
+    n_steps = int(round(stop_s / 1e-3))
+    diverged_at = None
+    for n in range(1, n_steps + 1):
+        t_start, t_next = time_at(n - 1), time_at(n)
+        assert instance.do_step(t_start, t_next - t_start) == 0, instance.messages[-1:]
+        set_inputs(t_next)
+        if abs(instance.get("alpha")) > limit or abs(instance.get("beta")) > limit:
+            record(t_next)
+            diverged_at = t_next
+            break
+        if n % 10 == 0:
+            record(t_next)
+    return rows, diverged_at
+
+
+def compare_with_monolithic(rows, run):
+    table = run.table
+    assert len(rows) == len(table)
+    for name in rows[0]:
+        if name not in table.dtype.names:
+            continue
+        actual = np.array([row[name] for row in rows])
+        expected = table[name]
+        scale = max(float(np.max(np.abs(expected))), 1e-300)
+        error = float(np.max(np.abs(actual - expected)))
+        assert error <= 1e-10 * scale, (name, error, scale)
+
+
+@pytest.mark.parametrize("elastic, stop_s", [(True, 10.0), (False, 10.0)])
+def test_scenario_a_through_the_c_model_class_equals_the_python_fmu(resources, elastic, stop_s):
+    """The Python FMU reproduces the monolithic input-hold run bit for bit (tests/test_fmu_vehicle.py);
+    the C model class in the same Gauss-Seidel loop agrees with it in every recorded output."""
+    from flexvehicle.simulate import scenario_a, simulate
+
+    rows, diverged_at = gauss_seidel_scenario_a(resources, elastic, stop_s)
+    run = simulate(scenario_a(), dynamics.ModelOptions(elastic=elastic), input_hold_s=1e-3, stop_s=stop_s)
+    compare_with_monolithic(rows, run)
+    if elastic:
+        assert run.diverged and diverged_at == run.t_end_s
+        assert diverged_at == pytest.approx(4.307, abs=5e-4)
+    else:
+        assert diverged_at is None and not run.diverged
