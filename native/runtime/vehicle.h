@@ -173,6 +173,38 @@ void fv_vehicle_model_term_matrices(const fv_vehicle_model *model, double *out);
 void fv_vehicle_steps(const fv_vehicle_model *model, double *state, double h, int n_steps,
                       const fv_vehicle_inputs *inputs);
 
+
+/* ------------------------------------------------------------------ the monolithic simulation (vehicle_sim.c) */
+/* flexvehicle.thrust.ThrustCurve: kind 0 constant (on for 0 <= t' < burn), 1 table (linear) */
+typedef struct {
+    int kind;
+    int n_points;
+    const double *times, *thrusts;
+    double scale, ignition;
+} fv_vehicle_thrust_curve;
+
+/* flexvehicle.simulate.Environment: US 1976 + dT at the vehicle's altitude, the motor, a constant wind */
+typedef struct {
+    fv_vehicle_thrust_curve thrust;
+    double temperature_offset;
+    double wind[3];
+    const double *breakpoints;   /* sorted: ThrustCurve.breakpoints_s */
+    int n_breakpoints;
+} fv_vehicle_environment;
+
+double fv_vehicle_thrust(const fv_vehicle_thrust_curve *curve, double t, int side);
+int fv_vehicle_environment_inputs(const fv_vehicle_environment *environment, double t, double altitude, int side,
+                                  fv_vehicle_inputs *inputs);
+/* integrate.rk4_step_across_breakpoints with the environment at every stage, then the quaternion
+   renormalized; 0, or -1 when the atmosphere is left (state unchanged) */
+int fv_vehicle_staged_step(const fv_vehicle_model *model, const fv_vehicle_environment *environment, double *state,
+                           double t, double h);
+/* Steps from times[0] to times[k] (k <= n_steps), stopping after the first step that leaves the
+   atmosphere (reason 1, state at its start), turns the state non-finite (2) or exceeds the
+   |alpha|, |beta| limit (3); reason 0: all steps done. Returns the steps completed. */
+int fv_vehicle_run(const fv_vehicle_model *model, const fv_vehicle_environment *environment, double *state,
+                   const double *times, int n_steps, double limit_rad, int *reason);
+
 #ifdef __cplusplus
 }
 #endif

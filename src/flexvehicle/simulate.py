@@ -259,6 +259,18 @@ def scenario_environment(scenario: Scenario, vehicle) -> Environment:
     return Environment(curve, scenario.temperature_offset_k, scenario.wind_ned_m_s)
 
 
+def scenario_vehicle_and_aero(scenario: Scenario):
+    """The vehicle and the aerodynamic model set of a scenario (the vehicle's when it names none)."""
+    vehicle = vehicle_module.load_vehicle(scenario.vehicle_file) if scenario.vehicle_file else vehicle_module.vehicle_a()
+    if scenario.aero_model_file:
+        aero = aero_module.AeroModel.from_json(scenario.aero_model_file)
+    elif vehicle.aero_model_file:
+        aero = aero_module.AeroModel.from_json(vehicle.aero_model_file)
+    else:
+        aero = aero_module.vehicle_a_model()
+    return vehicle, aero
+
+
 def scenario_model(scenario: Scenario, options: ModelOptions) -> FlexibleVehicleModel:
     """Build the vehicle model of a scenario."""
     vehicle = vehicle_module.load_vehicle(scenario.vehicle_file) if scenario.vehicle_file else vehicle_module.vehicle_a()
@@ -447,6 +459,7 @@ def simulate(
     model: FlexibleVehicleModel | None = None,
     progress=None,
     autopilot: "autopilot_module.AutopilotParameters | None" = None,
+    runtime: str = "python",
 ) -> SimulationRun:
     """Simulate a scenario with fixed-step RK4.
 
@@ -478,6 +491,12 @@ def simulate(
     autopilot : flexvehicle.autopilot.AutopilotParameters, optional
         Close the loop with this autopilot (module docstring); ``input_hold_s`` defaults to its
         sample period.
+    runtime : {"python", "c"}
+        ``"c"`` steps the vehicle on the standalone C runtime (:mod:`flexvehicle.runtime.vehicle`,
+        SPEC section 11): the same equations on the data exported from this model, the default
+        mode's staged environment (US 1976 and the thrust curve at every RK4 stage, steps split
+        at the thrust breakpoints) in C as well; the results agree with ``"python"`` to about
+        1e-12 and the table, its columns and the summary are the same.
 
     Returns
     -------
@@ -485,7 +504,19 @@ def simulate(
     """
     scenario = (scenario or scenario_a()).validated()
     options = options or ModelOptions()
+    if runtime not in ("python", "c"):
+        raise InputError(f"runtime = {runtime!r} must be 'python' or 'c'")
+    c_model = None
+    if runtime == "c":
+        from .runtime.vehicle import CEnvironment, c_model_for, export_model_for
+
+        if model is None and options.stiffness_scale == 1.0:  # one modal analysis serves both
+            vehicle, aero = scenario_vehicle_and_aero(scenario)
+            export = export_model_for(vehicle, aero, options.n_elements)
+            model = build_model(vehicle, export.aero, options, modal=export.modal)
     model = model or scenario_model(scenario, options)
+    if runtime == "c":
+        c_model = c_model_for(model)
     label = label or ("elastic" if model.options.elastic else "rigid")
     stop_s = scenario.duration_s if stop_s is None else float(stop_s)
     if autopilot is not None:
@@ -517,7 +548,7 @@ def simulate(
         return rhs(t, y, inputs_at(t, -y[2], side))
 
     rows = []
-    outputs_at = model.outputs
+    outputs_at = model.outputs if c_model is None else c_model.outputs
 
     def record(t, y, inputs):
         row = outputs_at(y, inputs)
@@ -536,10 +567,49 @@ def simulate(
     record(t, state, with_fins(inputs_at(t, -state[2])))
     diverged, reason = False, f"reached the end time {stop_s:g} s"
     wind_only = FlightInputs(0.0, False, 1.0, 1.0, *scenario.wind_ned_m_s)
-    for n in range(1, n_intervals + 1):
+    c_environment = None if c_model is None else CEnvironment(environment)
+    imu_rates = model.imu_rates if c_model is None else c_model.imu_rates
+    c_staged = c_environment is not None and input_hold_s is None
+    n = 0
+    while c_staged and n < n_intervals:  # the default mode on the C stepper: one call per record
+        n_end = min(n_intervals, (n // record_every + 1) * record_every)
+        state, done, why = c_model.run(c_environment, state, [time_at(k) for k in range(n, n_end + 1)], limit_rad)
+        n += done
+        t = time_at(n)
+        if why == 1:  # the altitude left the atmosphere model in step n + 1: its message from Python
+            try:
+                rk4_step_across_breakpoints(staged_rhs, t, state, time_at(n + 1) - t, breakpoints)
+                reason = f"t = {t:.6g} s: the C atmosphere refused the altitude"
+            except InputError as error:
+                reason = f"t = {t:.6g} s: {error}"
+            diverged = True
+            break
+        if why == 2:
+            diverged, reason = True, f"state became non-finite at t = {t:.6g} s"
+            break
+        if why == 3:
+            air = model.air_data(state, wind_only)
+            which = "alpha" if abs(air.alpha_rad) >= abs(air.beta_rad) else "beta"
+            value = air.alpha_rad if which == "alpha" else air.beta_rad
+            diverged = True
+            reason = (f"|{which}| = {abs(rad_to_deg(value)):.3f} deg exceeded the limit "
+                      f"{scenario.alpha_limit_deg:g} deg at t = {t:.6g} s")
+            record(t, state, with_fins(inputs_at(t, -state[2])))
+            break
+        if n % record_every == 0 or n == n_intervals:
+            record(t, state, with_fins(inputs_at(t, -state[2])))
+        if progress is not None:
+            progress.update(t)
+    for n in range(1, 0 if c_staged else n_intervals + 1):
         t_start, t_next = time_at(n - 1), time_at(n)
         try:
-            if input_hold_s is None:
+            if c_model is not None:
+                held = with_fins(inputs_at(t_start, -state[2]))
+                if autopilot is not None:
+                    autopilot_state, _ = autopilot_module.step(autopilot_state, imu_rates(state), autopilot,
+                                                               t_next - t_start)
+                state = c_model.step(t_start, state, (t_next - t_start) / substeps, held, n_steps=substeps)
+            elif input_hold_s is None:
                 state = renormalize_quaternion(rk4_step_across_breakpoints(
                     staged_rhs, t_start, state, t_next - t_start, breakpoints))
             else:
@@ -585,4 +655,6 @@ def simulate(
     }
     if autopilot is not None:
         settings["autopilot"] = asdict(autopilot)
+    if runtime != "python":
+        settings["runtime"] = runtime
     return SimulationRun(label, table, units, diverged, t, reason, settings)

@@ -41,6 +41,9 @@ def register(parser) -> None:
     loop.add_argument("--notch", type=float, default=0.0, metavar="HZ", help="notch frequency [Hz] (default 0: none)")
     loop.add_argument("--sample-period", type=float, default=1e-3, metavar="S",
                       help="autopilot sample period [s] (default 1e-3; also the input hold)")
+    parser.add_argument("--runtime", choices=["python", "c"], default="python",
+                        help="step the vehicle in Python (default) or on the standalone C runtime "
+                             "(native/runtime, compiled on first use; same results)")
     parser.add_argument("--out", default="results/simulate", metavar="DIR", help="output folder (default results/simulate)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.set_defaults(handler=run)
@@ -99,7 +102,7 @@ def run(args) -> int:
             with ProgressBar(stop_s, label=f"{label:8s}") as progress:
                 result = simulate(scenario, options, step_s=args.step, output_interval_s=args.output_interval,
                                   input_hold_s=args.input_hold, stop_s=stop_s, label=label, progress=progress,
-                                  autopilot=autopilot)
+                                  autopilot=autopilot, runtime=args.runtime)
             result.write_csv(staging / f"{label}.csv")
             runs[label] = result
         from ..plots.flight import plot_flight_comparison

@@ -30,6 +30,9 @@ _DP = ctypes.POINTER(ctypes.c_double)
 #: Sizes of the C arrays (vehicle.h).
 MAX_STATE = 13 + 4 * dynamics.MAX_BENDING_MODES + 2 * dynamics.MAX_TORSION_MODES
 N_OUTPUTS = 40
+_LATER_OUTPUTS = ("nose_deflection_z", "nose_deflection_y", "nose_twist", "static_margin", "aero_force_x",
+                  "aero_force_y", "aero_force_z", "aero_moment_x", "aero_moment_y", "aero_moment_z", "imu_p",
+                  "imu_q", "imu_r", "imu_ax", "imu_ay", "imu_az")
 
 
 class _Options(ctypes.Structure):
@@ -47,6 +50,34 @@ class _Inputs(ctypes.Structure):
 class _Conditions(ctypes.Structure):
     _fields_ = [(name, _D) for name in ("altitude", "mach", "flight_path_angle", "heading", "alpha", "beta",
                                         "roll", "p", "q", "r", "north", "east")]
+
+
+class _ThrustCurve(ctypes.Structure):
+    _fields_ = [("kind", _I), ("n_points", _I), ("times", _DP), ("thrusts", _DP), ("scale", _D),
+                ("ignition", _D)]
+
+
+class _Environment(ctypes.Structure):
+    _fields_ = [("thrust", _ThrustCurve), ("temperature_offset", _D), ("wind", _D * 3),
+                ("breakpoints", _DP), ("n_breakpoints", _I)]
+
+
+class CEnvironment:
+    """:class:`flexvehicle.simulate.Environment` for the C stepper (US 1976 + dT, motor, wind)."""
+
+    def __init__(self, environment):
+        from ..atmosphere import _check_temperature_offset
+
+        curve = environment.thrust_curve
+        _check_temperature_offset(environment.temperature_offset_k)  # the message Python gives
+        self._times = np.ascontiguousarray(curve.time_s, dtype=float)
+        self._thrusts = np.ascontiguousarray(curve.curve_thrust_n, dtype=float)
+        self._breakpoints = np.ascontiguousarray(sorted(curve.breakpoints_s), dtype=float)
+        self.struct = _Environment(
+            _ThrustCurve(0 if curve.kind == "constant" else 1, len(self._times), _pointer(self._times),
+                         _pointer(self._thrusts), float(curve.thrust_scale), float(curve.ignition_time_s)),
+            float(environment.temperature_offset_k), (_D * 3)(*environment.wind_ned_m_s),
+            _pointer(self._breakpoints), len(self._breakpoints))
 
 
 @functools.lru_cache(maxsize=1)
@@ -68,6 +99,7 @@ def _functions() -> ctypes.CDLL:
         "fv_vehicle_lift_part_weights": (None, [_P, _D, _DP]),
         "fv_vehicle_us1976": (_I, [_D, _D, _DP, _DP]),
         "fv_vehicle_repr": (None, [ctypes.c_char_p, ctypes.c_size_t, _D]),
+        "fv_vehicle_run": (_I, [_P, ctypes.POINTER(_Environment), _DP, _DP, _I, _D, ctypes.POINTER(_I)]),
     }
     for name, (result, arguments) in signatures.items():
         function = getattr(lib, name)
@@ -209,9 +241,23 @@ class CVehicleModel:
         ordered = {name: result[name] for name in list(dynamics.OUTPUT_UNITS)[:24]}
         for name, value in zip(self.layout.names[13:], x[13:self.size].tolist()):
             ordered[name] = value
-        for name in list(dynamics.OUTPUT_UNITS)[24:]:
+        for name in _LATER_OUTPUTS:  # the order of FlexibleVehicleModel.outputs (CSV columns)
             ordered[name] = result[name]
         return ordered
+
+    def run(self, environment: CEnvironment, state, times, limit_rad: float) -> tuple[np.ndarray, int, int]:
+        """Staged RK4 steps over the grid ``times`` (the monolithic default mode, in C).
+
+        Returns the state reached, the number of steps completed and why the run stopped (0 all
+        steps done, 1 the altitude left the atmosphere model (state at the start of that step),
+        2 the state turned non-finite, 3 |alpha| or |beta| beyond ``limit_rad``).
+        """
+        x = self._load(state)
+        grid = np.ascontiguousarray(times, dtype=float)
+        reason = _I()
+        done = self._lib.fv_vehicle_run(self._handle, ctypes.byref(environment.struct), _pointer(x),
+                                        _pointer(grid), len(grid) - 1, float(limit_rad), ctypes.byref(reason))
+        return x[:self.size].copy(), int(done), int(reason.value)
 
     def imu_rates(self, state) -> tuple[float, float, float]:
         x = self._load(state)
@@ -257,3 +303,19 @@ def python_repr(value: float) -> str:
     buffer = ctypes.create_string_buffer(64)
     _functions().fv_vehicle_repr(buffer, len(buffer), float(value))
     return buffer.value.decode()
+
+
+@functools.lru_cache(maxsize=4)
+def _export_for(vehicle, aero, n_elements: int) -> dynamics.FlexibleVehicleModel:
+    return runtime_data.build_export_model(vehicle, aero, n_elements)
+
+
+def export_model_for(vehicle, aero, n_elements: int = 200) -> dynamics.FlexibleVehicleModel:
+    """The export model (6 + 3 modes, stiffness scale 1) of a vehicle and aerodynamic model (cached)."""
+    return _export_for(vehicle, aero, int(n_elements))
+
+
+def c_model_for(model: dynamics.FlexibleVehicleModel) -> CVehicleModel:
+    """The C counterpart of a Python model: its vehicle, aerodynamic model and options."""
+    export = export_model_for(model.vehicle, model.aero, model.options.n_elements)
+    return CVehicleModel(model.options, vehicle_data(export))

@@ -1,0 +1,152 @@
+/*
+ * vehicle_sim.c -- the monolithic simulation's stepping in C (flexvehicle.simulate, default mode).
+ *
+ * flexvehicle.simulate evaluates the atmosphere (at the current altitude) and the thrust (at the
+ * current time) at every RK4 stage, and splits a step at the thrust breakpoints with the one-sided
+ * limits of integrate.rk4_step_across_breakpoints. This file does the same on the C vehicle model,
+ * so that `flexvehicle simulate --runtime c` gives the Python results without a Python call per
+ * stage. The atmosphere is fv_vehicle_us1976 (flexvehicle.atmosphere.us1976_scalar), the thrust
+ * flexvehicle.thrust.ThrustCurve.thrust_n_scalar.
+ */
+#include "vehicle.h"
+
+#include <math.h>
+#include <string.h>
+
+double fv_vehicle_thrust(const fv_vehicle_thrust_curve *curve, double t, int side)
+{
+    const double local = t - curve->ignition;
+    const double start = curve->times[0], end = curve->times[curve->n_points - 1];
+    int lo, hi, index;
+    double t0, t1, f0, f1;
+    if (side < 0) {
+        if (!(start < local && local <= end)) return 0.0;
+    } else if (side > 0 || curve->kind == 0) {
+        if (!(start <= local && local < end)) return 0.0;
+    } else if (!(start <= local && local <= end)) {
+        return 0.0;
+    }
+    if (curve->kind == 0) {
+        return curve->scale * curve->thrusts[0];
+    }
+    lo = 0; /* bisect_right(times, local) - 1 */
+    hi = curve->n_points;
+    while (lo < hi) {
+        int mid = lo + (hi - lo) / 2;
+        if (local < curve->times[mid]) hi = mid; else lo = mid + 1;
+    }
+    index = lo - 1;
+    if (index >= curve->n_points - 1) {
+        return curve->scale * curve->thrusts[curve->n_points - 1];
+    }
+    t0 = curve->times[index];
+    t1 = curve->times[index + 1];
+    f0 = curve->thrusts[index];
+    f1 = curve->thrusts[index + 1];
+    return curve->scale * ((f1 - f0) / (t1 - t0) * (local - t0) + f0);
+}
+
+int fv_vehicle_environment_inputs(const fv_vehicle_environment *environment, double t, double altitude, int side,
+                                  fv_vehicle_inputs *inputs)
+{
+    double density, speed_of_sound;
+    if (fv_vehicle_us1976(altitude, environment->temperature_offset, &density, &speed_of_sound) != 0) {
+        return -1;
+    }
+    inputs->thrust = fv_vehicle_thrust(&environment->thrust, t, side);
+    inputs->motor_on = inputs->thrust > 0.0;
+    inputs->air_density = density;
+    inputs->speed_of_sound = speed_of_sound;
+    inputs->wind_north = environment->wind[0];
+    inputs->wind_east = environment->wind[1];
+    inputs->wind_down = environment->wind[2];
+    inputs->fin_pitch = inputs->fin_yaw = inputs->fin_roll = 0.0;
+    return 0;
+}
+
+static int staged_rhs(const fv_vehicle_model *model, const fv_vehicle_environment *environment, double t,
+                      const double *y, int side, double *derivative)
+{
+    fv_vehicle_inputs inputs;
+    if (fv_vehicle_environment_inputs(environment, t, -y[2], side, &inputs) != 0) {
+        return -1;
+    }
+    fv_vehicle_rhs(model, y, &inputs, derivative);
+    return 0;
+}
+
+int fv_vehicle_staged_step(const fv_vehicle_model *model, const fv_vehicle_environment *environment, double *state,
+                           double t, double h)
+{
+    const double t_end = t + h, tolerance = 1e-9 * fabs(h);
+    const int size = model->size;
+    double y[FV_VEHICLE_MAX_STATE], k1[FV_VEHICLE_MAX_STATE], k2[FV_VEHICLE_MAX_STATE], k3[FV_VEHICLE_MAX_STATE];
+    double k4[FV_VEHICLE_MAX_STATE], stage[FV_VEHICLE_MAX_STATE];
+    double ends[64], end_times[64], start, start_time, at_end = t_end, norm;
+    int n_ends = 0, have_at_end = 0, have_at_start = 0, b, piece, i;
+    memcpy(y, state, sizeof(double) * (size_t)size);
+    start_time = t;
+    for (b = 0; b < environment->n_breakpoints; ++b) {
+        const double bp = environment->breakpoints[b];
+        if (bp < t - tolerance || bp > t_end + tolerance) continue; /* outside [first, last) */
+        if (t + tolerance < bp && bp < t_end - tolerance && n_ends < 62) ends[n_ends++] = bp;
+        if (!have_at_end && fabs(bp - t_end) <= tolerance) { at_end = bp; have_at_end = 1; }
+        if (!have_at_start && fabs(bp - t) <= tolerance) { start_time = bp; have_at_start = 1; }
+    }
+    for (i = 0; i < n_ends; ++i) end_times[i] = ends[i];
+    ends[n_ends] = t_end;
+    end_times[n_ends] = at_end;
+    n_ends++;
+    start = t;
+    for (piece = 0; piece < n_ends; ++piece) {
+        const double piece_end = ends[piece], evaluation_time = end_times[piece];
+        const double length = piece_end - start, half = 0.5 * length, sixth = length / 6.0;
+        /* rk4_step of the piece: first stage from the right at its start, last from the left at its end */
+        if (staged_rhs(model, environment, start_time, y, 1, k1) != 0) return -1;
+        for (i = 0; i < size; ++i) stage[i] = y[i] + half * k1[i];
+        if (staged_rhs(model, environment, start + half, stage, 0, k2) != 0) return -1;
+        for (i = 0; i < size; ++i) stage[i] = y[i] + half * k2[i];
+        if (staged_rhs(model, environment, start + half, stage, 0, k3) != 0) return -1;
+        for (i = 0; i < size; ++i) stage[i] = y[i] + length * k3[i];
+        if (staged_rhs(model, environment, evaluation_time, stage, -1, k4) != 0) return -1;
+        for (i = 0; i < size; ++i) y[i] = y[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+        start = start_time = piece_end;
+    }
+    norm = sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9]);
+    for (i = 6; i < 10; ++i) y[i] /= norm;
+    memcpy(state, y, sizeof(double) * (size_t)size);
+    return 0;
+}
+
+int fv_vehicle_run(const fv_vehicle_model *model, const fv_vehicle_environment *environment, double *state,
+                   const double *times, int n_steps, double limit_rad, int *reason)
+{
+    fv_vehicle_inputs wind_only;
+    int k, i;
+    memset(&wind_only, 0, sizeof wind_only);
+    wind_only.air_density = 1.0;
+    wind_only.speed_of_sound = 1.0;
+    wind_only.wind_north = environment->wind[0];
+    wind_only.wind_east = environment->wind[1];
+    wind_only.wind_down = environment->wind[2];
+    *reason = 0;
+    for (k = 1; k <= n_steps; ++k) {
+        double air[8];
+        if (fv_vehicle_staged_step(model, environment, state, times[k - 1], times[k] - times[k - 1]) != 0) {
+            *reason = 1;
+            return k - 1;
+        }
+        for (i = 0; i < model->size; ++i) {
+            if (!isfinite(state[i])) {
+                *reason = 2;
+                return k;
+            }
+        }
+        fv_vehicle_air_data(state, &wind_only, air);
+        if (fabs(air[4]) > limit_rad || fabs(air[5]) > limit_rad) {
+            *reason = 3;
+            return k;
+        }
+    }
+    return n_steps;
+}
