@@ -452,3 +452,60 @@ def test_scenario_a_through_the_c_model_class_equals_the_python_fmu(resources, e
         assert diverged_at == pytest.approx(4.307, abs=5e-4)
     else:
         assert diverged_at is None and not run.diverged
+
+
+# --------------------------------------------------------------------------- simulate --runtime c
+def assert_tables_agree(actual, expected, tolerance=1e-10):
+    assert actual.dtype.names == expected.dtype.names
+    assert len(actual) == len(expected)
+    for name in expected.dtype.names:
+        scale = max(float(np.max(np.abs(expected[name]))), 1e-300)
+        assert float(np.max(np.abs(actual[name] - expected[name]))) <= tolerance * scale, name
+
+
+@pytest.mark.parametrize("elastic", [True, False])
+def test_simulate_on_the_c_runtime_gives_the_python_results(elastic):
+    """Default mode: atmosphere and thrust at every RK4 stage, the steps split at burn-out."""
+    from flexvehicle.simulate import Scenario, scenario_a, simulate
+
+    scenario = Scenario(initial=scenario_a().initial, duration_s=10.0, ignition_time_s=-3.5)  # burn-out at 0.5 s
+    options = dynamics.ModelOptions(elastic=elastic)
+    python = simulate(scenario, options, stop_s=0.8)
+    c_run = simulate(scenario, options, stop_s=0.8, runtime="c")
+    assert_tables_agree(c_run.table, python.table)
+    assert (c_run.diverged, c_run.t_end_s, c_run.reason) == (python.diverged, python.t_end_s, python.reason)
+    assert c_run.settings["runtime"] == "c"
+
+
+def test_simulate_on_the_c_runtime_closed_loop_and_divergence_reason():
+    from flexvehicle.autopilot import AutopilotParameters
+    from dataclasses import replace
+
+    from flexvehicle.simulate import scenario_a, simulate
+
+    autopilot = AutopilotParameters(rate_gain_s=0.05, sample_period_s=1e-3)
+    python = simulate(scenario_a(), stop_s=0.3, autopilot=autopilot)
+    c_run = simulate(scenario_a(), stop_s=0.3, autopilot=autopilot, runtime="c")
+    assert_tables_agree(c_run.table, python.table)
+    # a tight alpha limit stops both runs at the same step with the same message
+    scenario = replace(scenario_a(), alpha_limit_deg=0.9)
+    python = simulate(scenario, stop_s=1.0)
+    c_run = simulate(scenario, stop_s=1.0, runtime="c")
+    assert python.diverged and (c_run.t_end_s, c_run.reason) == (python.t_end_s, python.reason)
+    assert_tables_agree(c_run.table, python.table)
+
+
+def test_cli_simulate_runtime_c_writes_the_same_csv(tmp_path):
+    from flexvehicle.cli import main
+
+    for runtime in ("python", "c"):
+        assert main(["simulate", "--elastic", "--stop", "0.1", "--runtime", runtime,
+                     "--out", str(tmp_path / runtime)]) == 0
+    python_lines = (tmp_path / "python" / "elastic.csv").read_text().splitlines()
+    c_lines = (tmp_path / "c" / "elastic.csv").read_text().splitlines()
+    assert c_lines[0] == python_lines[0] and len(c_lines) == len(python_lines)
+    python_values = np.array([[float(v) for v in line.split(",")] for line in python_lines[1:]])
+    c_values = np.array([[float(v) for v in line.split(",")] for line in c_lines[1:]])
+    scale = np.maximum(np.abs(python_values).max(axis=0), 1e-300)
+    assert np.all(np.abs(c_values - python_values) <= 1e-10 * scale)
+    assert sorted(p.name for p in (tmp_path / "c").iterdir()) == sorted(p.name for p in (tmp_path / "python").iterdir())
