@@ -2,8 +2,8 @@
  * vehicle_data.c -- read the vehicle data file that flexvehicle.runtime_data writes.
  *
  * Format (little-endian; flexvehicle/runtime_data.py is the reference): a 32-byte header (magic
- * "FVVEHDAT", uint32 version, uint32 header size, uint64 total size, uint64 FNV-1a checksum of
- * the bytes after the header), then records of a 24-byte NUL-padded name, uint32 type (0 float64,
+ * "FVVEHDAT", uint32 version, uint32 header size, uint64 total size, uint64 CRC-32 of the bytes
+ * after the header), then records of a 24-byte NUL-padded name, uint32 type (0 float64,
  * 1 int32, 2 bytes), uint32 count and the data padded to 8 bytes. Every size is checked against
  * the buffer before it is read, every record the model needs must be present with the expected
  * count, and every number must be finite and in range: a short, corrupt or foreign file is an
@@ -67,15 +67,19 @@ static int read_i32(const unsigned char *p)
     return value;
 }
 
-static unsigned long long fnv1a64(const unsigned char *data, size_t size)
+static unsigned long long crc32(const unsigned char *data, size_t size)
 {
-    unsigned long long hash = 0xCBF29CE484222325ULL;
+    /* CRC-32 (ISO-HDLC, zlib's), bitwise: about 1 ms for a 120 kB file, once per instance */
+    unsigned long crc = 0xFFFFFFFFUL;
     size_t i;
+    int bit;
     for (i = 0; i < size; ++i) {
-        hash ^= data[i];
-        hash *= 0x100000001B3ULL;
+        crc ^= data[i];
+        for (bit = 0; bit < 8; ++bit) {
+            crc = (crc >> 1) ^ (0xEDB88320UL & (0UL - (crc & 1UL)));
+        }
     }
-    return hash;
+    return (unsigned long long)((crc ^ 0xFFFFFFFFUL) & 0xFFFFFFFFUL);
 }
 
 typedef struct {
@@ -238,7 +242,7 @@ fv_vehicle_data *fv_vehicle_data_parse(const unsigned char *bytes, size_t size, 
                        (unsigned long)size, read_u64(bytes + 16));
         return NULL;
     }
-    if (fnv1a64(bytes + HEADER_SIZE, size - HEADER_SIZE) != read_u64(bytes + 24)) {
+    if (crc32(bytes + HEADER_SIZE, size - HEADER_SIZE) != read_u64(bytes + 24)) {
         (void)snprintf(error, error_size, "vehicle data: checksum mismatch (the file is corrupt)");
         return NULL;
     }

@@ -716,9 +716,9 @@ static fv_status vehicle_do_step(void *instance, double current_time, double ste
         fv_log(&inst->sink, FV_ERROR, FV_LOG_ERROR, "%s", s->problem_message);
         return FV_ERROR;
     }
-    repr(t_text, sizeof t_text, current_time);
-    repr(h_text, sizeof h_text, step_size);
     if (!(isfinite(current_time) && isfinite(step_size) && step_size >= 0.0)) {
+        repr(t_text, sizeof t_text, current_time);
+        repr(h_text, sizeof h_text, step_size);
         fv_log(&inst->sink, FV_ERROR, FV_LOG_ERROR,
                "doStep(currentCommunicationPoint = %s s, communicationStepSize = %s s) rejected: a time must be "
                "finite and a step >= 0", t_text, h_text);
@@ -730,6 +730,7 @@ static fv_status vehicle_do_step(void *instance, double current_time, double ste
     }
     in = current_inputs(s);
     if (check_inputs(&in, message, sizeof message) != 0) {
+        repr(t_text, sizeof t_text, current_time);
         fv_log(&inst->sink, FV_DISCARD, FV_LOG_DISCARD, "doStep at t = %s s rejected: %s", t_text, message);
         return FV_DISCARD;
     }
@@ -737,6 +738,8 @@ static fv_status vehicle_do_step(void *instance, double current_time, double ste
     ratio = step_size / s->parameters.reals[P_INTERNAL_STEP];
     if (!(isfinite(ratio) && ratio <= MAX_SUBSTEPS + 0.5)) {
         repr(step_text, sizeof step_text, s->parameters.reals[P_INTERNAL_STEP]);
+        repr(t_text, sizeof t_text, current_time);
+        repr(h_text, sizeof h_text, step_size);
         fv_log(&inst->sink, FV_DISCARD, FV_LOG_DISCARD,
                "doStep at t = %s s rejected: an interval of %s s would take more than 1000000 RK4 steps of "
                "internal_step = %s s; use shorter intervals or a longer step", t_text, h_text, step_text);
@@ -753,6 +756,8 @@ static fv_status vehicle_do_step(void *instance, double current_time, double ste
     }
     for (i = 0; i < s->n_state; ++i) {
         if (!isfinite(trial[i])) {
+            repr(t_text, sizeof t_text, current_time);
+            repr(h_text, sizeof h_text, step_size);
             fv_log(&inst->sink, FV_DISCARD, FV_LOG_DISCARD,
                    "state became non-finite in the step from t = %s s (h = %s s); the state stays at the start of "
                    "the step", t_text, h_text);

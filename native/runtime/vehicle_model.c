@@ -597,7 +597,7 @@ void fv_vehicle_step(const fv_vehicle_model *model, double *y, double h, const f
 {
     /* integrate.rk4_step, then renormalize_quaternion */
     double k1[FV_VEHICLE_MAX_STATE], k2[FV_VEHICLE_MAX_STATE], k3[FV_VEHICLE_MAX_STATE], k4[FV_VEHICLE_MAX_STATE];
-    double stage[FV_VEHICLE_MAX_STATE];
+    double stage[FV_VEHICLE_MAX_STATE] = {0.0};
     const double half = 0.5 * h, sixth = h / 6.0;
     const int size = model->size;
     double norm;

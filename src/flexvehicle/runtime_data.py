@@ -45,7 +45,7 @@ What is exported (per build)
 File format (little-endian)
 ---------------------------
 A 32-byte header: magic ``b"FVVEHDAT"``, ``uint32`` format version, ``uint32`` header size
-(32), ``uint64`` total file size, ``uint64`` FNV-1a checksum of every byte after the header.
+(32), ``uint64`` total file size, ``uint64`` CRC-32 (zlib's) of every byte after the header.
 Then records, each: a 24-byte name (ASCII, NUL padded), ``uint32`` type (0 float64, 1 int32,
 2 bytes), ``uint32`` element count, and the data padded to a multiple of 8 bytes.
 """
@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import math
 import struct
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -73,13 +74,9 @@ AERO_MODEL_KEYS = ("CA_motor_on", "CA_motor_off", "CY", "CN", "Cl", "Cm", "Cn")
 AERO_VARIABLES = ("alpha", "beta", "mach")
 
 
-def fnv1a64(data: bytes) -> int:
-    """64-bit FNV-1a hash (the checksum of the data file)."""
-    value = 0xCBF29CE484222325
-    for byte in data:
-        value ^= byte
-        value = (value * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
-    return value
+def data_checksum(data: bytes) -> int:
+    """CRC-32 (zlib, ISO-HDLC) of the bytes after the header: the data file's checksum."""
+    return zlib.crc32(data) & 0xFFFFFFFF
 
 
 def build_export_model(vehicle=None, aero=None, n_elements: int = 200) -> dynamics.FlexibleVehicleModel:
@@ -225,7 +222,7 @@ def encode_records(records) -> bytes:
         body += encoded_name.ljust(NAME_SIZE, b"\0") + struct.pack("<II", kind, count) + payload
         body += b"\0" * (-len(payload) % 8)
     body = bytes(body)
-    header = MAGIC + struct.pack("<IIQQ", FORMAT_VERSION, HEADER_SIZE, HEADER_SIZE + len(body), fnv1a64(body))
+    header = MAGIC + struct.pack("<IIQQ", FORMAT_VERSION, HEADER_SIZE, HEADER_SIZE + len(body), data_checksum(body))
     return header + body
 
 
@@ -236,7 +233,7 @@ def decode_records(data: bytes) -> dict[str, object]:
     version, header_size, total, checksum = struct.unpack_from("<IIQQ", data, 8)
     if version != FORMAT_VERSION or header_size != HEADER_SIZE or total != len(data):
         raise InputError("vehicle data file of another version or truncated")
-    if fnv1a64(data[HEADER_SIZE:]) != checksum:
+    if data_checksum(data[HEADER_SIZE:]) != checksum:
         raise InputError("vehicle data file checksum mismatch")
     records, offset = {}, HEADER_SIZE
     while offset < len(data):

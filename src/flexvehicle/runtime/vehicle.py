@@ -315,7 +315,11 @@ def export_model_for(vehicle, aero, n_elements: int = 200) -> dynamics.FlexibleV
     return _export_for(vehicle, aero, int(n_elements))
 
 
+@functools.lru_cache(maxsize=4)
+def _export_data_for(vehicle, aero, n_elements: int) -> bytes:
+    return vehicle_data(_export_for(vehicle, aero, n_elements))
+
+
 def c_model_for(model: dynamics.FlexibleVehicleModel) -> CVehicleModel:
     """The C counterpart of a Python model: its vehicle, aerodynamic model and options."""
-    export = export_model_for(model.vehicle, model.aero, model.options.n_elements)
-    return CVehicleModel(model.options, vehicle_data(export))
+    return CVehicleModel(model.options, _export_data_for(model.vehicle, model.aero, int(model.options.n_elements)))
