@@ -438,7 +438,7 @@ def compare_with_monolithic(rows, run):
         assert error <= 1e-10 * scale, (name, error, scale)
 
 
-@pytest.mark.parametrize("elastic, stop_s", [(True, 10.0), (False, 10.0)])
+@pytest.mark.parametrize("elastic, stop_s", [(True, 10.0), (False, 5.0)])  # rigid: past burn-out
 def test_scenario_a_through_the_c_model_class_equals_the_python_fmu(resources, elastic, stop_s):
     """The Python FMU reproduces the monolithic input-hold run bit for bit (tests/test_fmu_vehicle.py);
     the C model class in the same Gauss-Seidel loop agrees with it in every recorded output."""

@@ -19,6 +19,7 @@
 #include <stddef.h>
 
 #include "fv_model.h"
+#include "thrust.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -155,10 +156,10 @@ void fv_vehicle_coefficients(const fv_vehicle_data *data, double alpha, double b
                              double *coefficients);
 void fv_vehicle_initial_state(const fv_vehicle_model *model, const fv_vehicle_conditions *conditions,
                               double speed_of_sound, double *state);
-/* U.S. Standard Atmosphere 1976 (flexvehicle.atmosphere.us1976_scalar): 0 or -1 out of range. */
+/* U.S. Standard Atmosphere 1976 (atmosphere.h fv_us1976): density and speed of sound; 0 or -1 out of range. */
 int fv_vehicle_us1976(double altitude, double temperature_offset, double *density, double *speed_of_sound);
 
-/* Python's repr() of a float (shortest round-trip digits), for messages equal to the Python FMU's. */
+/* Python's repr() of a float (pyrepr.h fv_repr_double), for messages equal to the Python FMU's. */
 void fv_vehicle_repr(char *buffer, size_t size, double value);
 
 /* -- in-process binding helpers (ctypes) -- */
@@ -175,24 +176,15 @@ void fv_vehicle_steps(const fv_vehicle_model *model, double *state, double h, in
 
 
 /* ------------------------------------------------------------------ the monolithic simulation (vehicle_sim.c) */
-/* flexvehicle.thrust.ThrustCurve: kind 0 constant (on for 0 <= t' < burn), 1 table (linear) */
-typedef struct {
-    int kind;
-    int n_points;
-    const double *times, *thrusts;
-    double scale, ignition;
-} fv_vehicle_thrust_curve;
-
 /* flexvehicle.simulate.Environment: US 1976 + dT at the vehicle's altitude, the motor, a constant wind */
 typedef struct {
-    fv_vehicle_thrust_curve thrust;
+    fv_thrust_curve thrust;      /* thrust.h (fv_thrust_n: ThrustCurve.thrust_n_scalar) */
     double temperature_offset;
     double wind[3];
     const double *breakpoints;   /* sorted: ThrustCurve.breakpoints_s */
     int n_breakpoints;
 } fv_vehicle_environment;
 
-double fv_vehicle_thrust(const fv_vehicle_thrust_curve *curve, double t, int side);
 int fv_vehicle_environment_inputs(const fv_vehicle_environment *environment, double t, double altitude, int side,
                                   fv_vehicle_inputs *inputs);
 /* integrate.rk4_step_across_breakpoints with the environment at every stage, then the quaternion

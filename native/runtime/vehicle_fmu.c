@@ -16,6 +16,8 @@
  */
 #include "vehicle.h"
 
+#include "pyrepr.h"
+
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -314,8 +316,10 @@ static int check_parameters(const vehicle_instance *inst, const vehicle_paramete
     }
     value = p->reals[P_IMU_STATION];
     if (!(value >= 0.0 && value <= inst->data->length)) {
+        char length[FV_REPR_SIZE];
         repr(a, sizeof a, value);
-        (void)snprintf(message, size, "imu_station = %s m must be within [0, %g] m (the body)", a, inst->data->length);
+        fv_format_g(inst->data->length, length, sizeof length);
+        (void)snprintf(message, size, "imu_station = %s m must be within [0, %s] m (the body)", a, length);
         return -1;
     }
     value = p->reals[P_ALTITUDE0];

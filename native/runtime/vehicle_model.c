@@ -15,6 +15,9 @@
  */
 #include "vehicle.h"
 
+#include "atmosphere.h"
+#include "pyrepr.h"
+
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -774,111 +777,21 @@ void fv_vehicle_initial_state(const fv_vehicle_model *model, const fv_vehicle_co
     state[12] = ic->r;
 }
 
-/* ------------------------------------------------------------------ U.S. Standard Atmosphere 1976 */
+/* ------------------------------------------------------------------ atmosphere and messages (the shared C parts) */
 int fv_vehicle_us1976(double z, double offset, double *density, double *speed_of_sound)
 {
-    /* flexvehicle.atmosphere.us1976_scalar (its constants and layer table) */
-    static const double h_base_table[7] = {0.0, 11000.0, 20000.0, 32000.0, 47000.0, 51000.0, 71000.0};
-    static const double lapse_table[7] = {-6.5e-3, 0.0, 1.0e-3, 2.8e-3, 0.0, -2.8e-3, -2.0e-3};
-    static const double ratio_table[13] = {1.000000, 0.999996, 0.999989, 0.999971, 0.999941, 0.999909, 0.999870,
-                                           0.999829, 0.999786, 0.999741, 0.999694, 0.999641, 0.999579};
-    const double gas = 8.31432, molar0 = 28.9644e-3, g0 = 9.80665, r0 = 6356766.0, heat_ratio = 1.4;
-    const double hydrostatic = g0 * molar0 / gas;
-    double t_base = 288.15, p_base = 101325.0, h, t_molecular, pressure, ratio, temperature, molar_mass;
-    int layer = 0, k;
-    if (!(z >= 0.0 && z <= 86000.0)) {
+    fv_atmosphere air;
+    if (fv_us1976(z, offset, &air, NULL, 0) != 0) {
         return -1;
     }
-    h = r0 * z / (r0 + z);
-    for (k = 1; k < 7; ++k) {
-        if (h_base_table[k] <= h) {
-            layer = k;
-        }
-    }
-    for (k = 0; k < layer; ++k) { /* _layer_base_values */
-        double thickness = h_base_table[k + 1] - h_base_table[k], lapse = lapse_table[k];
-        double t_top = t_base + lapse * thickness;
-        if (lapse == 0.0) {
-            p_base = p_base * exp(-hydrostatic * thickness / t_base);
-        } else {
-            p_base = p_base * pow(t_base / t_top, hydrostatic / lapse);
-        }
-        t_base = t_top;
-    }
-    t_molecular = t_base + lapse_table[layer] * (h - h_base_table[layer]);
-    if (lapse_table[layer] == 0.0) {
-        pressure = p_base * exp(-hydrostatic * (h - h_base_table[layer]) / t_base);
-    } else {
-        pressure = p_base * pow(t_base / t_molecular, hydrostatic / lapse_table[layer]);
-    }
-    if (z > 80000.0) {
-        double above = z - 80000.0;
-        int index = (int)floor((above - fmod(above, 500.0)) / 500.0);
-        double fraction;
-        if (index > 11) index = 11;
-        fraction = (z - (80000.0 + 500.0 * index)) / 500.0;
-        ratio = ratio_table[index] + fraction * (ratio_table[index + 1] - ratio_table[index]);
-    } else {
-        ratio = 1.0;
-    }
-    temperature = t_molecular * ratio + offset;
-    molar_mass = molar0 * ratio;
-    *density = pressure * molar_mass / (gas * temperature);
-    *speed_of_sound = sqrt(heat_ratio * gas * temperature / molar_mass);
+    *density = air.density_kg_m3;
+    *speed_of_sound = air.speed_of_sound_m_s;
     return 0;
 }
 
-/* ------------------------------------------------------------------ Python repr of a float */
 void fv_vehicle_repr(char *buffer, size_t size, double value)
 {
-    char digits[64];
-    int precision, exponent;
-    if (isnan(value)) {
-        (void)snprintf(buffer, size, "nan");
-        return;
-    }
-    if (isinf(value)) {
-        (void)snprintf(buffer, size, value > 0 ? "inf" : "-inf");
-        return;
-    }
-    if (value == 0.0) {
-        (void)snprintf(buffer, size, signbit(value) ? "-0.0" : "0.0");
-        return;
-    }
-    for (precision = 1; precision <= 17; ++precision) {
-        (void)snprintf(digits, sizeof digits, "%.*e", precision - 1, value);
-        if (strtod(digits, NULL) == value) {
-            break;
-        }
-    }
-    exponent = atoi(strchr(digits, 'e') + 1);
-    if (exponent >= -5 && exponent < 16) { /* repr switches to exponent notation below 1e-4 */
-        int decimals = precision - 1 - exponent;
-        if (exponent < -4) {
-            goto exponential;
-        }
-        (void)snprintf(buffer, size, "%.*f", decimals > 0 ? decimals : 0, value);
-        if (decimals <= 0) {
-            size_t length = strlen(buffer);
-            if (length + 2 < size) {
-                buffer[length] = '.';
-                buffer[length + 1] = '0';
-                buffer[length + 2] = '\0';
-            }
-        }
-        return;
-    }
-exponential:
-    {
-        char *e = strchr(digits, 'e');
-        char mantissa[40];
-        int exp_value = atoi(e + 1);
-        size_t length = (size_t)(e - digits);
-        if (length >= sizeof mantissa) length = sizeof mantissa - 1;
-        memcpy(mantissa, digits, length);
-        mantissa[length] = '\0';
-        (void)snprintf(buffer, size, "%se%c%02d", mantissa, exp_value < 0 ? '-' : '+', exp_value < 0 ? -exp_value : exp_value);
-    }
+    fv_repr_double(value, buffer, size);
 }
 
 /* ------------------------------------------------------------------ binding helpers */

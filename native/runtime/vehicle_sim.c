@@ -5,46 +5,13 @@
  * current time) at every RK4 stage, and splits a step at the thrust breakpoints with the one-sided
  * limits of integrate.rk4_step_across_breakpoints. This file does the same on the C vehicle model,
  * so that `flexvehicle simulate --runtime c` gives the Python results without a Python call per
- * stage. The atmosphere is fv_vehicle_us1976 (flexvehicle.atmosphere.us1976_scalar), the thrust
- * flexvehicle.thrust.ThrustCurve.thrust_n_scalar.
+ * stage. The atmosphere is fv_us1976 (atmosphere.c: flexvehicle.atmosphere.us1976_scalar), the thrust
+ * fv_thrust_n (thrust.c: flexvehicle.thrust.ThrustCurve.thrust_n_scalar).
  */
 #include "vehicle.h"
 
 #include <math.h>
 #include <string.h>
-
-double fv_vehicle_thrust(const fv_vehicle_thrust_curve *curve, double t, int side)
-{
-    const double local = t - curve->ignition;
-    const double start = curve->times[0], end = curve->times[curve->n_points - 1];
-    int lo, hi, index;
-    double t0, t1, f0, f1;
-    if (side < 0) {
-        if (!(start < local && local <= end)) return 0.0;
-    } else if (side > 0 || curve->kind == 0) {
-        if (!(start <= local && local < end)) return 0.0;
-    } else if (!(start <= local && local <= end)) {
-        return 0.0;
-    }
-    if (curve->kind == 0) {
-        return curve->scale * curve->thrusts[0];
-    }
-    lo = 0; /* bisect_right(times, local) - 1 */
-    hi = curve->n_points;
-    while (lo < hi) {
-        int mid = lo + (hi - lo) / 2;
-        if (local < curve->times[mid]) hi = mid; else lo = mid + 1;
-    }
-    index = lo - 1;
-    if (index >= curve->n_points - 1) {
-        return curve->scale * curve->thrusts[curve->n_points - 1];
-    }
-    t0 = curve->times[index];
-    t1 = curve->times[index + 1];
-    f0 = curve->thrusts[index];
-    f1 = curve->thrusts[index + 1];
-    return curve->scale * ((f1 - f0) / (t1 - t0) * (local - t0) + f0);
-}
 
 int fv_vehicle_environment_inputs(const fv_vehicle_environment *environment, double t, double altitude, int side,
                                   fv_vehicle_inputs *inputs)
@@ -53,7 +20,7 @@ int fv_vehicle_environment_inputs(const fv_vehicle_environment *environment, dou
     if (fv_vehicle_us1976(altitude, environment->temperature_offset, &density, &speed_of_sound) != 0) {
         return -1;
     }
-    inputs->thrust = fv_vehicle_thrust(&environment->thrust, t, side);
+    inputs->thrust = fv_thrust_n(&environment->thrust, t, side);
     inputs->motor_on = inputs->thrust > 0.0;
     inputs->air_density = density;
     inputs->speed_of_sound = speed_of_sound;

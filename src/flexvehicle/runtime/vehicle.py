@@ -52,9 +52,10 @@ class _Conditions(ctypes.Structure):
                                         "roll", "p", "q", "r", "north", "east")]
 
 
-class _ThrustCurve(ctypes.Structure):
-    _fields_ = [("kind", _I), ("n_points", _I), ("times", _DP), ("thrusts", _DP), ("scale", _D),
-                ("ignition", _D)]
+class _ThrustCurve(ctypes.Structure):  # fv_thrust_curve (thrust.h)
+    _fields_ = [("is_table", _I), ("n_points", ctypes.c_size_t), ("time_s", _DP), ("thrust_n", _DP),
+                ("constant_thrust_n", _D), ("start_s", _D), ("end_s", _D), ("thrust_scale", _D),
+                ("ignition_time_s", _D)]
 
 
 class _Environment(ctypes.Structure):
@@ -74,8 +75,11 @@ class CEnvironment:
         self._thrusts = np.ascontiguousarray(curve.curve_thrust_n, dtype=float)
         self._breakpoints = np.ascontiguousarray(sorted(curve.breakpoints_s), dtype=float)
         self.struct = _Environment(
-            _ThrustCurve(0 if curve.kind == "constant" else 1, len(self._times), _pointer(self._times),
-                         _pointer(self._thrusts), float(curve.thrust_scale), float(curve.ignition_time_s)),
+            _ThrustCurve(0 if curve.kind == "constant" else 1, len(self._times),
+                         _pointer(self._times) if curve.kind != "constant" else None,
+                         _pointer(self._thrusts) if curve.kind != "constant" else None,
+                         float(self._thrusts[0]), float(self._times[0]), float(self._times[-1]),
+                         float(curve.thrust_scale), float(curve.ignition_time_s)),
             float(environment.temperature_offset_k), (_D * 3)(*environment.wind_ned_m_s),
             _pointer(self._breakpoints), len(self._breakpoints))
 
