@@ -10,6 +10,7 @@ and scenario A rigid and elastic (every recorded output within 1e-10, the diverg
 
 from __future__ import annotations
 
+import functools
 import math
 import struct
 import zipfile
@@ -50,8 +51,20 @@ def data(export_model):
     return vehicle_data(export_model)
 
 
+@functools.lru_cache(maxsize=1)
+def modal_6_3():
+    """The modal analysis build_model makes for every mode count (6 + 3 modes, truncated)."""
+    from flexvehicle.structure import modal_analysis
+    from flexvehicle.vehicle import vehicle_a
+
+    return modal_analysis(vehicle_a(), dynamics.MAX_BENDING_MODES, dynamics.MAX_TORSION_MODES, 200)
+
+
 def python_model(**options):
-    return dynamics.build_model(None, None, dynamics.ModelOptions(**options))
+    """dynamics.build_model(options), sharing one modal analysis between the tests."""
+    options = dynamics.ModelOptions(**options)
+    modal = modal_6_3() if options.stiffness_scale == 1.0 else None
+    return dynamics.build_model(None, None, options, modal=modal)
 
 
 def random_case(rng, layout, fins=True):
