@@ -199,22 +199,31 @@ def test_stiffness_scale_scales_the_modal_stiffness():
     assert_rhs_agree(python, c_model, np.random.default_rng(3), 50, tolerance=1e-7)
 
 
+OUTPUT_GROUPS = {"aero_force": ("aero_force_x", "aero_force_y", "aero_force_z"),
+                 "aero_moment": ("aero_moment_x", "aero_moment_y", "aero_moment_z"),
+                 "imu_a": ("imu_ax", "imu_ay", "imu_az"), "imu_rates": ("imu_p", "imu_q", "imu_r", "p", "q", "r")}
+
+
 def test_outputs_agree_with_dynamics():
+    """Every output within 1e-12 of itself, or of its group (loads and accelerometer components
+    are sums of terms of both signs, compared on the scale of the largest component)."""
     python = python_model()
     c_model = CVehicleModel()
     rng = np.random.default_rng(5)
+    worst = 0.0
     for _ in range(200):
         state, inputs = random_case(rng, python.layout)
         expected = python.outputs(state, inputs)
         actual = c_model.outputs(state, inputs)
-        assert set(actual) == set(expected)
+        assert list(actual) == list(expected)  # the same names in the same order (CSV columns)
         for name, value in expected.items():
-            scale = max(abs(value), 1e-300)
-            if name.startswith(("aero_", "imu_a")):  # sums of loads of both signs
-                scale = max(scale, abs(expected["aero_force_x"]) if name.startswith("aero_force")
-                            else abs(value), 1e-6)
-            assert abs(actual[name] - value) <= 1e-12 * scale + 1e-13 * abs(inputs.thrust_n) / 1099.0, name
+            group = next((names for names in OUTPUT_GROUPS.values() if name in names), (name,))
+            scale = max(max(abs(expected[other]) for other in group), 1e-300)
+            error = abs(actual[name] - value) / scale
+            assert error <= 1e-12, (name, actual[name], value)
+            worst = max(worst, error)
         assert c_model.imu_rates(state) == pytest.approx(python.imu_rates(state), rel=1e-13, abs=1e-15)
+    assert worst < 1e-13
 
 
 def test_rk4_steps_agree_with_dynamics():
