@@ -531,3 +531,12 @@ def test_cli_simulate_runtime_c_writes_the_same_csv(tmp_path):
     scale = np.maximum(np.abs(python_values).max(axis=0), 1e-300)
     assert np.all(np.abs(c_values - python_values) <= 1e-10 * scale)
     assert sorted(p.name for p in (tmp_path / "c").iterdir()) == sorted(p.name for p in (tmp_path / "python").iterdir())
+
+
+def test_simulate_runtime_c_refuses_what_it_does_not_carry():
+    from flexvehicle.simulate import simulate
+
+    with pytest.raises(InputError, match="at most 6 bending modes per plane and 3 torsion modes; the options ask for 7 \\+ 1"):
+        simulate(None, dynamics.ModelOptions(n_bending_modes=7), stop_s=0.01, runtime="c")
+    with pytest.raises(InputError, match="runtime = 'fortran' must be 'python' or 'c'"):
+        simulate(None, stop_s=0.01, runtime="fortran")

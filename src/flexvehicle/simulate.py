@@ -508,7 +508,13 @@ def simulate(
         raise InputError(f"runtime = {runtime!r} must be 'python' or 'c'")
     c_model = None
     if runtime == "c":
+        from .dynamics import MAX_BENDING_MODES, MAX_TORSION_MODES
         from .runtime.vehicle import CEnvironment, c_model_for, export_model_for
+
+        n, nt = options.validated().modes
+        if n > MAX_BENDING_MODES or nt > MAX_TORSION_MODES:
+            raise InputError(f"the C runtime carries at most {MAX_BENDING_MODES} bending modes per plane and "
+                             f"{MAX_TORSION_MODES} torsion modes; the options ask for {n} + {nt}")
 
         if model is None and options.stiffness_scale == 1.0:  # one modal analysis serves both
             vehicle, aero = scenario_vehicle_and_aero(scenario)
@@ -516,7 +522,12 @@ def simulate(
             model = build_model(vehicle, export.aero, options, modal=export.modal)
     model = model or scenario_model(scenario, options)
     if runtime == "c":
-        c_model = c_model_for(model)
+        from .runtime import RuntimeUnavailable
+
+        try:
+            c_model = c_model_for(model)
+        except RuntimeUnavailable as error:  # no C compiler here: a one-line reason, exit 2
+            raise InputError(f"runtime = 'c': {' '.join(str(error).split())}") from None
     label = label or ("elastic" if model.options.elastic else "rigid")
     stop_s = scenario.duration_s if stop_s is None else float(stop_s)
     if autopilot is not None:
