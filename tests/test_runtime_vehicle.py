@@ -540,3 +540,27 @@ def test_simulate_runtime_c_refuses_what_it_does_not_carry():
         simulate(None, dynamics.ModelOptions(n_bending_modes=7), stop_s=0.01, runtime="c")
     with pytest.raises(InputError, match="runtime = 'fortran' must be 'python' or 'c'"):
         simulate(None, stop_s=0.01, runtime="fortran")
+
+
+def test_another_vehicle_with_a_fixed_lift_part_and_a_point_part():
+    """The export is general: a third lift part with a fixed fraction and a concentrated (point)
+    part move the weights and integrals; the C code follows the Python model."""
+    from flexvehicle.vehicle import vehicle_a, vehicle_from_dict
+
+    data = vehicle_a().to_dict()
+    data["lift_parts"] = [
+        {"name": "nose", "shape": "ramp_up", "start_m": 0.0, "end_m": 1.5},
+        {"name": "body", "shape": "uniform", "start_m": 1.5, "end_m": 9.4, "fixed_fraction": 0.15},
+        {"name": "tail", "shape": "point", "start_m": 9.7, "end_m": 9.7},
+    ]
+    data["imu_station_m"] = 3.3
+    vehicle = vehicle_from_dict(data)
+    export = runtime_data.build_export_model(vehicle, None, 120)
+    blob = vehicle_data(export)
+    for options in ({"n_elements": 120}, {"n_elements": 120, "n_bending_modes": 5, "n_torsion_modes": 2}):
+        python = dynamics.build_model(vehicle, None, dynamics.ModelOptions(**options))
+        c_model = CVehicleModel(dynamics.ModelOptions(**options), blob)
+        assert c_model.lift_part_weights(3.3) == pytest.approx(python.lift_part_weights(3.3), rel=1e-15)
+        assert_rhs_agree(python, c_model, np.random.default_rng(9), 100)
+    with pytest.raises(InputError, match="n_elements = 200: the data was exported with 120"):
+        CVehicleModel(dynamics.ModelOptions(), blob)

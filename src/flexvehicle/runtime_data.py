@@ -237,10 +237,16 @@ def decode_records(data: bytes) -> dict[str, object]:
         raise InputError("vehicle data file checksum mismatch")
     records, offset = {}, HEADER_SIZE
     while offset < len(data):
-        name = data[offset:offset + NAME_SIZE].rstrip(b"\0").decode("ascii")
+        if len(data) - offset < NAME_SIZE + 8:
+            raise InputError(f"vehicle data file: malformed record directory at byte {offset}")
+        name = data[offset:offset + NAME_SIZE].rstrip(b"\0").decode("ascii", "replace")
         kind, count = struct.unpack_from("<II", data, offset + NAME_SIZE)
         offset += NAME_SIZE + 8
+        if kind not in (TYPE_FLOAT64, TYPE_INT32, TYPE_BYTES):
+            raise InputError(f"vehicle data file: record {name!r} of unknown type {kind}")
         size = count * (8 if kind == TYPE_FLOAT64 else 4 if kind == TYPE_INT32 else 1)
+        if size > len(data) - offset:
+            raise InputError(f"vehicle data file: record {name!r} overruns the file")
         raw = data[offset:offset + size]
         records[name] = (np.frombuffer(raw, "<f8") if kind == TYPE_FLOAT64
                          else np.frombuffer(raw, "<i4") if kind == TYPE_INT32 else bytes(raw))
