@@ -90,8 +90,8 @@ typedef struct {
 
 /* Sparse row of one term: out[row] += c_term * sum(values[k] * y[cols[k]]) */
 typedef struct {
-    int n_entries;
-    int row;
+    int row;          /* placed row of the elastic derivative (and the four increments) */
+    int first, last;  /* its entries: values[first..last), cols[first..last) */
 } fv_sparse_row;
 
 typedef struct {
@@ -107,7 +107,6 @@ typedef struct {
     /* sparse placed stack: per term a list of rows, per row its entries */
     int term_row_start[FV_VEHICLE_MAX_TERMS + 1];
     fv_sparse_row rows[FV_VEHICLE_MAX_TERMS * FV_VEHICLE_MAX_ROWS];
-    int entry_start[FV_VEHICLE_MAX_TERMS * FV_VEHICLE_MAX_ROWS + 1];
     int cols[FV_VEHICLE_MAX_TERMS * FV_VEHICLE_MAX_ROWS * FV_VEHICLE_MAX_Y];
     double values[FV_VEHICLE_MAX_TERMS * FV_VEHICLE_MAX_ROWS * FV_VEHICLE_MAX_Y];
     /* thrust increments (unplaced rows r_fy..r_mz of the thrust term), dense over y */

@@ -43,19 +43,19 @@ static void powers(double x, int top, double *table)
     }
 }
 
-static double polynomial(const fv_ganam_model *model, double pw[3][32])
+static double polynomial(const fv_ganam_model *model, double pw[4][32])
 {
-    /* AeroModel._compile: "c1*a1*b2 + c2*m1 + ..." summed left to right, factors in input order */
+    /* AeroModel._compile: "c1*a1*b2 + c2*m1 + ..." summed left to right, factors in input order.
+       A factor of exponent 0 (or of an input the model lacks: row 3) is pw[.][0] = 1.0, and
+       x * 1.0 == x exactly, so the products are those of the Python expression. */
+    const double *p0 = pw[model->inputs[0] >= 0 ? model->inputs[0] : 3];
+    const double *p1 = pw[model->inputs[1] >= 0 ? model->inputs[1] : 3];
+    const double *p2 = pw[model->inputs[2] >= 0 ? model->inputs[2] : 3];
+    const int *e = model->exponents;
     double sum = 0.0;
-    int t, m;
-    for (t = 0; t < model->n_terms; ++t) {
-        double term = model->coefficients[t];
-        for (m = 0; m < model->n_inputs; ++m) {
-            int e = model->exponents[3 * t + m];
-            if (e > 0) {
-                term = term * pw[model->inputs[m]][e];
-            }
-        }
+    int t;
+    for (t = 0; t < model->n_terms; ++t, e += 3) {
+        const double term = model->coefficients[t] * p0[e[0]] * p1[e[1]] * p2[e[2]];
         sum = t == 0 ? term : sum + term;
     }
     return sum;
@@ -64,8 +64,9 @@ static double polynomial(const fv_ganam_model *model, double pw[3][32])
 void fv_vehicle_coefficients(const fv_vehicle_data *data, double alpha, double beta, double mach, int motor_on,
                              double *coefficients)
 {
-    double pw[3][32];
+    double pw[4][32];
     int k;
+    pw[3][0] = 1.0;
     powers(alpha, data->aero_max_exponent[0], pw[0]);
     powers(beta, data->aero_max_exponent[1], pw[1]);
     powers(mach, data->aero_max_exponent[2], pw[2]);
@@ -402,8 +403,8 @@ int fv_vehicle_model_setup(fv_vehicle_model *model, const fv_vehicle_data *data,
                     continue;
                 }
                 model->rows[n_rows_total].row = pr;
-                model->rows[n_rows_total].n_entries = count;
-                model->entry_start[n_rows_total] = n_entries;
+                model->rows[n_rows_total].first = n_entries;
+                model->rows[n_rows_total].last = n_entries + count;
                 for (c = 0; c < model->n_y; ++c) {
                     if (row[c] != 0.0) {
                         model->cols[n_entries] = c;
@@ -415,7 +416,6 @@ int fv_vehicle_model_setup(fv_vehicle_model *model, const fv_vehicle_data *data,
             }
         }
         model->term_row_start[model->n_terms] = n_rows_total;
-        model->entry_start[n_rows_total] = n_entries;
         for (i = 0; i < 4; ++i) {
             for (c = 0; c < model->n_y; ++c) {
                 model->thrust_rows[i][c] = TM(model->thrust_term, 2 * n + nt + i, c);
@@ -468,7 +468,7 @@ static void compute_loads(const fv_vehicle_model *model, const double *x, const 
     double alpha, beta, speed, mach, qbar, qs, qsd, twist_rate_fin = 0.0, inv_speed, roll_damping, mx, qr;
     double d_fy, d_fz, d_my, d_mz, fin_fy = 0.0, fin_fz = 0.0, fin_mx = 0.0;
     const double p = x[10], q = x[11], r = x[12];
-    int fins, k, i, row_index;
+    int fins, k, i;
 
     fv_vehicle_air_data(x, inputs, L->air);
     alpha = L->air[4];
@@ -523,16 +523,17 @@ static void compute_loads(const fv_vehicle_model *model, const double *x, const 
     for (i = 0; i < model->n_rows; ++i) {
         L->out[i] = 0.0;
     }
-    for (k = 0; k < model->n_terms; ++k) {
+    for (k = 0; k < model->n_terms; ++k) { /* out = c @ (stack @ y), over the non-zero entries */
         const double ck = c[k];
-        for (row_index = model->term_row_start[k]; row_index < model->term_row_start[k + 1]; ++row_index) {
-            const int first = model->entry_start[row_index], last = model->entry_start[row_index + 1];
+        const fv_sparse_row *row = model->rows + model->term_row_start[k];
+        const fv_sparse_row *const end = model->rows + model->term_row_start[k + 1];
+        for (; row < end; ++row) {
             double s = 0.0;
             int e;
-            for (e = first; e < last; ++e) {
+            for (e = row->first; e < row->last; ++e) {
                 s += model->values[e] * L->y[model->cols[e]];
             }
-            L->out[model->rows[row_index].row] += ck * s;
+            L->out[row->row] += ck * s;
         }
     }
     d_fy = L->out[n_el];
