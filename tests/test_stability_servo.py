@@ -235,3 +235,142 @@ def test_short_period_damping_gains_against_the_reference(plant90):
     k_both = brentq(lambda k: min(rigid_dampings(both, k)) - 0.5, 0.05, 0.14, xtol=1e-5)
     assert k_pitch == pytest.approx(0.085, abs=0.001)
     assert k_both == pytest.approx(0.103, abs=0.001)
+
+
+# ---------------------------------------------------------------------------------------------
+# Margins through python-control (issue 18)
+# ---------------------------------------------------------------------------------------------
+def delayed_lag_margins(b: float, a: float, period: float):
+    """Closed-form margins of L(z) = b / (z (z - a)): |L| = b / |z - a| on the unit circle.
+
+    Phase crossover: Im(z^2 - a z) = sin(th) (2 cos(th) - a) = 0 at cos(th) = a / 2, where
+    z^2 - a z = -1, so L = -b and the gain margin is -20 log10 b. Gain crossover: |z - a| = b,
+    cos(th_c) = (1 + a^2 - b^2) / (2 a); the phase of L there is -th_c - arg(exp(j th_c) - a).
+    """
+    theta_p = math.acos(a / 2.0)
+    theta_c = math.acos((1.0 + a * a - b * b) / (2.0 * a))
+    phase = -theta_c - math.atan2(math.sin(theta_c), math.cos(theta_c) - a)
+    distance = abs(math.degrees(phase) + 180.0)
+    to_hz = 1.0 / (2.0 * math.pi * period)
+    return -20.0 * math.log10(b), theta_p * to_hz, distance, theta_c * to_hz
+
+
+def test_band_margins_of_a_hand_built_loop_match_the_closed_form():
+    import control
+
+    period, a, b = 1e-3, 0.9, 0.5
+    system = control.tf([b], [1.0, -a, 0.0], dt=period)
+    result = servo.band_margins(servo.loop_crossings(system), (0.0, 500.0), "rigid", "pitch", math.nan,
+                                structural=False)
+    gm, f_gm, pm, f_pm = delayed_lag_margins(b, a, period)
+    assert result.gain_margin_db == pytest.approx(gm, abs=1e-4)           # 6.02 dB
+    assert result.phase_crossover_hz == pytest.approx(f_gm, rel=1e-5)      # 188.5 Hz
+    assert result.phase_margin_deg == pytest.approx(pm, abs=1e-3)
+    assert result.crossover_hz == pytest.approx(f_pm, rel=1e-5)
+    assert result.phase_margin_deg > 0.0
+
+
+def one_mode_loop(period=1e-3, frequency_hz=25.0, damping=0.02, gain=0.3):
+    """A hand-built one-mode loop: a pitch-rate gyro on a bending mode behind a lag and the hold,
+    L(z) = g (z - 1) (1 - p) / (z (z - p) (z^2 - 2 r cos(w T) z + r^2)) with the pole pair of the
+    mode (r = exp(-zeta w T)); written with numpy polynomials for an independent evaluation."""
+    omega = 2.0 * math.pi * frequency_hz
+    r, angle, p = math.exp(-damping * omega * period), omega * period * math.sqrt(1 - damping**2), 0.8
+    numerator = gain * (1.0 - p) * np.array([1.0, -1.0])
+    denominator = np.polymul([1.0, 0.0], np.polymul([1.0, -p], [1.0, -2.0 * r * math.cos(angle), r * r]))
+    return numerator, denominator
+
+
+def test_band_margins_of_a_one_mode_loop_match_an_independent_dense_evaluation():
+    """Crossings found with numpy on a 2e5-point grid, refined by bisection on the polynomial
+    ratio, against the python-control path of the analysis (state space, FRD, band)."""
+    import control
+    from scipy.optimize import brentq
+
+    period = 1e-3
+    numerator, denominator = one_mode_loop(period)
+
+    def loop(f):
+        z = np.exp(1j * 2 * math.pi * np.asarray(f) * period)
+        return np.polyval(numerator, z) / np.polyval(denominator, z)
+
+    f = np.linspace(0.01, 499.99, 200_001)
+    values = loop(f)
+    magnitude = np.log(np.abs(values))
+    gain_crossings = [brentq(lambda x: math.log(abs(loop(x))), f[k], f[k + 1])
+                      for k in np.nonzero(np.diff(np.sign(magnitude)))[0]]
+    distances = [abs((math.degrees(np.angle(loop(x))) % 360.0) - 180.0) for x in gain_crossings]
+    phase_crossings = [brentq(lambda x: loop(x).imag, f[k], f[k + 1])
+                       for k in np.nonzero(np.diff(np.sign(values.imag)))[0] if values[k].real < 0]
+    margins = [-20 * math.log10(abs(loop(x))) for x in phase_crossings]
+    system = control.ss(control.tf(numerator, denominator, dt=period))
+    band = servo.band_margins(servo.loop_crossings(system), (10.0, 60.0), "bending 1", "pitch", 25.0)
+    k = int(np.argmin(distances))
+    assert band.phase_margin_deg == pytest.approx(distances[k], abs=0.01)
+    assert band.crossover_hz == pytest.approx(gain_crossings[k], abs=1e-3)
+    k = int(np.argmin(np.abs(margins)))
+    assert band.gain_margin_db == pytest.approx(margins[k], abs=0.01)
+    assert band.stabilization == "phase"  # the mode's peak exceeds unity
+    assert band.peak_gain_db > 0.0
+    scale = 0.5 * 10 ** (-band.peak_gain_db / 20.0)  # the peak at -6 dB
+    quiet = servo.band_margins(servo.loop_crossings(system * scale), (10.0, 60.0), "bending 1", "pitch", 25.0)
+    assert quiet.stabilization == "gain" and quiet.phase_margin_deg is None
+    assert quiet.peak_gain_db == pytest.approx(-6.02, abs=0.05)
+
+
+@pytest.fixture(scope="module")
+def plant0(model90):
+    model0 = build_model(None, None, analysis_options(ModelOptions(), 0.0), modal=model90.modal)
+    return servo.vehicle_plant(model0, servo.reference_point(3.0, 1000.0, 0.0), 1.0)
+
+
+@pytest.mark.parametrize("station, gain, band, phase_margin_deg, crossover_hz", [
+    (1.0, 0.05, 1, 43.8, 25.52),   # issue 18: reported -126.4 deg at 26.8 Hz, true 43 deg at 25.5 Hz
+    (2.5, 0.10, 1, 18.7, 24.72),   # issue 18: true 18.5 deg at 24.7 Hz
+])
+def test_structural_phase_margins_are_the_issue_figures(plant0, station, gain, band, phase_margin_deg, crossover_hz):
+    """CLI defaults (thrust 0, fin position held over the 1 ms sample)."""
+    params = ap.AutopilotParameters(rate_gain_s=gain)
+    result = servo.analyse_loop(servo.ServoLoop(plant0.with_imu_station(station), params))
+    mode = result.modes[band - 1]
+    assert result.closed_loop_stable
+    assert mode.phase_margin_deg == pytest.approx(phase_margin_deg, abs=0.3)
+    assert mode.crossover_hz == pytest.approx(crossover_hz, abs=0.05)
+    assert mode.stabilization == "phase"
+    # the phase of L at the crossover is -180 deg +- the margin (python-control's value, exact L)
+    exact = complex(servo.ServoLoop(plant0.with_imu_station(station), params).loop_response(mode.crossover_hz, gain)[0])
+    assert abs(exact) == pytest.approx(1.0, abs=1e-3)  # the FRD spline: 0.01 dB
+    assert abs(math.degrees(np.angle(-exact))) == pytest.approx(mode.phase_margin_deg, abs=0.05)
+
+
+def test_rigid_margins_come_from_the_rigid_only_loop(plant0):
+    """Issue 18: at 2.5 m, K = 0.1 s the rigid phase margin is about 106 deg (full loop: 105.7 deg
+    at 3.14 Hz; rigid-only loop 105.2 deg at 3.44 Hz) and the rigid loop's phase crossover lies
+    near 27 Hz, beyond half the mode-1 frequency; with a notch it moves to 15.7 Hz."""
+    params = ap.AutopilotParameters(rate_gain_s=0.1)
+    loop = servo.ServoLoop(plant0.with_imu_station(2.5), params)
+    result = servo.analyse_loop(loop)
+    rigid = result.rigid
+    assert rigid.phase_margin_deg == pytest.approx(106.0, abs=1.5)
+    assert rigid.crossover_hz == pytest.approx(3.44, abs=0.05)
+    assert rigid.gain_margin_db is not None and rigid.phase_crossover_hz == pytest.approx(27.0, abs=0.3)
+    # The rigid-only loop's gain margin is the gain at which its own closed loop goes unstable.
+    rigid_loop = loop.rigid_only()
+    limit = 0.1 * 10 ** (rigid.gain_margin_db / 20.0)
+    assert rigid_loop.spectral_radius(0.99 * limit) < 1.0 < rigid_loop.spectral_radius(1.01 * limit)
+    # The full loop's lowest-frequency crossings agree with the rigid-only loop.
+    full = servo.loop_crossings(loop.loop_system(0.1), disk=False)
+    low = full.gain_crossovers_hz < 10.0
+    assert np.min(np.abs(full.gain_crossover_phase_deg[low])) == pytest.approx(rigid.phase_margin_deg, abs=1.0)
+    notch = servo.analyse_loop(servo.ServoLoop(plant0, ap.AutopilotParameters(rate_gain_s=0.2,
+                                                                             notch_frequency_hz=25.85)))
+    assert notch.rigid.phase_crossover_hz == pytest.approx(15.66, abs=0.05)
+
+
+def test_disk_margins_are_inside_the_classical_ones(plant0):
+    result = servo.analyse_loop(servo.ServoLoop(plant0, ap.AutopilotParameters(rate_gain_s=0.05)))
+    for band in [result.rigid, *result.modes]:
+        if band.gain_margin_db is not None and band.gain_margin_db > 0:
+            assert band.disk_gain_margin_db <= band.gain_margin_db + 1e-6, band.name
+        if band.phase_margin_deg is not None:
+            assert band.disk_phase_margin_deg <= band.phase_margin_deg + 1e-6, band.name

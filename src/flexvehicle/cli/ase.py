@@ -91,15 +91,18 @@ def _check_arguments(args) -> None:
             raise InputError(f"{flag} = {value}: {reason}")
 
 
-def _margin_cells(band) -> tuple[str, str]:
-    """Gain and phase margin of a band as table cells, each with the frequency it is read at."""
+def _margin_cells(band) -> tuple[str, str, str]:
+    """Gain, phase and disk margins of a band as table cells, each with the frequency it is read at."""
     gm = _fmt(band.gain_margin_db, "dB", ".2f")
     if band.gain_margin_db is not None:
         gm += f" @ {band.phase_crossover_hz:.2f} Hz"
     pm = _fmt(band.phase_margin_deg, "deg", ".1f")
     if band.phase_margin_deg is not None:
         pm += f" @ {band.crossover_hz:.2f} Hz"
-    return gm, pm
+    disk = "undefined"
+    if band.disk_gain_margin_db is not None:
+        disk = f"{band.disk_gain_margin_db:.1f} dB / {band.disk_phase_margin_deg:.0f} deg"
+    return gm, pm, disk
 
 
 def _fmt(value, unit: str, digits: str = ".3g") -> str:
@@ -124,14 +127,18 @@ def format_report(analysis) -> str:
                       f"{params.notch_pole_damping:g}, depth {params.notch_depth:.3g})" if params.notch_on else "off")
         + f"; actuator {params.actuator_frequency_hz:g} Hz, damping {params.actuator_damping:g}",
         "",
-        f"  {'band':<12} {'plane':<6} {'frequency':>10} {'gain margin':>22} {'phase margin':>24}",
+        f"  {'band':<12} {'plane':<6} {'frequency':>10} {'stabilized':>10} {'gain margin':>22} {'phase margin':>24}"
+        f" {'disk margin':>18}",
     ]
     rigid = analysis.rigid
-    gm, pm = _margin_cells(rigid)
-    lines.append(f"  {'rigid':<12} {rigid.plane:<6} {'< ' + format(rigid.band_hz[1], '.1f') + ' Hz':>10} {gm:>22} {pm:>24}")
+    gm, pm, disk = _margin_cells(rigid)
+    lines.append(f"  {'rigid':<12} {rigid.plane:<6} {'(rigid)':>10} {'':>10} {gm:>22} {pm:>24} {disk:>18}")
     for band in analysis.modes:
-        gm, pm = _margin_cells(band)
-        lines.append(f"  {band.name:<12} {band.plane:<6} {band.frequency_hz:>7.2f} Hz {gm:>22} {pm:>24}")
+        gm, pm, disk = _margin_cells(band)
+        lines.append(f"  {band.name:<12} {band.plane:<6} {band.frequency_hz:>7.2f} Hz {band.stabilization or '':>10} "
+                     f"{gm:>22} {pm:>24} {disk:>18}")
+    lines.append("  rigid: the rigid-only loop (elastic states removed); bending i: the full loop in mode i's band")
+    lines.append("  phase margin: distance from -180 deg at the gain crossover closest to -1; disk: balanced disk margin")
     lines.append("  (undefined: the loop does not cross -180 deg / unity gain in that band)")
     critical = analysis.critical
     if critical.rate_gain_s == 0.0:

@@ -46,8 +46,16 @@ def plot_loop_bode(analysis, path) -> None:
     if rigid.crossover_hz is not None:
         top.plot([rigid.crossover_hz], [0.0], "o", color="k",
                  label=f"rigid crossover {rigid.crossover_hz:.2f} Hz, PM {rigid.phase_margin_deg:.0f} deg")
-    top.axvspan(f[0], rigid.band_hz[1], color="0.9", zorder=0, label="rigid band")
-    bottom.axvspan(f[0], rigid.band_hz[1], color="0.9", zorder=0)
+    if rigid.gain_margin_db is not None:
+        top.plot([rigid.phase_crossover_hz], [-rigid.gain_margin_db], "s", color="k",
+                 label=f"GM rigid-only loop: {rigid.gain_margin_db:.1f} dB")
+    rigid_response = getattr(analysis, "rigid_loop_response", None)
+    if rigid_response is not None:
+        rigid_phase = np.degrees(np.unwrap(np.angle(rigid_response)))
+        rigid_phase -= 360.0 * np.round(rigid_phase[0] / 360.0)
+        top.semilogx(f, 20.0 * np.log10(np.maximum(np.abs(rigid_response), 1e-300)), color="0.5", linestyle="--",
+                     linewidth=1.0, label="rigid-only loop")
+        bottom.semilogx(f, rigid_phase, color="0.5", linestyle="--", linewidth=1.0)
     critical = analysis.critical
     title = (f"Loop at the pitch actuator input: Mach {analysis.point.mach:g}, qbar "
              f"{analysis.point.dynamic_pressure_pa / 1e3:.0f} kPa, gyro at {analysis.imu_station_m:g} m"

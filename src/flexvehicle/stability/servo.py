@@ -43,15 +43,26 @@ Margins
 The loop is broken at the pitch actuator input; the yaw (and roll) loops are closed or open as
 ``channels`` says (default: the pitch loop alone, as SPEC's reference figures). With the negative
 feedback convention ``L(z) = -G(z)``, ``G`` the transfer from the injected pitch command to the
-pitch command the controller computes (closed loop ``1 + L = 0``), evaluated on the unit circle
-``z = exp(j 2 pi f T)`` up to the Nyquist frequency. The frequency axis is split into bands: the
-rigid band below half the first pitch bending frequency ``f_1`` of the open-loop vehicle, and
-one band per bending mode between the geometric means of neighbouring mode frequencies (the last
-up to the Nyquist frequency). In each band: the gain margin ``-20 log10 |L|`` at the phase
-crossovers (``L`` real and negative; the smallest), the phase margin ``angle(-L)`` at the gain
-crossovers (``|L| = 1``; the smallest) and the crossover frequency. A margin is ``None``
-("undefined") where the loop does not cross in that band; a gain-stabilized mode (``|L| < 1``
-throughout) has no phase margin.
+pitch command the controller computes (closed loop ``1 + L = 0``). The loop is a discrete
+python-control state-space system (:meth:`ServoLoop.loop_system`); its frequency response on the
+unit circle ``z = exp(j 2 pi f T)`` up to the Nyquist frequency, every gain and phase crossover
+(``control.stability_margins(..., returnall=True)`` on that response) and the balanced disk
+margins (``control.disk_margins``) come from python-control (:func:`loop_crossings`).
+
+Rigid-body margins come from the rigid-only loop (:meth:`ServoLoop.rigid_only`: the same
+actuator, holds, delays, notch and law around the rigid rows of the plant, the elastic states
+removed), over the whole frequency axis. Structural margins come from the full loop, one band
+per bending mode between the geometric means of neighbouring mode frequencies (the first from
+half the first pitch bending frequency ``f_1``, the last up to Nyquist). In each band (SPEC
+section 10): the gain margin ``-20 log10 |L|`` at the phase crossover (``L`` real negative)
+closest to ``|L| = 1``; the phase margin at the gain crossover (``|L| = 1``) whose angle is
+closest to -180 deg, reported as the distance to -180 deg (>= 0; python-control's signed value
+is kept in :class:`LoopCrossings`); and the worst disk margin. A margin is ``None``
+("undefined") where the loop does not cross in that band. A bending mode is
+*gain-stabilized* when ``|L| < 1`` throughout its band (its requirement is on the gain margin)
+and *phase-stabilized* when ``|L|`` reaches 1 there (its requirement is on the phase margin).
+This is stricter than "``|L| < 1`` at its phase crossovers": a mode whose peak exceeds unity
+between phase crossovers relies on its phase and is labelled phase-stabilized.
 
 Critical gain
 -------------
@@ -84,12 +95,18 @@ GYRO_AXES = ("p", "q", "r")
 LOOPS = {"pitch": ("pitch",), "pitch-yaw": ("pitch", "yaw"), "all": ("pitch", "yaw", "roll")}
 #: Fin deflection step of the input-matrix central difference [rad] (the loads are linear).
 FIN_STEP_RAD = 1.0e-4
+#: Rigid-body states of the reduced (speed-held) state vector.
+RIGID_STATES = ("v", "w", "p", "q", "r")
 #: Scan of the critical gain [s]: start, geometric ratio, end.
 GAIN_SCAN_START_S = 1.0e-4
 GAIN_SCAN_RATIO = 1.2
 GAIN_SCAN_END_S = 100.0
-#: Frequency points of the loop response (log-spaced from MIN_FREQUENCY_HZ to Nyquist).
-FREQUENCY_POINTS = 4000
+#: Frequency points of the loop response: log-spaced from MIN_FREQUENCY_HZ to Nyquist, plus
+#: RESONANCE_POINTS around every lightly damped pole of the loop (:func:`loop_frequencies`).
+FREQUENCY_POINTS = 300
+RESONANCE_POINTS = 30
+#: Poles below this damping ratio get their own cluster of frequencies.
+RESONANCE_DAMPING = 0.35
 MIN_FREQUENCY_HZ = 0.02
 #: The rigid band ends at this fraction of the first bending frequency.
 RIGID_BAND_FRACTION = 0.5
@@ -158,6 +175,18 @@ class VehiclePlant:
         station_m = _station(station_m, self.modal)
         return _replace(self, c=gyro_matrix(self.names, self.modal, station_m, self.n_bending, self.n_torsion),
                         imu_station_m=station_m)
+
+    def rigid_only(self) -> "VehiclePlant":
+        """The rigid-body part of the plant: the elastic states removed (truncated), no modes.
+
+        The rigid rows and columns of ``A``, rows of ``B`` and columns of ``C`` (the gyro then reads
+        the rigid rates): the loop of SPEC section 10's rigid-body margins.
+        """
+        keep = [k for k, name in enumerate(self.names) if name in RIGID_STATES]
+        index = np.array(keep)
+        return _replace(self, names=tuple(self.names[k] for k in keep), scales=self.scales[index],
+                        a=self.a[np.ix_(index, index)], b=self.b[index], c=self.c[:, index], n_bending=0,
+                        n_torsion=0)
 
     def mode_shares(self, vector: np.ndarray) -> dict:
         """Share of each state group in a (scaled) eigenvector: rigid, bending i (pitch/yaw), torsion j."""
@@ -416,6 +445,28 @@ class ServoLoop:
         new._modal_cache = None
         return new
 
+    def rigid_only(self) -> "ServoLoop":
+        """The same loop (actuator, holds, delays, notch, law) around the rigid-only plant."""
+        return ServoLoop(self.plant.rigid_only(), self.params, self.channels, self.communication_step_s,
+                         self.command_delay_samples)
+
+    def loop_system(self, rate_gain: float):
+        """The broken loop ``L`` as a discrete python-control state-space system (sample period T).
+
+        Input: the pitch actuator command injected at the break [rad]; output: ``-`` the pitch
+        command the law computes [rad] (negative feedback convention, closed loop ``1 + L = 0``).
+        States: actuator, vehicle, notch and delay states over one sample period.
+        """
+        import control
+
+        a, b, c = self.open_loop(rate_gain)
+        names = ([f"actuator_{k}" for k in range(self._na)] + list(self.plant.names)
+                 + [f"notch_{k}" for k in range(self._ac.shape[0])]
+                 + [f"delay_{k}" for k in range(self.size - self._na - self._nv - self._ac.shape[0])])
+        return control.ss(a, b, -c, np.zeros((1, 1)), dt=self.params.sample_period_s,
+                          inputs=["fin_pitch_command_in"], outputs=["minus_fin_pitch_command"], states=names,
+                          name="L")
+
     # -- matrices ----------------------------------------------------------------------------
     def _law(self, rate_gain: float):
         scale = np.where(self._rate_rows, rate_gain, 1.0)[:, None]
@@ -562,6 +613,101 @@ def _match(previous: np.ndarray, current: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 # Margins and the critical gain
 # ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class LoopCrossings:
+    """Frequency response and every crossing of a loop ``L``, from python-control.
+
+    ``control.frequency_response`` of the loop's state-space system on the unit circle, then
+    ``control.stability_margins(..., returnall=True)`` on that response (the FRD method, which
+    refines each crossing between grid points) and ``control.disk_margins(..., returnall=True)``
+    (balanced disk margin, skew 0, at every grid frequency).
+
+    Attributes
+    ----------
+    frequencies_hz : numpy.ndarray
+    response : numpy.ndarray (complex)
+        ``L(exp(j 2 pi f T))``.
+    phase_crossovers_hz : numpy.ndarray
+        Frequencies where ``L`` is real and negative [Hz].
+    phase_crossover_gain_margin_db : numpy.ndarray
+        ``-20 log10 |L|`` at each [dB] (negative where ``|L| > 1``).
+    gain_crossovers_hz : numpy.ndarray
+        Frequencies where ``|L| = 1`` [Hz].
+    gain_crossover_phase_deg : numpy.ndarray
+        python-control's signed phase margin at each, ``angle(L) - (-180)`` wrapped to
+        [-180, 180) [deg]; its magnitude is the distance to -180 deg.
+    disk_alpha, disk_gain_margin_db, disk_phase_margin_deg : numpy.ndarray or None
+        Balanced disk margin and its gain [dB] and phase [deg] margins at every frequency.
+    """
+
+    frequencies_hz: np.ndarray
+    response: np.ndarray
+    phase_crossovers_hz: np.ndarray
+    phase_crossover_gain_margin_db: np.ndarray
+    gain_crossovers_hz: np.ndarray
+    gain_crossover_phase_deg: np.ndarray
+    disk_alpha: np.ndarray | None = None
+    disk_gain_margin_db: np.ndarray | None = None
+    disk_phase_margin_deg: np.ndarray | None = None
+
+
+def loop_frequencies(system, n_log: int = FREQUENCY_POINTS, n_resonance: int = RESONANCE_POINTS,
+                     low_hz: float = MIN_FREQUENCY_HZ) -> np.ndarray:
+    """Frequency grid [Hz] of a discrete loop: log-spaced up to just below Nyquist plus a cluster
+    of ``n_resonance`` points over ``f (1 +- 4 zeta) +- 0.5 %`` around every pole of damping
+    ratio below :data:`RESONANCE_DAMPING` (``s = ln(z) / T``), where the response turns fastest.
+    """
+    period = float(system.dt)
+    nyquist = 0.5 / period
+    top = nyquist * (1.0 - 1e-9)
+    parts = [np.geomspace(low_hz, top, int(n_log))]
+    for z in np.atleast_1d(system.poles()):
+        if z == 0 or z.imag <= 0.0:
+            continue
+        s = complex(np.log(z)) / period
+        frequency, damping = abs(s.imag) / (2.0 * math.pi), -s.real / abs(s)
+        if damping < RESONANCE_DAMPING and low_hz < frequency < top:
+            width = (4.0 * max(damping, 0.0) + 0.005) * frequency
+            parts.append(np.linspace(max(low_hz, frequency - width), min(top, frequency + width), int(n_resonance)))
+    grid = np.unique(np.concatenate(parts))
+    return grid[np.concatenate([[True], np.diff(grid) > 1e-9 * grid[1:]])]
+
+
+def loop_crossings(system, frequencies_hz=None, disk: bool = True) -> LoopCrossings:
+    """Frequency response, crossings and disk margins of a SISO loop (python-control).
+
+    Parameters
+    ----------
+    system : control.StateSpace or control.TransferFunction
+        The loop ``L`` (negative feedback convention), discrete with sample period ``dt``.
+    frequencies_hz : array_like, optional
+        Grid below the Nyquist frequency [Hz]; crossings are refined between its points.
+        Default :func:`loop_frequencies`.
+    disk : bool
+        Also the disk margins at every grid frequency.
+    """
+    import warnings
+
+    import control
+
+    if frequencies_hz is None:
+        frequencies_hz = loop_frequencies(system)
+    frequencies_hz = np.asarray(frequencies_hz, dtype=float)
+    omega = 2.0 * math.pi * frequencies_hz
+    response = np.asarray(control.frequency_response(system, omega).complex, dtype=complex).reshape(-1)
+    with np.errstate(divide="ignore", invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        gm, pm, _, w180, wc, _ = control.stability_margins(control.frd(response, omega), returnall=True)
+        gm_db = 20.0 * np.log10(np.asarray(gm, dtype=float))
+    alpha = dgm = dpm = None
+    if disk:
+        with np.errstate(divide="ignore", invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            alpha, dgm, dpm = (np.asarray(x, dtype=float) for x in control.disk_margins(system, omega, returnall=True))
+    return LoopCrossings(frequencies_hz, response, np.asarray(w180, dtype=float) / (2.0 * math.pi), gm_db,
+                         np.asarray(wc, dtype=float) / (2.0 * math.pi), np.asarray(pm, dtype=float), alpha, dgm, dpm)
+
+
 @dataclass(frozen=True)
 class BandMargins:
     """Margins of the loop in one frequency band.
@@ -572,15 +718,26 @@ class BandMargins:
         ``"rigid"`` or ``"bending i"``.
     plane : str
     frequency_hz : float
-        The band's mode frequency (open-loop damped frequency; nan for the rigid band).
+        The band's mode frequency (open-loop damped frequency; nan for the rigid loop).
     band_hz : tuple of float
     gain_margin_db : float or None
-        ``-20 log10 |L|`` at the most critical phase crossover, None if none in the band.
+        ``-20 log10 |L|`` at the phase crossover (``L`` real negative) closest to ``|L| = 1``;
+        None if the band has none. Negative where ``|L| > 1`` there.
     phase_crossover_hz : float or None
     phase_margin_deg : float or None
-        ``angle(-L)`` at the most critical gain crossover, None if none.
+        Distance of ``angle(L)`` from -180 deg at the gain crossover (``|L| = 1``) whose angle is
+        closest to -180 deg (the one closest to the point -1); None if none in the band.
     crossover_hz : float or None
         Gain crossover frequency of the phase margin.
+    stabilization : str or None
+        ``"gain"`` (``|L| < 1`` throughout the band) or ``"phase"`` (``|L|`` reaches 1: the mode
+        relies on its phase); None for the rigid loop.
+    peak_gain_db : float
+        Largest ``20 log10 |L|`` on the band's grid [dB].
+    disk_gain_margin_db, disk_phase_margin_deg : float or None
+        Balanced disk margins (python-control), worst over the band.
+    disk_margin_hz : float or None
+        Frequency of that worst disk margin.
     """
 
     name: str
@@ -591,44 +748,51 @@ class BandMargins:
     phase_crossover_hz: float | None
     phase_margin_deg: float | None
     crossover_hz: float | None
+    stabilization: str | None = None
+    peak_gain_db: float = math.nan
+    disk_gain_margin_db: float | None = None
+    disk_phase_margin_deg: float | None = None
+    disk_margin_hz: float | None = None
 
 
-def _refine(function, low: float, high: float) -> float:
-    from scipy.optimize import brentq
+def band_margins(crossings: LoopCrossings, band: tuple, name: str, plane: str, frequency_hz: float,
+                 structural: bool = True) -> BandMargins:
+    """Gain, phase and disk margins of a loop in ``band`` = (low, high) [Hz] (SPEC section 10).
 
-    return float(brentq(function, low, high, xtol=1e-9, rtol=1e-10))
+    The gain margin at the band's phase crossover closest to ``|L| = 1``, the phase margin at its
+    gain crossover closest to -180 deg (reported as the distance, >= 0); ``structural`` bands
+    are labelled gain- or phase-stabilized.
+    """
+    low, high = float(band[0]), float(band[1])
 
+    def within(values):
+        return (values >= low) & (values <= high)
 
-def band_margins(loop: ServoLoop, rate_gain: float, frequencies_hz: np.ndarray, response: np.ndarray,
-                 band: tuple, name: str, plane: str, frequency_hz: float) -> BandMargins:
-    """Gain and phase margins of ``L`` in ``band`` (module docstring)."""
-    low, high = band
-    inside = (frequencies_hz >= low) & (frequencies_hz <= high)
-    f, resp = frequencies_hz[inside], response[inside]
     gain_margin = phase_crossover = phase_margin = crossover = None
-    if len(f) >= 2:
-        def at(value):
-            return complex(loop.loop_response(value, rate_gain)[0])
-
-        magnitude = np.log(np.abs(resp))
-        for k in np.nonzero(np.sign(magnitude[:-1]) != np.sign(magnitude[1:]))[0]:
-            fc = _refine(lambda x: math.log(abs(at(x))), f[k], f[k + 1])
-            margin = math.degrees(np.angle(-at(fc)))
-            if phase_margin is None or margin < phase_margin:
-                phase_margin, crossover = margin, fc
-        imag = resp.imag
-        for k in np.nonzero(np.sign(imag[:-1]) != np.sign(imag[1:]))[0]:
-            if resp[k].real >= 0.0 and resp[k + 1].real >= 0.0:
-                continue
-            fp = _refine(lambda x: at(x).imag, f[k], f[k + 1])
-            value = at(fp)
-            if value.real >= 0.0:
-                continue
-            margin = -20.0 * math.log10(abs(value))
-            if gain_margin is None or margin < gain_margin:
-                gain_margin, phase_crossover = margin, fp
-    return BandMargins(name, plane, frequency_hz, (float(low), float(high)), gain_margin, phase_crossover,
-                       phase_margin, crossover)
+    inside = within(crossings.phase_crossovers_hz)
+    if np.any(inside):
+        values, at = crossings.phase_crossover_gain_margin_db[inside], crossings.phase_crossovers_hz[inside]
+        k = int(np.argmin(np.abs(values)))
+        gain_margin, phase_crossover = float(values[k]), float(at[k])
+    inside = within(crossings.gain_crossovers_hz)
+    if np.any(inside):
+        values, at = crossings.gain_crossover_phase_deg[inside], crossings.gain_crossovers_hz[inside]
+        k = int(np.argmin(np.abs(values)))
+        phase_margin, crossover = float(abs(values[k])), float(at[k])
+    grid = within(crossings.frequencies_hz)
+    peak = float(20.0 * np.log10(np.max(np.abs(crossings.response[grid])))) if np.any(grid) else -math.inf
+    stabilization = None
+    if structural:
+        stabilization = "phase" if (peak >= 0.0 or crossover is not None
+                                    or (gain_margin is not None and gain_margin <= 0.0)) else "gain"
+    disk_gm = disk_pm = disk_hz = None
+    if crossings.disk_alpha is not None and np.any(grid):
+        alpha = np.where(grid, crossings.disk_alpha, np.inf)
+        k = int(np.argmin(alpha))
+        disk_gm, disk_pm = float(crossings.disk_gain_margin_db[k]), float(crossings.disk_phase_margin_deg[k])
+        disk_hz = float(crossings.frequencies_hz[k])
+    return BandMargins(name, plane, frequency_hz, (low, high), gain_margin, phase_crossover, phase_margin, crossover,
+                       stabilization, peak, disk_gm, disk_pm, disk_hz)
 
 
 @dataclass(frozen=True)
@@ -716,8 +880,10 @@ class ServoAnalysis:
     closed_loop_stable : bool
     frequencies_hz : numpy.ndarray
     loop_response : numpy.ndarray (complex)
-        L on ``frequencies_hz``.
+        L on ``frequencies_hz`` (python-control's frequency response of the loop system).
     jacobian_consistency : float
+    rigid_loop_response : numpy.ndarray (complex) or None
+        The rigid-only loop on ``frequencies_hz``.
     """
 
     point: OperatingPoint
@@ -735,6 +901,7 @@ class ServoAnalysis:
     frequencies_hz: np.ndarray = field(repr=False)
     loop_response: np.ndarray = field(repr=False)
     jacobian_consistency: float = math.nan
+    rigid_loop_response: np.ndarray | None = field(default=None, repr=False)
 
     def closed_loop_table(self) -> list[dict]:
         """The closed-loop roots: label, z, and the equivalent s = ln(z) / T (frequency, damping)."""
@@ -787,7 +954,17 @@ class ServoAnalysis:
             "critical_plane": self.critical.plane,
             "rigid_phase_crossover_hz": number(self.rigid.phase_crossover_hz),
             "modes": [{"mode": k + 1, "band_hz": list(band.band_hz), "crossover_hz": number(band.crossover_hz),
-                       "phase_crossover_hz": number(band.phase_crossover_hz)} for k, band in enumerate(self.modes)],
+                       "phase_crossover_hz": number(band.phase_crossover_hz), "stabilization": band.stabilization,
+                       "peak_gain_db": number(band.peak_gain_db),
+                       "disk_gain_margin_db": number(band.disk_gain_margin_db),
+                       "disk_phase_margin_deg": number(band.disk_phase_margin_deg),
+                       "disk_margin_hz": number(band.disk_margin_hz)} for k, band in enumerate(self.modes)],
+            "rigid": {"source": "rigid-only loop (elastic states removed)",
+                      "peak_gain_db": number(self.rigid.peak_gain_db),
+                      "disk_gain_margin_db": number(self.rigid.disk_gain_margin_db),
+                      "disk_phase_margin_deg": number(self.rigid.disk_phase_margin_deg),
+                      "disk_margin_hz": number(self.rigid.disk_margin_hz)},
+            "phase_margin_convention": "distance of angle(L) from -180 deg at the gain crossover closest to -1",
             "closed_loop_eigenvalues": self.closed_loop_table(),
             "jacobian_consistency": number(self.jacobian_consistency),
         }
@@ -795,26 +972,38 @@ class ServoAnalysis:
 
 
 def analyse_loop(loop: ServoLoop, n_frequencies: int = FREQUENCY_POINTS, with_critical: bool = True,
-                 with_roots: bool = True) -> ServoAnalysis:
+                 with_roots: bool = True, with_rigid: bool = True, with_disk: bool = True) -> ServoAnalysis:
     """Margins, closed-loop roots and critical gain of a :class:`ServoLoop` at its rate gain.
 
-    ``with_roots=False`` skips the labelling of the closed-loop roots (their values are kept).
+    The full loop and the rigid-only loop (:meth:`ServoLoop.rigid_only`) are built as
+    python-control state-space systems (:meth:`ServoLoop.loop_system`); their frequency
+    responses, crossings and disk margins come from python-control (:func:`loop_crossings`).
+    Rigid margins: every crossing of the rigid-only loop up to the Nyquist frequency. Structural
+    margins: the full loop's crossings in each bending mode's band (from half the first mode's
+    frequency, between geometric means of neighbouring modes, the last up to Nyquist).
+    ``with_roots=False`` skips the labelling of the closed-loop roots (their values are kept);
+    ``with_rigid`` and ``with_disk`` switch off the rigid-only loop and the disk margins.
     """
     params, plant = loop.params, loop.plant
     gain = params.rate_gain_s
     nyquist = 0.5 / params.sample_period_s
-    frequencies = np.geomspace(MIN_FREQUENCY_HZ, nyquist * (1.0 - 1e-9), int(n_frequencies))
-    response = loop.loop_response(frequencies, gain)
+    system = loop.loop_system(gain)
+    frequencies = loop_frequencies(system, int(n_frequencies))
+    full = loop_crossings(system, frequencies, disk=with_disk)
     mode_hz = plant.bending_frequencies_hz("pitch")
     first = mode_hz[0] if len(mode_hz) else nyquist
-    rigid = band_margins(loop, gain, frequencies, response, (0.0, min(RIGID_BAND_FRACTION * first, nyquist)),
-                         "rigid", "pitch", math.nan)
+    rigid_crossings = None
+    if with_rigid:
+        rigid_crossings = loop_crossings(loop.rigid_only().loop_system(gain), frequencies, disk=with_disk)
+        rigid = band_margins(rigid_crossings, (0.0, nyquist), "rigid", "pitch", math.nan, structural=False)
+    else:
+        rigid = BandMargins("rigid", "pitch", math.nan, (0.0, nyquist), None, None, None, None)
     modes = []
     for i, f_i in enumerate(mode_hz):
         low = RIGID_BAND_FRACTION * first if i == 0 else math.sqrt(mode_hz[i - 1] * f_i)
         high = math.sqrt(f_i * mode_hz[i + 1]) if i + 1 < len(mode_hz) else nyquist
-        modes.append(band_margins(loop, gain, frequencies, response, (min(low, nyquist), min(high, nyquist)),
-                                  f"bending {i + 1}", "pitch", float(f_i)))
+        modes.append(band_margins(full, (min(low, nyquist), min(high, nyquist)), f"bending {i + 1}", "pitch",
+                                  float(f_i)))
     if with_roots:
         roots, labels = loop.track(gain)
     else:
@@ -824,7 +1013,8 @@ def analyse_loop(loop: ServoLoop, n_frequencies: int = FREQUENCY_POINTS, with_cr
     critical = critical_gain(loop) if with_critical else CriticalGain(math.nan, "not computed", None, math.nan, complex(math.nan))
     return ServoAnalysis(plant.point, params, plant.imu_station_m, loop.channels, loop.communication_step_s,
                          loop.command_delay_samples, rigid,
-                         modes, critical, roots, labels, stable, frequencies, response, plant.jacobian_consistency)
+                         modes, critical, roots, labels, stable, frequencies, full.response, plant.jacobian_consistency,
+                         None if rigid_crossings is None else rigid_crossings.response)
 
 
 def servo_analysis(model, point: OperatingPoint, params: autopilot.AutopilotParameters | None = None,
@@ -879,7 +1069,8 @@ def station_sweep(plant: VehiclePlant, params: autopilot.AutopilotParameters, st
     base = ServoLoop(plant, params, loops, communication_step_s, command_delay_samples)
     for k, station in enumerate(stations):
         loop = base.with_imu_station(float(station))
-        result = analyse_loop(loop, n_frequencies=1500, with_critical=with_critical, with_roots=False)
+        result = analyse_loop(loop, n_frequencies=300, with_critical=with_critical, with_roots=False,
+                              with_rigid=False, with_disk=False)
         band = result.modes[0] if result.modes else None
         if band is not None and band.gain_margin_db is not None:
             out["mode1_gain_margin_db"][k] = band.gain_margin_db
