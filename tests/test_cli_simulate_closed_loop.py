@@ -23,9 +23,12 @@ def test_closed_loop_runs_report_bending_growth_by_gyro_station(tmp_path, capsys
         assert units["fin_pitch"] == "rad" and units["imu_q"] == "rad/s"
         assert abs(table["fin_pitch"]).max() > 0.0
     # K = 0.2 s is above K_crit (about 0.14 s) with the gyro at 1 m, far below it (about 1 s) at the
-    # mode-1 slope node
-    assert verdicts["1.0"]["any_grew"] is True and "zeta_1" in verdicts["1.0"]["grew"]
+    # mode-1 slope node. At 1 m the mode grows within the first 0.1 s window into the fin-rate limit
+    # cycle, which the rest of the run sustains (issue 18: "sustained", not "grew" beside a decay).
+    assert verdicts["1.0"]["coordinates"]["zeta_1"]["verdict"] in ("grew", "sustained")
+    assert verdicts["1.0"]["all_decayed"] is False
     assert verdicts["5.2"]["any_grew"] is False
+    assert verdicts["5.2"]["coordinates"]["zeta_1"]["verdict"] == "decayed"
     assert verdicts["5.2"]["coordinates"]["zeta_1"]["growth_rate"] < 0.0
 
 
@@ -40,3 +43,25 @@ def test_closed_loop_errors_exit_2_and_write_nothing(tmp_path, capsys, arguments
     error = capsys.readouterr().err.strip().splitlines()
     assert len(error) == 1 and message in error[0], error
     assert not out.exists()
+
+
+@pytest.mark.parametrize("sigma, verdict", [(4.0, "grew"), (-2.3, "decayed"), (0.0, "sustained")])
+def test_growth_rate_is_an_exponential_fit_to_the_envelope_before_saturation(sigma, verdict):
+    """A 25 Hz oscillation growing (or decaying) at sigma, capped at 5 times its start amplitude
+    (a rate-limited limit cycle), on a slowly varying trend, recorded every 10 ms."""
+    import math
+
+    import numpy as np
+
+    from flexvehicle.closed_loop import growth_of
+
+    t = np.arange(0.0, 2.0, 0.01)
+    amplitude = np.minimum(np.exp(sigma * t), 5.0)
+    values = 1e-4 * (amplitude * np.sin(2 * math.pi * 25.3 * t + 0.3) + 3.0 * t)
+    result = growth_of(t, values)
+    assert result["verdict"] == verdict
+    assert result["grew"] is (verdict == "grew")
+    if sigma != 0.0:
+        assert result["growth_rate"] == pytest.approx(sigma, rel=0.06)
+    else:
+        assert abs(result["growth_rate"]) < 0.1

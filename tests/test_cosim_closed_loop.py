@@ -142,6 +142,17 @@ def critical_gain():
     return result.rate_gain_s
 
 
+def linear_growth_rate(rate_gain_s: float) -> float:
+    """ln(spectral radius) / T of the linear loop at scenario A's t = 0 (gyro at 1 m) [1/s]."""
+    from flexvehicle.dynamics import build_model
+    from flexvehicle.stability import analysis_options, servo
+
+    point = servo.reference_point(3.0, 1000.0, 90.0e3)
+    model = build_model(None, None, analysis_options(ModelOptions(), 90.0e3))
+    loop = servo.ServoLoop(servo.vehicle_plant(model, point, 1.0), autopilot.AutopilotParameters())
+    return math.log(loop.spectral_radius(rate_gain_s)) / 1e-3
+
+
 def test_linear_critical_gain_agrees_with_the_nonlinear_cosimulation(ssp, critical_gain):
     """Through the FMUs: 0.7 K_crit lets the mode-1 oscillation decay, 1.4 K_crit makes it grow.
 
@@ -161,6 +172,16 @@ def test_linear_critical_gain_agrees_with_the_nonlinear_cosimulation(ssp, critic
     assert np.all(np.diff(growing) > 0.0), growing             # grows window after window
     assert growing[-1] > 5.0 * growing[0], growing             # measured: x 9.8 in 0.5 s
     assert max(np.abs(runs["1.4"]["fin_pitch"])) > 5.0 * max(np.abs(runs["0.7"]["fin_pitch"]))
+    # The exponential fit of the envelope estimates the linear closed-loop eigenvalue's real part
+    # (issue 18: -2.31 /s at 0.7 K_crit, +3.99 /s at 1.4 K_crit).
+    from flexvehicle.closed_loop import growth_of
+    for factor, verdict in (("0.7", "decayed"), ("1.4", "grew")):
+        growth = growth_of(runs[factor]["time"], runs[factor]["zeta_1"])
+        predicted = linear_growth_rate(float(factor) * critical_gain)
+        assert growth["verdict"] == verdict
+        # measured +4.56 against +3.99 /s and -2.2 against -2.31 /s: the 0.4 s fit of this short run
+        # still holds the decaying start-up ring of the other roots (the old estimate said +1.0 /s)
+        assert growth["growth_rate"] == pytest.approx(predicted, rel=0.15), (factor, predicted)
 
 
 def test_flexcosim_run_reports_which_bending_mode_grew(ssp, tmp_path):
@@ -183,7 +204,10 @@ def test_flexcosim_run_reports_which_bending_mode_grew(ssp, tmp_path):
     assert list(runs) == ["nominal", "forward_gyro"]
     nominal, forward = runs["nominal"]["bending_growth"], runs["forward_gyro"]["bending_growth"]
     assert nominal["any_grew"] is False and nominal["coordinates"]["zeta_1"]["growth_rate"] < 0.0
-    assert forward["any_grew"] is True and "zeta_1" in forward["grew"]
+    assert nominal["coordinates"]["zeta_1"]["verdict"] == "decayed"
+    # K = 0.2 s > K_crit at 1 m: the mode reaches the fin-rate limit cycle at once and keeps it
+    assert forward["coordinates"]["zeta_1"]["verdict"] in ("grew", "sustained")
+    assert forward["all_decayed"] is False
     assert forward["coordinates"]["zeta_1"]["final"] > 3.0 * nominal["coordinates"]["zeta_1"]["final"]
     for name in ("closed_loop_nominal.png", "closed_loop_forward_gyro.png", "bending_envelope.png",
                  "nominal.csv", "forward_gyro.csv", "fig11_alpha.png", "summary.json"):

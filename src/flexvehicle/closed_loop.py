@@ -10,11 +10,14 @@ every bending coordinate of a table and says whether the oscillation grew.
 Criterion: the elastic coordinates start at zero, so the first window holds the start-up
 transient (the initial angle of attack deflects the body and rings its modes). A stable loop
 lets that ring decay; an unstable one makes it grow exponentially until the fin actuator's rate
-or deflection limit caps it in a limit cycle. A coordinate *grew* when, after the first window,
-its envelope exceeds :data:`GROWTH_FACTOR` times the first window's, or when the last window's
-is still at least :data:`SUSTAIN_FRACTION` of the first window's (it did not decay: a limit
-cycle reached within the first window). The growth rate [1/s] is the least-squares slope of the
-logarithm of the envelope against time over the windows up to its peak (positive: growing).
+or deflection limit caps it in a limit cycle. The growth rate sigma [1/s] is an exponential fit
+``envelope ~ exp(sigma t)`` (least squares on the logarithm) to the window envelopes after the
+first window, up to where the envelope first reaches :data:`SATURATION_FRACTION` of its largest
+value (beyond it the limits saturate the growth; the fit is then an estimate of the unstable
+eigenvalue's real part), or over all windows when the largest envelope is the first fitted one
+(decay or a limit cycle reached at once). The verdict: *grew* when the fitted envelope changes by
+more than a factor :data:`SUSTAIN_FACTOR` over the fitted span with sigma > 0, *decayed* when
+it does with sigma < 0, *sustained* otherwise (neither: a limit cycle or a neutral mode).
 Sampling: windows of ``window_s`` need several samples per mode period for a sharp amplitude;
 with the co-simulation's default 10 ms recording a 25 Hz mode is sampled at scattered phases, so
 the peak-to-peak still measures the amplitude to within some 10 %.
@@ -26,12 +29,15 @@ import math
 
 import numpy as np
 
-#: Envelope growth after the first window that counts as growth.
-GROWTH_FACTOR = 2.0
-#: A last-window envelope at least this fraction of the first window's counts as "did not decay".
-SUSTAIN_FRACTION = 0.5
-#: Default window [s] (several periods of the first bending mode, 20-26 Hz).
+#: The exponential fit stops where the envelope first reaches this fraction of its largest value.
+SATURATION_FRACTION = 0.7
+#: A fitted change of the envelope within this factor (either way) over the fit is "sustained".
+SUSTAIN_FACTOR = 1.25
+#: Default window [s] of the envelope plots (several periods of the first bending mode, 20-26 Hz).
 DEFAULT_WINDOW_S = 0.25
+#: Window [s] of the growth fit: two and a half mode-1 periods, short enough to see the
+#: exponential phase of a fast-growing mode before the fin limits saturate it.
+GROWTH_WINDOW_S = 0.1
 
 
 def oscillation_envelope(time_s, values, window_s: float = DEFAULT_WINDOW_S) -> tuple[np.ndarray, np.ndarray]:
@@ -69,27 +75,47 @@ def oscillation_envelope(time_s, values, window_s: float = DEFAULT_WINDOW_S) -> 
     return np.asarray(centres), np.asarray(envelope)
 
 
-def growth_of(time_s, values, window_s: float = DEFAULT_WINDOW_S) -> dict:
-    """Growth summary of one coordinate (module docstring): ``initial``, ``peak``, ``final``
-    envelopes, ``t_peak`` [s], ``growth_rate`` [1/s] and ``grew``."""
+def growth_of(time_s, values, window_s: float = GROWTH_WINDOW_S) -> dict:
+    """Growth summary of one coordinate (module docstring).
+
+    Returns
+    -------
+    dict
+        ``initial``, ``peak`` (largest after the first window), ``final`` envelopes [units of
+        ``values``], ``t_peak`` [s], ``growth_rate`` sigma [1/s] of the exponential fit (None with
+        fewer than two usable windows), ``fit_s`` (its time span [start, end]), ``verdict``
+        (``"grew"``, ``"sustained"`` or ``"decayed"``) and ``grew`` (verdict == "grew").
+    """
     centres, envelope = oscillation_envelope(time_s, values, window_s)
+    empty = {"initial": None, "peak": None, "final": None, "t_peak": None, "growth_rate": None, "fit_s": None,
+             "verdict": None, "grew": False}
     if envelope.size < 2:
-        return {"initial": None, "peak": None, "final": None, "t_peak": None, "growth_rate": None, "grew": False}
+        return empty
     initial, final = float(envelope[0]), float(envelope[-1])
-    later = envelope[1:]
-    peak_index = 1 + int(np.argmax(later))
+    first = 1 if envelope.size >= 3 else 0
+    later = envelope[first:]
+    peak_index = first + int(np.argmax(later))
     peak = float(envelope[peak_index])
-    grew = bool(peak > GROWTH_FACTOR * initial or final >= SUSTAIN_FRACTION * initial) and peak > 0.0
-    positive = envelope[: peak_index + 1] > 0.0
-    rate = None
-    if grew and positive.sum() >= 2 and peak_index >= 1:
-        rate = float(np.polyfit(centres[: peak_index + 1][positive], np.log(envelope[: peak_index + 1][positive]), 1)[0])
-    elif not grew:
-        tail = envelope > 0.0
-        if tail.sum() >= 2:
-            rate = float(np.polyfit(centres[tail], np.log(envelope[tail]), 1)[0])
+    end = first + int(np.argmax(later >= SATURATION_FRACTION * peak))
+    if end - first < 1:  # the largest envelope comes first: decay or an early limit cycle
+        end = envelope.size - 1
+    span = slice(first, end + 1)
+    t, e = centres[span], envelope[span]
+    usable = e > 0.0
+    rate = fit = None
+    verdict = "sustained"
+    if usable.sum() >= 2:
+        rate = float(np.polyfit(t[usable], np.log(e[usable]), 1)[0])
+        fit = [float(t[usable][0]), float(t[usable][-1])]
+        change = rate * (fit[1] - fit[0])
+        if change > math.log(SUSTAIN_FACTOR):
+            verdict = "grew"
+        elif change < -math.log(SUSTAIN_FACTOR):
+            verdict = "decayed"
+    elif peak == 0.0:
+        verdict = "decayed"
     return {"initial": initial, "peak": peak, "final": final, "t_peak": float(centres[peak_index]),
-            "growth_rate": rate, "grew": grew}
+            "growth_rate": rate, "fit_s": fit, "verdict": verdict, "grew": verdict == "grew"}
 
 
 def bending_coordinates(names) -> list[str]:
@@ -99,7 +125,7 @@ def bending_coordinates(names) -> list[str]:
     return sorted(found, key=lambda name: (int(name.split("_")[1]), name.startswith("eta")))
 
 
-def bending_growth(table, window_s: float = DEFAULT_WINDOW_S) -> dict:
+def bending_growth(table, window_s: float = GROWTH_WINDOW_S) -> dict:
     """Per bending coordinate of a run's table, :func:`growth_of`, and whether any grew.
 
     Parameters
@@ -110,8 +136,8 @@ def bending_growth(table, window_s: float = DEFAULT_WINDOW_S) -> dict:
     Returns
     -------
     dict
-        ``{"coordinates": {"zeta_1": {...}, ...}, "grew": [names that grew], "any_grew": bool,
-        "window_s": ..}`` (coordinates that are identically zero are left out: modes not carried).
+        ``{"coordinates": {"zeta_1": {...}, ...}, "grew": [names that grew], "sustained": [names
+        neither growing nor decaying], "any_grew": bool, "all_decayed": bool, "window_s": ..}`` (coordinates that are identically zero are left out: modes not carried).
     """
     names = table.dtype.names or ()
     coordinates = {}
@@ -120,22 +146,32 @@ def bending_growth(table, window_s: float = DEFAULT_WINDOW_S) -> dict:
         if not np.any(values != 0.0) or not np.all(np.isfinite(values)):
             continue
         coordinates[name] = growth_of(table["time"], values, window_s)
-    grew = [name for name, result in coordinates.items() if result["grew"]]
-    return {"coordinates": coordinates, "grew": grew, "any_grew": bool(grew), "window_s": window_s}
+    grew = [name for name, result in coordinates.items() if result["verdict"] == "grew"]
+    sustained = [name for name, result in coordinates.items() if result["verdict"] == "sustained"]
+    return {"coordinates": coordinates, "grew": grew, "sustained": sustained, "any_grew": bool(grew),
+            "all_decayed": all(result["verdict"] == "decayed" for result in coordinates.values()),
+            "window_s": window_s}
 
 
 def format_growth(results: dict[str, dict]) -> str:
-    """Readable lines: per run, whether a bending mode grew, with the envelopes of the first modes."""
+    """Readable lines: per run, which bending coordinates grew, were sustained or decayed, with
+    the envelopes and the fitted growth rate of each."""
     lines = []
     for label, result in results.items():
         parts = []
         for name, growth in result["coordinates"].items():
             if growth["initial"] is None:
                 continue
-            rate = "" if growth["growth_rate"] is None else f", {growth['growth_rate']:+.2f} 1/s"
-            parts.append(f"{name}: first window {growth['initial']:.2e} m, later max {growth['peak']:.2e} m, "
-                         f"last {growth['final']:.2e} m{rate}")
-        verdict = ("bending GREW: " + ", ".join(result["grew"])) if result["any_grew"] else "no bending mode grew"
+            rate = "" if growth["growth_rate"] is None else f", sigma {growth['growth_rate']:+.2f} 1/s"
+            parts.append(f"{name}: {growth['verdict']}{rate} (first window {growth['initial']:.2e} m, later max "
+                         f"{growth['peak']:.2e} m, last {growth['final']:.2e} m)")
+        sustained = result.get("sustained", [])
+        if result["any_grew"]:
+            verdict = "bending GREW: " + ", ".join(result["grew"])
+        elif sustained:
+            verdict = "bending sustained (neither growing nor decaying): " + ", ".join(sustained)
+        else:
+            verdict = "every bending mode decayed"
         lines.append(f"{label}: {verdict}")
         lines.extend(f"    {part}" for part in parts)
     return "\n".join(lines)

@@ -780,7 +780,10 @@ def band_margins(crossings: LoopCrossings, band: tuple, name: str, plane: str, f
         k = int(np.argmin(np.abs(values)))
         phase_margin, crossover = float(abs(values[k])), float(at[k])
     grid = within(crossings.frequencies_hz)
-    peak = float(20.0 * np.log10(np.max(np.abs(crossings.response[grid])))) if np.any(grid) else -math.inf
+    peak = -math.inf
+    if np.any(grid):
+        largest = float(np.max(np.abs(crossings.response[grid])))
+        peak = 20.0 * math.log10(largest) if largest > 0.0 else -math.inf  # K = 0: L = 0
     stabilization = None
     if structural:
         stabilization = "phase" if (peak >= 0.0 or crossover is not None
