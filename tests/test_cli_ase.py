@@ -20,7 +20,7 @@ def test_json_has_the_issue_shape_and_the_reference_figure(tmp_path, capsys):
     captured = capsys.readouterr()
     summary = json.loads(captured.out)  # stdout holds only JSON
     assert list(summary)[:len(ISSUE_KEYS)] == ISSUE_KEYS
-    assert set(summary) == set(ISSUE_KEYS) | {"details"}
+    assert set(summary) == set(ISSUE_KEYS) | {"details", "requirements"}
     assert summary["mach"] == 3.0 and summary["imu_station"] == 1.0 and summary["rate_gain"] == 0.05
     assert summary["dynamic_pressure"] == pytest.approx(566.2e3, rel=1e-3)  # rho(1000 m) (3 a)^2 / 2
     assert set(summary["rigid"]) == {"gain_margin_db", "phase_margin_deg", "crossover_hz"}
@@ -35,7 +35,7 @@ def test_json_has_the_issue_shape_and_the_reference_figure(tmp_path, capsys):
     # The gain margin of mode 1 is the critical gain's ratio to K.
     assert 0.05 * 10 ** (summary["modes"][0]["gain_margin_db"] / 20) == pytest.approx(summary["critical_rate_gain"], rel=1e-5)
     assert summary["rigid"]["crossover_hz"] is None  # |L| < 1 in the rigid band at this gain
-    for name in ("summary.json", "loop_response.csv", "loop_bode.png", "closed_loop_eigenvalues.csv",
+    for name in ("summary.json", "loop_response.csv", "loop_bode.png", "nichols.png", "closed_loop_eigenvalues.csv",
                  "station_sweep.csv", "mode1_margin_vs_station.png"):
         assert (out / name).is_file(), name
     assert (out / "loop_bode.png").stat().st_size > 20_000
@@ -93,3 +93,24 @@ def test_vehicle_unstable_without_the_autopilot(tmp_path, capsys):
     assert summary["critical_mode"] == "rigid"
     assert summary["closed_loop_stable"] is False
     assert (out / "mode1_margin_vs_station.png").is_file()
+
+
+def test_requirements_table_for_the_default_case(tmp_path, capsys):
+    """Issue 18's default case (gyro at 1.0 m, K = 0.05 s, the co-simulation's fin hold): mode 1 is
+    phase-stabilized with 43.8 deg at 25.5 Hz, short of 60 deg; a 40 deg requirement passes it."""
+    out = tmp_path / "ase"
+    assert main(["ase", "--imu-station", "1.0", "--stations", "0", "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    rows = {(row["band"], row["margin"]): row for row in summary["requirements"]["rows"]}
+    mode1 = rows[("bending 1", "phase")]
+    assert mode1["stabilization"] == "phase" and mode1["required"] == 60.0 and mode1["passed"] is False
+    assert mode1["value"] == pytest.approx(43.8, abs=0.3) and mode1["frequency_hz"] == pytest.approx(25.52, abs=0.05)
+    assert summary["modes"][0]["phase_margin_deg"] == pytest.approx(43.8, abs=0.3)  # positive: a stable loop
+    assert rows[("rigid", "gain")]["passed"] is True and rows[("rigid", "gain")]["value"] == pytest.approx(31.8, abs=0.1)
+    assert rows[("bending 2", "gain")]["stabilization"] == "gain" and rows[("bending 2", "gain")]["required"] == 8.0
+    assert summary["requirements"]["all_passed"] is False
+    assert (out / "nichols.png").stat().st_size > 20_000
+    assert main(["ase", "--imu-station", "1.0", "--stations", "0", "--out", str(out), "--require-structural", "8",
+                 "40"]) == 0
+    text = capsys.readouterr().out
+    assert "requirements: all met" in text and "FAIL" not in text

@@ -10,6 +10,7 @@ with the mode that goes unstable, and the closed-loop eigenvalues; writes into t
 
 - ``summary.json``: the object that ``--json`` prints,
 - ``loop_response.csv``, ``loop_bode.png``: the loop's frequency response (Bode chart),
+- ``nichols.png``: Nichols chart of the full and the rigid-only loop with the requirement regions,
 - ``closed_loop_eigenvalues.csv``: z-plane roots at the rate gain with their labels,
 - ``station_sweep.csv``, ``mode1_margin_vs_station.png``: mode-1 gain margin and the critical
   gain against the gyro station, with the mode-1 slope shape (``--stations 0`` skips them).
@@ -61,6 +62,11 @@ def register(parser) -> None:
     parser.add_argument("--torsion-modes", type=int, default=1, metavar="N", help="torsion modes (default 1)")
     parser.add_argument("--stations", type=int, default=50, metavar="N",
                         help="gyro stations of the station sweep along the body (default 50; 0 = none)")
+    parser.add_argument("--require-rigid", type=float, nargs=2, default=(6.0, 45.0), metavar=("DB", "DEG"),
+                        help="rigid-loop gain and phase margin requirements (default 6 dB 45 deg)")
+    parser.add_argument("--require-structural", type=float, nargs=2, default=(8.0, 60.0), metavar=("DB", "DEG"),
+                        help="bending-mode requirements: gain margin of a gain-stabilized mode, phase margin of a "
+                             "phase-stabilized one (default 8 dB 60 deg)")
     parser.add_argument("--out", default="results/ase", metavar="DIR", help="output folder (default results/ase)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON only")
     parser.set_defaults(handler=run)
@@ -84,6 +90,9 @@ def _check_arguments(args) -> None:
         ("--modes", 1 <= args.modes <= 6, "must be within 1..6"),
         ("--torsion-modes", 0 <= args.torsion_modes <= 3, "must be within 0..3"),
         ("--stations", 0 <= args.stations <= 1000, "must be within 0..1000"),
+        ("--require-rigid", all(math.isfinite(v) and v >= 0.0 for v in args.require_rigid), "must be >= 0"),
+        ("--require-structural", all(math.isfinite(v) and v >= 0.0 for v in args.require_structural),
+         "must be >= 0"),
     ]
     for flag, ok, reason in checks:
         if not ok:
@@ -109,6 +118,23 @@ def _fmt(value, unit: str, digits: str = ".3g") -> str:
     if value is None or not math.isfinite(value):
         return "undefined"
     return f"{value:{digits}} {unit}"
+
+
+def format_requirements(rows) -> str:
+    """The requirements table: each checked margin, its value, the requirement and pass/FAIL."""
+    lines = ["", f"  {'requirement':<12} {'stabilized':>10} {'margin':>7} {'value':>12} {'required':>10} {'at':>10}  result"]
+    for row in rows:
+        unit = row["unit"]
+        value = "infinite" if row["value"] is None and row["passed"] else (
+            "none" if row["value"] is None else f"{row['value']:.1f} {unit}")
+        at = "" if row["frequency_hz"] is None else f"{row['frequency_hz']:.2f} Hz"
+        verdict = "pass" if row["passed"] else "FAIL"
+        note = f"  ({row['note']})" if row["note"] else ""
+        lines.append(f"  {row['band']:<12} {row['stabilization'] or '':>10} {row['margin']:>7} {value:>12} "
+                     f"{'>= ' + format(row['required'], 'g') + ' ' + unit:>10} {at:>10}  {verdict}{note}")
+    passed = all(row["passed"] for row in rows)
+    lines.append(f"  requirements: {'all met' if passed else 'NOT met'}")
+    return "\n".join(lines)
 
 
 def format_report(analysis) -> str:
@@ -195,7 +221,7 @@ def run(args) -> int:
     from .. import autopilot
     from ..dynamics import ModelOptions, build_model
     from ..output import atomic_output_dir
-    from ..plots.servo import plot_loop_bode, plot_station_sweep
+    from ..plots.servo import plot_loop_bode, plot_nichols, plot_station_sweep
     from ..progress import ProgressBar
     from ..results import write_csv
     from ..stability import analysis_options
@@ -216,6 +242,14 @@ def run(args) -> int:
     loop = servo.ServoLoop(plant, params, args.loops, args.communication_step, args.command_delay)
     analysis = servo.analyse_loop(loop)
     summary = analysis.to_dict()
+    requirements = servo.MarginRequirements(*args.require_rigid, *args.require_structural)
+    requirement_table = servo.requirement_rows(analysis, requirements)
+    summary["requirements"] = {"rigid_gain_margin_db": requirements.rigid_gain_margin_db,
+                               "rigid_phase_margin_deg": requirements.rigid_phase_margin_deg,
+                               "structural_gain_margin_db": requirements.structural_gain_margin_db,
+                               "structural_phase_margin_deg": requirements.structural_phase_margin_deg,
+                               "rows": requirement_table,
+                               "all_passed": all(row["passed"] for row in requirement_table)}
 
     sweep = None
     if args.stations:
@@ -249,6 +283,7 @@ def run(args) -> int:
         table["real"], table["imag"] = response.real, response.imag
         write_csv(folder / "loop_response.csv", table, {"frequency": "Hz", "gain_db": "dB", "phase_deg": "deg"})
         plot_loop_bode(analysis, folder / "loop_bode.png")
+        plot_nichols(analysis, folder / "nichols.png", requirements)
         rows = analysis.closed_loop_table()
         _write_rows(folder / "closed_loop_eigenvalues.csv",
                     [("root_of", None), ("z_real", None), ("z_imag", None), ("modulus", None),
@@ -270,7 +305,8 @@ def run(args) -> int:
         sys.stdout.write("\n")
     else:
         print(format_report(analysis))
-        files = "summary.json, loop_response.csv, loop_bode.png, closed_loop_eigenvalues.csv"
+        print(format_requirements(requirement_table))
+        files = "summary.json, loop_response.csv, loop_bode.png, nichols.png, closed_loop_eigenvalues.csv"
         if sweep is not None:
             files += ", station_sweep.csv, mode1_margin_vs_station.png"
         print(f"\n  written to {args.out}: {files}")

@@ -130,3 +130,72 @@ def plot_station_sweep(sweep: dict, path, imu_station_m: float, rate_gain_s: flo
         ax.axvline(imu_station_m, color="0.4", linestyle=":", linewidth=1.0)
     bottom.set_xlim(0.0, length_m)
     save_figure(fig, path)
+
+
+def _wrapped_phase(response: np.ndarray) -> np.ndarray:
+    """Phase of ``L`` in (-360, 0] deg with nan at the wraps (so every -180 deg crossing meets the
+    one critical point of the Nichols chart)."""
+    phase = np.degrees(np.angle(response))
+    phase = np.where(phase > 0.0, phase - 360.0, phase)
+    jumps = np.abs(np.diff(phase)) > 180.0
+    phase = phase.copy()
+    phase[1:][jumps] = np.nan
+    return phase
+
+
+def _exclusion(ax, gain_db: float, phase_deg: float, color: str, label: str) -> None:
+    """The diamond around (-180 deg, 0 dB) with corners at +-gain_db and -180 +- phase_deg."""
+    from matplotlib.patches import Polygon
+
+    corners = [(-180.0 - phase_deg, 0.0), (-180.0, gain_db), (-180.0 + phase_deg, 0.0), (-180.0, -gain_db)]
+    ax.add_patch(Polygon(corners, closed=True, facecolor=color, edgecolor=color, alpha=0.18, label=label))
+
+
+def plot_nichols(analysis, path, requirements=None) -> None:
+    """Nichols chart of the full loop and the rigid-only loop with the requirement regions.
+
+    The rigid requirement (gain and phase margin) and the structural ones (gain margin of a
+    gain-stabilized mode, phase margin of a phase-stabilized one) are drawn as exclusion
+    diamonds around the critical point; the crossings of each band are marked.
+
+    Parameters
+    ----------
+    analysis : flexvehicle.stability.servo.ServoAnalysis
+    path : path-like
+    requirements : flexvehicle.stability.servo.MarginRequirements, optional
+    """
+    from ..stability.servo import MarginRequirements
+
+    requirements = requirements or MarginRequirements()
+    response = np.asarray(analysis.loop_response)
+    f = np.asarray(analysis.frequencies_hz)
+    fig, axes = new_figure(1, 1, width_in=8.0, height_in=6.5)
+    ax = axes[0, 0]
+    _exclusion(ax, requirements.structural_gain_margin_db, requirements.structural_phase_margin_deg, "C3",
+               f"structural: {requirements.structural_gain_margin_db:g} dB (gain-stab.) / "
+               f"{requirements.structural_phase_margin_deg:g} deg (phase-stab.)")
+    _exclusion(ax, requirements.rigid_gain_margin_db, requirements.rigid_phase_margin_deg, "C1",
+               f"rigid: {requirements.rigid_gain_margin_db:g} dB / {requirements.rigid_phase_margin_deg:g} deg")
+    gain = 20.0 * np.log10(np.maximum(np.abs(response), 1e-300))
+    ax.plot(_wrapped_phase(response), gain, color="C0", linewidth=1.2, label=f"full loop, K = {analysis.params.rate_gain_s:g} s")
+    rigid_response = getattr(analysis, "rigid_loop_response", None)
+    if rigid_response is not None:
+        ax.plot(_wrapped_phase(np.asarray(rigid_response)), 20.0 * np.log10(np.maximum(np.abs(rigid_response), 1e-300)),
+                color="0.45", linestyle="--", linewidth=1.0, label="rigid-only loop")
+    for k, band in enumerate(analysis.modes):
+        inside = (f >= band.band_hz[0]) & (f <= band.band_hz[1])
+        peak = int(np.argmax(np.where(inside, gain, -np.inf)))
+        ax.plot([_wrapped_phase(response[[peak]])[0]], [gain[peak]], "o", color=f"C{k + 4}", markersize=5,
+                label=f"{band.name} peak {gain[peak]:.1f} dB ({band.stabilization}-stabilized)")
+    ax.plot([-180.0], [0.0], "k+", markersize=12)
+    ax.set_xlim(-360.0, 0.0)
+    ax.set_ylim(max(-60.0, float(np.nanmin(gain[np.isfinite(gain)])) - 5) if np.any(np.isfinite(gain)) else -60, 
+                max(20.0, float(np.nanmax(gain)) + 5.0) if np.any(np.isfinite(gain)) else 20.0)
+    ax.set_xticks(np.arange(-360, 1, 45))
+    ax.set_xlabel("phase of L [deg] (wrapped to (-360, 0])")
+    ax.set_ylabel("|L| [dB]")
+    ax.set_title(f"Nichols chart, loop at the pitch actuator input: Mach {analysis.point.mach:g}, gyro at "
+                 f"{analysis.imu_station_m:g} m" + (f", notch {analysis.params.notch_frequency_hz:g} Hz"
+                                                     if analysis.params.notch_on else ""), fontsize=10)
+    ax.legend(fontsize=7, loc="lower left")
+    save_figure(fig, path)

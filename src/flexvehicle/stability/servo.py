@@ -1106,3 +1106,81 @@ def scenario_a_critical_gain(imu_station_m: float = 2.5, notch_frequency_hz: flo
                                            **autopilot_changes)
     plant = vehicle_plant(model, point, imu_station_m)
     return critical_gain(ServoLoop(plant, params, "pitch", communication_step_s, command_delay_samples))
+
+
+# ---------------------------------------------------------------------------------------------
+# Requirements
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class MarginRequirements:
+    """Stability-margin requirements (the usual flight-control practice; configurable).
+
+    Attributes
+    ----------
+    rigid_gain_margin_db, rigid_phase_margin_deg : float
+        Rigid-body loop (default 6 dB and 45 deg).
+    structural_gain_margin_db : float
+        A gain-stabilized bending mode (default 8 dB).
+    structural_phase_margin_deg : float
+        A phase-stabilized bending mode (default 60 deg).
+    """
+
+    rigid_gain_margin_db: float = 6.0
+    rigid_phase_margin_deg: float = 45.0
+    structural_gain_margin_db: float = 8.0
+    structural_phase_margin_deg: float = 60.0
+
+    def __post_init__(self):
+        for name in ("rigid_gain_margin_db", "rigid_phase_margin_deg", "structural_gain_margin_db",
+                     "structural_phase_margin_deg"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise InputError(f"{name} = {value!r} must be a finite number >= 0")
+
+
+def requirement_rows(analysis: "ServoAnalysis", requirements: MarginRequirements | None = None) -> list[dict]:
+    """Each margin of ``analysis`` against ``requirements``: one row per checked margin.
+
+    Rigid loop: its gain margin and its phase margin (a loop that never crosses ``|L| = 1`` or
+    -180 deg has an infinite margin: pass, said in ``note``). A gain-stabilized mode: its gain
+    margin, or ``-peak |L|`` of its band when the band has no phase crossover (a lower bound of the
+    gain margin). A phase-stabilized mode: its phase margin.
+
+    Returns
+    -------
+    list of dict
+        ``band``, ``stabilization``, ``margin`` ("gain" or "phase"), ``value`` (dB or deg, None
+        when infinite), ``required``, ``unit``, ``frequency_hz``, ``passed`` (bool), ``note``.
+    """
+    requirements = requirements or MarginRequirements()
+    rows = []
+
+    def row(band, stabilization, margin, value, required, unit, frequency, note=""):
+        passed = True if value is None else bool(value >= required)
+        rows.append({"band": band, "stabilization": stabilization, "margin": margin, "value": value,
+                     "required": required, "unit": unit, "frequency_hz": frequency, "passed": passed, "note": note})
+
+    rigid = analysis.rigid
+    row("rigid", None, "gain", rigid.gain_margin_db, requirements.rigid_gain_margin_db, "dB", rigid.phase_crossover_hz,
+        "" if rigid.gain_margin_db is not None else "no -180 deg crossing: infinite")
+    row("rigid", None, "phase", rigid.phase_margin_deg, requirements.rigid_phase_margin_deg, "deg", rigid.crossover_hz,
+        "" if rigid.phase_margin_deg is not None else "|L| < 1 throughout: infinite")
+    for band in analysis.modes:
+        if band.stabilization == "gain":
+            if band.gain_margin_db is not None:
+                row(band.name, "gain", "gain", band.gain_margin_db, requirements.structural_gain_margin_db, "dB",
+                    band.phase_crossover_hz)
+            else:
+                bound = None if not math.isfinite(band.peak_gain_db) else -band.peak_gain_db
+                row(band.name, "gain", "gain", bound, requirements.structural_gain_margin_db, "dB", None,
+                    "no -180 deg crossing in the band: -peak |L| (a lower bound)")
+        else:
+            if band.phase_margin_deg is not None:
+                row(band.name, "phase", "phase", band.phase_margin_deg, requirements.structural_phase_margin_deg,
+                    "deg", band.crossover_hz)
+            else:
+                rows.append({"band": band.name, "stabilization": "phase", "margin": "phase", "value": None,
+                             "required": requirements.structural_phase_margin_deg, "unit": "deg",
+                             "frequency_hz": None, "passed": False,
+                             "note": "|L| >= 1 across the band: no gain crossover to measure"})
+    return rows
