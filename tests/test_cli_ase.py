@@ -114,3 +114,24 @@ def test_requirements_table_for_the_default_case(tmp_path, capsys):
                  "40"]) == 0
     text = capsys.readouterr().out
     assert "requirements: all met" in text and "FAIL" not in text
+
+
+def test_sweep_finds_the_stable_window_along_scenario_a(tmp_path, capsys):
+    """Issue 18: beyond Mach 3.49 the open loop is unstable; with the gyro at 2.5 m the window at
+    t = 4 s (Mach 3.67, thrust just off) is empty or starts above zero (K_min > 0, bounded below by
+    the rigid divergence root), while at t = 0 it is [0, K_crit]."""
+    out = tmp_path / "ase"
+    assert main(["ase", "--stations", "0", "--sweep", "--sweep-times", "0,4", "--sweep-mach", "3,4",
+                 "--sweep-altitude", "1000", "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    start, burnout = summary["window"]["trajectory"]
+    assert start["mach"] == 3.0 and start["k_min_s"] == 0.0 and start["upper_mode"] == "bending 1"
+    assert start["k_max_s"] == pytest.approx(summary["critical_rate_gain"], rel=0.02)  # thrust on vs off
+    assert burnout["mach"] == pytest.approx(3.67, abs=0.02)
+    assert burnout["k_min_s"] is None or burnout["k_min_s"] > 0.0
+    assert burnout["stable_at_gain"] is False  # K = 0.05 s cannot hold it
+    grid3, grid4 = summary["window"]["grid"]
+    assert grid3["k_min_s"] == 0.0 and grid4["k_min_s"] is None  # Mach 4: no rate gain is stable
+    for name in ("window_trajectory.csv", "window_trajectory.png", "window_grid.csv", "window_grid.png"):
+        assert (out / name).stat().st_size > 0, name
+    assert (out / "window_trajectory.csv").read_text().splitlines()[0].startswith("time [s],mach,altitude [m]")

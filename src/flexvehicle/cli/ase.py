@@ -67,6 +67,13 @@ def register(parser) -> None:
     parser.add_argument("--require-structural", type=float, nargs=2, default=(8.0, 60.0), metavar=("DB", "DEG"),
                         help="bending-mode requirements: gain margin of a gain-stabilized mode, phase margin of a "
                              "phase-stabilized one (default 8 dB 60 deg)")
+    parser.add_argument("--sweep", action="store_true",
+                        help="stable gain window [K_min, K_max] and margins along scenario A's flight and over a "
+                             "Mach x altitude grid (window_trajectory.csv/png, window_grid.csv/png)")
+    parser.add_argument("--sweep-times", default="0,1,2,3,3.5,4,5,6,7,8,9,10", metavar="LIST",
+                        help="times of scenario A's rigid flight for --sweep [s] (default 0,1,...,10)")
+    parser.add_argument("--sweep-mach", default="2.5,3,3.5,4", metavar="LIST", help="Mach numbers of the grid")
+    parser.add_argument("--sweep-altitude", default="0,1000,3000", metavar="LIST", help="altitudes of the grid [m]")
     parser.add_argument("--out", default="results/ase", metavar="DIR", help="output folder (default results/ase)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON only")
     parser.set_defaults(handler=run)
@@ -98,6 +105,51 @@ def _check_arguments(args) -> None:
         if not ok:
             value = getattr(args, flag[2:].replace("-", "_"))
             raise InputError(f"{flag} = {value}: {reason}")
+
+
+def _numbers(flag: str, text: str) -> list:
+    from ..errors import InputError
+
+    try:
+        values = [float(item) for item in text.split(",") if item.strip()]
+    except ValueError:
+        raise InputError(f"{flag} = {text!r}: must be comma-separated numbers") from None
+    if not values or not all(math.isfinite(v) for v in values):
+        raise InputError(f"{flag} = {text!r}: must be comma-separated finite numbers")
+    return values
+
+
+SWEEP_COLUMNS = [("mach", None), ("altitude", "m"), ("dynamic_pressure", "Pa"), ("thrust", "N"), ("k_min", "s"),
+                 ("k_max", "s"), ("lower_mode", None), ("upper_mode", None), ("stable_at_gain", None),
+                 ("rigid_gain_margin_db", "dB"), ("rigid_phase_margin_deg", "deg"), ("mode1_gain_margin_db", "dB"),
+                 ("mode1_phase_margin_deg", "deg"), ("mode1_stabilization", None)]
+
+
+def _sweep_cells(row) -> list:
+    keys = ["mach", "altitude_m", "dynamic_pressure_pa", "thrust_n", "k_min_s", "k_max_s", "lower_mode", "upper_mode",
+            "stable_at_gain", "rigid_gain_margin_db", "rigid_phase_margin_deg", "mode1_gain_margin_db",
+            "mode1_phase_margin_deg", "mode1_stabilization"]
+    cells = []
+    for key in keys:
+        value = row[key]
+        cells.append(("yes" if value else "no") if isinstance(value, bool) else ("" if value is None else value))
+    return cells
+
+
+def format_window(rows, label: str, x, xname: str) -> str:
+    """The window table of a sweep."""
+    lines = ["", f"  stable gain window {label}:",
+             f"  {xname:>8} {'Mach':>6} {'qbar':>9} {'K_min':>9} {'K_max':>9}  bounded by (low / high)   at K"]
+    for value, row in zip(x, rows):
+        k_min = "none" if not math.isfinite(row["k_min_s"]) else f"{row['k_min_s']:.4g}"
+        k_max = "none" if not math.isfinite(row["k_max_s"]) and not math.isfinite(row["k_min_s"]) else (
+            "inf" if not math.isfinite(row["k_max_s"]) else f"{row['k_max_s']:.4g}")
+        bounds = (f"{row['lower_mode']:>9} / {row['upper_mode']:<12}" if math.isfinite(row["k_min_s"])
+                  else f"{'no stable K <= 100 s':<24}")
+        lines.append(f"  {value:>8g} {row['mach']:>6.3f} {row['dynamic_pressure_pa'] / 1e3:>7.1f}kPa {k_min:>9} "
+                     f"{k_max:>9}  {bounds} "
+                     f"{'stable' if row['stable_at_gain'] else 'UNSTABLE'}")
+    return "\n".join(lines)
 
 
 def _margin_cells(band) -> tuple[str, str, str]:
@@ -214,6 +266,17 @@ def _write_rows(path, columns, rows) -> None:
             writer.writerow(cells)
 
 
+def _finite(value):
+    """JSON-safe copy: inf and nan become None."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
 def run(args) -> int:
     """Handler of ``flexvehicle ase``; returns the exit code."""
     import numpy as np
@@ -273,6 +336,25 @@ def run(args) -> int:
         sweep["slope_station_m"] = fine
         sweep["slope_fine_per_m"] = plant.modal.bending_at(fine)[1][0]
 
+    windows = None
+    if args.sweep:
+        times = _numbers("--sweep-times", args.sweep_times)
+        machs = _numbers("--sweep-mach", args.sweep_mach)
+        altitudes = _numbers("--sweep-altitude", args.sweep_altitude)
+        trajectory = servo.trajectory_points(times, vehicle)
+        grid = [servo.reference_point(m, h, 0.0) for h in altitudes for m in machs]
+        bar = ProgressBar(len(trajectory) + len(grid), "gain window sweep", enabled=True)
+        along = servo.window_sweep(trajectory, params, args.imu_station, args.loops, vehicle, args.modes,
+                                   args.torsion_modes, progress=bar.update)
+        over = servo.window_sweep(grid, params, args.imu_station, args.loops, vehicle, args.modes, args.torsion_modes,
+                                  progress=lambda k: bar.update(len(trajectory) + k))
+        bar.close()
+        windows = {"times_s": sorted(times), "trajectory": along, "grid": over}
+        summary["window"] = {"times_s": sorted(times), "trajectory": along, "grid": over}
+        window = servo.stable_window(loop)
+        summary["window"]["here"] = {"k_min_s": window.k_min_s, "k_max_s": window.k_max_s,
+                                     "lower_mode": window.lower_mode, "upper_mode": window.upper_mode}
+
     with atomic_output_dir(args.out, replace_all=True) as folder:
         (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
         response = analysis.loop_response
@@ -300,12 +382,30 @@ def run(args) -> int:
             plot_station_sweep(sweep, folder / "mode1_margin_vs_station.png", analysis.imu_station_m,
                                params.rate_gain_s, float(vehicle.length_m), first)
 
+        if windows is not None:
+            from ..plots.servo import plot_window_sweep
+
+            _write_rows(folder / "window_trajectory.csv", [("time", "s")] + SWEEP_COLUMNS,
+                        [[t] + _sweep_cells(row) for t, row in zip(windows["times_s"], windows["trajectory"])])
+            _write_rows(folder / "window_grid.csv", SWEEP_COLUMNS, [_sweep_cells(row) for row in windows["grid"]])
+            plot_window_sweep(windows["trajectory"], windows["times_s"], "time along scenario A [s]",
+                              folder / "window_trajectory.png", params.rate_gain_s,
+                              f"Stable rate-gain window along scenario A (gyro at {analysis.imu_station_m:g} m)")
+            plot_window_sweep(windows["grid"], range(len(windows["grid"])), "grid point (Mach fastest, then altitude)",
+                              folder / "window_grid.png", params.rate_gain_s,
+                              "Stable rate-gain window over the Mach x altitude grid")
+            (folder / "summary.json").write_text(json.dumps(_finite(summary), indent=2) + "\n", encoding="utf-8")
+
     if args.json:
-        json.dump(summary, sys.stdout, indent=2)
+        json.dump(_finite(summary), sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
         print(format_report(analysis))
         print(format_requirements(requirement_table))
+        if windows is not None:
+            print(format_window(windows["trajectory"], "along scenario A (rigid flight)", windows["times_s"], "t [s]"))
+            print(format_window(windows["grid"], "over the grid (altitude [m])",
+                                [row["altitude_m"] for row in windows["grid"]], "h [m]"))
         files = "summary.json, loop_response.csv, loop_bode.png, nichols.png, closed_loop_eigenvalues.csv"
         if sweep is not None:
             files += ", station_sweep.csv, mode1_margin_vs_station.png"

@@ -199,3 +199,53 @@ def plot_nichols(analysis, path, requirements=None) -> None:
                                                      if analysis.params.notch_on else ""), fontsize=10)
     ax.legend(fontsize=7, loc="lower left")
     save_figure(fig, path)
+
+
+def plot_window_sweep(rows: list, x, xlabel: str, path, rate_gain_s: float, title: str) -> None:
+    """The stable window [K_min, K_max] and the margins at the rate gain along a sweep.
+
+    Parameters
+    ----------
+    rows : list of dict
+        :func:`flexvehicle.stability.servo.window_sweep` output.
+    x : array_like
+        Abscissa of each row (time [s] or Mach).
+    xlabel, title : str
+    path : path-like
+    rate_gain_s : float
+        The gain of the margins (drawn across the window).
+    """
+    x = np.asarray(x, dtype=float)
+
+    def column(name):
+        return np.array([np.nan if row[name] is None else float(row[name]) for row in rows])
+
+    k_min, k_max = column("k_min_s"), column("k_max_s")
+    fig, axes = new_figure(2, 1, width_in=8.0, height_in=7.0, sharex=True)
+    top, bottom = axes[0, 0], axes[1, 0]
+    shown_max = np.where(np.isfinite(k_max), k_max, 100.0)
+    top.fill_between(x, np.maximum(k_min, 1e-4), shown_max, where=np.isfinite(k_min), color="C2", alpha=0.25,
+                     label="stable window [K_min, K_max]")
+    top.plot(x, np.maximum(k_min, 1e-4), "v-", color="C3", label="K_min (" + ", ".join(sorted({r["lower_mode"] for r in rows if r["k_min_s"] and r["k_min_s"] > 0})) + ")")
+    top.plot(x, shown_max, "^-", color="C0", label="K_max (" + ", ".join(sorted({r["upper_mode"] for r in rows})) + ")")
+    top.axhline(rate_gain_s, color="k", linestyle="--", linewidth=1.0, label=f"K = {rate_gain_s:g} s")
+    top.set_yscale("log")
+    top.set_ylabel("rate gain K [s]")
+    top.set_title(title, fontsize=10)
+    top.legend(fontsize=7, loc="upper right")
+    bottom.plot(x, column("rigid_gain_margin_db"), "o-", color="C1", label="rigid GM [dB]")
+    bottom.plot(x, column("mode1_gain_margin_db"), "s-", color="C4", label="bending 1 GM [dB]")
+    bottom.axhline(6.0, color="C1", linestyle=":", linewidth=0.8)
+    bottom.axhline(8.0, color="C4", linestyle=":", linewidth=0.8)
+    bottom.set_ylabel("gain margin at K [dB]")
+    twin = bottom.twinx()
+    twin.plot(x, column("rigid_phase_margin_deg"), "o--", color="C5", label="rigid PM [deg]")
+    twin.plot(x, column("mode1_phase_margin_deg"), "s--", color="C6", label="bending 1 PM [deg]")
+    twin.set_ylabel("phase margin at K [deg]")
+    unstable = np.array([not row["stable_at_gain"] for row in rows])
+    if np.any(unstable):
+        bottom.plot(x[unstable], np.zeros(unstable.sum()), "x", color="r", markersize=10, label="closed loop UNSTABLE at K")
+    lines, more = bottom.get_legend_handles_labels(), twin.get_legend_handles_labels()
+    bottom.legend(lines[0] + more[0], lines[1] + more[1], fontsize=7, loc="lower left")
+    bottom.set_xlabel(xlabel)
+    save_figure(fig, path)

@@ -1184,3 +1184,156 @@ def requirement_rows(analysis: "ServoAnalysis", requirements: MarginRequirements
                              "frequency_hz": None, "passed": False,
                              "note": "|L| >= 1 across the band: no gain crossover to measure"})
     return rows
+
+
+# ---------------------------------------------------------------------------------------------
+# The stable gain window
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class GainWindow:
+    """The stable window [K_min, K_max] of the rate gain at an operating point.
+
+    Attributes
+    ----------
+    k_min_s, k_max_s : float
+        Bounds [s] of the first interval of K >= 0 on which every closed-loop root lies inside the
+        unit circle (K_min = 0 when the open loop is stable; K_max = inf when stable up to
+        :data:`GAIN_SCAN_END_S`); nan when no gain up to it is stable.
+    lower_mode, upper_mode : str
+        The root that is unstable just below K_min (``"none"`` at K_min = 0) and the one that
+        leaves the unit circle at K_max (followed from K = 0, :meth:`ServoLoop.track`).
+    lower_frequency_hz, upper_frequency_hz : float
+        Their frequencies there.
+    """
+
+    k_min_s: float
+    k_max_s: float
+    lower_mode: str
+    upper_mode: str
+    lower_frequency_hz: float
+    upper_frequency_hz: float
+
+    @property
+    def empty(self) -> bool:
+        """True when no rate gain stabilizes the loop."""
+        return not math.isfinite(self.k_min_s)
+
+    def contains(self, rate_gain_s: float) -> bool:
+        """True when ``rate_gain_s`` lies inside the window."""
+        return (not self.empty) and self.k_min_s <= rate_gain_s < self.k_max_s
+
+
+def _unstable_root(loop: ServoLoop, gain: float) -> tuple[str, float]:
+    roots, labels = loop.track(gain)
+    k = int(np.argmax(np.abs(roots)))
+    return labels[k], abs(np.angle(roots[k])) / (2.0 * math.pi * loop.params.sample_period_s)
+
+
+def stable_window(loop: ServoLoop) -> GainWindow:
+    """[K_min, K_max] of the rate gain, following the closed-loop spectral radius from K = 0.
+
+    A geometric scan in K from :data:`GAIN_SCAN_START_S` (ratio :data:`GAIN_SCAN_RATIO`) to
+    :data:`GAIN_SCAN_END_S` finds the first stable interval, each end refined with Brent's method;
+    the mode bounding each end is the root outside the unit circle just beyond it, followed from
+    K = 0. Windows narrower than the scan ratio may be missed (said in the docs).
+    """
+    from scipy.optimize import brentq
+
+    def margin(gain):
+        return loop.spectral_radius(gain) - 1.0
+
+    if margin(0.0) < 0.0:
+        critical = critical_gain(loop)
+        return GainWindow(0.0, critical.rate_gain_s, "none", critical.mode, math.nan, critical.frequency_hz)
+    previous, gain = 0.0, GAIN_SCAN_START_S
+    low = None
+    while gain <= GAIN_SCAN_END_S:
+        if margin(gain) < 0.0:
+            low = brentq(margin, previous, gain, xtol=1e-12, rtol=1e-9)
+            break
+        previous, gain = gain, gain * GAIN_SCAN_RATIO
+    if low is None:
+        mode, frequency = _unstable_root(loop, GAIN_SCAN_END_S)
+        return GainWindow(math.nan, math.nan, mode, mode, frequency, frequency)
+    lower_mode, lower_frequency = _unstable_root(loop, low * (1.0 - 1e-6))
+    previous = gain
+    high = math.inf
+    while gain <= GAIN_SCAN_END_S:
+        if margin(gain) >= 0.0:
+            high = brentq(margin, previous, gain, xtol=1e-12, rtol=1e-9)
+            break
+        previous, gain = gain, gain * GAIN_SCAN_RATIO
+    upper_mode, upper_frequency = ("none", math.nan)
+    if math.isfinite(high):
+        upper_mode, upper_frequency = _unstable_root(loop, high * (1.0 + 1e-6))
+    return GainWindow(float(low), float(high), lower_mode, upper_mode, lower_frequency, upper_frequency)
+
+
+def window_sweep(points, params: autopilot.AutopilotParameters, imu_station_m: float | None = None,
+                 loops="pitch", vehicle=None, n_bending_modes: int = 3, n_torsion_modes: int = 1,
+                 progress=None) -> list[dict]:
+    """Stable window and margins at the rate gain at each operating point (one modal analysis).
+
+    Parameters
+    ----------
+    points : sequence of OperatingPoint
+    params : AutopilotParameters
+        The rate gain of the margins.
+    progress : callable, optional
+        Called with the number of points done.
+
+    Returns
+    -------
+    list of dict
+        Per point: ``mach``, ``altitude_m``, ``dynamic_pressure_pa``, ``thrust_n``, ``k_min_s``,
+        ``k_max_s``, ``lower_mode``, ``upper_mode``, ``stable_at_gain``, ``rigid_gain_margin_db``,
+        ``rigid_phase_margin_deg``, ``mode1_gain_margin_db``, ``mode1_phase_margin_deg``,
+        ``mode1_stabilization`` (None where undefined).
+    """
+    from ..dynamics import ModelOptions, build_model
+    from .operating_point import analysis_options
+
+    modal = None
+    rows = []
+    for k, point in enumerate(points):
+        options = analysis_options(ModelOptions(n_bending_modes=n_bending_modes, n_torsion_modes=n_torsion_modes),
+                                   point.thrust_n)
+        model = build_model(vehicle, None, options, modal=modal)
+        modal = model.modal
+        loop = ServoLoop(vehicle_plant(model, point, imu_station_m), params, loops)
+        window = stable_window(loop)
+        result = analyse_loop(loop, with_critical=False, with_roots=False, with_disk=False)
+        mode1 = result.modes[0] if result.modes else None
+        rows.append({
+            "mach": point.mach, "altitude_m": point.altitude_m, "dynamic_pressure_pa": point.dynamic_pressure_pa,
+            "thrust_n": point.thrust_n, "k_min_s": window.k_min_s, "k_max_s": window.k_max_s,
+            "lower_mode": window.lower_mode, "upper_mode": window.upper_mode,
+            "stable_at_gain": bool(result.closed_loop_stable),
+            "rigid_gain_margin_db": result.rigid.gain_margin_db, "rigid_phase_margin_deg": result.rigid.phase_margin_deg,
+            "mode1_gain_margin_db": None if mode1 is None else mode1.gain_margin_db,
+            "mode1_phase_margin_deg": None if mode1 is None else mode1.phase_margin_deg,
+            "mode1_stabilization": None if mode1 is None else mode1.stabilization,
+        })
+        if progress is not None:
+            progress(k + 1)
+    return rows
+
+
+def trajectory_points(times_s, vehicle=None) -> list[OperatingPoint]:
+    """Operating points along scenario A's rigid-vehicle flight at ``times_s`` [s]: Mach, dynamic
+    pressure, altitude and thrust from :func:`flexvehicle.simulate.simulate` (10 ms output)."""
+    from ..dynamics import ModelOptions
+    from ..simulate import scenario_a, simulate
+
+    times = np.asarray(sorted(float(t) for t in times_s))
+    if times.size == 0 or times[0] < 0.0 or times[-1] > 10.0:
+        raise InputError(f"sweep times {times.tolist()} must lie within scenario A's 0..10 s")
+    run = simulate(scenario_a(), ModelOptions(elastic=False), stop_s=max(float(times[-1]), 0.01),
+                   output_interval_s=0.01, step_s=1e-3)
+    table = run.table
+    points = []
+    for t in times:
+        k = int(np.argmin(np.abs(table["time"] - t)))
+        points.append(OperatingPoint(float(table["mach"][k]), float(table["dynamic_pressure"][k]),
+                                     float(table["thrust"][k]), float(table["altitude"][k])))
+    return points
