@@ -135,3 +135,39 @@ def test_sweep_finds_the_stable_window_along_scenario_a(tmp_path, capsys):
     for name in ("window_trajectory.csv", "window_trajectory.png", "window_grid.csv", "window_grid.png"):
         assert (out / name).stat().st_size > 0, name
     assert (out / "window_trajectory.csv").read_text().splitlines()[0].startswith("time [s],mach,altitude [m]")
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".mat"])
+def test_export_loads_into_python_control_with_the_same_margins(tmp_path, capsys, suffix):
+    import control
+    import numpy as np
+
+    path = tmp_path / f"models{suffix}"
+    out = tmp_path / "ase"
+    assert main(["ase", "--imu-station", "1.0", "--stations", "0", "--out", str(out), "--export", str(path),
+                 "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    if suffix == ".npz":
+        data = dict(np.load(path))
+        names = [str(n) for n in data["plant_states"]]
+    else:
+        from scipy.io import loadmat
+        data = loadmat(path)
+        names = [str(np.squeeze(n)) for n in np.ravel(data["plant_states"])]
+    dt = float(np.squeeze(data["loop_dt"]))
+    assert dt == 1e-3
+    loop = control.ss(data["loop_A"], data["loop_B"], data["loop_C"], data["loop_D"], dt)
+    # The exported loop's mode-1 gain margin: K_crit / K of the report.
+    omega = 2 * np.pi * np.linspace(20.0, 30.0, 2001)
+    response = control.frequency_response(loop, omega).complex.reshape(-1)
+    crossing = np.argmin(np.abs(np.angle(-response)))
+    assert -20 * np.log10(abs(response[crossing])) == pytest.approx(summary["modes"][0]["gain_margin_db"], abs=0.02)
+    assert names[:5] == ["v", "w", "p", "q", "r"] and "zeta_1" in names
+    plant = control.ss(data["plant_A"], data["plant_B"], data["plant_C"], data["plant_D"])
+    assert plant.ninputs == 3 and plant.noutputs == 3 and plant.nstates == len(names)
+
+
+def test_export_with_a_wrong_suffix_exits_2(tmp_path, capsys):
+    out = tmp_path / "ase"
+    assert main(["ase", "--stations", "0", "--out", str(out), "--export", str(tmp_path / "m.txt")]) == 2
+    assert "--export" in capsys.readouterr().err and not out.exists()

@@ -12,6 +12,9 @@ with the mode that goes unstable, and the closed-loop eigenvalues; writes into t
 - ``loop_response.csv``, ``loop_bode.png``: the loop's frequency response (Bode chart),
 - ``nichols.png``: Nichols chart of the full and the rigid-only loop with the requirement regions,
 - ``closed_loop_eigenvalues.csv``: z-plane roots at the rate gain with their labels,
+- with ``--sweep``: ``window_trajectory.csv``/``.png`` and ``window_grid.csv``/``.png``, the stable
+  rate-gain window and the margins along scenario A's flight and over a Mach x altitude grid,
+- with ``--export FILE``: the plant and the loop as ``.npz`` or ``.mat``,
 - ``station_sweep.csv``, ``mode1_margin_vs_station.png``: mode-1 gain margin and the critical
   gain against the gyro station, with the mode-1 slope shape (``--stations 0`` skips them).
 
@@ -74,6 +77,9 @@ def register(parser) -> None:
                         help="times of scenario A's rigid flight for --sweep [s] (default 0,1,...,10)")
     parser.add_argument("--sweep-mach", default="2.5,3,3.5,4", metavar="LIST", help="Mach numbers of the grid")
     parser.add_argument("--sweep-altitude", default="0,1000,3000", metavar="LIST", help="altitudes of the grid [m]")
+    parser.add_argument("--export", metavar="FILE", default=None,
+                        help="write the plant (fins -> gyro) and the loop (A, B, C, D, sample time, names, units) "
+                             "to FILE.npz (numpy) or FILE.mat (MATLAB, scipy.io)")
     parser.add_argument("--out", default="results/ase", metavar="DIR", help="output folder (default results/ase)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON only")
     parser.set_defaults(handler=run)
@@ -101,6 +107,8 @@ def _check_arguments(args) -> None:
         ("--require-structural", all(math.isfinite(v) and v >= 0.0 for v in args.require_structural),
          "must be >= 0"),
     ]
+    if args.export is not None and not args.export.lower().endswith((".npz", ".mat")):
+        raise InputError(f"--export = {args.export}: must end in .npz or .mat")
     for flag, ok, reason in checks:
         if not ok:
             value = getattr(args, flag[2:].replace("-", "_"))
@@ -396,6 +404,8 @@ def run(args) -> int:
                               "Stable rate-gain window over the Mach x altitude grid")
             (folder / "summary.json").write_text(json.dumps(_finite(summary), indent=2) + "\n", encoding="utf-8")
 
+    if args.export is not None:
+        servo.export_linear_models(loop, args.export)
     if args.json:
         json.dump(_finite(summary), sys.stdout, indent=2)
         sys.stdout.write("\n")
@@ -409,5 +419,9 @@ def run(args) -> int:
         files = "summary.json, loop_response.csv, loop_bode.png, nichols.png, closed_loop_eigenvalues.csv"
         if sweep is not None:
             files += ", station_sweep.csv, mode1_margin_vs_station.png"
+        if windows is not None:
+            files += ", window_trajectory.csv/png, window_grid.csv/png"
         print(f"\n  written to {args.out}: {files}")
+        if args.export is not None:
+            print(f"  linear models (plant and loop) exported to {args.export}")
     return 0

@@ -1337,3 +1337,98 @@ def trajectory_points(times_s, vehicle=None) -> list[OperatingPoint]:
         points.append(OperatingPoint(float(table["mach"][k]), float(table["dynamic_pressure"][k]),
                                      float(table["thrust"][k]), float(table["altitude"][k])))
     return points
+
+
+# ---------------------------------------------------------------------------------------------
+# Linear models out
+# ---------------------------------------------------------------------------------------------
+#: Formats of :func:`export_linear_models`, by file suffix.
+EXPORT_FORMATS = (".npz", ".mat")
+
+
+def state_unit(name: str) -> str:
+    """SI unit of a reduced state, an actuator, notch or delay state of the loop."""
+    if name in ("v", "w"):
+        return "m/s"
+    if name in ("p", "q", "r"):
+        return "rad/s"
+    if name.startswith(("zeta_dot_", "eta_dot_")):
+        return "m/s"
+    if name.startswith(("zeta_", "eta_")):
+        return "m"
+    if name.startswith("gamma_dot_"):
+        return "rad/s"
+    if name.startswith("gamma_"):
+        return "rad"
+    if name.startswith("actuator_"):
+        return "rad, rad/s (position, rate of each channel)"
+    return "rad/s" if name.startswith("notch_") else "rad"
+
+
+def linear_models(loop: ServoLoop) -> dict:
+    """The plant and the broken loop as arrays and names (what :func:`export_linear_models` writes).
+
+    ``plant_*``: the continuous speed-held vehicle ``dz/dt = A z + B delta``, ``y = C z + D delta``
+    (fins in, gyro out); ``loop_*``: the discrete loop ``L`` at the rate gain
+    (:meth:`ServoLoop.loop_system`, sample time ``loop_dt``), input the pitch command at the
+    actuator input, output minus the pitch command (negative feedback: closed loop 1 + L = 0).
+    """
+    plant = loop.plant
+    system = loop.loop_system(loop.params.rate_gain_s)
+    loop_states = list(system.state_labels)
+    point = plant.point
+    return {
+        "plant_A": plant.a, "plant_B": plant.b, "plant_C": plant.c, "plant_D": np.zeros((3, 3)),
+        "plant_states": list(plant.names), "plant_state_units": [state_unit(n) for n in plant.names],
+        "plant_inputs": ["fin_pitch", "fin_yaw", "fin_roll"], "plant_input_units": ["rad"] * 3,
+        "plant_outputs": ["imu_p", "imu_q", "imu_r"], "plant_output_units": ["rad/s"] * 3,
+        "loop_A": system.A, "loop_B": system.B, "loop_C": system.C, "loop_D": system.D,
+        "loop_dt": float(system.dt), "loop_states": loop_states,
+        "loop_state_units": [state_unit(n) for n in loop_states],
+        "loop_inputs": list(system.input_labels), "loop_input_units": ["rad"],
+        "loop_outputs": list(system.output_labels), "loop_output_units": ["rad"],
+        "mach": point.mach, "dynamic_pressure_pa": point.dynamic_pressure_pa, "altitude_m": point.altitude_m,
+        "thrust_n": point.thrust_n, "imu_station_m": plant.imu_station_m,
+        "rate_gain_s": loop.params.rate_gain_s, "sample_period_s": loop.params.sample_period_s,
+        "closed_channels": list(loop.channels), "communication_step_s": loop.communication_step_s,
+        "command_delay_samples": loop.command_delay_samples,
+    }
+
+
+def export_linear_models(loop: ServoLoop, path) -> None:
+    """Write :func:`linear_models` to ``path`` (``.npz`` with numpy, ``.mat`` with scipy.io).
+
+    Names are string arrays (cell arrays of char in MATLAB). Written to a temporary file first
+    and renamed, so a failure leaves no half-written file. Loading into python-control::
+
+        d = numpy.load("ase.npz")
+        L = control.ss(d["loop_A"], d["loop_B"], d["loop_C"], d["loop_D"], float(d["loop_dt"]))
+        print(control.stability_margins(L))   # or scipy.io.loadmat("ase.mat") for the .mat
+    """
+    import os
+    import tempfile
+    from pathlib import Path
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in EXPORT_FORMATS:
+        raise InputError(f"export file {str(path)!r} must end in {' or '.join(EXPORT_FORMATS)}")
+    data = linear_models(loop)
+    arrays = {key: (np.array(value, dtype=object if suffix == ".mat" else str) if isinstance(value, list)
+                    else np.asarray(value)) for key, value in data.items()}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(suffix=suffix, dir=path.parent, prefix=".export-")
+    os.close(handle)
+    try:
+        if suffix == ".npz":
+            with open(temporary, "wb") as stream:
+                np.savez(stream, **arrays)
+        else:
+            from scipy.io import savemat
+
+            savemat(temporary, arrays)
+        os.replace(temporary, path)
+    except BaseException:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+        raise
