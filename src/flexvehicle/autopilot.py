@@ -18,6 +18,33 @@ left, so ``+K r`` damps the yaw rate; positive ``fin_roll`` rolls right, hence `
 The commands are held over the sample period (zero-order hold) and the computation takes no
 time (the command computed from the sample at ``t_k`` acts from ``t_k``).
 
+Outer attitude loop (optional; issue 18)
+----------------------------------------
+Beyond Mach 3.49 the elastic vehicle A diverges statically (a real rigid root) and no pure rate
+gain holds it. The outer loop feeds back the attitude the gyro integrates, with a washout, at
+the same samples (pure functions :func:`attitude_update` and :func:`scheduled_attitude_gain`)::
+
+    theta_(k+1) = w theta_k + T q_f,    psi_(k+1) = w psi_k + T r_f,    w = exp(-T / tau_w)
+    fin_pitch_command = K q_f + K_theta(qbar) theta_(k+1)
+    fin_yaw_command   = K r_f + K_theta(qbar) psi_(k+1)
+
+(``tau_w`` = ``attitude_washout_s``; 0 = pure integration, ``w = 1``). ``theta``, ``psi`` [rad]
+are the pitch and yaw attitude changes seen by the gyro (rigid rotation plus the local slope of
+the bending modes at the IMU station); the washout lets the slow gravity turn through while the
+loop stiffens the vehicle against the divergence (a nose-up attitude change commands a nose-down
+fin, as the rate term does). ``K_theta(qbar)`` [rad fin per rad attitude] is a gain schedule over
+the dynamic pressure input ``dynamic_pressure`` [Pa]: :data:`SCHEDULE_POINTS` breakpoints
+``schedule_pressure_pa`` (non-decreasing) with the gains ``attitude_gain``, linear between
+breakpoints and constant beyond the ends. The defaults (all gains 0) leave the rate-damping law
+bit for bit unchanged (the attitude term is added only where ``K_theta != 0``).
+
+Injection
+---------
+The input ``fin_pitch_injection`` [rad] (default 0) is added to the held pitch command at the
+actuator input (the loop's break point), for measuring the loop transfer (chirp or multisine).
+The output ``fin_pitch_command`` stays the law's command, so the loop transfer is
+``L = -C / (C + D)`` with ``C``, ``D`` the spectra of the command and the injection.
+
 Notch
 -----
 The continuous second-order notch ::
@@ -55,8 +82,8 @@ State vector
 ------------
 :data:`STATE_NAMES` (length :data:`STATE_SIZE`): the notch states of the pitch and the yaw
 channels (transposed direct form II; zero when the notch is off), the held commands, the
-actuator positions and rates, and the time to the next sample (0 at start: the first call
-samples at once).
+actuator positions and rates, the time to the next sample (0 at start: the first call
+samples at once), and the pitch and yaw attitude integrators of the outer loop.
 """
 
 from __future__ import annotations
@@ -74,11 +101,15 @@ STATE_NAMES = (
     "notch_pitch_1", "notch_pitch_2", "notch_yaw_1", "notch_yaw_2",
     "fin_pitch_command", "fin_yaw_command", "fin_roll_command",
     "fin_pitch", "fin_pitch_rate", "fin_yaw", "fin_yaw_rate", "fin_roll", "fin_roll_rate",
-    "time_to_sample",
+    "time_to_sample", "attitude_pitch", "attitude_yaw",
 )
 STATE_SIZE = len(STATE_NAMES)
-#: Names of the inputs (gyro rates at the IMU station) [rad/s], in order.
-INPUT_NAMES = ("imu_p", "imu_q", "imu_r")
+#: Names of the inputs, in order: gyro rates at the IMU station [rad/s], the dynamic pressure of
+#: the gain schedule [Pa] and the injection at the pitch actuator input [rad]. ``step`` also takes
+#: the first three alone (the others then 0).
+INPUT_NAMES = ("imu_p", "imu_q", "imu_r", "dynamic_pressure", "fin_pitch_injection")
+#: Breakpoints of the attitude-gain schedule.
+SCHEDULE_POINTS = 4
 #: Names of the outputs, in order: actuator positions [rad], then held commands [rad].
 OUTPUT_NAMES = ("fin_pitch", "fin_yaw", "fin_roll", "fin_pitch_command", "fin_yaw_command", "fin_roll_command")
 
@@ -87,6 +118,7 @@ _COMMAND = slice(4, 7)
 _ACTUATOR = slice(7, 13)
 _POSITIONS = slice(7, 13, 2)
 _TIME_TO_SAMPLE = 13
+_ATTITUDE = slice(14, 16)
 
 #: Longest RK4 sub-step of the actuator while a limit is active [s].
 LIMITED_SUBSTEP_S = 1.0e-4
@@ -134,6 +166,14 @@ class AutopilotParameters:
         Deflection limit [rad], > 0 (default 20 deg).
     fin_rate_limit_rad_s : float
         Rate limit [rad/s], > 0 (default 300 deg/s).
+    schedule_pressure_pa : tuple of float
+        :data:`SCHEDULE_POINTS` dynamic-pressure breakpoints [Pa] of the attitude-gain schedule,
+        non-decreasing, >= 0 (default all 0).
+    attitude_gain : tuple of float
+        Attitude gain K_theta [rad/rad] at each breakpoint, >= 0 (default all 0: no outer loop).
+    attitude_washout_s : float
+        Washout time constant tau_w of the attitude integrators [s], >= 0 (default 2; 0 = pure
+        integration).
     """
 
     rate_gain_s: float = 0.05
@@ -146,6 +186,9 @@ class AutopilotParameters:
     actuator_damping: float = 0.7
     fin_limit_rad: float = math.radians(20.0)
     fin_rate_limit_rad_s: float = math.radians(300.0)
+    schedule_pressure_pa: tuple = (0.0,) * SCHEDULE_POINTS
+    attitude_gain: tuple = (0.0,) * SCHEDULE_POINTS
+    attitude_washout_s: float = 2.0
 
     def __post_init__(self):
         self.validated()
@@ -165,7 +208,23 @@ class AutopilotParameters:
         _number("actuator_damping", self.actuator_damping, 0.0, strict=True)
         _number("fin_limit_rad", self.fin_limit_rad, 0.0, strict=True)
         _number("fin_rate_limit_rad_s", self.fin_rate_limit_rad_s, 0.0, strict=True)
+        for name in ("schedule_pressure_pa", "attitude_gain"):
+            values = getattr(self, name)
+            if not isinstance(values, tuple) or len(values) != SCHEDULE_POINTS:
+                raise InputError(f"{name} = {values!r} must be a tuple of {SCHEDULE_POINTS} numbers")
+            for k, value in enumerate(values):
+                _number(f"{name}[{k}]", value, 0.0)
+        pressures = self.schedule_pressure_pa
+        for k in range(1, SCHEDULE_POINTS):
+            if pressures[k] < pressures[k - 1]:
+                raise InputError(f"schedule_pressure_pa = {pressures!r} must be non-decreasing")
+        _number("attitude_washout_s", self.attitude_washout_s, 0.0)
         return self
+
+    @property
+    def outer_loop_on(self) -> bool:
+        """True when some attitude gain of the schedule is > 0."""
+        return any(gain > 0.0 for gain in self.attitude_gain)
 
     @property
     def notch_on(self) -> bool:
@@ -202,6 +261,39 @@ def notch_damping_from_width_depth(frequency_hz: float, width_hz: float, depth: 
     depth = _number("notch_depth", depth, 0.0)
     pole = width_hz / (2.0 * frequency_hz)
     return depth * pole, pole
+
+
+# ---------------------------------------------------------------------------------------------
+# Outer attitude loop
+# ---------------------------------------------------------------------------------------------
+def scheduled_attitude_gain(params: AutopilotParameters, dynamic_pressure_pa: float) -> float:
+    """K_theta at ``dynamic_pressure_pa`` [Pa]: linear between the schedule's breakpoints, the end
+    values beyond them (equal breakpoints: the later gain from there on)."""
+    pressures, gains = params.schedule_pressure_pa, params.attitude_gain
+    qbar = float(dynamic_pressure_pa)
+    if qbar <= pressures[0]:
+        return float(gains[0])
+    for k in range(1, SCHEDULE_POINTS):
+        if qbar < pressures[k]:
+            span = pressures[k] - pressures[k - 1]
+            fraction = (qbar - pressures[k - 1]) / span
+            return float(gains[k - 1] + fraction * (gains[k] - gains[k - 1]))
+    return float(gains[-1])
+
+
+def attitude_washout_factor(params: AutopilotParameters) -> float:
+    """``w = exp(-T / tau_w)`` of the attitude integrators (1 for pure integration)."""
+    if params.attitude_washout_s == 0.0:
+        return 1.0
+    return math.exp(-params.sample_period_s / params.attitude_washout_s)
+
+
+def attitude_update(attitude, filtered_rates, params: AutopilotParameters) -> tuple[float, float]:
+    """The attitude integrators after a sample: ``w theta + T q_f``, ``w psi + T r_f`` [rad]."""
+    w, period = attitude_washout_factor(params), params.sample_period_s
+    theta, psi = (float(value) for value in attitude)
+    q_f, r_f = (float(value) for value in filtered_rates)
+    return w * theta + period * q_f, w * psi + period * r_f
 
 
 # ---------------------------------------------------------------------------------------------
@@ -251,26 +343,41 @@ def notch_frequency_response(params: AutopilotParameters, frequency_hz) -> np.nd
     return (b[0] + b[1] * z_inv + b[2] * z_inv**2) / (a[0] + a[1] * z_inv + a[2] * z_inv**2)
 
 
-def controller_state_space(params: AutopilotParameters):
+def controller_state_space(params: AutopilotParameters, dynamic_pressure_pa: float = 0.0):
     """Discrete ``(A, B, C, D)`` of notch + control law, gyro ``(p, q, r)`` -> commands.
 
     Outputs ``(fin_pitch_command, fin_yaw_command, fin_roll_command)``; states: the pitch then
-    the yaw notch states (none without a notch). Valid at the sample instants (the commands are
-    then held: the zero-order hold is in the plant's discretization).
+    the yaw notch states (none without a notch), then, when the scheduled attitude gain at
+    ``dynamic_pressure_pa`` is not 0, the pitch and yaw attitude integrators. Valid at the
+    sample instants (the commands are then held: the zero-order hold is in the plant's
+    discretization).
     """
     na, nb, nc, nd = notch_state_space(params)
     k, kp = params.rate_gain_s, params.roll_gain_s
+    k_att = scheduled_attitude_gain(params, dynamic_pressure_pa)
     m = na.shape[0]
-    a = np.zeros((2 * m, 2 * m))
-    b = np.zeros((2 * m, 3))
-    c = np.zeros((3, 2 * m))
+    extra = 2 if k_att != 0.0 else 0
+    size = 2 * m + extra
+    a = np.zeros((size, size))
+    b = np.zeros((size, 3))
+    c = np.zeros((3, size))
     d = np.zeros((3, 3))
+    w, period = attitude_washout_factor(params), params.sample_period_s
     for channel, gyro in ((0, 1), (1, 2)):  # pitch <- q, yaw <- r
         rows = slice(channel * m, (channel + 1) * m)
         a[rows, rows] = na
         b[rows, gyro] = nb[:, 0]
         c[channel, rows] = k * nc[0]
         d[channel, gyro] = k * nd[0, 0]
+        if extra:
+            # theta' = w theta + T q_f with q_f = nc s + nd q; command += k_att theta'
+            j = 2 * m + channel
+            a[j, j] = w
+            a[j, rows] = period * nc[0]
+            b[j, gyro] = period * nd[0, 0]
+            c[channel, j] += k_att * w
+            c[channel, rows] += k_att * period * nc[0]
+            d[channel, gyro] += k_att * period * nd[0, 0]
     d[2, 0] = -kp
     return a, b, c, d
 
@@ -394,8 +501,9 @@ def outputs(state: np.ndarray) -> np.ndarray:
     return np.concatenate([state[_POSITIONS], state[_COMMAND]])
 
 
-def sample(state: np.ndarray, gyro_rad_s, params: AutopilotParameters) -> np.ndarray:
-    """The state after a sample: notch update and new held commands (the actuator untouched)."""
+def sample(state: np.ndarray, gyro_rad_s, params: AutopilotParameters, dynamic_pressure_pa: float = 0.0) -> np.ndarray:
+    """The state after a sample: notch update, attitude integrators and new held commands (the
+    actuator untouched). ``dynamic_pressure_pa`` [Pa] sets the scheduled attitude gain."""
     new = np.array(state, dtype=float)
     p, q, r = (float(value) for value in gyro_rad_s)
     filtered = {}
@@ -408,8 +516,14 @@ def sample(state: np.ndarray, gyro_rad_s, params: AutopilotParameters) -> np.nda
             filtered[channel] = y
     else:
         filtered = {"pitch": q, "yaw": r}
-    new[_COMMAND] = (params.rate_gain_s * filtered["pitch"], params.rate_gain_s * filtered["yaw"],
-                     -params.roll_gain_s * p)
+    pitch, yaw = params.rate_gain_s * filtered["pitch"], params.rate_gain_s * filtered["yaw"]
+    theta, psi = attitude_update(new[_ATTITUDE], (filtered["pitch"], filtered["yaw"]), params)
+    new[_ATTITUDE] = (theta, psi)
+    k_att = scheduled_attitude_gain(params, dynamic_pressure_pa)
+    if k_att != 0.0:  # only then: the default law stays bit for bit the rate-damping one
+        pitch += k_att * theta
+        yaw += k_att * psi
+    new[_COMMAND] = (pitch, yaw, -params.roll_gain_s * p)
     return new
 
 
@@ -420,9 +534,10 @@ def step(state, inputs, params: AutopilotParameters, dt: float) -> tuple[np.ndar
     ----------
     state : array_like, shape (STATE_SIZE,)
         The state at ``t`` (:data:`STATE_NAMES`).
-    inputs : array_like, shape (3,)
-        Gyro rates ``(imu_p, imu_q, imu_r)`` [rad/s] at ``t``, held over the step (a sample that
-        falls inside the step reads them too).
+    inputs : array_like, shape (3,) or (5,)
+        :data:`INPUT_NAMES` at ``t``: gyro rates ``(imu_p, imu_q, imu_r)`` [rad/s], then
+        optionally the dynamic pressure [Pa] and the pitch injection [rad] (else 0), held over
+        the step (a sample that falls inside the step reads them too).
     params : AutopilotParameters
     dt : float
         Step [s], >= 0; any value: the samples due at ``t`` and inside the step are taken at
@@ -439,9 +554,13 @@ def step(state, inputs, params: AutopilotParameters, dt: float) -> tuple[np.ndar
     state = np.array(state, dtype=float)
     if state.shape != (STATE_SIZE,):
         raise InputError(f"autopilot state has shape {state.shape}, expected ({STATE_SIZE},)")
-    gyro = np.asarray(inputs, dtype=float)
-    if gyro.shape != (3,) or not np.all(np.isfinite(gyro)):
-        raise InputError(f"autopilot inputs (imu_p, imu_q, imu_r) = {gyro.tolist()!r} must be 3 finite numbers")
+    values = np.asarray(inputs, dtype=float)
+    if values.shape not in ((3,), (len(INPUT_NAMES),)) or not np.all(np.isfinite(values)):
+        raise InputError(f"autopilot inputs {INPUT_NAMES} = {values.tolist()!r} must be 3 or "
+                         f"{len(INPUT_NAMES)} finite numbers")
+    gyro = values[:3]
+    dynamic_pressure = float(values[3]) if values.size > 3 else 0.0
+    injection = float(values[4]) if values.size > 4 else 0.0
     period = params.sample_period_s
     tolerance = SAMPLE_TOLERANCE * period
     remaining = dt
@@ -450,13 +569,17 @@ def step(state, inputs, params: AutopilotParameters, dt: float) -> tuple[np.ndar
         # A sample is taken when due, except within round-off of the end of the step (it
         # belongs to the next call, which reads the inputs at that instant).
         if state[_TIME_TO_SAMPLE] <= tolerance and (first or remaining > tolerance):
-            state = sample(state, gyro, params)
+            state = sample(state, gyro, params, dynamic_pressure)
             state[_TIME_TO_SAMPLE] += period
         first = False
         # The rest of the step when the next sample is due within round-off of its end (no
         # sliver steps of 1e-18 s from the accumulated time to the sample).
         advance = remaining if remaining <= state[_TIME_TO_SAMPLE] + tolerance else state[_TIME_TO_SAMPLE]
-        state[_ACTUATOR] = actuator_advance(state[_ACTUATOR], state[_COMMAND], params, advance)
+        command = state[_COMMAND]
+        if injection != 0.0:  # the actuator input: the held command plus the injection
+            command = command.copy()
+            command[0] += injection
+        state[_ACTUATOR] = actuator_advance(state[_ACTUATOR], command, params, advance)
         state[_TIME_TO_SAMPLE] -= advance
         remaining -= advance
         if remaining <= 0.0:

@@ -414,28 +414,40 @@ class ServoLoop:
                 phi, gamma = step_map @ phi, step_map @ gamma + step_input
             self.phi, self.gamma = phi, gamma
         self._actuator_eigenvalues = np.exp(np.linalg.eigvals(aa) * period)
-        # Controller (notch + law) at unit rate gain, restricted to the closed channels.
-        unit = params.replace(rate_gain_s=1.0)
-        ac, bc, cc, dc = autopilot.controller_state_space(unit)
-        notch_size = ac.shape[0] // 2
-        keep_states = []
-        for channel in ("pitch", "yaw"):
+        # Controller (notch, attitude integrators, law) restricted to the closed channels: the part
+        # proportional to the rate gain (at unit gain, with the roll row) and the attitude part of
+        # the outer loop at the point's scheduled gain (autopilot.controller_state_space).
+        qbar = float(plant.point.dynamic_pressure_pa)
+        ac, bc, cc, dc = autopilot.controller_state_space(params.replace(rate_gain_s=1.0), qbar)
+        _, _, cc0, dc0 = autopilot.controller_state_space(params.replace(rate_gain_s=0.0, roll_gain_s=0.0), qbar)
+        notch_size = 2 if params.notch_on else 0
+        attitude_on = ac.shape[0] > 2 * notch_size
+        keep_states, kinds = [], []
+        for index, channel in enumerate(("pitch", "yaw")):
             if channel in self.channels:
-                start = (0 if channel == "pitch" else notch_size)
+                start = index * notch_size
                 keep_states.extend(range(start, start + notch_size))
+                kinds.extend(["notch"] * notch_size)
+        for index, channel in enumerate(("pitch", "yaw")):
+            if attitude_on and channel in self.channels:
+                keep_states.append(2 * notch_size + index)
+                kinds.append("attitude")
         rows = [FIN_CHANNELS.index(c) for c in self.channels]
         self._ac = ac[np.ix_(keep_states, keep_states)]
         self._bc = bc[keep_states, :]
-        cc = cc[np.ix_(rows, keep_states)]
-        dc = dc[rows, :]
-        # The rate gain scales the pitch and yaw rows, the roll row keeps roll_gain_s.
+        self._controller_kinds = kinds
+        self.attitude_gain = autopilot.scheduled_attitude_gain(params, qbar)
+        # The rate gain scales the pitch and yaw rows of the rate part, the roll row keeps roll_gain_s.
         self._rate_rows = np.array([c in ("pitch", "yaw") for c in self.channels])
-        self._cc, self._dc = cc, dc
+        self._cc = (cc - cc0)[np.ix_(rows, keep_states)]
+        self._dc = (dc - dc0)[rows, :]
+        self._cc_attitude = cc0[np.ix_(rows, keep_states)]
+        self._dc_attitude = dc0[rows, :]
         self._cy = np.hstack([np.zeros((3, na)), plant.c])  # gyro from [x_a, z]
         nc = self._ac.shape[0]
         nd = m * self.command_delay_samples
         self.size = na + nv + nc + nd
-        self.state_kinds = ["actuator"] * na + ["vehicle"] * nv + ["notch"] * nc + ["delay"] * nd
+        self.state_kinds = ["actuator"] * na + ["vehicle"] * nv + kinds + ["delay"] * nd
 
     def with_imu_station(self, station_m: float) -> "ServoLoop":
         """The same loop with the gyro at another station (the discretization is reused)."""
@@ -461,7 +473,7 @@ class ServoLoop:
 
         a, b, c = self.open_loop(rate_gain)
         names = ([f"actuator_{k}" for k in range(self._na)] + list(self.plant.names)
-                 + [f"notch_{k}" for k in range(self._ac.shape[0])]
+                 + [f"{kind}_{k}" for k, kind in enumerate(self._controller_kinds)]
                  + [f"delay_{k}" for k in range(self.size - self._na - self._nv - self._ac.shape[0])])
         return control.ss(a, b, -c, np.zeros((1, 1)), dt=self.params.sample_period_s,
                           inputs=["fin_pitch_command_in"], outputs=["minus_fin_pitch_command"], states=names,
@@ -470,7 +482,7 @@ class ServoLoop:
     # -- matrices ----------------------------------------------------------------------------
     def _law(self, rate_gain: float):
         scale = np.where(self._rate_rows, rate_gain, 1.0)[:, None]
-        return self._cc * scale, self._dc * scale
+        return self._cc * scale + self._cc_attitude, self._dc * scale + self._dc_attitude
 
     def _pieces(self, rate_gain: float):
         """``A0`` (everything but the actuator input), ``S`` (actuator inputs from the state), ``G``."""
@@ -550,10 +562,12 @@ class ServoLoop:
         labels = [self.plant.label(vectors[:, k])[0] for k in range(len(eigenvalues))]
         roots.extend(self._actuator_eigenvalues)
         labels.extend(["actuator"] * len(self._actuator_eigenvalues))
-        if self._ac.size:
-            notch_roots = np.linalg.eigvals(self._ac)
-            roots.extend(notch_roots)
-            labels.extend(["notch"] * len(notch_roots))
+        for kind in ("notch", "attitude"):
+            index = [k for k, name in enumerate(self._controller_kinds) if name == kind]
+            if index:
+                block = np.linalg.eigvals(self._ac[np.ix_(index, index)])  # block triangular
+                roots.extend(block)
+                labels.extend([kind] * len(block))
         n_delay = len(self.channels) * self.command_delay_samples
         roots.extend([0.0] * n_delay)
         labels.extend(["delay"] * n_delay)
@@ -1432,3 +1446,42 @@ def export_linear_models(loop: ServoLoop, path) -> None:
         if os.path.exists(temporary):
             os.unlink(temporary)
         raise
+
+
+def closed_loop_boundary(model, point: OperatingPoint, params: autopilot.AutopilotParameters,
+                         imu_station_m: float | None = None, loops="pitch", maximum_pa: float = 4.0e6,
+                         step_ratio: float = 1.05) -> dict:
+    """The dynamic pressure at which the closed loop first loses stability, at fixed Mach.
+
+    Starting from ``point`` (which must be closed-loop stable), the dynamic pressure is raised in
+    geometric steps of ``step_ratio`` (the vehicle relinearized, the scheduled attitude gain
+    re-evaluated at each) until the spectral radius reaches 1, then refined by bisection to 0.1 %.
+
+    Returns
+    -------
+    dict
+        ``dynamic_pressure_pa`` (inf if stable up to ``maximum_pa``; nan if unstable at the
+        start), ``mode`` (the root that leaves the unit circle), ``frequency_hz``.
+    """
+    import dataclasses
+
+    def loop_at(qbar):
+        here = dataclasses.replace(point, dynamic_pressure_pa=float(qbar))
+        return ServoLoop(vehicle_plant(model, here, imu_station_m), params, loops)
+
+    def radius(qbar):
+        return loop_at(qbar).spectral_radius(params.rate_gain_s)
+
+    start = float(point.dynamic_pressure_pa)
+    if radius(start) >= 1.0:
+        return {"dynamic_pressure_pa": math.nan, "mode": "unstable at the start", "frequency_hz": math.nan}
+    low, high = start, start * step_ratio
+    while high <= maximum_pa and radius(high) < 1.0:
+        low, high = high, high * step_ratio
+    if high > maximum_pa:
+        return {"dynamic_pressure_pa": math.inf, "mode": "none", "frequency_hz": math.nan}
+    while high - low > 1e-3 * low:
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if radius(middle) < 1.0 else (low, middle)
+    mode, frequency = _unstable_root(loop_at(high), params.rate_gain_s)
+    return {"dynamic_pressure_pa": float(high), "mode": mode, "frequency_hz": float(frequency)}
