@@ -15,6 +15,14 @@ parameters (fixed; applied in exit_initialization_mode)
     ``actuator_damping`` (0.7), ``fin_limit`` (rad, 20 deg), ``fin_rate_limit`` (rad/s, 300 deg/s).
 inputs
     ``imu_p``, ``imu_q``, ``imu_r`` (rad/s): the rate gyro at the vehicle's IMU station.
+appended after the outputs (issue 18; the variables above keep their order and value references)
+    parameters ``schedule_pressure_1`` .. ``_4`` (Pa, 0: non-decreasing breakpoints),
+    ``attitude_gain_1`` .. ``_4`` (1, 0: the outer attitude loop's gain at each breakpoint, linear
+    between them, constant beyond; all 0 = no outer loop), ``attitude_washout`` (s, 2; 0 = pure
+    integration); inputs ``dynamic_pressure`` (Pa, 0: the schedule's argument, connect the
+    vehicle's ``dynamic_pressure``) and ``fin_pitch_injection`` (rad, 0: added to the pitch
+    command at the actuator input, for loop-transfer measurements). With the defaults the FMU
+    behaves bit for bit as before (see :mod:`flexvehicle.autopilot`).
 outputs
     ``fin_pitch``, ``fin_yaw``, ``fin_roll`` (rad): the actuator positions, to connect to the
     vehicle's fin inputs; ``fin_pitch_command``, ``fin_yaw_command``, ``fin_roll_command`` (rad):
@@ -40,6 +48,7 @@ the whole autopilot state (notch, held commands, actuator, time to the next samp
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from pythonfmu import Fmi2Causality, Fmi2Variability, Real
@@ -72,12 +81,29 @@ PARAMETERS = (
     ("fin_limit", "fin_limit_rad", "rad", "Fin deflection limit"),
     ("fin_rate_limit", "fin_rate_limit_rad_s", "rad/s", "Fin rate limit"),
 )
+#: Appended after the original variables (issue 18; value references follow the outputs, the
+#: original variables keep theirs): the outer attitude loop's schedule and washout.
+#: (FMU name, AutopilotParameters field, index in the field's tuple or None, unit, description)
+OUTER_PARAMETERS = tuple(
+    [(f"schedule_pressure_{k + 1}", "schedule_pressure_pa", k, "Pa",
+      f"Attitude-gain schedule: dynamic-pressure breakpoint {k + 1} (non-decreasing)")
+     for k in range(autopilot.SCHEDULE_POINTS)]
+    + [(f"attitude_gain_{k + 1}", "attitude_gain", k, "1",
+        f"Attitude gain K_theta at breakpoint {k + 1}: fin rad per rad of attitude (>= 0; all 0 = no outer loop)")
+       for k in range(autopilot.SCHEDULE_POINTS)]
+    + [("attitude_washout", "attitude_washout_s", None, "s",
+        "Washout time constant of the attitude integrators (0 = pure integration)")])
 #: (name, description) of the inputs, in autopilot.INPUT_NAMES order.
 INPUTS = (
     ("imu_p", "Rate gyro, roll rate at the IMU station"),
     ("imu_q", "Rate gyro, pitch rate at the IMU station"),
     ("imu_r", "Rate gyro, yaw rate at the IMU station"),
+    ("dynamic_pressure", "Dynamic pressure of the attitude-gain schedule (connect the vehicle's dynamic_pressure)"),
+    ("fin_pitch_injection", "Added to the pitch command at the actuator input (loop-transfer measurement; 0)"),
 )
+#: The original inputs (registered before the outputs) and the appended ones (after).
+_ORIGINAL_INPUTS = INPUTS[:3]
+_APPENDED_INPUTS = INPUTS[3:]
 #: (name, description) of the outputs, in autopilot.OUTPUT_NAMES order.
 OUTPUTS = (
     ("fin_pitch", "Pitch fin deflection (actuator position)"),
@@ -91,7 +117,9 @@ assert tuple(name for name, _ in INPUTS) == autopilot.INPUT_NAMES
 assert tuple(name for name, _ in OUTPUTS) == autopilot.OUTPUT_NAMES
 
 UNITS = {name: unit for name, _, unit, _ in PARAMETERS}
-UNITS.update({name: "rad/s" for name, _ in INPUTS})
+UNITS.update({name: unit for name, _, _, unit, _ in OUTER_PARAMETERS})
+UNITS.update({name: "rad/s" for name, _ in _ORIGINAL_INPUTS})
+UNITS.update({"dynamic_pressure": "Pa", "fin_pitch_injection": "rad"})
 UNITS.update({name: "rad" for name, _ in OUTPUTS})
 
 #: No output depends directly on an input (the actuator and the held command are state).
@@ -100,24 +128,43 @@ OUTPUT_DEPENDENCIES = {name: [] for name, _ in OUTPUTS}
 #: Scenario A: 10 s with 1 ms communication steps (the sample period).
 DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 10.0, "stepSize": 1.0e-3}
 
-_STATE_FORMAT = "Autopilot/1"
-_PARAMETER_NAMES = tuple(name for name, _, _, _ in PARAMETERS)
+_STATE_FORMAT = "Autopilot/2"  # /2: 16 states (attitude integrators), 5 inputs, outer-loop parameters
+_PARAMETER_NAMES = tuple(name for name, _, _, _ in PARAMETERS) + tuple(name for name, *_ in OUTER_PARAMETERS)
+_INPUT_NAMES = tuple(name for name, _ in INPUTS)
+
+
+def _field_values(values: dict) -> dict:
+    """AutopilotParameters keyword arguments of FMU parameter values (no validation of ranges)."""
+    kwargs = {}
+    for name, field, _, _ in PARAMETERS:
+        kwargs[field] = float(values[name])
+    tuples: dict = {}
+    for name, field, index, _, _ in OUTER_PARAMETERS:
+        if index is None:
+            kwargs[field] = float(values[name])
+        else:
+            tuples.setdefault(field, [0.0] * autopilot.SCHEDULE_POINTS)[index] = float(values[name])
+    kwargs.update({field: tuple(items) for field, items in tuples.items()})
+    return kwargs
 
 
 def autopilot_parameters(values: dict) -> "autopilot.AutopilotParameters":
     """AutopilotParameters of the FMU parameter values; ``InputError`` names a bad FMU parameter."""
-    kwargs = {}
-    for name, field, _, _ in PARAMETERS:
+    for name in _PARAMETER_NAMES:
         value = values[name]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
             raise InputError(f"{name} = {value!r} must be a finite number")
-        kwargs[field] = float(value)
     try:
-        return autopilot.AutopilotParameters(**kwargs)
+        return autopilot.AutopilotParameters(**_field_values(values))
     except InputError as error:  # the message names the field: say the FMU name
         message = str(error)
         for name, field, _, _ in PARAMETERS:
             message = message.replace(field, name)
+        for name, field, index, _, _ in OUTER_PARAMETERS:
+            if index is not None:
+                message = message.replace(f"{field}[{index}]", name)
+        message = message.replace("schedule_pressure_pa", "schedule_pressure_1..4").replace(
+            "attitude_gain = ", "attitude_gain_1..4 = ").replace("attitude_washout_s", "attitude_washout")
         raise InputError(message) from None
 
 
@@ -137,12 +184,20 @@ class Autopilot(GuardedSlave):
         for name, field, _, text in PARAMETERS:
             setattr(self, name, getattr(_DEFAULTS, field))
             self.register_variable(Real(name, **fixed, setter=self.fixed_parameter_setter(name), description=text))
-        for name, text in INPUTS:
+        for name, text in _ORIGINAL_INPUTS:
             setattr(self, name, 0.0)
             self.register_variable(Real(name, causality=Fmi2Causality.input, description=text))
         for index, (name, text) in enumerate(OUTPUTS):
             self.register_variable(Real(name, causality=Fmi2Causality.output,
                                         getter=self._output_getter(index), description=text))
+        # Appended (issue 18): the original variables keep their order and value references.
+        for name, field, index, _, text in OUTER_PARAMETERS:
+            default = getattr(_DEFAULTS, field)
+            setattr(self, name, default if index is None else default[index])
+            self.register_variable(Real(name, **fixed, setter=self.fixed_parameter_setter(name), description=text))
+        for name, text in _APPENDED_INPUTS:
+            setattr(self, name, 0.0)
+            self.register_variable(Real(name, causality=Fmi2Causality.input, description=text))
         self._params = _DEFAULTS
         self._state = autopilot.initial_state()
         self._outputs = autopilot.outputs(self._state).tolist()
@@ -164,7 +219,7 @@ class Autopilot(GuardedSlave):
         self._outputs = autopilot.outputs(self._state).tolist()
 
     def advance(self, current_time_s: float, step_s: float) -> str | None:
-        gyro = [self.imu_p, self.imu_q, self.imu_r]
+        gyro = [getattr(self, name) for name in _INPUT_NAMES]
         for (name, _), value in zip(INPUTS, gyro):
             if isinstance(value, bool) or not math.isfinite(float(value)):
                 return f"doStep at t = {current_time_s!r} s rejected: input {name} = {value!r} is not finite"
@@ -182,21 +237,27 @@ class Autopilot(GuardedSlave):
 
     def state_dict(self) -> dict:
         return {"parameters": self._parameter_values(),
-                "applied": {field: getattr(self._params, field) for _, field, _, _ in PARAMETERS},
+                "applied": {field: (list(value) if isinstance(value, tuple) else value)
+                            for field, value in ((f.name, getattr(self._params, f.name))
+                                                 for f in dataclasses.fields(self._params))},
                 "state": self._state.tolist(),
-                "inputs": [self.imu_p, self.imu_q, self.imu_r]}
+                "inputs": [getattr(self, name) for name in _INPUT_NAMES]}
 
     def load_state_dict(self, state: dict) -> None:
         import numpy as np
 
         parameters = {name: state["parameters"][name] for name in _PARAMETER_NAMES}
-        applied = autopilot.AutopilotParameters(**{field: float(state["applied"][field])
-                                                   for _, field, _, _ in PARAMETERS})
+        applied = autopilot.AutopilotParameters(**{field: (tuple(float(v) for v in value) if isinstance(value, list)
+                                                           else float(value))
+                                                   for field, value in state["applied"].items()})
         vector = np.array(state["state"], dtype=float)
         if vector.shape != (autopilot.STATE_SIZE,):
             raise ValueError(f"autopilot state of shape {vector.shape} does not fit ({autopilot.STATE_SIZE},)")
         inputs = [float(value) for value in state["inputs"]]
+        if len(inputs) != len(_INPUT_NAMES):
+            raise ValueError(f"autopilot inputs of length {len(inputs)} do not fit ({len(_INPUT_NAMES)},)")
         for name, value in parameters.items():
             setattr(self, name, value)
         self._params, self._state = applied, vector
-        self.imu_p, self.imu_q, self.imu_r = inputs
+        for name, value in zip(_INPUT_NAMES, inputs):
+            setattr(self, name, value)

@@ -222,3 +222,67 @@ def test_bad_inputs_and_state():
         ap.step(ap.initial_state(), (0.0, 0.0, 0.0), params, -1e-3)
     with pytest.raises(InputError, match="unknown"):
         params.replace(gain=1.0)
+
+
+# ------------------------------------------------------------------------ outer attitude loop (issue 18)
+def random_inputs(n, seed=5):
+    rng = np.random.default_rng(seed)
+    return np.column_stack([rng.normal(0, 0.05, (n, 3)), rng.uniform(3e5, 1.2e6, n), np.zeros(n)])
+
+
+def test_default_outer_loop_leaves_the_rate_law_bit_for_bit():
+    """With the default (zero) schedule, five inputs give exactly the states and outputs of three,
+    and the commands are exactly K q_f (no 0.0 added)."""
+    params = notch_params(roll_gain_s=0.02)
+    inputs = random_inputs(50)
+    three, five = ap.initial_state(), ap.initial_state()
+    for values in inputs:
+        three, out3 = ap.step(three, values[:3], params, 1e-3)
+        five, out5 = ap.step(five, values, params, 1e-3)
+        np.testing.assert_array_equal(out3, out5)
+    np.testing.assert_array_equal(three, five)
+    negative_zero = ap.sample(ap.initial_state(), (0.0, -0.0, 0.0), ap.AutopilotParameters())
+    assert math.copysign(1.0, negative_zero[4]) == 1.0 * math.copysign(1.0, 0.05 * -0.0)
+
+
+def test_attitude_schedule_interpolates_and_holds_its_ends():
+    params = ap.AutopilotParameters(schedule_pressure_pa=(4e5, 6e5, 6e5, 1e6), attitude_gain=(0.5, 1.0, 2.0, 3.0))
+    assert ap.scheduled_attitude_gain(params, 0.0) == 0.5
+    assert ap.scheduled_attitude_gain(params, 5e5) == pytest.approx(0.75)
+    assert ap.scheduled_attitude_gain(params, 6e5) == 2.0  # equal breakpoints: the later gain from there
+    assert ap.scheduled_attitude_gain(params, 8e5) == pytest.approx(2.5)
+    assert ap.scheduled_attitude_gain(params, 5e6) == 3.0
+    with pytest.raises(InputError, match="non-decreasing"):
+        ap.AutopilotParameters(schedule_pressure_pa=(2.0, 1.0, 3.0, 4.0))
+    with pytest.raises(InputError, match="attitude_gain"):
+        ap.AutopilotParameters(attitude_gain=(0.0, -1.0, 0.0, 0.0))
+
+
+def test_controller_state_space_is_the_sampled_law_with_the_outer_loop():
+    """The linear analysis's controller (notch, attitude integrators, gains) reproduces
+    autopilot.sample's commands sample after sample."""
+    params = notch_params(rate_gain_s=0.07, schedule_pressure_pa=(0.0, 1e6, 1e6, 1e6),
+                          attitude_gain=(1.0, 3.0, 3.0, 3.0), attitude_washout_s=0.5)
+    qbar = 7.0e5
+    a, b, c, d = ap.controller_state_space(params, qbar)
+    assert a.shape == (6, 6)  # 2 notch states per channel + 2 attitude integrators
+    x = np.zeros(a.shape[0])
+    state = ap.initial_state()
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        gyro = rng.normal(0, 0.05, 3)
+        state = ap.sample(state, gyro, params, qbar)
+        command = c @ x + d @ gyro
+        x = a @ x + b @ gyro
+        np.testing.assert_allclose(state[4:7], command, rtol=1e-12, atol=1e-15)
+    assert ap.scheduled_attitude_gain(params, qbar) == pytest.approx(2.4)
+
+
+def test_pitch_injection_adds_to_the_actuator_input_only():
+    params = ap.AutopilotParameters()
+    base = ap.step(ap.initial_state(), [0.0, 0.1, 0.0], params, 1e-3)[0]
+    injected, out = ap.step(ap.initial_state(), [0.0, 0.1, 0.0, 0.0, 0.01], params, 1e-3)
+    assert injected[4] == base[4]  # the law's command is unchanged
+    assert out[0] > base[7]  # the actuator moved further
+    reference = ap.step(ap.initial_state(), [0.0, 0.1 + 0.01 / 0.05, 0.0], params, 1e-3)[0]
+    np.testing.assert_allclose(injected[7:13], reference[7:13], rtol=1e-12)

@@ -63,7 +63,7 @@ SEQUENCE = """
     rows = [driver.get_many(ARGS["outputs"])]
     H = ARGS["step"]
     for n, gyro in enumerate(ARGS["gyro"]):
-        for name, value in zip(("imu_p", "imu_q", "imu_r"), gyro):
+        for name, value in zip(("imu_p", "imu_q", "imu_r", "dynamic_pressure", "fin_pitch_injection"), gyro):
             driver.set(name, value)
         status = driver.do_step(n * H, H)
         assert status == FMI_OK, driver.messages[-3:]
@@ -225,3 +225,48 @@ def test_bad_parameters_are_logged_and_every_step_discarded(autopilot_fmu):
         assert not any("_hz" in m or "_rad" in m for m in case["messages"]), case["messages"]  # FMU names
         assert case["steps"] == [FMI_ERROR if native else FMI_DISCARD] * 2, label
         assert math.isnan(case["fin_pitch"]), label
+
+
+# Issue 18: the appended outer-loop variables (the C port matches this table).
+APPENDED = [("schedule_pressure_1", "parameter", "Pa", 0.0), ("schedule_pressure_2", "parameter", "Pa", 0.0),
+            ("schedule_pressure_3", "parameter", "Pa", 0.0), ("schedule_pressure_4", "parameter", "Pa", 0.0),
+            ("attitude_gain_1", "parameter", "1", 0.0), ("attitude_gain_2", "parameter", "1", 0.0),
+            ("attitude_gain_3", "parameter", "1", 0.0), ("attitude_gain_4", "parameter", "1", 0.0),
+            ("attitude_washout", "parameter", "s", 2.0), ("dynamic_pressure", "input", "Pa", 0.0),
+            ("fin_pitch_injection", "input", "rad", 0.0)]
+ORIGINAL = ["rate_gain", "roll_gain", "sample_period", "notch_frequency", "notch_zero_damping", "notch_pole_damping",
+            "actuator_frequency", "actuator_damping", "fin_limit", "fin_rate_limit", "imu_p", "imu_q", "imu_r",
+            *OUTPUTS]
+
+
+def test_outer_loop_variables_are_appended_after_the_original_table(autopilot_fmu):
+    from fmpy import read_model_description
+
+    variables = read_model_description(autopilot_fmu).modelVariables
+    assert [(v.valueReference, v.name) for v in variables[:19]] == list(enumerate(ORIGINAL))
+    assert [(v.name, v.causality, v.unit, float(v.start)) for v in variables[19:]] == APPENDED
+    assert [v.valueReference for v in variables[19:]] == list(range(19, 30))
+
+
+def test_fmu_outer_loop_with_schedule_and_injection_is_the_pure_law(autopilot_fmu):
+    """Scheduled attitude gain (dynamic pressure across the breakpoints) and the pitch injection
+    through the FMU equal flexvehicle.autopilot.step with the five inputs, bit for bit."""
+    step_s = 1e-3
+    fmu_parameters = {"rate_gain": 0.05, "schedule_pressure_1": 4e5, "schedule_pressure_2": 6e5,
+                      "schedule_pressure_3": 8e5, "schedule_pressure_4": 1e6, "attitude_gain_1": 0.5,
+                      "attitude_gain_2": 1.0, "attitude_gain_3": 2.0, "attitude_gain_4": 3.0, "attitude_washout": 1.5}
+    params = autopilot.AutopilotParameters(rate_gain_s=0.05, schedule_pressure_pa=(4e5, 6e5, 8e5, 1e6),
+                                           attitude_gain=(0.5, 1.0, 2.0, 3.0), attitude_washout_s=1.5)
+    gyro = gyro_sequence(60, step_s)
+    qbar = np.linspace(3e5, 1.1e6, len(gyro))
+    injection = 1e-3 * np.sin(2 * math.pi * 10.0 * np.arange(len(gyro)) * step_s)
+    inputs = np.column_stack([gyro, qbar, injection])
+    rows = snippet(SEQUENCE, fmu=autopilot_fmu, parameters=fmu_parameters, outputs=OUTPUTS, step=step_s,
+                   gyro=inputs.tolist())
+    state = autopilot.initial_state()
+    expected = [autopilot.outputs(state)]
+    for values in inputs:
+        state, out = autopilot.step(state, values, params, step_s)
+        expected.append(out)
+    np.testing.assert_array_equal(np.array([[row[name] for name in OUTPUTS] for row in rows]), np.array(expected))
+    assert state[-2] != 0.0  # the attitude integrator ran

@@ -374,3 +374,46 @@ def test_disk_margins_are_inside_the_classical_ones(plant0):
             assert band.disk_gain_margin_db <= band.gain_margin_db + 1e-6, band.name
         if band.phase_margin_deg is not None:
             assert band.disk_phase_margin_deg <= band.phase_margin_deg + 1e-6, band.name
+
+
+# ---------------------------------------------------------------------------------------------
+# The stable window and the outer attitude loop (issue 18)
+# ---------------------------------------------------------------------------------------------
+SCHEDULE = dict(schedule_pressure_pa=(4e5, 6e5, 8e5, 1e6), attitude_gain=(0.5, 1.0, 2.0, 3.0))
+
+
+@pytest.fixture(scope="module")
+def burnout_plant(model90):
+    """Scenario A at t = 4 s (rigid flight): Mach 3.672, 856.5 kPa, 920 m, thrust just off; gyro 2.5 m."""
+    from flexvehicle.stability.operating_point import OperatingPoint
+
+    model0 = build_model(None, None, analysis_options(ModelOptions(), 0.0), modal=model90.modal)
+    return servo.vehicle_plant(model0, OperatingPoint(3.672, 856.5e3, 0.0, 920.5), 2.5)
+
+
+def test_window_is_zero_to_k_crit_where_the_open_loop_is_stable(plant90):
+    loop = servo.ServoLoop(plant90, ap.AutopilotParameters())
+    window = servo.stable_window(loop)
+    assert window.k_min_s == 0.0 and window.lower_mode == "none"
+    assert window.k_max_s == pytest.approx(servo.critical_gain(loop).rate_gain_s, rel=1e-9)
+    assert window.upper_mode == "bending 1" and window.contains(0.1) and not window.contains(0.2)
+
+
+def test_rate_feedback_cannot_hold_the_burnout_point_the_attitude_loop_can(burnout_plant):
+    """Pure rate feedback: no stable K at all (the rigid divergence root needs K above the gain
+    at which bending 1 goes unstable). The outer attitude loop at its scheduled gain (2.28 at
+    856.5 kPa) opens a window [0, 0.14 s] that contains K = 0.05 s; its ends are checked on the
+    closed-loop spectral radius."""
+    rate_only = servo.stable_window(servo.ServoLoop(burnout_plant, ap.AutopilotParameters()))
+    assert rate_only.empty
+    params = ap.AutopilotParameters(rate_gain_s=0.05, **SCHEDULE)
+    loop = servo.ServoLoop(burnout_plant, params)
+    assert loop.attitude_gain == pytest.approx(2.0 + (856.5e3 - 8e5) / 2e5, rel=1e-12)
+    window = servo.stable_window(loop)
+    assert window.k_min_s == 0.0 and window.contains(0.05)
+    assert window.k_max_s == pytest.approx(0.143, abs=0.01) and window.upper_mode == "bending 1"
+    assert loop.spectral_radius(0.99 * window.k_max_s) < 1.0 < loop.spectral_radius(1.01 * window.k_max_s)
+    roots, labels = loop.open_loop_roots()
+    assert labels.count("attitude") == 1  # the pitch integrator (pitch loop alone)
+    result = servo.analyse_loop(loop, with_critical=False)
+    assert result.closed_loop_stable and result.rigid.gain_margin_db > 6.0
