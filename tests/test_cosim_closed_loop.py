@@ -35,7 +35,8 @@ def test_the_closed_loop_system_and_its_runs(ssp):
         assert list(system.components) == ["FlexibleVehicle", "ThrustAtmosphere", "Autopilot"]
         links = {(c.source_component, c.source_variable, c.target_component, c.target_variable)
                  for c in system.connections}
-        assert len(links) == 11
+        assert len(links) == 12  # 11 + the dynamic pressure of the attitude-gain schedule (issue 18)
+        assert ("FlexibleVehicle", "dynamic_pressure", "Autopilot", "dynamic_pressure") in links
         for name in ("imu_p", "imu_q", "imu_r"):
             assert ("FlexibleVehicle", name, "Autopilot", name) in links
         for name in ("fin_pitch", "fin_yaw", "fin_roll"):
@@ -217,3 +218,58 @@ def test_flexcosim_run_reports_which_bending_mode_grew(ssp, tmp_path):
         assert column in header, column
     bad = flexcosim("--run", "nope", "--stop", 0.1, "--out", tmp_path / "bad")
     assert bad.returncode == 2 and "no run 'nope'" in bad.stderr and not (tmp_path / "bad").exists()
+
+
+MULTISINE = """
+    import math
+    import numpy as np
+    from flexcosim.ssp import read_system
+    from flexcosim.runner import run_system
+    from flexvehicle import loop_measurement
+    d = loop_measurement.multisine(np.arange(1.0, 41.0), math.radians(ARGS["amplitude_deg"]))
+    with read_system(ARGS["ssp"]) as system:
+        result = run_system(system, None, stop_s=ARGS["stop"], step_s=1e-3, output_interval_s=1e-3,
+                            overrides=ARGS["overrides"], signals={"Autopilot.fin_pitch_injection": d},
+                            alpha_limit_deg=None, record=["Autopilot.fin_pitch_command", "FlexibleVehicle.mach",
+                            "FlexibleVehicle.dynamic_pressure", "FlexibleVehicle.altitude", "ThrustAtmosphere.thrust"])
+    emit({"reason": result.reason, **{n: result.table[n].tolist() for n in result.table.dtype.names}})
+"""
+
+
+def test_measured_loop_transfer_matches_the_computed_one(ssp):
+    """Issue 18: a multisine (1 to 40 Hz, 1 Hz apart, 0.05 deg each, Schroeder phases) at the pitch
+    actuator input of the co-simulation through the three FMUs; gyro at 1 m, K = 0.05 s, the
+    thrust about the drag (thrust_scale 0.27: Mach 3.000 -> 3.002 over the run), alpha0 = 0. The
+    loop transfer -C / (C + D) over the second 1-s period against the linear analysis at the
+    run's mean Mach, dynamic pressure, altitude and thrust, with the loops the FMU closes (pitch
+    and yaw). Measured: within 0.2 dB and 0.5 deg."""
+    from flexvehicle import loop_measurement
+    from flexvehicle.dynamics import build_model
+    from flexvehicle.stability import analysis_options, servo
+    from flexvehicle.stability.operating_point import OperatingPoint
+
+    overrides = {"FlexibleVehicle.imu_station": 1.0, "Autopilot.rate_gain": 0.05, "Autopilot.roll_gain": 0.0,
+                 "FlexibleVehicle.alpha0": 0.0, "FlexibleVehicle.beta0": 0.0, "ThrustAtmosphere.thrust_scale": 0.27}
+    run = snippet(MULTISINE, ssp=str(ssp), stop=2.0, amplitude_deg=0.05, overrides=overrides)
+    assert run["reason"] == "reached the end time 2 s"
+    t = np.asarray(run["time"])
+    frequencies = np.arange(1.0, 41.0)
+    injection = loop_measurement.multisine(frequencies, math.radians(0.05))
+    measured = loop_measurement.estimate_loop_transfer(t, run["fin_pitch_command"], injection(t - 1e-3),
+                                                       frequencies, 1.0, 1.0)
+    window = t >= 1.0
+    point = OperatingPoint(*(float(np.mean(np.asarray(run[name])[window]))
+                             for name in ("mach", "dynamic_pressure", "thrust", "altitude")))
+    assert abs(point.mach - 3.0) < 0.01
+    model = build_model(None, None, analysis_options(ModelOptions(), point.thrust_n))
+    loop = servo.ServoLoop(servo.vehicle_plant(model, point, 1.0), autopilot.AutopilotParameters(rate_gain_s=0.05),
+                           "pitch-yaw")
+    computed = loop.loop_response(frequencies, 0.05)
+    gain_db = 20 * np.log10(np.abs(measured) / np.abs(computed))
+    phase_deg = np.degrees(np.angle(measured / computed))
+    assert np.max(np.abs(gain_db)) < 1.0, gain_db
+    assert np.max(np.abs(phase_deg)) < 5.0, phase_deg
+    assert np.max(np.abs(gain_db)) < 0.3 and np.max(np.abs(phase_deg)) < 1.0  # what it measures
+    # the pitch loop alone is not what the FMU closes: 4 dB off near the coupled rigid modes
+    pitch_only = servo.ServoLoop(loop.plant, loop.params, "pitch").loop_response(frequencies, 0.05)
+    assert np.max(np.abs(20 * np.log10(np.abs(measured) / np.abs(pitch_only)))) > 2.0

@@ -76,13 +76,42 @@ def default_recording(system: SystemDescription) -> list[str]:
     return references
 
 
+class InputSignals:
+    """Time functions written to component inputs at every communication point, then the
+    wrapped stop condition (the master calls ``check(t)`` after each exchange, before the step
+    from ``t``)."""
+
+    def __init__(self, signals: Mapping[str, Callable[[float], float]], then=None):
+        self._signals = []
+        for reference, function in signals.items():
+            if "." not in reference or not callable(function):
+                raise InputError(f"signal {reference!r} must be 'Component.variable' with a function of time")
+            self._signals.append((*reference.split(".", 1), function))
+        self._then = then
+        self._bound = []
+
+    def bind(self, components) -> None:
+        self._bound = []
+        for component, variable, function in self._signals:
+            if component not in components:
+                raise InputError(f"signal {component}.{variable}: no component {component!r}")
+            self._bound.append((components[component], variable, function))
+        if self._then is not None:
+            self._then.bind(components)
+
+    def check(self, time_s: float):
+        for component, variable, function in self._bound:
+            component.set_value(variable, float(function(time_s)))
+        return self._then.check(time_s) if self._then is not None else None
+
+
 def run_system(system: SystemDescription, run: str | None = None, *,
                overrides: Mapping[str, object] | None = None, step_s: float | None = None,
                stop_s: float | None = None, algorithm: str = "gauss-seidel",
                output_interval_s: float = 0.01, record: Sequence[str] | None = None,
                alpha_limit_deg: float | None = 10.0, label: str | None = None, progress=None,
                on_retry: Callable[[StepRetry], None] | None = None, max_halvings: int = 4,
-               rollback: bool = True) -> CosimRun:
+               rollback: bool = True, signals: Mapping[str, Callable[[float], float]] | None = None) -> CosimRun:
     """Co-simulate one run of a system.
 
     Parameters
@@ -111,6 +140,10 @@ def run_system(system: SystemDescription, run: str | None = None, *,
         Called with each :class:`~flexcosim.master.StepRetry`.
     max_halvings, rollback
         See :meth:`flexcosim.master.Master.run`.
+    signals : mapping, optional
+        ``Component.variable`` (an input) to a function of time [s]: written at every
+        communication point after the exchange, so the step from ``t`` holds ``f(t)`` (for
+        example a multisine at ``Autopilot.fin_pitch_injection``).
 
     Returns
     -------
@@ -145,6 +178,8 @@ def run_system(system: SystemDescription, run: str | None = None, *,
             raise InputError(f"{system.path}: no component has the flight outputs "
                              f"{', '.join(FLIGHT_OUTPUTS)}, so there is no divergence criterion")
         stop_condition = AngleLimit(vehicle, alpha_limit_deg)
+    if signals:
+        stop_condition = InputSignals(signals, stop_condition)
     recorder = Recorder(list(record) if record is not None else default_recording(system),
                         output_interval_s)
     components: list[FmuComponent] = []
