@@ -171,3 +171,37 @@ def test_export_with_a_wrong_suffix_exits_2(tmp_path, capsys):
     out = tmp_path / "ase"
     assert main(["ase", "--stations", "0", "--out", str(out), "--export", str(tmp_path / "m.txt")]) == 2
     assert "--export" in capsys.readouterr().err and not out.exists()
+
+
+def test_outer_loop_raises_the_closed_loop_divergence_pressure(tmp_path, capsys):
+    """Mach 3.3 (Table 9's case), gyro at 2.5 m, K = 0.05 s: open-loop static divergence at
+    1.083e6 Pa (eigenvalues, speed held); the rate loop alone 1.14e6 Pa; with the attitude
+    schedule the closed loop holds to 1.99e6 Pa, where a slow rigid oscillation goes unstable."""
+    out = tmp_path / "ase"
+    schedule = "4e5:0.5,6e5:1,8e5:2,1e6:3"
+    assert main(["ase", "--mach", "3.3", "--altitude", "0", "--divergence", "--attitude-schedule", schedule,
+                 "--stations", "0", "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    divergence = summary["divergence"]
+    assert divergence["open_loop_pa"] == pytest.approx(1.083e6, rel=0.005)
+    assert divergence["closed_loop_pa"] == pytest.approx(1.99e6, rel=0.01)
+    assert divergence["closed_loop_mode"] == "rigid"
+    qbar = summary["dynamic_pressure"]  # 771 kPa at sea level: between the 6e5 and 8e5 breakpoints
+    assert summary["outer_loop"]["attitude_gain_here"] == pytest.approx(1.0 + (qbar - 6e5) / 2e5, rel=1e-12)
+    assert main(["ase", "--mach", "3.3", "--altitude", "0", "--divergence", "--stations", "0", "--out", str(out),
+                 "--json"]) == 0
+    rate_only = json.loads(capsys.readouterr().out)["divergence"]
+    assert rate_only["closed_loop_pa"] == pytest.approx(1.14e6, rel=0.01)
+    assert "outer_loop" not in json.loads((out / "summary.json").read_text())
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--attitude-schedule", "1e5:1,2e5:2"], "must be 4 QBAR:GAIN pairs"),
+    (["--attitude-schedule", "4e5:1,3e5:1,5e5:1,6e5:1"], "non-decreasing"),
+    (["--sweep", "--sweep-times", "0,x"], "--sweep-times"),
+])
+def test_outer_loop_and_sweep_bad_input_exits_2(tmp_path, capsys, argv, message):
+    out = tmp_path / "ase"
+    assert main(["ase", "--stations", "0", "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1 and not out.exists()

@@ -70,6 +70,14 @@ def register(parser) -> None:
     parser.add_argument("--require-structural", type=float, nargs=2, default=(8.0, 60.0), metavar=("DB", "DEG"),
                         help="bending-mode requirements: gain margin of a gain-stabilized mode, phase margin of a "
                              "phase-stabilized one (default 8 dB 60 deg)")
+    parser.add_argument("--attitude-schedule", default=None, metavar="QBAR:GAIN,...",
+                        help="outer attitude loop: 4 breakpoints dynamic pressure [Pa]:attitude gain [rad/rad], "
+                             "e.g. 4e5:0.5,6e5:1,8e5:2,1e6:3 (default: no outer loop)")
+    parser.add_argument("--attitude-washout", type=float, default=2.0, metavar="S",
+                        help="washout time constant of the attitude integrators [s] (default 2; 0 = none)")
+    parser.add_argument("--divergence", action="store_true",
+                        help="also the dynamic pressure at which the closed loop loses stability at this Mach, "
+                             "beside the open-loop divergence pressure")
     parser.add_argument("--sweep", action="store_true",
                         help="stable gain window [K_min, K_max] and margins along scenario A's flight and over a "
                              "Mach x altitude grid (window_trajectory.csv/png, window_grid.csv/png)")
@@ -158,6 +166,21 @@ def format_window(rows, label: str, x, xname: str) -> str:
                      f"{k_max:>9}  {bounds} "
                      f"{'stable' if row['stable_at_gain'] else 'UNSTABLE'}")
     return "\n".join(lines)
+
+
+def _schedule(text: str | None) -> dict:
+    from ..autopilot import SCHEDULE_POINTS
+    from ..errors import InputError
+
+    if text is None:
+        return {}
+    try:
+        pairs = [tuple(float(x) for x in item.split(":")) for item in text.split(",") if item.strip()]
+    except ValueError:
+        raise InputError(f"--attitude-schedule = {text!r}: must be QBAR:GAIN pairs") from None
+    if len(pairs) != SCHEDULE_POINTS or any(len(pair) != 2 for pair in pairs):
+        raise InputError(f"--attitude-schedule = {text!r}: must be {SCHEDULE_POINTS} QBAR:GAIN pairs")
+    return {"schedule_pressure_pa": tuple(p for p, _ in pairs), "attitude_gain": tuple(g for _, g in pairs)}
 
 
 def _margin_cells(band) -> tuple[str, str, str]:
@@ -303,7 +326,8 @@ def run(args) -> int:
     params = autopilot.AutopilotParameters(
         rate_gain_s=args.rate_gain, roll_gain_s=args.roll_gain, sample_period_s=args.sample_period,
         notch_frequency_hz=args.notch, notch_zero_damping=args.notch_zero_damping,
-        notch_pole_damping=args.notch_pole_damping)
+        notch_pole_damping=args.notch_pole_damping, attitude_washout_s=args.attitude_washout,
+        **_schedule(args.attitude_schedule))
     vehicle = load_vehicle(args.vehicle) if args.vehicle else vehicle_a()
     point = servo.reference_point(args.mach, args.altitude, args.thrust)
     options = analysis_options(ModelOptions(n_bending_modes=args.modes, n_torsion_modes=args.torsion_modes),
@@ -343,6 +367,25 @@ def run(args) -> int:
         fine = np.linspace(0.0, float(vehicle.length_m), 401)
         sweep["slope_station_m"] = fine
         sweep["slope_fine_per_m"] = plant.modal.bending_at(fine)[1][0]
+
+    if params.outer_loop_on:
+        summary["outer_loop"] = {"schedule_pressure_pa": list(params.schedule_pressure_pa),
+                                 "attitude_gain": list(params.attitude_gain),
+                                 "attitude_washout_s": params.attitude_washout_s,
+                                 "attitude_gain_here": loop.attitude_gain}
+    divergence = None
+    if args.divergence:
+        import dataclasses
+
+        from ..stability.linear import eigen_boundary
+
+        start = dataclasses.replace(point, dynamic_pressure_pa=min(point.dynamic_pressure_pa, 3.0e5))
+        open_loop = eigen_boundary(model, start)
+        closed = servo.closed_loop_boundary(model, start, params, args.imu_station, args.loops)
+        divergence = {"mach": point.mach, "open_loop_pa": float(open_loop.value), "open_loop_kind": open_loop.kind,
+                      "closed_loop_pa": closed["dynamic_pressure_pa"], "closed_loop_mode": closed["mode"],
+                      "closed_loop_frequency_hz": closed["frequency_hz"]}
+        summary["divergence"] = divergence
 
     windows = None
     if args.sweep:
@@ -412,6 +455,14 @@ def run(args) -> int:
     else:
         print(format_report(analysis))
         print(format_requirements(requirement_table))
+        if divergence is not None:
+            closed = divergence["closed_loop_pa"]
+            closed_text = ("stable up to 4e6 Pa" if closed is not None and not math.isfinite(closed) else
+                           f"{closed:.4g} Pa ({divergence['closed_loop_mode']}, "
+                           f"{divergence['closed_loop_frequency_hz']:.2f} Hz)")
+            print(f"\n  Mach {point.mach:g}: open-loop {divergence['open_loop_kind']} at {divergence['open_loop_pa']:.4g} Pa; "
+                  f"closed loop at K = {params.rate_gain_s:g} s"
+                  + (", with the attitude schedule" if params.outer_loop_on else "") + f": {closed_text}")
         if windows is not None:
             print(format_window(windows["trajectory"], "along scenario A (rigid flight)", windows["times_s"], "t [s]"))
             print(format_window(windows["grid"], "over the grid (altitude [m])",
