@@ -115,6 +115,10 @@ def _check_arguments(args) -> None:
         ("--require-structural", all(math.isfinite(v) and v >= 0.0 for v in args.require_structural),
          "must be >= 0"),
     ]
+    if args.sweep:  # fail before any work
+        for flag in ("--sweep-times", "--sweep-mach", "--sweep-altitude"):
+            _numbers(flag, getattr(args, flag[2:].replace("-", "_")))
+    _schedule(args.attitude_schedule)
     if args.export is not None and not args.export.lower().endswith((".npz", ".mat")):
         raise InputError(f"--export = {args.export}: must end in .npz or .mat")
     for flag, ok, reason in checks:

@@ -221,13 +221,21 @@ def plot_window_sweep(rows: list, x, xlabel: str, path, rate_gain_s: float, titl
         return np.array([np.nan if row[name] is None else float(row[name]) for row in rows])
 
     k_min, k_max = column("k_min_s"), column("k_max_s")
+    empty = ~np.isfinite(k_min)  # no stable gain (None in JSON, nan here)
+    k_max = np.where(~empty & ~np.isfinite(k_max), 100.0, k_max)  # stable up to the scan's end
+    k_max[empty] = np.nan
     fig, axes = new_figure(2, 1, width_in=8.0, height_in=7.0, sharex=True)
     top, bottom = axes[0, 0], axes[1, 0]
-    shown_max = np.where(np.isfinite(k_max), k_max, 100.0)
-    top.fill_between(x, np.maximum(k_min, 1e-4), shown_max, where=np.isfinite(k_min), color="C2", alpha=0.25,
-                     label="stable window [K_min, K_max]")
-    top.plot(x, np.maximum(k_min, 1e-4), "v-", color="C3", label="K_min (" + ", ".join(sorted({r["lower_mode"] for r in rows if r["k_min_s"] and r["k_min_s"] > 0})) + ")")
-    top.plot(x, shown_max, "^-", color="C0", label="K_max (" + ", ".join(sorted({r["upper_mode"] for r in rows})) + ")")
+    shown_min = np.where(empty, np.nan, np.maximum(k_min, 1e-4))
+    top.fill_between(x, np.where(empty, 1e-4, shown_min), np.where(empty, 1e-4, k_max), where=~empty, color="C2",
+                     alpha=0.25, label="stable window [K_min, K_max] (K_min = 0 drawn at 1e-4)")
+    lower = sorted({r["lower_mode"] for r, e in zip(rows, empty) if not e and r["k_min_s"] > 0})
+    upper = sorted({r["upper_mode"] for r, e in zip(rows, empty) if not e})
+    top.plot(x, shown_min, "v-", color="C3", label="K_min" + (f" ({', '.join(lower)})" if lower else ""))
+    top.plot(x, k_max, "^-", color="C0", label="K_max" + (f" ({', '.join(upper)})" if upper else ""))
+    if np.any(empty):
+        top.plot(x[empty], np.full(empty.sum(), 1e-2), "s", color="k", markersize=7,
+                 label="no stable rate gain (K <= 100 s)")
     top.axhline(rate_gain_s, color="k", linestyle="--", linewidth=1.0, label=f"K = {rate_gain_s:g} s")
     top.set_yscale("log")
     top.set_ylabel("rate gain K [s]")
