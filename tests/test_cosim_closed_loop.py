@@ -180,7 +180,7 @@ def test_linear_critical_gain_agrees_with_the_nonlinear_cosimulation(ssp, critic
         growth = growth_of(runs[factor]["time"], runs[factor]["zeta_1"])
         predicted = linear_growth_rate(float(factor) * critical_gain)
         assert growth["verdict"] == verdict
-        # measured +4.56 against +3.99 /s and -2.2 against -2.31 /s: the 0.4 s fit of this short run
+        # measured +4.56 against +3.99 /s at 1.4 K_crit: the 0.4 s fit of this short run
         # still holds the decaying start-up ring of the other roots (the old estimate said +1.0 /s)
         assert growth["growth_rate"] == pytest.approx(predicted, rel=0.15), (factor, predicted)
 
