@@ -23,8 +23,10 @@ fig, axes = new_figure(2, 1, width_in=8.0, height_in=6.0, sharex=True)
 with read_system("build/VehicleA_autopilot.ssp") as system:
     for label, overrides, color in (("rate loop alone", BASE, "C3"),
                                     ("with the outer attitude loop", {**BASE, **SCHEDULE}, "C0")):
+        # the schedule's dynamic pressure from the vehicle, copied at every communication point
         run = run_system(system, None, stop_s=10.0, step_s=1e-3, output_interval_s=0.01, overrides=overrides,
-                         record=record, alpha_limit_deg=30.0)
+                         record=record, alpha_limit_deg=30.0,
+                         signals={"Autopilot.dynamic_pressure": "FlexibleVehicle.dynamic_pressure"})
         table = run.table
         alpha = np.degrees(table["alpha"])
         print(f"{label}: {run.reason}; max |alpha| {np.max(np.abs(alpha)):.2f} deg, max |beta| "

@@ -35,8 +35,9 @@ between them (exact for the linear actuator, RK4 with the limits). The outputs a
 the end of the step: no direct feedthrough (the gyro set at t acts on the fin positions only
 after the step), so a loop with the vehicle has no algebraic part. With the communication step
 equal to the sample period a master that feeds the fin positions of t_k to the vehicle over
-[t_k, t_k + H] adds one sample of delay behind the actuator; the linear analysis
-(``flexvehicle ase``) contains the same delays.
+[t_k, t_k + H] holds the actuator position over the step (a zero-order hold of the actuator
+output, about half a sample of lag, SPEC section 10); the linear analysis (``flexvehicle ase``)
+contains the same hold.
 
 Errors (see :mod:`fmi_guard`): an invalid parameter (negative gain, non-positive period,
 actuator frequency, damping or limits, a notch at or above the Nyquist frequency) is logged

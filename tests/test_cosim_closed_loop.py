@@ -35,8 +35,7 @@ def test_the_closed_loop_system_and_its_runs(ssp):
         assert list(system.components) == ["FlexibleVehicle", "ThrustAtmosphere", "Autopilot"]
         links = {(c.source_component, c.source_variable, c.target_component, c.target_variable)
                  for c in system.connections}
-        assert len(links) == 12  # 11 + the dynamic pressure of the attitude-gain schedule (issue 18)
-        assert ("FlexibleVehicle", "dynamic_pressure", "Autopilot", "dynamic_pressure") in links
+        assert len(links) == 11  # the Autopilot's dynamic_pressure input stays unconnected (issue 18)
         for name in ("imu_p", "imu_q", "imu_r"):
             assert ("FlexibleVehicle", name, "Autopilot", name) in links
         for name in ("fin_pitch", "fin_yaw", "fin_roll"):
@@ -273,3 +272,32 @@ def test_measured_loop_transfer_matches_the_computed_one(ssp):
     # the pitch loop alone is not what the FMU closes: 4 dB off near the coupled rigid modes
     pitch_only = servo.ServoLoop(loop.plant, loop.params, "pitch").loop_response(frequencies, 0.05)
     assert np.max(np.abs(20 * np.log10(np.abs(measured) / np.abs(pitch_only)))) > 2.0
+
+
+SIGNAL_COPY = """
+    from flexcosim.ssp import read_system
+    from flexcosim.runner import run_system
+    with read_system(ARGS["ssp"]) as system:
+        result = run_system(system, None, stop_s=0.05, step_s=1e-3, output_interval_s=1e-3,
+                            overrides=ARGS["overrides"], record=ARGS["record"],
+                            signals={"Autopilot.dynamic_pressure": "FlexibleVehicle.dynamic_pressure"})
+    emit({n: result.table[n].tolist() for n in result.table.dtype.names})
+"""
+
+
+def test_the_schedule_reads_the_vehicle_dynamic_pressure_through_a_signal_copy(ssp):
+    """run_system(signals={"Autopilot.dynamic_pressure": "FlexibleVehicle.dynamic_pressure"})
+    feeds the attitude-gain schedule; the loop then flies the outer-loop law (a fin command that
+    differs from the rate law's)."""
+    schedule = {"Autopilot.schedule_pressure_1": 4e5, "Autopilot.schedule_pressure_2": 6e5,
+                "Autopilot.schedule_pressure_3": 8e5, "Autopilot.schedule_pressure_4": 1e6,
+                "Autopilot.attitude_gain_1": 0.5, "Autopilot.attitude_gain_2": 1.0,
+                "Autopilot.attitude_gain_3": 2.0, "Autopilot.attitude_gain_4": 3.0}
+    record = ["FlexibleVehicle.dynamic_pressure", "Autopilot.dynamic_pressure", "Autopilot.fin_pitch_command",
+              "FlexibleVehicle.imu_q"]
+    run = snippet(SIGNAL_COPY, ssp=str(ssp), overrides=schedule, record=record)
+    np.testing.assert_array_equal(run["Autopilot.dynamic_pressure"], run["FlexibleVehicle.dynamic_pressure"])
+    assert min(run["Autopilot.dynamic_pressure"]) > 5e5
+    # K q plus the attitude term: the command is not the rate law's 0.1 q_imu (nominal run: K = 0.1 s)
+    rate_law = 0.1 * np.asarray(run["imu_q"])
+    assert np.max(np.abs(np.asarray(run["fin_pitch_command"][2:]) - rate_law[1:-1])) > 1e-5

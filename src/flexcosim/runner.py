@@ -81,21 +81,31 @@ class InputSignals:
     wrapped stop condition (the master calls ``check(t)`` after each exchange, before the step
     from ``t``)."""
 
-    def __init__(self, signals: Mapping[str, Callable[[float], float]], then=None):
+    def __init__(self, signals: Mapping[str, object], then=None):
         self._signals = []
-        for reference, function in signals.items():
-            if "." not in reference or not callable(function):
-                raise InputError(f"signal {reference!r} must be 'Component.variable' with a function of time")
-            self._signals.append((*reference.split(".", 1), function))
+        for reference, source in signals.items():
+            valid = callable(source) or (isinstance(source, str) and "." in source)
+            if "." not in reference or not valid:
+                raise InputError(f"signal {reference!r} must be 'Component.variable' with a function of time "
+                                 "or a 'Component.output' to copy")
+            self._signals.append((*reference.split(".", 1), source))
         self._then = then
         self._bound = []
 
     def bind(self, components) -> None:
         self._bound = []
-        for component, variable, function in self._signals:
-            if component not in components:
-                raise InputError(f"signal {component}.{variable}: no component {component!r}")
-            self._bound.append((components[component], variable, function))
+        for component, variable, source in self._signals:
+            names = [component] + ([source.split(".", 1)[0]] if isinstance(source, str) else [])
+            for name in names:
+                if name not in components:
+                    raise InputError(f"signal {component}.{variable}: no component {name!r}")
+            if isinstance(source, str):
+                owner, output = source.split(".", 1)
+                owner_component = components[owner]
+                self._bound.append((components[component], variable,
+                                    lambda t, c=owner_component, o=output: c.get_value(o)))
+            else:
+                self._bound.append((components[component], variable, source))
         if self._then is not None:
             self._then.bind(components)
 
@@ -111,7 +121,7 @@ def run_system(system: SystemDescription, run: str | None = None, *,
                output_interval_s: float = 0.01, record: Sequence[str] | None = None,
                alpha_limit_deg: float | None = 10.0, label: str | None = None, progress=None,
                on_retry: Callable[[StepRetry], None] | None = None, max_halvings: int = 4,
-               rollback: bool = True, signals: Mapping[str, Callable[[float], float]] | None = None) -> CosimRun:
+               rollback: bool = True, signals: Mapping[str, object] | None = None) -> CosimRun:
     """Co-simulate one run of a system.
 
     Parameters
@@ -141,9 +151,12 @@ def run_system(system: SystemDescription, run: str | None = None, *,
     max_halvings, rollback
         See :meth:`flexcosim.master.Master.run`.
     signals : mapping, optional
-        ``Component.variable`` (an input) to a function of time [s]: written at every
-        communication point after the exchange, so the step from ``t`` holds ``f(t)`` (for
-        example a multisine at ``Autopilot.fin_pitch_injection``).
+        ``Component.variable`` (an input) to a function of time [s] or to a
+        ``"Component.output"`` to copy: written at every communication point after the
+        exchange, so the step from ``t`` holds ``f(t)`` (a multisine at
+        ``Autopilot.fin_pitch_injection``) or the output at ``t`` (``"FlexibleVehicle.dynamic_pressure"``
+        to ``Autopilot.dynamic_pressure`` for the attitude-gain schedule, a link outside the SSP
+        so that the system's own Gauss-Seidel order stays as it is).
 
     Returns
     -------
