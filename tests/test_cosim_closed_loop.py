@@ -35,7 +35,7 @@ def test_the_closed_loop_system_and_its_runs(ssp):
         assert list(system.components) == ["FlexibleVehicle", "ThrustAtmosphere", "Autopilot"]
         links = {(c.source_component, c.source_variable, c.target_component, c.target_variable)
                  for c in system.connections}
-        assert len(links) == 11
+        assert len(links) == 11  # the Autopilot's dynamic_pressure input stays unconnected (issue 18)
         for name in ("imu_p", "imu_q", "imu_r"):
             assert ("FlexibleVehicle", name, "Autopilot", name) in links
         for name in ("fin_pitch", "fin_yaw", "fin_roll"):
@@ -142,6 +142,17 @@ def critical_gain():
     return result.rate_gain_s
 
 
+def linear_growth_rate(rate_gain_s: float) -> float:
+    """ln(spectral radius) / T of the linear loop at scenario A's t = 0 (gyro at 1 m) [1/s]."""
+    from flexvehicle.dynamics import build_model
+    from flexvehicle.stability import analysis_options, servo
+
+    point = servo.reference_point(3.0, 1000.0, 90.0e3)
+    model = build_model(None, None, analysis_options(ModelOptions(), 90.0e3))
+    loop = servo.ServoLoop(servo.vehicle_plant(model, point, 1.0), autopilot.AutopilotParameters())
+    return math.log(loop.spectral_radius(rate_gain_s)) / 1e-3
+
+
 def test_linear_critical_gain_agrees_with_the_nonlinear_cosimulation(ssp, critical_gain):
     """Through the FMUs: 0.7 K_crit lets the mode-1 oscillation decay, 1.4 K_crit makes it grow.
 
@@ -161,6 +172,16 @@ def test_linear_critical_gain_agrees_with_the_nonlinear_cosimulation(ssp, critic
     assert np.all(np.diff(growing) > 0.0), growing             # grows window after window
     assert growing[-1] > 5.0 * growing[0], growing             # measured: x 9.8 in 0.5 s
     assert max(np.abs(runs["1.4"]["fin_pitch"])) > 5.0 * max(np.abs(runs["0.7"]["fin_pitch"]))
+    # The exponential fit of the envelope estimates the linear closed-loop eigenvalue's real part
+    # (issue 18: -2.31 /s at 0.7 K_crit, +3.99 /s at 1.4 K_crit).
+    from flexvehicle.closed_loop import growth_of
+    for factor, verdict in (("0.7", "decayed"), ("1.4", "grew")):
+        growth = growth_of(runs[factor]["time"], runs[factor]["zeta_1"])
+        predicted = linear_growth_rate(float(factor) * critical_gain)
+        assert growth["verdict"] == verdict
+        # measured +4.56 against +3.99 /s at 1.4 K_crit: the 0.4 s fit of this short run
+        # still holds the decaying start-up ring of the other roots (the old estimate said +1.0 /s)
+        assert growth["growth_rate"] == pytest.approx(predicted, rel=0.15), (factor, predicted)
 
 
 def test_flexcosim_run_reports_which_bending_mode_grew(ssp, tmp_path):
@@ -183,7 +204,10 @@ def test_flexcosim_run_reports_which_bending_mode_grew(ssp, tmp_path):
     assert list(runs) == ["nominal", "forward_gyro"]
     nominal, forward = runs["nominal"]["bending_growth"], runs["forward_gyro"]["bending_growth"]
     assert nominal["any_grew"] is False and nominal["coordinates"]["zeta_1"]["growth_rate"] < 0.0
-    assert forward["any_grew"] is True and "zeta_1" in forward["grew"]
+    assert nominal["coordinates"]["zeta_1"]["verdict"] == "decayed"
+    # K = 0.2 s > K_crit at 1 m: the mode reaches the fin-rate limit cycle at once and keeps it
+    assert forward["coordinates"]["zeta_1"]["verdict"] in ("grew", "sustained")
+    assert forward["all_decayed"] is False
     assert forward["coordinates"]["zeta_1"]["final"] > 3.0 * nominal["coordinates"]["zeta_1"]["final"]
     for name in ("closed_loop_nominal.png", "closed_loop_forward_gyro.png", "bending_envelope.png",
                  "nominal.csv", "forward_gyro.csv", "fig11_alpha.png", "summary.json"):
@@ -193,3 +217,87 @@ def test_flexcosim_run_reports_which_bending_mode_grew(ssp, tmp_path):
         assert column in header, column
     bad = flexcosim("--run", "nope", "--stop", 0.1, "--out", tmp_path / "bad")
     assert bad.returncode == 2 and "no run 'nope'" in bad.stderr and not (tmp_path / "bad").exists()
+
+
+MULTISINE = """
+    import math
+    import numpy as np
+    from flexcosim.ssp import read_system
+    from flexcosim.runner import run_system
+    from flexvehicle import loop_measurement
+    d = loop_measurement.multisine(np.arange(1.0, 41.0), math.radians(ARGS["amplitude_deg"]))
+    with read_system(ARGS["ssp"]) as system:
+        result = run_system(system, None, stop_s=ARGS["stop"], step_s=1e-3, output_interval_s=1e-3,
+                            overrides=ARGS["overrides"], signals={"Autopilot.fin_pitch_injection": d},
+                            alpha_limit_deg=None, record=["Autopilot.fin_pitch_command", "FlexibleVehicle.mach",
+                            "FlexibleVehicle.dynamic_pressure", "FlexibleVehicle.altitude", "ThrustAtmosphere.thrust"])
+    emit({"reason": result.reason, **{n: result.table[n].tolist() for n in result.table.dtype.names}})
+"""
+
+
+def test_measured_loop_transfer_matches_the_computed_one(ssp):
+    """Issue 18: a multisine (1 to 40 Hz, 1 Hz apart, 0.05 deg each, Schroeder phases) at the pitch
+    actuator input of the co-simulation through the three FMUs; gyro at 1 m, K = 0.05 s, the
+    thrust about the drag (thrust_scale 0.27: Mach 3.000 -> 3.002 over the run), alpha0 = 0. The
+    loop transfer -C / (C + D) over the second 1-s period against the linear analysis at the
+    run's mean Mach, dynamic pressure, altitude and thrust, with the loops the FMU closes (pitch
+    and yaw). Measured: within 0.2 dB and 0.5 deg."""
+    from flexvehicle import loop_measurement
+    from flexvehicle.dynamics import build_model
+    from flexvehicle.stability import analysis_options, servo
+    from flexvehicle.stability.operating_point import OperatingPoint
+
+    overrides = {"FlexibleVehicle.imu_station": 1.0, "Autopilot.rate_gain": 0.05, "Autopilot.roll_gain": 0.0,
+                 "FlexibleVehicle.alpha0": 0.0, "FlexibleVehicle.beta0": 0.0, "ThrustAtmosphere.thrust_scale": 0.27}
+    run = snippet(MULTISINE, ssp=str(ssp), stop=2.0, amplitude_deg=0.05, overrides=overrides)
+    assert run["reason"] == "reached the end time 2 s"
+    t = np.asarray(run["time"])
+    frequencies = np.arange(1.0, 41.0)
+    injection = loop_measurement.multisine(frequencies, math.radians(0.05))
+    measured = loop_measurement.estimate_loop_transfer(t, run["fin_pitch_command"], injection(t - 1e-3),
+                                                       frequencies, 1.0, 1.0)
+    window = t >= 1.0
+    point = OperatingPoint(*(float(np.mean(np.asarray(run[name])[window]))
+                             for name in ("mach", "dynamic_pressure", "thrust", "altitude")))
+    assert abs(point.mach - 3.0) < 0.01
+    model = build_model(None, None, analysis_options(ModelOptions(), point.thrust_n))
+    loop = servo.ServoLoop(servo.vehicle_plant(model, point, 1.0), autopilot.AutopilotParameters(rate_gain_s=0.05),
+                           "pitch-yaw")
+    computed = loop.loop_response(frequencies, 0.05)
+    gain_db = 20 * np.log10(np.abs(measured) / np.abs(computed))
+    phase_deg = np.degrees(np.angle(measured / computed))
+    assert np.max(np.abs(gain_db)) < 1.0, gain_db
+    assert np.max(np.abs(phase_deg)) < 5.0, phase_deg
+    assert np.max(np.abs(gain_db)) < 0.3 and np.max(np.abs(phase_deg)) < 1.0  # what it measures
+    # the pitch loop alone is not what the FMU closes: 4 dB off near the coupled rigid modes
+    pitch_only = servo.ServoLoop(loop.plant, loop.params, "pitch").loop_response(frequencies, 0.05)
+    assert np.max(np.abs(20 * np.log10(np.abs(measured) / np.abs(pitch_only)))) > 2.0
+
+
+SIGNAL_COPY = """
+    from flexcosim.ssp import read_system
+    from flexcosim.runner import run_system
+    with read_system(ARGS["ssp"]) as system:
+        result = run_system(system, None, stop_s=0.05, step_s=1e-3, output_interval_s=1e-3,
+                            overrides=ARGS["overrides"], record=ARGS["record"],
+                            signals={"Autopilot.dynamic_pressure": "FlexibleVehicle.dynamic_pressure"})
+    emit({n: result.table[n].tolist() for n in result.table.dtype.names})
+"""
+
+
+def test_the_schedule_reads_the_vehicle_dynamic_pressure_through_a_signal_copy(ssp):
+    """run_system(signals={"Autopilot.dynamic_pressure": "FlexibleVehicle.dynamic_pressure"})
+    feeds the attitude-gain schedule; the loop then flies the outer-loop law (a fin command that
+    differs from the rate law's)."""
+    schedule = {"Autopilot.schedule_pressure_1": 4e5, "Autopilot.schedule_pressure_2": 6e5,
+                "Autopilot.schedule_pressure_3": 8e5, "Autopilot.schedule_pressure_4": 1e6,
+                "Autopilot.attitude_gain_1": 0.5, "Autopilot.attitude_gain_2": 1.0,
+                "Autopilot.attitude_gain_3": 2.0, "Autopilot.attitude_gain_4": 3.0}
+    record = ["FlexibleVehicle.dynamic_pressure", "Autopilot.dynamic_pressure", "Autopilot.fin_pitch_command",
+              "FlexibleVehicle.imu_q"]
+    run = snippet(SIGNAL_COPY, ssp=str(ssp), overrides=schedule, record=record)
+    np.testing.assert_array_equal(run["Autopilot.dynamic_pressure"], run["FlexibleVehicle.dynamic_pressure"])
+    assert min(run["Autopilot.dynamic_pressure"]) > 5e5
+    # K q plus the attitude term: the command is not the rate law's 0.1 q_imu (nominal run: K = 0.1 s)
+    rate_law = 0.1 * np.asarray(run["imu_q"])
+    assert np.max(np.abs(np.asarray(run["fin_pitch_command"][2:]) - rate_law[1:-1])) > 1e-5
