@@ -231,11 +231,40 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
 }
 
 /* ------------------------------------------------------------------------------ variables */
+#ifdef FV_TIME_VR
+/* FMI 3.0's independent variable `time` (value reference FV_TIME_VR), served by the layer. */
+static int names_time(const fmi3ValueReference valueReferences[], size_t nValueReferences)
+{
+    size_t i;
+    if (valueReferences == NULL) return 0;
+    for (i = 0; i < nValueReferences && i <= FV_MODEL_CLASS.n_variables; i++)
+        if (valueReferences[i] == FV_TIME_VR) return 1;
+    return 0;
+}
+#endif
+
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                           fmi3Float64 values[], size_t nValues)
 {
     REQUIRE(instance);
     if (scalar_count(INSTANCE(instance), "fmi3GetFloat64", nValueReferences, nValues) != FV_OK) return fmi3Error;
+#ifdef FV_TIME_VR
+    if (names_time(valueReferences, nValueReferences)) {
+        fv_status status = fv_entry_allowed(ENTRY(instance), "fmi3GetFloat64", FV_ANY_PHASE);
+        size_t i;
+        if (values == NULL || nValueReferences > FV_MODEL_CLASS.n_variables + 1) {
+            fv_entry_log(ENTRY(instance), FV_ERROR, "fmi3GetFloat64: values is NULL or nValueReferences too large");
+            return fmi3Error;
+        }
+        for (i = 0; status <= FV_WARNING && i < nValueReferences; i++) {
+            fv_status s = FV_OK;
+            if (valueReferences[i] == FV_TIME_VR) values[i] = ENTRY(instance)->time;
+            else s = fv_entry_get_real(ENTRY(instance), "fmi3GetFloat64", &valueReferences[i], 1, &values[i]);
+            if (s > status) status = s;
+        }
+        return to_fmi3(status);
+    }
+#endif
     return to_fmi3(fv_entry_get_real(ENTRY(instance), "fmi3GetFloat64", valueReferences, nValueReferences, values));
 }
 
@@ -244,6 +273,13 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
 {
     REQUIRE(instance);
     if (scalar_count(INSTANCE(instance), "fmi3SetFloat64", nValueReferences, nValues) != FV_OK) return fmi3Error;
+#ifdef FV_TIME_VR
+    if (names_time(valueReferences, nValueReferences)) {
+        fv_entry_log(ENTRY(instance), FV_ERROR, "fmi3SetFloat64: time (value reference %u) is the independent "
+                     "variable and cannot be set", (unsigned)FV_TIME_VR);
+        return fmi3Error;
+    }
+#endif
     return to_fmi3(fv_entry_set_real(ENTRY(instance), "fmi3SetFloat64", valueReferences, nValueReferences, values));
 }
 

@@ -194,13 +194,9 @@ static fv_status test_do_step(void *instance, double current_time, double step_s
     TestState *s = &m->s;
     int k;
     double h = step_size / s->n_sub;
+    s->y += 1e-3;   /* changed before the refusal: the layer must roll it back */
     if (!isfinite(s->u)) {
         fv_log(&m->sink, FV_DISCARD, FV_LOG_DISCARD, "u = %g is not finite: step refused", s->u);
-        return FV_DISCARD;
-    }
-    s->y += 1e-3;   /* changed before the refusal test below: the layer must roll it back */
-    if (s->u > 1e6) {
-        fv_log(&m->sink, FV_DISCARD, FV_LOG_DISCARD, "u = %g is beyond 1e6: step refused", s->u);
         return FV_DISCARD;
     }
     s->y -= 1e-3;

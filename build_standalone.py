@@ -1,0 +1,452 @@
+"""Build the standalone FMUs: the C runtime (``native/runtime``) behind the FMI 2.0 and FMI 3.0
+entry layers (``native/fmi2``, ``native/fmi3``), no Python on the target (SPEC section 11).
+
+build.py calls :func:`build_standalone` after the pythonfmu FMUs, with the folder it stages them
+in. For each :class:`StandaloneDefinition` whose Python FMU was built in the same call:
+
+1. **Interface.** The modelDescription.xml of the Python FMU is the interface: same variable
+   names, value references, types, causalities, variabilities, start values, units,
+   descriptions, DefaultExperiment and ModelStructure (SPEC section 8 and 10). The C model's
+   variable table (``fv_model_class.variables``, read in process through
+   :mod:`flexvehicle.runtime.library`) must list exactly those variables with the same
+   references, types and causalities, or the build fails naming each difference.
+2. **Sources.** Flat in ``sources/``: the entry layer, ``fv_entry.[ch]``, every file of
+   ``native/runtime`` and a generated ``fv_fmu_config.h`` that names the model class and the
+   instantiation token (a tool compiles the source FMU with no preprocessor definitions;
+   FMI 2.0 ``SourceFiles`` cannot carry any). FMI 2.0 lists them in ``<SourceFiles>``, FMI 3.0
+   in ``sources/buildDescription.xml``.
+3. **Resources.** The exported model data (:attr:`StandaloneDefinition.export`, e.g. the
+   vehicle's matrices computed by :mod:`flexvehicle` for the build-time vehicle) in
+   ``resources/``.
+4. **Binary.** The FMU's own ``sources/*.c`` compiled with ``cc -std=c99 -Wall -Wextra -Werror
+   -pedantic -O2`` against the FMI headers that fmpy ships, into
+   ``binaries/linux64/<id>.so`` (FMI 2.0) or ``binaries/x86_64-linux/<id>.so`` (FMI 3.0).
+5. **Token.** The GUID / instantiationToken is a UUID made of a SHA-256 of everything in the FMU
+   but itself (sources, resources, the Python FMU's GUID, the FMI version): the same inputs give
+   the same FMU; the binary refuses a modelDescription of another build.
+
+FMI 3.0 needs exactly one independent variable: ``time`` (unit s), with the value reference
+after the model's largest, served by the entry layer (``FV_TIME_VR`` in ``fv_fmu_config.h``).
+
+Without a C compiler the standalone FMUs are skipped with a notice (:class:`StandaloneUnavailable`)
+and the Python FMUs are built as before.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib
+import os
+import shutil
+import subprocess
+import tempfile
+import uuid
+import xml.etree.ElementTree as ET
+import zipfile
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+RUNTIME_DIR = ROOT / "native" / "runtime"
+COMMON_DIR = ROOT / "native" / "fmi_common"
+ENTRY_SOURCES = {"2.0": ROOT / "native" / "fmi2" / "fmi2_entry.c", "3.0": ROOT / "native" / "fmi3" / "fmi3_entry.c"}
+#: Folder of each FMI version's standalone FMUs, inside build.py's output folder.
+OUTPUT_FOLDERS = {"2.0": "standalone", "3.0": "fmi3"}
+#: Platform folder of the linux binaries.
+PLATFORM_FOLDERS = {"2.0": "linux64", "3.0": "x86_64-linux"}
+#: Compiler flags of the FMU binaries (issue 17: C99, every warning an error).
+CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", "-fPIC", "-fvisibility=hidden")
+CONFIG_HEADER = "fv_fmu_config.h"
+GENERATION_TOOL = "flexvehicle build.py (standalone C runtime)"
+_FIXED_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+
+#: fv_model.h enums
+_TYPE_NAMES = ("Real", "Integer", "Boolean", "String")
+_CAUSALITIES = ("parameter", "parameter", "input", "output", "calculatedParameter", "local")
+_FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+#: The log categories of the entry layers (FV_ENTRY_CATEGORIES in native/fmi_common/fv_entry.c).
+LOG_CATEGORIES = (
+    ("logEvents", "Initialization, parameters applied, FMU-state calls"),
+    ("logStatusWarning", "Warnings (status Warning)"),
+    ("logStatusDiscard", "Refused steps and impossible inputs (status Discard)"),
+    ("logStatusError", "Errors: invalid calls, parameters, states (status Error)"),
+    ("logStatusFatal", "Fatal errors (status Fatal)"),
+    ("logAll", "All of the above"),
+)
+
+
+class StandaloneUnavailable(RuntimeError):
+    """The standalone FMUs cannot be built here (no C compiler, no FMI headers, no C model yet)."""
+
+
+class StandaloneError(Exception):
+    """A standalone build failed; ``problems`` lists why (one line each)."""
+
+    def __init__(self, problems: Iterable[str]):
+        self.problems = list(problems)
+        super().__init__("; ".join(self.problems))
+
+
+@dataclasses.dataclass(frozen=True)
+class StandaloneDefinition:
+    """One standalone FMU (built in FMI 2.0 and FMI 3.0).
+
+    Attributes
+    ----------
+    name : str
+        Model identifier and file name; the Python FMU of the same name gives the interface.
+    class_symbol : str
+        The ``fv_model_class`` constant of the model in ``native/runtime``.
+    export : str, optional
+        ``"module:function"`` that writes the model's data into a resources folder, called as
+        ``function(resources_dir, **options)`` (``options``: :attr:`BuildOptions.export_options`).
+    """
+
+    name: str
+    class_symbol: str
+    export: str | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class BuildOptions:
+    """Build-time choices of the standalone FMUs (``python build.py --vehicle FILE --aero FILE``)."""
+
+    vehicle_file: str | None = None
+    aero_model_file: str | None = None
+
+    def export_options(self) -> dict:
+        return {"vehicle_file": self.vehicle_file, "aero_model_file": self.aero_model_file}
+
+
+@dataclasses.dataclass(frozen=True)
+class BuiltStandalone:
+    name: str
+    fmi_version: str
+    path: Path
+    token: str
+    n_variables: int
+    problems: tuple[str, ...]
+
+
+# ----------------------------------------------------------------------------- tools
+def compiler() -> str:
+    """The C compiler (``$CC`` or ``cc``); raises :class:`StandaloneUnavailable` without one."""
+    name = os.environ.get("CC", "cc")
+    found = shutil.which(name)
+    if found is None:
+        raise StandaloneUnavailable(f"no C compiler ({name!r} is not on PATH)")
+    return found
+
+
+def fmi_headers() -> Path:
+    """The FMI 2.0 and 3.0 headers that fmpy ships (``fmpy/c-code``)."""
+    try:
+        import fmpy
+    except ImportError as error:
+        raise StandaloneUnavailable("fmpy is not installed (its FMI headers are needed)") from error
+    folder = Path(fmpy.__file__).parent / "c-code"
+    if not (folder / "fmi2Functions.h").is_file() or not (folder / "fmi3Functions.h").is_file():
+        raise StandaloneUnavailable(f"fmpy ships no FMI headers at {folder}")
+    return folder
+
+
+def model_table(class_symbol: str) -> dict:
+    """The variable table, identifier and GUID of a compiled C model class (no instance made)."""
+    from flexvehicle.runtime import library as runtime
+
+    try:
+        cls = runtime._ModelClass.in_dll(runtime.library(), class_symbol)
+    except runtime.RuntimeUnavailable as error:
+        raise StandaloneUnavailable(str(error).splitlines()[0]) from error
+    except ValueError as error:  # symbol not found
+        raise StandaloneUnavailable(f"the C runtime has no model class {class_symbol} yet") from error
+    variables = {}
+    for index in range(cls.n_variables):
+        v = cls.variables[index]
+        variables[v.name.decode()] = (v.vr, _TYPE_NAMES[v.type], v.causality)
+    return {"identifier": cls.model_identifier.decode(), "guid": cls.guid.decode(), "variables": variables}
+
+
+# ----------------------------------------------------------------------------- interface
+def check_interface(python_md: ET.Element, table: Mapping, name: str) -> list[str]:
+    """Differences between the Python FMU's variables and the C model's table (empty: same)."""
+    problems = []
+    if table["identifier"] != name:
+        problems.append(f"{name}: the C class names its model {table['identifier']!r}")
+    c_vars = dict(table["variables"])
+    for variable in python_md.find("ModelVariables"):
+        vname = variable.get("name")
+        vr = int(variable.get("valueReference"))
+        vtype = variable[0].tag
+        causality = variable.get("causality", "local")
+        if vname not in c_vars:
+            problems.append(f"{name}: the C model has no variable {vname!r} (vr {vr}, {vtype})")
+            continue
+        c_vr, c_type, c_causality = c_vars.pop(vname)
+        if c_vr != vr:
+            problems.append(f"{name}.{vname}: value reference {c_vr} in C, {vr} in the Python FMU")
+        if c_type != vtype:
+            problems.append(f"{name}.{vname}: {c_type} in C, {vtype} in the Python FMU")
+        if _CAUSALITIES[c_causality] != causality:
+            problems.append(f"{name}.{vname}: causality {_CAUSALITIES[c_causality]} in C, {causality} in the "
+                            "Python FMU")
+        elif c_causality == 1 and variable.get("variability") != "tunable":
+            problems.append(f"{name}.{vname}: tunable in C, {variable.get('variability')} in the Python FMU")
+    for vname, (c_vr, c_type, _) in sorted(c_vars.items()):
+        problems.append(f"{name}: the C model's variable {vname!r} (vr {c_vr}, {c_type}) is not in the Python FMU")
+    return problems
+
+
+# ----------------------------------------------------------------------------- model descriptions
+def _log_categories(tag_parent: ET.Element) -> ET.Element:
+    node = ET.Element("LogCategories")
+    for category, description in LOG_CATEGORIES:
+        ET.SubElement(node, "Category", {"name": category, "description": description})
+    return node
+
+
+def _source_names(version: str) -> list[str]:
+    """The C files of an FMU's sources folder (compiled), in a fixed order."""
+    return [ENTRY_SOURCES[version].name, "fv_entry.c"] + [p.name for p in sorted(RUNTIME_DIR.glob("*.c"))]
+
+
+def model_description_fmi2(python_md: ET.Element, name: str, token: str) -> bytes:
+    """The FMI 2.0 modelDescription.xml: the Python FMU's, for a standalone binary."""
+    root = ET.fromstring(ET.tostring(python_md))
+    root.set("guid", token)
+    root.set("generationTool", GENERATION_TOOL)
+    root.set("description", (root.get("description") or name) + " (standalone C runtime, no Python needed)")
+    old = root.find("CoSimulation")
+    cosimulation = ET.Element("CoSimulation", {
+        "modelIdentifier": name, "needsExecutionTool": "false", "canHandleVariableCommunicationStepSize": "true",
+        "canInterpolateInputs": "false", "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "false",
+        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"})
+    files = ET.SubElement(cosimulation, "SourceFiles")
+    for source in _source_names("2.0"):
+        ET.SubElement(files, "File", {"name": source})
+    root.insert(list(root).index(old), cosimulation)
+    root.remove(old)
+    for node in root.findall("LogCategories"):
+        position = list(root).index(node)
+        root.remove(node)
+        root.insert(position, _log_categories(root))
+    ET.indent(root, space="  ")
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n").encode()
+
+
+def time_value_reference(python_md: ET.Element) -> int:
+    """The value reference of FMI 3.0's independent variable ``time``: after the largest one."""
+    return 1 + max(int(v.get("valueReference")) for v in python_md.find("ModelVariables"))
+
+
+def model_description_fmi3(python_md: ET.Element, name: str, token: str) -> bytes:
+    """The FMI 3.0 modelDescription.xml made from the Python FMU's (FMI 2.0) one."""
+    variables = list(python_md.find("ModelVariables"))
+    vr_of_index = {index: v.get("valueReference") for index, v in enumerate(variables, start=1)}
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "3.0", "modelName": python_md.get("modelName", name), "instantiationToken": token,
+        "description": (python_md.get("description") or name) + " (standalone C runtime, no Python needed)",
+        "generationTool": GENERATION_TOOL, "variableNamingConvention": python_md.get("variableNamingConvention", "flat")})
+    for attribute in ("author", "version", "license"):
+        if python_md.get(attribute):
+            root.set(attribute, python_md.get(attribute))
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": name, "needsExecutionTool": "false", "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canGetAndSetFMUState": "true", "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false",
+        "providesAdjointDerivatives": "false", "canHandleVariableCommunicationStepSize": "true",
+        "maxOutputDerivativeOrder": "0", "providesIntermediateUpdate": "false",
+        "canReturnEarlyAfterIntermediateUpdate": "false", "hasEventMode": "false",
+        "providesEvaluateDiscreteStates": "false"})
+    units = python_md.find("UnitDefinitions")
+    if units is not None:
+        root.append(ET.fromstring(ET.tostring(units)))
+    root.append(_log_categories(root))
+    experiment = python_md.find("DefaultExperiment")
+    if experiment is not None:
+        root.append(ET.fromstring(ET.tostring(experiment)))
+    model_variables = ET.SubElement(root, "ModelVariables")
+    ET.SubElement(model_variables, "Float64", {
+        "name": "time", "valueReference": str(time_value_reference(python_md)), "causality": "independent",
+        "variability": "continuous", "description": "Simulation time", "unit": "s"})
+    for variable in variables:
+        type_node = variable[0]
+        tag = _FMI3_TYPES[type_node.tag]
+        attributes = {"name": variable.get("name"), "valueReference": variable.get("valueReference")}
+        for key in ("description", "causality", "variability", "initial"):
+            if variable.get(key) is not None:
+                attributes[key] = variable.get(key)
+        for key in ("declaredType", "quantity", "unit", "displayUnit", "min", "max", "nominal"):
+            if type_node.get(key) is not None:
+                attributes[key] = type_node.get(key)
+        start = type_node.get("start")
+        if start is not None and tag != "String":
+            attributes["start"] = start
+        node = ET.SubElement(model_variables, tag, attributes)
+        if start is not None and tag == "String":
+            ET.SubElement(node, "Start", {"value": start})
+    structure = ET.SubElement(root, "ModelStructure")
+    old_structure = python_md.find("ModelStructure")
+    for section, tag in (("Outputs", "Output"), ("InitialUnknowns", "InitialUnknown")):
+        node = old_structure.find(section) if old_structure is not None else None
+        for unknown in (node if node is not None else []):
+            attributes = {"valueReference": vr_of_index[int(unknown.get("index"))]}
+            if unknown.get("dependencies") is not None:
+                attributes["dependencies"] = " ".join(vr_of_index[int(i)] for i in unknown.get("dependencies").split())
+            ET.SubElement(structure, tag, attributes)
+    ET.indent(root, space="  ")
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n").encode()
+
+
+def build_description_fmi3(name: str) -> bytes:
+    """``sources/buildDescription.xml`` of the FMI 3.0 source FMU."""
+    root = ET.Element("fmiBuildDescription", {"fmiVersion": "3.0"})
+    configuration = ET.SubElement(root, "BuildConfiguration", {"modelIdentifier": name})
+    files = ET.SubElement(configuration, "SourceFileSet", {"language": "C99"})
+    for source in _source_names("3.0"):
+        ET.SubElement(files, "SourceFile", {"name": source})
+    ET.SubElement(configuration, "Library", {"name": "m", "description": "C math library (libm)"})
+    ET.indent(root, space="  ")
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n").encode()
+
+
+def config_header(definition: StandaloneDefinition, token: str, time_vr: int | None) -> bytes:
+    lines = ["/* fv_fmu_config.h -- written by build.py: the model of this FMU and its instantiation token. */",
+             "#ifndef FV_FMU_CONFIG_H", "#define FV_FMU_CONFIG_H",
+             f"#define FV_MODEL_CLASS {definition.class_symbol}",
+             f'#define FV_INSTANTIATION_TOKEN "{token}"']
+    if time_vr is not None:
+        lines.append(f"#define FV_TIME_VR {time_vr}u")
+    lines += ["#endif", ""]
+    return "\n".join(lines).encode()
+
+
+# ----------------------------------------------------------------------------- one FMU
+def _sources(version: str) -> dict[str, bytes]:
+    files = {ENTRY_SOURCES[version].name: ENTRY_SOURCES[version].read_bytes()}
+    for folder in (COMMON_DIR, RUNTIME_DIR):
+        for path in sorted(folder.glob("*.[ch]")):
+            files[path.name] = path.read_bytes()
+    return files
+
+
+def _token(parts: Mapping[str, bytes]) -> str:
+    digest = hashlib.sha256()
+    for key in sorted(parts):
+        digest.update(f"{key}\0{len(parts[key])}\0".encode())
+        digest.update(parts[key])
+    return str(uuid.UUID(bytes=digest.digest()[:16], version=5))
+
+
+def compile_binary(sources: Mapping[str, bytes], output: Path, extra_flags: Iterable[str] = ()) -> None:
+    """Compile the C files of ``sources`` (name: bytes, flat) into the shared library ``output``."""
+    cc = compiler()
+    headers = fmi_headers()
+    with tempfile.TemporaryDirectory(prefix="build-standalone-") as staging:
+        folder = Path(staging)
+        for file_name, data in sources.items():
+            (folder / file_name).write_bytes(data)
+        c_files = [str(folder / n) for n in sorted(sources) if n.endswith(".c")]
+        command = [cc, *CFLAGS, *extra_flags, "-shared", f"-I{folder}", f"-I{headers}", "-o", str(output),
+                   *c_files, "-lm"]
+        completed = subprocess.run(command, capture_output=True, text=True, timeout=600)
+        if completed.returncode != 0:
+            raise StandaloneError([f"compiling {output.name} failed:\n{completed.stderr.strip()}"])
+
+
+def build_one(definition: StandaloneDefinition, python_fmu: Path, version: str, out_dir: Path,
+              options: BuildOptions, resources: Mapping[str, bytes]) -> BuiltStandalone:
+    """Build one standalone FMU (FMI ``version`` "2.0" or "3.0") into ``out_dir``."""
+    with zipfile.ZipFile(python_fmu) as archive:
+        python_md = ET.fromstring(archive.read("modelDescription.xml"))
+    problems = check_interface(python_md, model_table(definition.class_symbol), definition.name)
+    if problems:
+        raise StandaloneError(problems)
+    sources = _sources(version)
+    time_vr = time_value_reference(python_md) if version == "3.0" else None
+    parts = {f"sources/{k}": v for k, v in sources.items()}
+    parts.update({f"resources/{k}": v for k, v in resources.items()})
+    parts["python-guid"] = python_md.get("guid", "").encode()
+    parts["fmi-version"] = version.encode()
+    parts["cflags"] = " ".join(CFLAGS).encode()
+    token = _token(parts)
+    sources[CONFIG_HEADER] = config_header(definition, token, time_vr)
+    if version == "2.0":
+        model_description = model_description_fmi2(python_md, definition.name, token)
+    else:
+        model_description = model_description_fmi3(python_md, definition.name, token)
+    entries = {"modelDescription.xml": model_description}
+    entries.update({f"sources/{k}": v for k, v in sources.items()})
+    if version == "3.0":
+        entries["sources/buildDescription.xml"] = build_description_fmi3(definition.name)
+    entries.update({f"resources/{k}": v for k, v in resources.items()})
+    with tempfile.TemporaryDirectory(prefix="build-standalone-bin-") as staging:
+        binary = Path(staging) / f"{definition.name}.so"
+        compile_binary(sources, binary)
+        entries[f"binaries/{PLATFORM_FOLDERS[version]}/{definition.name}.so"] = binary.read_bytes()
+    destination = Path(out_dir) / OUTPUT_FOLDERS[version] / f"{definition.name}.fmu"
+    destination.parent.mkdir(parents=True, exist_ok=True)
+    write_archive(destination, entries)
+    from fmpy.validation import validate_fmu
+    found = tuple(validate_fmu(str(destination)))
+    n_variables = len(ET.fromstring(model_description).find("ModelVariables"))
+    return BuiltStandalone(definition.name, version, destination, token, n_variables, found)
+
+
+def write_archive(path: Path, entries: Mapping[str, bytes]) -> None:
+    """An FMU archive: modelDescription.xml first, then sorted entries, fixed timestamps."""
+    names = ["modelDescription.xml"] + sorted(n for n in entries if n != "modelDescription.xml")
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        for name in names:
+            info = zipfile.ZipInfo(name, date_time=_FIXED_ZIP_TIME)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            archive.writestr(info, entries[name])
+
+
+def exported_resources(definition: StandaloneDefinition, options: BuildOptions) -> dict[str, bytes]:
+    """The files the model's export function writes into a resources folder (name: bytes)."""
+    if definition.export is None:
+        return {}
+    module_name, function_name = definition.export.split(":")
+    function = getattr(importlib.import_module(module_name), function_name)
+    with tempfile.TemporaryDirectory(prefix="build-standalone-resources-") as staging:
+        function(Path(staging), **options.export_options())
+        return {p.relative_to(staging).as_posix(): p.read_bytes()
+                for p in sorted(Path(staging).rglob("*")) if p.is_file()}
+
+
+def build_standalone(definitions: Iterable[StandaloneDefinition], python_fmus: Mapping[str, Path], out_dir: Path,
+                     options: BuildOptions = BuildOptions(), versions: Iterable[str] = ("2.0", "3.0"),
+                     echo: Callable[[str], None] = print) -> list[BuiltStandalone]:
+    """Build the standalone FMUs of ``definitions`` whose Python FMU is in ``python_fmus``.
+
+    Returns the built FMUs; a definition whose C model does not exist yet is skipped with a
+    notice. Raises :class:`StandaloneUnavailable` when nothing can be built here (no compiler,
+    no headers) and :class:`StandaloneError` with every problem otherwise.
+    """
+    compiler()
+    fmi_headers()
+    built, problems = [], []
+    for definition in definitions:
+        if definition.name not in python_fmus:
+            continue
+        try:
+            model_table(definition.class_symbol)
+        except StandaloneUnavailable as error:
+            echo(f"notice: standalone {definition.name} skipped: {error}")
+            continue
+        try:
+            resources = exported_resources(definition, options)
+            for version in versions:
+                result = build_one(definition, python_fmus[definition.name], version, out_dir, options, resources)
+                problems.extend(f"{result.name} (FMI {version}): fmpy validation: {p}" for p in result.problems)
+                built.append(result)
+        except StandaloneError as error:
+            problems.extend(error.problems)
+        except (OSError, ValueError) as error:
+            problems.append(f"{definition.name} (standalone): {type(error).__name__}: {error}")
+    if problems:
+        raise StandaloneError(problems)
+    return built
