@@ -206,12 +206,12 @@ def _log_categories(tag_parent: ET.Element) -> ET.Element:
     return node
 
 
-def _source_names(version: str) -> list[str]:
+def _source_names(version: str, runtime_dir: Path = RUNTIME_DIR) -> list[str]:
     """The C files of an FMU's sources folder (compiled), in a fixed order."""
-    return [ENTRY_SOURCES[version].name, "fv_entry.c"] + [p.name for p in sorted(RUNTIME_DIR.glob("*.c"))]
+    return [ENTRY_SOURCES[version].name, "fv_entry.c"] + [p.name for p in sorted(Path(runtime_dir).glob("*.c"))]
 
 
-def model_description_fmi2(python_md: ET.Element, name: str, token: str) -> bytes:
+def model_description_fmi2(python_md: ET.Element, name: str, token: str, runtime_dir: Path = RUNTIME_DIR) -> bytes:
     """The FMI 2.0 modelDescription.xml: the Python FMU's, for a standalone binary."""
     root = ET.fromstring(ET.tostring(python_md))
     root.set("guid", token)
@@ -224,7 +224,7 @@ def model_description_fmi2(python_md: ET.Element, name: str, token: str) -> byte
         "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "false",
         "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"})
     files = ET.SubElement(cosimulation, "SourceFiles")
-    for source in _source_names("2.0"):
+    for source in _source_names("2.0", runtime_dir):
         ET.SubElement(files, "File", {"name": source})
     root.insert(list(root).index(old), cosimulation)
     root.remove(old)
@@ -299,12 +299,12 @@ def model_description_fmi3(python_md: ET.Element, name: str, token: str) -> byte
     return ('<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n").encode()
 
 
-def build_description_fmi3(name: str) -> bytes:
+def build_description_fmi3(name: str, runtime_dir: Path = RUNTIME_DIR) -> bytes:
     """``sources/buildDescription.xml`` of the FMI 3.0 source FMU."""
     root = ET.Element("fmiBuildDescription", {"fmiVersion": "3.0"})
     configuration = ET.SubElement(root, "BuildConfiguration", {"modelIdentifier": name})
     files = ET.SubElement(configuration, "SourceFileSet", {"language": "C99"})
-    for source in _source_names("3.0"):
+    for source in _source_names("3.0", runtime_dir):
         ET.SubElement(files, "SourceFile", {"name": source})
     ET.SubElement(configuration, "Library", {"name": "m", "description": "C math library (libm)"})
     ET.indent(root, space="  ")
@@ -323,9 +323,9 @@ def config_header(definition: StandaloneDefinition, token: str, time_vr: int | N
 
 
 # ----------------------------------------------------------------------------- one FMU
-def _sources(version: str) -> dict[str, bytes]:
+def _sources(version: str, runtime_dir: Path = RUNTIME_DIR) -> dict[str, bytes]:
     files = {ENTRY_SOURCES[version].name: ENTRY_SOURCES[version].read_bytes()}
-    for folder in (COMMON_DIR, RUNTIME_DIR):
+    for folder in (COMMON_DIR, Path(runtime_dir)):
         for path in sorted(folder.glob("*.[ch]")):
             files[path.name] = path.read_bytes()
     return files
@@ -355,15 +355,26 @@ def compile_binary(sources: Mapping[str, bytes], output: Path, extra_flags: Iter
             raise StandaloneError([f"compiling {output.name} failed:\n{completed.stderr.strip()}"])
 
 
-def build_one(definition: StandaloneDefinition, python_fmu: Path, version: str, out_dir: Path,
-              options: BuildOptions, resources: Mapping[str, bytes]) -> BuiltStandalone:
-    """Build one standalone FMU (FMI ``version`` "2.0" or "3.0") into ``out_dir``."""
-    with zipfile.ZipFile(python_fmu) as archive:
-        python_md = ET.fromstring(archive.read("modelDescription.xml"))
-    problems = check_interface(python_md, model_table(definition.class_symbol), definition.name)
+def build_one(definition: StandaloneDefinition, python_fmu: Path | bytes, version: str, out_dir: Path,
+              resources: Mapping[str, bytes], *, runtime_dir: Path = RUNTIME_DIR,
+              table: Mapping | None = None) -> BuiltStandalone:
+    """Build one standalone FMU (FMI ``version`` "2.0" or "3.0") into ``out_dir``.
+
+    ``python_fmu``: the Python FMU (or its modelDescription.xml as bytes), the interface.
+    ``runtime_dir`` and ``table`` (the C model's variable table, :func:`model_table`) can be
+    given for a model outside ``native/runtime`` (the tests' own model).
+    """
+    if isinstance(python_fmu, bytes):
+        python_md = ET.fromstring(python_fmu)
+    else:
+        with zipfile.ZipFile(python_fmu) as archive:
+            python_md = ET.fromstring(archive.read("modelDescription.xml"))
+    if table is None:
+        table = model_table(definition.class_symbol)
+    problems = check_interface(python_md, table, definition.name)
     if problems:
         raise StandaloneError(problems)
-    sources = _sources(version)
+    sources = _sources(version, runtime_dir)
     time_vr = time_value_reference(python_md) if version == "3.0" else None
     parts = {f"sources/{k}": v for k, v in sources.items()}
     parts.update({f"resources/{k}": v for k, v in resources.items()})
@@ -373,13 +384,13 @@ def build_one(definition: StandaloneDefinition, python_fmu: Path, version: str, 
     token = _token(parts)
     sources[CONFIG_HEADER] = config_header(definition, token, time_vr)
     if version == "2.0":
-        model_description = model_description_fmi2(python_md, definition.name, token)
+        model_description = model_description_fmi2(python_md, definition.name, token, runtime_dir)
     else:
         model_description = model_description_fmi3(python_md, definition.name, token)
     entries = {"modelDescription.xml": model_description}
     entries.update({f"sources/{k}": v for k, v in sources.items()})
     if version == "3.0":
-        entries["sources/buildDescription.xml"] = build_description_fmi3(definition.name)
+        entries["sources/buildDescription.xml"] = build_description_fmi3(definition.name, runtime_dir)
     entries.update({f"resources/{k}": v for k, v in resources.items()})
     with tempfile.TemporaryDirectory(prefix="build-standalone-bin-") as staging:
         binary = Path(staging) / f"{definition.name}.so"
@@ -440,7 +451,7 @@ def build_standalone(definitions: Iterable[StandaloneDefinition], python_fmus: M
         try:
             resources = exported_resources(definition, options)
             for version in versions:
-                result = build_one(definition, python_fmus[definition.name], version, out_dir, options, resources)
+                result = build_one(definition, python_fmus[definition.name], version, out_dir, resources)
                 problems.extend(f"{result.name} (FMI {version}): fmpy validation: {p}" for p in result.problems)
                 built.append(result)
         except StandaloneError as error:

@@ -382,6 +382,15 @@ int main(int argc, char **argv)
     expect_error(f.do_step(c, 2 * step, step, fmi2True), "doStep beyond stopTime");
     f.free_instance(c);
 
+    {
+        /* a native host: no Python interpreter was loaded into this process */
+        FILE *maps = fopen("/proc/self/maps", "r");
+        char line[4096];
+        int python = 0;
+        while (maps != NULL && fgets(line, sizeof line, maps)) python |= strstr(line, "libpython") != NULL;
+        if (maps != NULL) fclose(maps);
+        check(!python, "no libpython in the host process", "libpython is mapped");
+    }
     check(uncategorized == 0, "every log message carries a declared category", "%d did not", uncategorized);
     check(n_logs > 20, "the error cases logged messages", "only %d messages", n_logs);
     printf("%s: %d failed\n", failures ? "FAILED" : "ALL PASSED", failures);
