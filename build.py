@@ -2,11 +2,15 @@
 
 Usage::
 
-    python build.py [--out build] [--skip-validate] [--only NAME]
+    python build.py [--out build] [--skip-validate] [--only NAME] [--no-standalone]
+                    [--vehicle FILE] [--aero FILE]
 
 builds ``build/FlexibleVehicle.fmu``, ``build/ThrustAtmosphere.fmu``, ``build/Autopilot.fmu``,
 ``build/VehicleA.ssp`` and ``build/VehicleA_autopilot.ssp``
-(the systems of ``ssp/``: scenario A open loop, and closed loop with the autopilot), prints
+(the systems of ``ssp/``: scenario A open loop, and closed loop with the autopilot), the
+standalone FMUs beside them (C runtime, no Python on the target: ``build/standalone/<name>.fmu``
+FMI 2.0, ``build/fmi3/<name>.fmu`` FMI 3.0, and ``build/VehicleA_standalone.ssp``,
+``build/VehicleA_autopilot_standalone.ssp``; made by ``build_standalone.py``), prints
 what it built, and exits 1 with the problems listed when a build or a validation fails. Files
 land in the output folder only when every FMU and SSP built and validated (a failed build leaves it as it was). :func:`build_fmus` does
 the same from Python (the tests build into a temporary folder with it).
@@ -651,7 +655,8 @@ def build_fmus(out_dir: str | Path = "build", *, validate: bool = True,
                names: Iterable[str] | None = None,
                definitions: Iterable[FmuDefinition] = FMU_DEFINITIONS,
                ssps: Iterable[SspDefinition] = SSP_DEFINITIONS,
-               echo: Callable[[str], None] = print) -> list[BuiltFmu]:
+               echo: Callable[[str], None] = print, standalone: bool = True,
+               vehicle_file: str | None = None, aero_model_file: str | None = None) -> list[BuiltFmu]:
     """Build the FMUs (and SSPs) into ``out_dir``; files land only if everything built and validated.
 
     Parameters
@@ -669,6 +674,13 @@ def build_fmus(out_dir: str | Path = "build", *, validate: bool = True,
         when every FMU it needs is among the FMUs built in this call.
     echo : callable
         Receives one line per FMU built or skipped.
+    standalone : bool
+        Also build the standalone FMUs (C runtime, FMI 2.0 in ``standalone/``, FMI 3.0 in
+        ``fmi3/``) of the FMUs built, and their SSPs (``<name>_standalone.ssp``); see
+        ``build_standalone.py``. Without a C compiler they are skipped with a notice.
+    vehicle_file, aero_model_file : str, optional
+        The vehicle and aerodynamic model the standalone vehicle FMU is built for (its modal
+        analysis is done here; default vehicle A).
 
     Returns
     -------
@@ -723,6 +735,10 @@ def build_fmus(out_dir: str | Path = "build", *, validate: bool = True,
                 problems.extend(error.problems)
         if problems:
             raise BuildError(problems)
+        standalone_built, standalone_packed = [], []
+        if standalone:
+            standalone_built, standalone_packed = build_standalone_fmus(
+                built, ssps, Path(staging), vehicle_file, aero_model_file, lines, validate)
     for line in lines:
         echo(line)
     final = []
@@ -731,12 +747,58 @@ def build_fmus(out_dir: str | Path = "build", *, validate: bool = True,
         final.append(dataclasses.replace(result, path=path))
         checked = "validated by fmpy, no problems" if result.validated else "not validated"
         echo(f"built {path}: {result.n_variables} variables, guid {result.guid}, {checked}")
-    for result in packed:
+    for result in standalone_built:
+        relative = result.path.relative_to(result.path.parent.parent)
+        echo(f"built {out_dir / relative}: standalone C, FMI {result.fmi_version}, {result.n_variables} "
+             f"variables, token {result.token}, validated by fmpy, no problems")
+    for result in packed + standalone_packed:
         checked = "checked against the FMUs" if validate else "not validated"
         echo(f"built {out_dir / result.path.name}: {len(result.components)} components "
              f"({', '.join(result.components)}), {result.n_connections} connections, runs "
              f"{', '.join(result.runs) or 'none'}, {checked}")
     return final
+
+
+def standalone_module():
+    """``build_standalone.py`` beside this file, as a module (it is not an installed package)."""
+    name = "flexvehicle_build_standalone"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, ROOT / "build_standalone.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+def build_standalone_fmus(built: list[BuiltFmu], ssps: Iterable[SspDefinition], staging: Path,
+                          vehicle_file: str | None, aero_model_file: str | None, lines: list[str],
+                          validate: bool) -> tuple[list, list[BuiltSsp]]:
+    """The standalone FMUs of the Python FMUs ``built`` (build_standalone.py) and their SSPs.
+
+    Returns (built standalone FMUs, packed SSPs). Without a C compiler, or while a C model does
+    not exist yet, appends a notice to ``lines`` and builds what it can. Raises
+    :class:`BuildError` on a failed standalone build (the Python FMUs are then not written
+    either: a build is all or nothing).
+    """
+    standalone = standalone_module()
+    options = standalone.BuildOptions(vehicle_file, aero_model_file)
+    try:
+        results = standalone.build_standalone(standalone.STANDALONE_DEFINITIONS,
+                                              {result.name: result.path for result in built}, staging,
+                                              options, echo=lines.append)
+    except standalone.StandaloneUnavailable as error:
+        lines.append(f"notice: the standalone FMUs (C runtime, no Python on the target) were not built: {error}; "
+                     "the Python FMUs are complete")
+        return [], []
+    except standalone.StandaloneError as error:
+        raise BuildError([f"standalone: {p}" for p in error.problems]) from None
+    fmi2 = {f"resources/{r.path.name}": r.path for r in results if r.fmi_version == "2.0"}
+    packed = []
+    for ssp in ssps:
+        if all(source in fmi2 for source in ssp.fmu_sources()):
+            packed.append(build_ssp(dataclasses.replace(ssp, name=f"{ssp.name}_standalone"), fmi2, staging,
+                                    validate=validate))
+    return results, packed
 
 
 def build_ssp(definition: SspDefinition, fmus: dict[str, Path], out_dir: Path,
@@ -771,16 +833,28 @@ def build_ssp(definition: SspDefinition, fmus: dict[str, Path], out_dir: Path,
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: ``python build.py [--out build] [--skip-validate]``."""
-    parser = argparse.ArgumentParser(description="Build the project's FMI 2.0 FMUs.")
+    parser = argparse.ArgumentParser(description="Build the project's FMUs: the pythonfmu FMI 2.0 FMUs, and the "
+                                     "standalone C FMUs (FMI 2.0 and 3.0) beside them.")
     parser.add_argument("--out", default=str(ROOT / "build"),
                         help="output folder (default: build/ in the project)")
     parser.add_argument("--skip-validate", action="store_true",
                         help="do not run fmpy's validation")
     parser.add_argument("--only", action="append", metavar="NAME",
                         help="build only this FMU (repeatable)")
+    parser.add_argument("--no-standalone", action="store_true",
+                        help="do not build the standalone (C runtime) FMUs")
+    parser.add_argument("--vehicle", metavar="FILE",
+                        help="vehicle JSON the standalone FlexibleVehicle FMU is built for (default vehicle A)")
+    parser.add_argument("--aero", metavar="FILE",
+                        help="aerodynamic model-set JSON of the standalone FlexibleVehicle FMU (default: the vehicle's)")
     args = parser.parse_args(argv)
+    for option, value in (("--vehicle", args.vehicle), ("--aero", args.aero)):
+        if value is not None and not Path(value).is_file():
+            print(f"build.py: error: {option} {value}: no such file", file=sys.stderr)
+            return 2
     try:
-        build_fmus(args.out, validate=not args.skip_validate, names=args.only)
+        build_fmus(args.out, validate=not args.skip_validate, names=args.only, standalone=not args.no_standalone,
+                   vehicle_file=args.vehicle, aero_model_file=args.aero)
     except BuildError as error:
         print("build.py: error: the build failed:", file=sys.stderr)
         for problem in error.problems:

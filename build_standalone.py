@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import importlib
+import json
 import os
 import shutil
 import subprocess
@@ -56,7 +56,10 @@ OUTPUT_FOLDERS = {"2.0": "standalone", "3.0": "fmi3"}
 #: Platform folder of the linux binaries.
 PLATFORM_FOLDERS = {"2.0": "linux64", "3.0": "x86_64-linux"}
 #: Compiler flags of the FMU binaries (issue 17: C99, every warning an error).
-CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", "-fPIC", "-fvisibility=hidden")
+CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", "-fPIC")
+#: Only the FMI functions are exported (a linker version script; every other symbol is local, so
+#: two FMUs in one process never bind to each other's functions).
+VERSION_SCRIPT = "{ global: fmi2*; fmi3*; local: *; };\n"
 CONFIG_HEADER = "fv_fmu_config.h"
 GENERATION_TOOL = "flexvehicle build.py (standalone C runtime)"
 _FIXED_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
@@ -98,14 +101,15 @@ class StandaloneDefinition:
         Model identifier and file name; the Python FMU of the same name gives the interface.
     class_symbol : str
         The ``fv_model_class`` constant of the model in ``native/runtime``.
-    export : str, optional
-        ``"module:function"`` that writes the model's data into a resources folder, called as
-        ``function(resources_dir, **options)`` (``options``: :attr:`BuildOptions.export_options`).
+    export : callable, optional
+        Writes the model's data into a resources folder, called as
+        ``export(resources_dir, **options)`` (``options``: :meth:`BuildOptions.export_options`),
+        and returns the build-time start values it fixed (``{variable name: value}``).
     """
 
     name: str
     class_symbol: str
-    export: str | None = None
+    export: Callable[..., Mapping[str, str]] | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -153,7 +157,8 @@ def fmi_headers() -> Path:
 
 def model_table(class_symbol: str) -> dict:
     """The variable table, identifier and GUID of a compiled C model class (no instance made)."""
-    from flexvehicle.runtime import library as runtime
+    import importlib
+    runtime = importlib.import_module("flexvehicle.runtime.library")
 
     try:
         cls = runtime._ModelClass.in_dll(runtime.library(), class_symbol)
@@ -339,30 +344,60 @@ def _token(parts: Mapping[str, bytes]) -> str:
     return str(uuid.UUID(bytes=digest.digest()[:16], version=5))
 
 
-def compile_binary(sources: Mapping[str, bytes], output: Path, extra_flags: Iterable[str] = ()) -> None:
-    """Compile the C files of ``sources`` (name: bytes, flat) into the shared library ``output``."""
-    cc = compiler()
-    headers = fmi_headers()
-    with tempfile.TemporaryDirectory(prefix="build-standalone-") as staging:
-        folder = Path(staging)
-        for file_name, data in sources.items():
-            (folder / file_name).write_bytes(data)
-        c_files = [str(folder / n) for n in sorted(sources) if n.endswith(".c")]
-        command = [cc, *CFLAGS, *extra_flags, "-shared", f"-I{folder}", f"-I{headers}", "-o", str(output),
-                   *c_files, "-lm"]
+class Compiler:
+    """Compiles the C files of standalone FMUs; the object files of the shared model code (every
+    file but the entry layer, which includes the FMU's fv_fmu_config.h) are compiled once per
+    set of sources and reused by every FMU of a build (same files, same flags)."""
+
+    def __init__(self, work_dir: Path, extra_flags: Iterable[str] = ()):
+        self.cc = compiler()
+        self.headers = fmi_headers()
+        self.work_dir = Path(work_dir)
+        self.extra_flags = tuple(extra_flags)
+        self._objects: dict[str, Path] = {}
+
+    def _run(self, command: list[str], what: str) -> None:
         completed = subprocess.run(command, capture_output=True, text=True, timeout=600)
         if completed.returncode != 0:
-            raise StandaloneError([f"compiling {output.name} failed:\n{completed.stderr.strip()}"])
+            raise StandaloneError([f"compiling {what} failed:\n{completed.stderr.strip()}"])
+
+    def _object(self, folder: Path, file_name: str, data: bytes, shared: bool) -> Path:
+        key = hashlib.sha256(file_name.encode() + b"\0" + data).hexdigest()[:20]
+        if shared and key in self._objects:
+            return self._objects[key]
+        target = self.work_dir / f"{key}-{file_name}.o"
+        self._run([self.cc, *CFLAGS, *self.extra_flags, f"-I{folder}", f"-I{self.headers}", "-c", "-o", str(target),
+                   str(folder / file_name)], file_name)
+        if shared:
+            self._objects[key] = target
+        return target
+
+    def link(self, sources: Mapping[str, bytes], output: Path, entry: str) -> None:
+        """The shared library ``output`` of the C files in ``sources`` (name: bytes, flat)."""
+        with tempfile.TemporaryDirectory(prefix="build-standalone-", dir=self.work_dir) as staging:
+            folder = Path(staging)
+            for file_name, data in sources.items():
+                (folder / file_name).write_bytes(data)
+            headers = b"".join(sources[n] for n in sorted(sources) if n.endswith(".h") and n != CONFIG_HEADER)
+            objects = [self._object(folder, n, sources[n] + headers, shared=n != entry) if n != entry
+                       else self._object(folder, n, sources[n], shared=False)
+                       for n in sorted(sources) if n.endswith(".c")]
+            (folder / "exports.map").write_text(VERSION_SCRIPT)
+            self._run([self.cc, *self.extra_flags, "-shared", f"-Wl,--version-script={folder / 'exports.map'}",
+                       "-o", str(output), *map(str, objects), "-lm"], output.name)
 
 
 def build_one(definition: StandaloneDefinition, python_fmu: Path | bytes, version: str, out_dir: Path,
               resources: Mapping[str, bytes], *, runtime_dir: Path = RUNTIME_DIR,
-              table: Mapping | None = None) -> BuiltStandalone:
+              table: Mapping | None = None, starts: Mapping[str, str] | None = None,
+              compiler_: Compiler | None = None) -> BuiltStandalone:
     """Build one standalone FMU (FMI ``version`` "2.0" or "3.0") into ``out_dir``.
 
     ``python_fmu``: the Python FMU (or its modelDescription.xml as bytes), the interface.
     ``runtime_dir`` and ``table`` (the C model's variable table, :func:`model_table`) can be
-    given for a model outside ``native/runtime`` (the tests' own model).
+    given for a model outside ``native/runtime`` (the tests' own model). ``starts``: start values
+    fixed at build time (the vehicle file the data was exported from), written into the
+    modelDescription.
     """
     if isinstance(python_fmu, bytes):
         python_md = ET.fromstring(python_fmu)
@@ -374,6 +409,9 @@ def build_one(definition: StandaloneDefinition, python_fmu: Path | bytes, versio
     problems = check_interface(python_md, table, definition.name)
     if problems:
         raise StandaloneError(problems)
+    for variable in python_md.find("ModelVariables"):
+        if starts and variable.get("name") in starts:
+            variable[0].set("start", starts[variable.get("name")])
     sources = _sources(version, runtime_dir)
     time_vr = time_value_reference(python_md) if version == "3.0" else None
     parts = {f"sources/{k}": v for k, v in sources.items()}
@@ -394,7 +432,7 @@ def build_one(definition: StandaloneDefinition, python_fmu: Path | bytes, versio
     entries.update({f"resources/{k}": v for k, v in resources.items()})
     with tempfile.TemporaryDirectory(prefix="build-standalone-bin-") as staging:
         binary = Path(staging) / f"{definition.name}.so"
-        compile_binary(sources, binary)
+        (compiler_ or Compiler(Path(staging))).link(sources, binary, ENTRY_SOURCES[version].name)
         entries[f"binaries/{PLATFORM_FOLDERS[version]}/{definition.name}.so"] = binary.read_bytes()
     destination = Path(out_dir) / OUTPUT_FOLDERS[version] / f"{definition.name}.fmu"
     destination.parent.mkdir(parents=True, exist_ok=True)
@@ -416,16 +454,81 @@ def write_archive(path: Path, entries: Mapping[str, bytes]) -> None:
             archive.writestr(info, entries[name])
 
 
-def exported_resources(definition: StandaloneDefinition, options: BuildOptions) -> dict[str, bytes]:
-    """The files the model's export function writes into a resources folder (name: bytes)."""
+def exported_resources(definition: StandaloneDefinition,
+                       options: BuildOptions) -> tuple[dict[str, bytes], dict[str, str]]:
+    """The files the model's export function writes into a resources folder (name: bytes) and
+    the start values it fixed."""
     if definition.export is None:
-        return {}
-    module_name, function_name = definition.export.split(":")
-    function = getattr(importlib.import_module(module_name), function_name)
+        return {}, {}
+    cache = _export_cache_dir(definition, options)
+    if (cache / "starts.json").is_file():
+        starts = json.loads((cache / "starts.json").read_text())
+        files = {p.relative_to(cache / "resources").as_posix(): p.read_bytes()
+                 for p in sorted((cache / "resources").rglob("*")) if p.is_file()}
+        return files, starts
     with tempfile.TemporaryDirectory(prefix="build-standalone-resources-") as staging:
-        function(Path(staging), **options.export_options())
-        return {p.relative_to(staging).as_posix(): p.read_bytes()
-                for p in sorted(Path(staging).rglob("*")) if p.is_file()}
+        starts = dict(definition.export(Path(staging), **options.export_options()) or {})
+        files = {p.relative_to(staging).as_posix(): p.read_bytes()
+                 for p in sorted(Path(staging).rglob("*")) if p.is_file()}
+    partial = None
+    try:  # the export is a modal analysis (seconds): keep it for the same inputs
+        partial = Path(tempfile.mkdtemp(prefix=".export-", dir=_cache_root()))
+        for name, data in files.items():
+            (partial / "resources" / name).parent.mkdir(parents=True, exist_ok=True)
+            (partial / "resources" / name).write_bytes(data)
+        (partial / "starts.json").write_text(json.dumps(starts))
+        os.replace(partial, cache)
+    except OSError:  # no cache (read-only home, a concurrent build won): nothing lost
+        if partial is not None:
+            shutil.rmtree(partial, ignore_errors=True)
+    return files, starts
+
+
+def _cache_root() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    root = Path(base) / "flexvehicle"
+    root.mkdir(parents=True, exist_ok=True)
+    return root
+
+
+def _export_cache_dir(definition: StandaloneDefinition, options: BuildOptions) -> Path:
+    """Cache folder of an export: named by a hash of the flexvehicle package and the input files."""
+    digest = hashlib.sha256(f"{definition.name}\0{definition.class_symbol}\0".encode())
+    package = ROOT / "src" / "flexvehicle"
+    for path in sorted(package.rglob("*")):
+        if path.is_file() and "__pycache__" not in path.parts:
+            digest.update(path.relative_to(package).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    for value in (options.vehicle_file, options.aero_model_file):
+        if value:
+            path = Path(value).resolve()
+            digest.update(str(path).encode() + b"\0" + (path.read_bytes() if path.is_file() else b"") + b"\0")
+        else:
+            digest.update(b"-\0")
+    return _cache_root() / f"standalone-export-{digest.hexdigest()[:20]}"
+
+
+def export_flexible_vehicle(resources_dir: Path, vehicle_file: str | None = None,
+                            aero_model_file: str | None = None) -> dict[str, str]:
+    """The vehicle's data file (:mod:`flexvehicle.runtime_data`) for the build-time vehicle and
+    aerodynamic model (vehicle A and its model by default)."""
+    from flexvehicle import aero, runtime_data, vehicle
+
+    vehicle_text = str(Path(vehicle_file).resolve()) if vehicle_file else ""
+    aero_text = str(Path(aero_model_file).resolve()) if aero_model_file else ""
+    vehicle_data = vehicle.load_vehicle(vehicle_text) if vehicle_text else None
+    aero_model = aero.AeroModel.from_json(aero_text) if aero_text else None
+    model = runtime_data.build_export_model(vehicle_data, aero_model)
+    runtime_data.export_vehicle_data(model, Path(resources_dir) / runtime_data.DATA_FILE_NAME,
+                                     vehicle_file=vehicle_text, aero_model_file=aero_text)
+    return {"vehicle_file": vehicle_text, "aero_model_file": aero_text}
+
+
+#: The standalone FMUs (SPEC section 11): the Python FMU of the same name gives the interface.
+STANDALONE_DEFINITIONS: tuple[StandaloneDefinition, ...] = (
+    StandaloneDefinition("FlexibleVehicle", "fv_flexible_vehicle_class", export_flexible_vehicle),
+    StandaloneDefinition("ThrustAtmosphere", "fv_thrust_atmosphere_class"),
+    StandaloneDefinition("Autopilot", "fv_autopilot_class"),
+)
 
 
 def build_standalone(definitions: Iterable[StandaloneDefinition], python_fmus: Mapping[str, Path], out_dir: Path,
@@ -440,24 +543,34 @@ def build_standalone(definitions: Iterable[StandaloneDefinition], python_fmus: M
     compiler()
     fmi_headers()
     built, problems = [], []
-    for definition in definitions:
-        if definition.name not in python_fmus:
-            continue
-        try:
-            model_table(definition.class_symbol)
-        except StandaloneUnavailable as error:
-            echo(f"notice: standalone {definition.name} skipped: {error}")
-            continue
-        try:
-            resources = exported_resources(definition, options)
-            for version in versions:
-                result = build_one(definition, python_fmus[definition.name], version, out_dir, resources)
-                problems.extend(f"{result.name} (FMI {version}): fmpy validation: {p}" for p in result.problems)
-                built.append(result)
-        except StandaloneError as error:
-            problems.extend(error.problems)
-        except (OSError, ValueError) as error:
-            problems.append(f"{definition.name} (standalone): {type(error).__name__}: {error}")
+    with tempfile.TemporaryDirectory(prefix="build-standalone-objects-") as work:
+        shared = Compiler(Path(work))
+        for definition in definitions:
+            _build_definition(definition, python_fmus, out_dir, options, versions, shared, built, problems, echo)
     if problems:
         raise StandaloneError(problems)
     return built
+
+
+def _build_definition(definition: StandaloneDefinition, python_fmus: Mapping[str, Path], out_dir: Path,
+                      options: BuildOptions, versions: Iterable[str], shared: Compiler, built: list,
+                      problems: list, echo: Callable[[str], None]) -> None:
+    """Both FMI versions of one definition (appends to ``built`` and ``problems``)."""
+    if definition.name not in python_fmus:
+        return
+    try:
+        model_table(definition.class_symbol)
+    except StandaloneUnavailable as error:
+        echo(f"notice: standalone {definition.name} skipped: {error}")
+        return
+    try:
+        resources, starts = exported_resources(definition, options)
+        for version in versions:
+            result = build_one(definition, python_fmus[definition.name], version, out_dir, resources,
+                               starts=starts, compiler_=shared)
+            problems.extend(f"{result.name} (FMI {version}): fmpy validation: {p}" for p in result.problems)
+            built.append(result)
+    except StandaloneError as error:
+        problems.extend(error.problems)
+    except (OSError, ValueError) as error:  # flexvehicle.errors.InputError: a bad --vehicle/--aero
+        problems.append(f"{definition.name} (standalone): {type(error).__name__}: {error}")
