@@ -9,6 +9,11 @@ dynamic pressure then, and the maxima of alpha, beta, q and r. ``--json`` prints
 ``{"runs": {"rigid": {...}, "elastic": {...}}}`` with the fields of ``flexvehicle simulate
 --json`` instead.
 
+FMUs: ``--fmus standalone`` runs the standalone FMUs (the C runtime, no Python in the FMU) that
+``python build.py`` builds beside the pythonfmu ones: ``build/VehicleA_standalone.ssp``, or
+``<SYSTEM>_standalone.ssp`` beside a given ``SYSTEM.ssp`` (an ``*_standalone.ssp`` given as
+SYSTEM runs as it is, with or without the option). Same variables, same results.
+
 Runs: the runs the system names (the SSD's ``org.flexvehicle.runs`` annotation, see
 :mod:`flexcosim.ssp`) -- ``--rigid``, ``--elastic``, ``--both`` (default: all of them) or
 ``--run NAME`` (repeatable, any run name) --, or the system's own bindings when it names none.
@@ -83,6 +88,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="divergence limit on |alpha| and |beta| [deg] (default 10)")
     run.add_argument("--out", default=os.path.join("results", "cosim"), metavar="DIR",
                      help="output folder (default results/cosim)")
+    run.add_argument("--fmus", choices=("python", "standalone"), default="python",
+                     help="which FMUs: python (pythonfmu, the default) or standalone (the C runtime: "
+                          "build/VehicleA_standalone.ssp, or SYSTEM_standalone.ssp beside the given SYSTEM)")
     run.add_argument("--json", action="store_true", help="print the summary as JSON (only JSON on stdout)")
     run.set_defaults(handler=run_command)
     from flexvehicle.cli import accept_negative_numbers
@@ -136,14 +144,43 @@ def check_time_grid(system, args) -> None:
     whole_steps(args.output_interval, step, "--output-interval", step_name)
 
 
-def default_system() -> Path:
-    """``build/VehicleA.ssp`` of the current folder (``InputError`` saying how to make it)."""
+def default_system(fmus: str = "python") -> Path:
+    """``build/VehicleA.ssp`` of the current folder, or ``build/VehicleA_standalone.ssp`` for
+    ``fmus="standalone"`` (``InputError`` saying how to make it)."""
     from flexvehicle.errors import InputError
 
-    if DEFAULT_SYSTEM.is_file():
-        return DEFAULT_SYSTEM
-    raise InputError(f"{DEFAULT_SYSTEM} not found: run `python build.py` in the project folder first "
+    path = DEFAULT_SYSTEM if fmus == "python" else standalone_system(DEFAULT_SYSTEM)
+    if path.is_file():
+        return path
+    raise InputError(f"{path} not found: run `python build.py` in the project folder first "
                      "(it builds the FMUs and the SSP), or give an .ssp file")
+
+
+def standalone_system(system: Path) -> Path:
+    """The SSP of the standalone FMUs that build.py packs beside ``system``: ``<name>_standalone.ssp``."""
+    system = Path(system)
+    if system.stem.endswith("_standalone"):
+        return system
+    return system.with_name(f"{system.stem}_standalone{system.suffix}")
+
+
+def select_system(system: str | None, fmus: str) -> Path:
+    """The system ``flexcosim run`` runs: SYSTEM, or the default, with the FMUs ``--fmus`` asks for."""
+    from flexvehicle.errors import InputError
+
+    if not system:
+        return default_system(fmus)
+    path = Path(system)
+    if fmus == "python":
+        return path
+    if path.suffix != ".ssp":
+        raise InputError(f"--fmus standalone needs an .ssp SYSTEM (build.py packs <name>_standalone.ssp beside it); "
+                         f"{path} is not one")
+    chosen = standalone_system(path)
+    if not chosen.is_file():
+        raise InputError(f"--fmus standalone: {chosen} not found: `python build.py` builds it (it needs a C "
+                         "compiler)")
+    return chosen
 
 
 def run_command(args) -> int:
@@ -162,7 +199,7 @@ def run_command(args) -> int:
                         ("--alpha-limit", args.alpha_limit)):
         if value is not None and not (math.isfinite(value) and value > 0.0):
             raise InputError(f"{flag} {value:g}: must be > 0")
-    system_path = Path(args.system) if args.system else default_system()
+    system_path = select_system(args.system, args.fmus)
     with read_system(system_path) as system:
         check_overrides(system, overrides)
         check_time_grid(system, args)
