@@ -336,12 +336,44 @@ def _sources(version: str, runtime_dir: Path = RUNTIME_DIR) -> dict[str, bytes]:
     return files
 
 
-def _token(parts: Mapping[str, bytes]) -> str:
+def instantiation_token(python_md: ET.Element, version: str, sources: Mapping[str, bytes],
+                        resources: Mapping[str, bytes]) -> str:
+    """The GUID / instantiationToken: a UUID made of a SHA-256 of everything the FMU is made of
+    (sources, resources, the Python FMU's modelDescription with its GUID, the FMI version, the
+    flags, this file)."""
+    parts = {f"sources/{k}": v for k, v in sources.items() if k != CONFIG_HEADER}
+    parts.update({f"resources/{k}": v for k, v in resources.items()})
+    parts["python-model-description"] = ET.tostring(python_md)
+    parts["fmi-version"] = version.encode()
+    parts["cflags"] = " ".join(CFLAGS).encode()
+    parts["build_standalone.py"] = Path(__file__).read_bytes()
     digest = hashlib.sha256()
     for key in sorted(parts):
         digest.update(f"{key}\0{len(parts[key])}\0".encode())
         digest.update(parts[key])
     return str(uuid.UUID(bytes=digest.digest()[:16], version=5))
+
+
+def expected_token(definition: StandaloneDefinition, python_fmu: Path, version: str,
+                   options: BuildOptions = BuildOptions()) -> str:
+    """The token :func:`build_one` gives this FMU now (to tell whether a built one is up to date)."""
+    with zipfile.ZipFile(python_fmu) as archive:
+        python_md = ET.fromstring(archive.read("modelDescription.xml"))
+    resources, starts = exported_resources(definition, options)
+    for variable in python_md.find("ModelVariables"):
+        if variable.get("name") in starts:
+            variable[0].set("start", starts[variable.get("name")])
+    return instantiation_token(python_md, version, _sources(version), resources)
+
+
+def fmu_token(path: Path) -> str | None:
+    """The GUID (FMI 2.0) or instantiationToken (FMI 3.0) of an FMU file, or None."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            root = ET.fromstring(archive.read("modelDescription.xml"))
+    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
+        return None
+    return root.get("guid") or root.get("instantiationToken")
 
 
 class Compiler:
@@ -414,12 +446,7 @@ def build_one(definition: StandaloneDefinition, python_fmu: Path | bytes, versio
             variable[0].set("start", starts[variable.get("name")])
     sources = _sources(version, runtime_dir)
     time_vr = time_value_reference(python_md) if version == "3.0" else None
-    parts = {f"sources/{k}": v for k, v in sources.items()}
-    parts.update({f"resources/{k}": v for k, v in resources.items()})
-    parts["python-guid"] = python_md.get("guid", "").encode()
-    parts["fmi-version"] = version.encode()
-    parts["cflags"] = " ".join(CFLAGS).encode()
-    token = _token(parts)
+    token = instantiation_token(python_md, version, sources, resources)
     sources[CONFIG_HEADER] = config_header(definition, token, time_vr)
     if version == "2.0":
         model_description = model_description_fmi2(python_md, definition.name, token, runtime_dir)

@@ -17,3 +17,11 @@ def fmu_provider(tmp_path_factory) -> FmuProvider:
 def thrust_atmosphere_fmu(fmu_provider) -> str:
     """Path of an up-to-date ThrustAtmosphere.fmu."""
     return str(fmu_provider.path("ThrustAtmosphere"))
+
+
+@pytest.fixture(scope="session")
+def standalone_provider(fmu_provider, tmp_path_factory):
+    """Up-to-date standalone (C runtime) FMUs: tests/standalone_support.StandaloneProvider."""
+    from standalone_support import StandaloneProvider
+
+    return StandaloneProvider(fmu_provider, tmp_path_factory.mktemp("standalone"))

@@ -121,7 +121,7 @@ class FmuProvider:
         if fmu_guid(candidate) != expected:
             out = self.work_dir / name
             completed = subprocess.run(
-                [sys.executable, str(ROOT / "build.py"), "--out", str(out), "--only", name],
+                [sys.executable, str(ROOT / "build.py"), "--out", str(out), "--only", name, "--no-standalone"],
                 capture_output=True, text=True, cwd=ROOT, timeout=600)
             if completed.returncode != 0:
                 raise RuntimeError(f"building {name} failed (exit {completed.returncode}):\n"

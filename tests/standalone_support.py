@@ -157,3 +157,60 @@ def run_status_check(program: Path, library: Path, guid: str, resources: Path, *
                      environment: dict | None = None, timeout: float = 120) -> subprocess.CompletedProcess:
     return subprocess.run([str(program), str(library), guid, str(resources), *keys], capture_output=True, text=True,
                           env=environment if environment is not None else clean_environment(), timeout=timeout)
+
+
+class StandaloneProvider:
+    """Up-to-date standalone FMUs for a test session: ``build/standalone`` / ``build/fmi3`` when
+    their token is the one build_standalone would give the current sources (and the current
+    Python FMU), else built once into ``work_dir`` (in process: compiling only, no FMU loaded).
+    Skips the test without a C compiler or while the C model does not exist yet."""
+
+    def __init__(self, fmu_provider, work_dir: Path, build_dir: Path = ROOT / "build"):
+        self.fmu_provider = fmu_provider
+        self.work_dir = Path(work_dir)
+        self.build_dir = Path(build_dir)
+        self.builder = load_build_standalone()
+        self._paths: dict[tuple[str, str], Path] = {}
+
+    def definition(self, name: str):
+        return next(d for d in self.builder.STANDALONE_DEFINITIONS if d.name == name)
+
+    def path(self, name: str, version: str = "2.0") -> Path:
+        import pytest
+
+        key = (name, version)
+        if key in self._paths:
+            return self._paths[key]
+        compiler_or_skip()
+        definition = self.definition(name)
+        python_fmu = self.fmu_provider.path(name)
+        try:
+            self.builder.model_table(definition.class_symbol)
+        except self.builder.StandaloneUnavailable as error:
+            pytest.skip(f"standalone {name}: {error}")
+        expected = self.builder.expected_token(definition, python_fmu, version)
+        candidate = self.build_dir / self.builder.OUTPUT_FOLDERS[version] / f"{name}.fmu"
+        if self.builder.fmu_token(candidate) != expected:
+            out = self.work_dir / name
+            for result in self.builder.build_standalone([definition], {name: python_fmu}, out, echo=lambda _: None):
+                self._paths[(name, result.fmi_version)] = result.path
+            candidate = self._paths[key]
+            assert self.builder.fmu_token(candidate) == expected
+        self._paths[key] = candidate
+        return candidate
+
+    def ssp_path(self, name: str = "VehicleA") -> Path:
+        """``<name>_standalone.ssp`` of the current ssp/ files and up-to-date standalone FMUs."""
+        import dataclasses
+
+        key = (f"{name}.ssp", "2.0")
+        if key in self._paths:
+            return self._paths[key]
+        build = self.fmu_provider._build
+        definition = next(d for d in build.SSP_DEFINITIONS if d.name == name)
+        fmus = {source: self.path(Path(source).stem) for source in definition.fmu_sources()}
+        out = self.work_dir / "ssp"
+        out.mkdir(parents=True, exist_ok=True)
+        built = build.build_ssp(dataclasses.replace(definition, name=f"{name}_standalone"), fmus, out)
+        self._paths[key] = built.path
+        return built.path
