@@ -34,6 +34,7 @@ and the Python FMUs are built as before.
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import hashlib
 import json
@@ -411,9 +412,12 @@ class Compiler:
             for file_name, data in sources.items():
                 (folder / file_name).write_bytes(data)
             headers = b"".join(sources[n] for n in sorted(sources) if n.endswith(".h") and n != CONFIG_HEADER)
-            objects = [self._object(folder, n, sources[n] + headers, shared=n != entry) if n != entry
-                       else self._object(folder, n, sources[n], shared=False)
-                       for n in sorted(sources) if n.endswith(".c")]
+            c_files = [n for n in sorted(sources) if n.endswith(".c")]
+            # compiled in parallel (one process per file); the model's objects reused across FMUs
+            with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+                objects = list(pool.map(
+                    lambda n: self._object(folder, n, sources[n] + (b"" if n == entry else headers), n != entry),
+                    c_files))
             (folder / "exports.map").write_text(VERSION_SCRIPT)
             self._run([self.cc, *self.extra_flags, "-shared", f"-Wl,--version-script={folder / 'exports.map'}",
                        "-o", str(output), *map(str, objects), "-lm"], output.name)

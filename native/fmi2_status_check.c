@@ -355,15 +355,15 @@ int main(int argc, char **argv)
         if (have_output) f.get_real(c, &output, 1, &before);
         f.set_real(c, &input, 1, &nan_value);
         status = f.do_step(c, t, step, fmi2True);
-        if (have_output) {
-            f.get_real(c, &output, 1, &after);
-            check(memcmp(&before, &after, sizeof before) == 0, "a refused step leaves the outputs bit for bit",
-                  "%.17g vs %.17g", before, after);
-        }
         if (discard) check(status == fmi2Discard, "NaN input: fmi2Discard", "status %d", (int)status);
         else check(status != fmi2OK, "NaN input: not fmi2OK", "status %d", (int)status);
         if (status == fmi2Discard) {
             f.set_real(c, &input, 1, &input_value);
+            if (have_output) {   /* the input as before: the outputs as before (direct feedthrough or not) */
+                f.get_real(c, &output, 1, &after);
+                check(memcmp(&before, &after, sizeof before) == 0, "a refused step leaves the outputs bit for bit",
+                      "%.17g vs %.17g", before, after);
+            }
             check(f.do_step(c, t, step, fmi2True) == fmi2OK, "after a Discard the same step can be retried",
                   "%s", last_message);
         }

@@ -156,6 +156,7 @@ def compile_layer_library(version: str, destination: Path, model_sources: list[P
 def run_status_check(program: Path, library: Path, guid: str, resources: Path, *keys: str,
                      environment: dict | None = None, timeout: float = 120) -> subprocess.CompletedProcess:
     return subprocess.run([str(program), str(library), guid, str(resources), *keys], capture_output=True, text=True,
+                          errors="replace",
                           env=environment if environment is not None else clean_environment(), timeout=timeout)
 
 

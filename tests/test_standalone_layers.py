@@ -4,7 +4,8 @@ FMUs by build_standalone.py exactly as the flexvehicle models are:
 
 - fmpy validates both FMUs and simulates them: y follows the analytic 2 (1 - exp(-t / 0.05)), and
   FMI 2.0 and 3.0 give the same numbers bit for bit (one model code);
-- fmpy compiles the source FMUs (sources/, buildDescription.xml) and gets the same results;
+- fmpy compiles the FMI 3.0 source FMU (sources/buildDescription.xml) and gets the same results
+  (the FMI 2.0 SourceFiles: tests/test_standalone_fmu.py, on the vehicle);
 - the status and state-machine cases from C (native/fmi2_status_check.c) in a clean environment,
   and again with AddressSanitizer and UndefinedBehaviorSanitizer;
 - FMI 3.0: the instantiation token, the state machine, FMU state and the independent variable
@@ -92,7 +93,7 @@ def test_fmpy_compiles_the_source_fmus_and_gets_the_same_results(fmus, tmp_path)
 
     if shutil.which("cmake") is None:
         pytest.skip("fmpy compiles source FMUs with cmake, which is not installed")
-    for version, path in fmus.items():
+    for version, path in [("3.0", fmus["3.0"])]:   # FMI 2.0 SourceFiles: the vehicle's test
         unzipped = unzip(path, tmp_path / f"fmi{version[0]}")
         platform = "linux64" if version == "2.0" else "x86_64-linux"
         binary = unzipped / "binaries" / platform / "FvTestModel.so"
