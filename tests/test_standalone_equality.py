@@ -1,0 +1,67 @@
+"""Scenario A through ``flexcosim run`` with the standalone FMUs (C runtime) against the pythonfmu
+FMUs: rigid and elastic, and the closed loop with the autopilot, every recorded output agrees to
+1e-10 relative (to the largest magnitude of its column: pointwise relative errors are meaningless
+at the zero crossings), and the elastic vehicle diverges at the same time, 4.307 s (SPEC section
+6). Measured here: the rigid run bit for bit, the elastic one within 3e-13.
+
+The Python FMUs are the slow part (they are what the standalone ones replace): both runs of
+each system go through one subprocess per kind.
+"""
+
+from __future__ import annotations
+
+import textwrap
+
+import numpy as np
+import pytest
+
+from fmu_support import run_snippet
+
+RUNS = """
+    from flexcosim.ssp import read_system
+    from flexcosim.runner import run_system
+    results = {}
+    with read_system(ARGS["ssp"]) as system:
+        for name in ARGS["runs"]:
+            run = run_system(system, name, stop_s=ARGS["stop"], step_s=1e-3, output_interval_s=0.01)
+            results[name] = {"reason": run.reason, "end": float(run.table["time"][-1]),
+                             "columns": {c: run.table[c].tolist() for c in run.table.dtype.names}}
+    emit(results)
+"""
+RELATIVE = 1e-10
+
+
+def runs(ssp, names, stop_s):
+    return run_snippet(textwrap.dedent(RUNS), {"ssp": str(ssp), "runs": list(names), "stop": stop_s}, timeout=900)
+
+
+def assert_same(python: dict, standalone: dict) -> float:
+    """Every column equal to RELATIVE of its largest magnitude; returns the largest such error."""
+    assert python["columns"].keys() == standalone["columns"].keys()
+    worst = 0.0
+    for name, values in python["columns"].items():
+        x, y = np.asarray(values, float), np.asarray(standalone["columns"][name], float)
+        assert x.shape == y.shape, name
+        scale = np.max(np.abs(x)) if np.any(x) else 1.0
+        error = float(np.max(np.abs(x - y)) / scale) if x.size else 0.0
+        assert error <= RELATIVE, f"{name}: {error:.3g} relative"
+        worst = max(worst, error)
+    return worst
+
+
+def test_scenario_a_rigid_and_elastic_agree_with_the_python_fmus(fmu_provider, standalone_provider):
+    standalone = runs(standalone_provider.ssp_path(), ("rigid", "elastic"), 10.0)
+    python = runs(fmu_provider.ssp_path(), ("rigid", "elastic"), 10.0)
+    for name in ("rigid", "elastic"):
+        assert_same(python[name], standalone[name])
+        assert standalone[name]["reason"] == python[name]["reason"]
+    assert python["rigid"]["end"] == standalone["rigid"]["end"] == 10.0
+    assert python["elastic"]["end"] == pytest.approx(4.307, abs=1e-9)
+    assert standalone["elastic"]["end"] == pytest.approx(4.307, abs=1e-9)      # the divergence
+
+
+def test_closed_loop_agrees_with_the_python_fmus(fmu_provider, standalone_provider):
+    standalone = runs(standalone_provider.ssp_path("VehicleA_autopilot"), ("nominal",), 1.0)
+    python = runs(fmu_provider.ssp_path("VehicleA_autopilot"), ("nominal",), 1.0)
+    assert_same(python["nominal"], standalone["nominal"])
+    assert standalone["nominal"]["end"] == python["nominal"]["end"]
