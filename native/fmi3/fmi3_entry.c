@@ -33,6 +33,7 @@ typedef struct {
     char *name;
     fmi3LogMessageCallback logger;
     fmi3InstanceEnvironment environment;
+    int event_mode_used;   /* the importer asked for event mode (modelDescription: hasEventMode = false) */
 } Instance;
 
 #define INSTANCE(c) ((Instance *)(c))
@@ -115,7 +116,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     char path[4096], why[512];
     const char *resource_dir = NULL;
     size_t length;
-    (void)visible, (void)eventModeUsed, (void)earlyReturnAllowed, (void)intermediateUpdate;
+    (void)visible, (void)earlyReturnAllowed, (void)intermediateUpdate;
     (void)requiredIntermediateVariables;
     if (instanceName == NULL || instanceName[0] == '\0') {
         log_before_instance(logMessage, instanceEnvironment, "fmi3InstantiateCoSimulation: the instance name is %s",
@@ -144,6 +145,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     memcpy(instance->name, instanceName, length + 1);
     instance->logger = logMessage;
     instance->environment = instanceEnvironment;
+    instance->event_mode_used = eventModeUsed ? 1 : 0;
     if (resourcePath != NULL) {
         if (fv_entry_resource_path(resourcePath, path, sizeof path, why, sizeof why) == 0) resource_dir = path;
         else if (logMessage != NULL) logMessage(instanceEnvironment, fmi3Warning, "logStatusWarning", why);
@@ -205,6 +207,9 @@ fmi3Status fmi3Reset(fmi3Instance instance)
 fmi3Status fmi3EnterStepMode(fmi3Instance instance)
 {
     REQUIRE(instance);
+    /* an importer that (against hasEventMode = false) set eventModeUsed calls this after
+       exitInitializationMode: the instance is in step mode already, there are no events */
+    if (INSTANCE(instance)->event_mode_used && ENTRY(instance)->phase == FV_PHASE_STEP) return fmi3OK;
     fv_entry_log(ENTRY(instance), FV_ERROR, "fmi3EnterStepMode: only from event mode, which %s does not have "
                  "(exitInitializationMode enters step mode)", FV_MODEL_CLASS.model_identifier);
     return fmi3Error;
