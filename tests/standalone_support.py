@@ -120,6 +120,21 @@ def build_test_model_fmus(out_dir: Path, resources: dict[str, bytes] | None = No
     return built
 
 
+def source_compiler():
+    """fmpy's compiler of source FMUs: ``fmpy.build.build_platform_binary(unzipdir, build_dir=...)``
+    (CMake, fmpy >= 0.3.22), else ``fmpy.util.compile_platform_binary``; skips without cmake."""
+    import pytest
+
+    if shutil.which("cmake") is None:
+        pytest.skip("fmpy compiles source FMUs with cmake, which is not installed")
+    try:
+        from fmpy.build import build_platform_binary
+        return build_platform_binary
+    except ImportError:
+        from fmpy.util import compile_platform_binary
+        return lambda unzipdir, build_dir=None: compile_platform_binary(str(unzipdir))
+
+
 def unzip(fmu: Path, destination: Path) -> Path:
     if not destination.is_dir():
         with zipfile.ZipFile(fmu) as archive:

@@ -33,8 +33,8 @@ from pathlib import Path
 import pytest
 
 from fmu_support import ROOT, run_snippet
-from native_support import HOST_SOURCE, clean_environment, file_uri, format_value, run_host
-from standalone_support import STATUS_CHECK_SOURCE, compile_program, fmi_headers, run_status_check, unzip
+from native_support import HOST_SOURCE, clean_environment, file_uri, run_host
+from standalone_support import STATUS_CHECK_SOURCE, compile_program, run_status_check, source_compiler, unzip
 
 NAMES = ("FlexibleVehicle", "ThrustAtmosphere", "Autopilot")
 FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
@@ -152,10 +152,7 @@ SIMULATE = """
 
 
 def test_fmpy_compiles_the_source_vehicle_fmu_and_gets_the_same_results(standalone_provider, tmp_path):
-    from fmpy.build import build_platform_binary
-
-    if shutil.which("cmake") is None:
-        pytest.skip("fmpy compiles source FMUs with cmake, which is not installed")
+    build_platform_binary = source_compiler()
     fmu = standalone_provider.path("FlexibleVehicle")
     unzipped = unzip(fmu, tmp_path / "vehicle")
     binary = unzipped / "binaries" / "linux64" / "FlexibleVehicle.so"

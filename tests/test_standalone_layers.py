@@ -14,14 +14,13 @@ FMUs by build_standalone.py exactly as the flexvehicle models are:
 
 from __future__ import annotations
 
-import shutil
-import subprocess
 import xml.etree.ElementTree as ET
 import zipfile
 
 import pytest
 
 from standalone_support import (
+    source_compiler,
     GAIN, STATUS_CHECK_SOURCE, TEST_MODEL_SOURCE, build_test_model_fmus, compile_layer_library, compile_program,
     run_status_check, lag_y, unzip,
 )
@@ -89,10 +88,7 @@ def test_fmpy_simulates_both_versions_to_the_analytic_lag_bit_for_bit_alike(fmus
 
 
 def test_fmpy_compiles_the_source_fmus_and_gets_the_same_results(fmus, tmp_path):
-    from fmpy.build import build_platform_binary
-
-    if shutil.which("cmake") is None:
-        pytest.skip("fmpy compiles source FMUs with cmake, which is not installed")
+    build_platform_binary = source_compiler()
     for version, path in [("3.0", fmus["3.0"])]:   # FMI 2.0 SourceFiles: the vehicle's test
         unzipped = unzip(path, tmp_path / f"fmi{version[0]}")
         platform = "linux64" if version == "2.0" else "x86_64-linux"
