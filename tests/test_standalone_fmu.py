@@ -364,3 +364,17 @@ def test_scenario_a_clean_under_address_and_undefined_behavior_sanitizers(standa
     print(f"sanitizer build {compiled - started:.1f} s, run {time.perf_counter() - compiled:.1f} s")
     assert run.end == "reached" and run.rows[-1][0] == pytest.approx(ASAN_STOP_S)
     _compare_rows(run, flexcosim_elastic)       # the same numbers at -O0 with the sanitizers
+
+
+def test_without_a_c_compiler_the_build_says_so_and_keeps_the_python_fmus(tmp_path):
+    import os
+
+    environment = dict(os.environ, CC="no-such-c-compiler")
+    completed = subprocess.run([sys.executable, str(ROOT / "build.py"), "--out", str(tmp_path / "out"),
+                                "--only", "ThrustAtmosphere", "--skip-validate"],
+                               capture_output=True, text=True, env=environment, cwd=ROOT, timeout=600)
+    assert completed.returncode == 0, completed.stdout + completed.stderr
+    assert "the standalone FMUs (C runtime, no Python on the target) were not built: no C compiler" \
+        in completed.stdout, completed.stdout
+    assert (tmp_path / "out" / "ThrustAtmosphere.fmu").is_file()
+    assert not (tmp_path / "out" / "standalone").exists()
