@@ -328,3 +328,511 @@ def test_bad_thrust_options_are_named_as_python_names_them(parameter, value):
         assert model.exit_status == 3
         assert model.last_message() == python_messages(reference)[-1]
         assert model.last_message().startswith(f"invalid parameter: {parameter} = {value!r}")
+
+
+# ============================================================================ autopilot
+from flexvehicle import autopilot  # noqa: E402
+from autopilot_fmu import OUTPUTS as AP_OUTPUT_TABLE, PARAMETERS as AP_PARAMETER_TABLE  # noqa: E402
+from autopilot_fmu import Autopilot as PythonAutopilot, autopilot_parameters  # noqa: E402
+
+AP_OUTPUTS = tuple(name for name, _ in AP_OUTPUT_TABLE)
+GYRO = ("imu_p", "imu_q", "imu_r")
+
+AUTOPILOT_CASES = {  # name: (parameters, gyro amplitude [rad/s], step sizes cycled [s], steps)
+    # (the limited cases are few steps: the Python RK4 sub-steps of 0.1 ms cost ~0.1 ms each)
+    "defaults": ({}, 0.5, [1e-3], 2500),
+    "notch_roll": ({"notch_frequency": 60.0, "roll_gain": 0.02}, 2.0, [1e-3], 600),
+    "limits_substeps": ({"notch_frequency": 45.0, "roll_gain": 0.05}, 20.0, [2.5e-4, 2.7e-3, 1e-3], 400),
+    "slow_sampling": ({"notch_frequency": 45.0, "sample_period": 2e-3, "fin_rate_limit": 2.0},
+                      8.0, [1e-3, 3e-4, 5e-3], 300),
+    "no_notch_limits": ({"rate_gain": 0.2, "actuator_frequency": 12.0, "actuator_damping": 0.45,
+                         "fin_limit": 0.1}, 6.0, [7e-4, 1.3e-3], 400),
+}
+
+
+def gyro_sequence(rng, amplitude, count):
+    t = np.arange(count) * 1e-3
+    smooth = np.stack([np.sin(7 * t), np.sin(40 * t + 1), np.cos(55 * t)], axis=1)
+    steps = np.repeat(rng.standard_normal((count // 50 + 1, 3)), 50, axis=0)[:count]  # jumps: rate limits
+    return amplitude * (smooth + 0.3 * rng.standard_normal((count, 3)) + 0.5 * steps)
+
+
+def run_c_autopilot(parameters, gyro, steps):
+    with c_model(AP_CLASS, parameters) as model:
+        assert model.exit_status == 0, model.last_message()
+        t, rows = 0.0, []
+        for k, values in enumerate(gyro):
+            for name, value in zip(GYRO, values):
+                assert model.set(name, float(value)) == 0
+            dt = steps[k % len(steps)]
+            assert model.do_step(t, dt) == 0, model.last_message()
+            rows.append([model.get(name) for name in AP_OUTPUTS])
+            t += dt
+    return np.array(rows)
+
+
+def run_python_autopilot(parameters, gyro, steps):
+    """flexvehicle.autopilot.step itself, with the FMU's parameter mapping."""
+    values = {name: getattr(autopilot.AutopilotParameters(), field) for name, field, _, _ in AP_PARAMETER_TABLE}
+    values.update(parameters)
+    params = autopilot_parameters(values)
+    state, rows = autopilot.initial_state(), []
+    for k, values in enumerate(gyro):
+        state, outputs = autopilot.step(state, [float(v) for v in values], params, steps[k % len(steps)])
+        rows.append(outputs.tolist())
+    return np.array(rows), params
+
+
+def channel_errors(actual, expected):
+    """Per output: max |c - p| over the run / max |p| over the run (0 where both stay 0)."""
+    errors = {}
+    for k, name in enumerate(AP_OUTPUTS):
+        scale = np.max(np.abs(expected[:, k]))
+        difference = np.max(np.abs(actual[:, k] - expected[:, k]))
+        errors[name] = float(difference / scale) if scale > 0 else float(difference)
+    return errors
+
+
+@pytest.mark.parametrize("case", sorted(AUTOPILOT_CASES))
+def test_autopilot_equals_flexvehicle_autopilot_step_for_step(case):
+    parameters, amplitude, steps, count = AUTOPILOT_CASES[case]
+    gyro = gyro_sequence(np.random.default_rng(len(case)), amplitude, count)
+    actual = run_c_autopilot(parameters, gyro, steps)
+    expected, params = run_python_autopilot(parameters, gyro, steps)
+    errors = channel_errors(actual, expected)
+    exact = int(np.sum(np.all(actual == expected, axis=1)))
+    print(f"autopilot {case}: {len(gyro)} steps, {exact} bit-identical, max relative error "
+          + ", ".join(f"{name} {value:.2g}" for name, value in errors.items()))
+    assert max(errors.values()) <= RTOL, errors
+    # the held commands come from the notch and the gains alone: the same operations, the same bits
+    np.testing.assert_array_equal(actual[:, 3:], expected[:, 3:])
+    if case in ("limits_substeps", "no_notch_limits"):  # the position limit was reached and held
+        assert np.max(np.abs(expected[:, :3])) == params.fin_limit_rad
+        assert np.max(np.abs(actual[:, :3])) == params.fin_limit_rad
+
+
+def test_autopilot_samples_at_multiples_of_the_period_and_holds():
+    """A gyro step at t = 0 with sample_period 2 ms and 0.5 ms communication steps: the command
+    changes at the step that starts at 0 and at no other; a new gyro value set at 1 ms is read
+    by the sample at 2 ms, not earlier."""
+    with c_model(AP_CLASS, {"sample_period": 2e-3, "rate_gain": 0.1}) as model:
+        commands = []
+        t = 0.0
+        for k in range(12):
+            model.set("imu_q", 1.0 if k < 2 else 3.0)
+            model.do_step(t, 5e-4)
+            commands.append(model.get("fin_pitch_command"))
+            t = (k + 1) * 5e-4
+    assert commands[:4] == [0.1] * 4  # sampled at 0, held to 2 ms
+    assert commands[4:8] == [0.1 * 3.0] * 4  # the value set at 1 ms, sampled at 2 ms
+    assert commands[8:] == [0.1 * 3.0] * 4
+
+
+@pytest.mark.parametrize("name, value", [
+    ("rate_gain", -0.1), ("roll_gain", math.nan), ("sample_period", 0.0), ("sample_period", -1e-3),
+    ("notch_frequency", 500.0), ("notch_frequency", 812.5), ("notch_frequency", -1.0),
+    ("notch_zero_damping", -0.1), ("notch_pole_damping", 0.0), ("actuator_frequency", math.inf),
+    ("actuator_damping", 0.0), ("fin_limit", -0.2), ("fin_rate_limit", 0.0),
+])
+def test_autopilot_invalid_parameters_are_errors_named_as_python_names_them(name, value):
+    reference = python_slave(PythonAutopilot, {name: value})
+    expected = python_messages(reference)
+    assert expected and expected[-1].startswith("invalid parameter: ")
+    with c_model(AP_CLASS, {name: value}) as model:
+        assert model.exit_status == 3
+        assert model.messages[-1][:2] == ("Error", "logStatusError")
+        assert model.last_message() == expected[-1]
+        assert f"{name} = {value!r}" in model.last_message()
+        assert all(math.isnan(model.get(output)) for output in AP_OUTPUTS)
+        assert model.do_step(0.0, 1e-3) == 3 and model.last_message() == expected[-1]
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("gyro", GYRO)
+def test_autopilot_non_finite_gyro_is_discarded_and_changes_nothing(gyro, value):
+    reference = python_slave(PythonAutopilot)
+    with c_model(AP_CLASS) as model:
+        for step in range(5):
+            model.set("imu_q", 0.3)
+            model.do_step(step * 1e-3, 1e-3)
+        before = model.save_state()
+        assert model.set(gyro, value) == 2
+        assert model.messages[-1][:2] == ("Discard", "logStatusDiscard")
+        assert f"input {gyro} = {value!r}" in model.last_message()
+        set_python(reference, gyro, value)
+        reference.do_step(5e-3, 1e-3)
+        assert model.do_step(5e-3, 1e-3) == 2
+        assert model.last_message() == python_messages(reference)[-1]
+        after = model.save_state()
+        # only the input itself changed in the block
+        assert len(after) == len(before) and after != before
+        assert model.set(gyro, 0.0) == 0 and model.set("imu_q", 0.3) == 0
+        assert model.save_state() == before
+        assert model.do_step(5e-3, 1e-3) == 0
+
+
+def test_fixed_parameters_set_after_initialization_are_ignored_with_a_warning():
+    for symbol, cls, name, value in ((AP_CLASS, PythonAutopilot, "rate_gain", 0.3),
+                                     (TA_CLASS, PythonThrustAtmosphere, "thrust_scale", 2.0),
+                                     (TA_CLASS, PythonThrustAtmosphere, "thrust_curve_file", "x.csv")):
+        reference = python_slave(cls)
+        set_python(reference, name, value)
+        with c_model(symbol) as model:
+            before = model.get(name)
+            assert model.set(name, value) == 1
+            assert model.messages[-1][:2] == ("Warning", "logStatusWarning")
+            assert model.last_message() == python_messages(reference)[-1]
+            assert model.get(name) == before
+
+
+# ============================================================================ FMU state
+def _bits(values):
+    return struct.pack(f"{len(values)}d", *values)
+
+
+def _run_ta(model, start_step, altitudes, dt=1e-3):
+    rows = []
+    for k, altitude in enumerate(altitudes, start=start_step):
+        model.set("altitude", float(altitude))
+        rows.append(_bits([model.get(name) for name in TA_OUTPUTS]) + bytes([model.get("motor_on")]))
+        assert model.do_step(k * dt, dt) == 0
+    rows.append(_bits([model.get(name) for name in TA_OUTPUTS]))
+    return rows
+
+
+def _run_ap(model, start_step, gyro, dt=1e-3):
+    rows = []
+    for k, values in enumerate(gyro, start=start_step):
+        for name, value in zip(GYRO, values):
+            model.set(name, float(value))
+        assert model.do_step(k * dt, dt) == 0
+        rows.append(_bits([model.get(name) for name in AP_OUTPUTS]))
+    return rows
+
+
+def test_thrust_atmosphere_state_restores_bit_for_bit_also_in_a_new_instance(motor_files):
+    altitudes = np.random.default_rng(5).uniform(0.0, 30000.0, 1600)
+    parameters = {"thrust_curve_file": str(motor_files["eng"]), "thrust_scale": 1.3, "ignition_time": 0.1,
+                  "temperature_offset": -12.0}
+    with c_model(TA_CLASS, parameters) as model, c_model(TA_CLASS) as other:
+        _run_ta(model, 0, altitudes[:400])
+        saved = model.save_state()
+        first = _run_ta(model, 400, altitudes[400:])
+        assert model.restore_state(saved) == 0
+        assert _run_ta(model, 400, altitudes[400:]) == first
+        # a fresh instance (vehicle A's motor) takes the block and reads the curve file again
+        assert other.restore_state(saved) == 0
+        assert other.get("thrust_curve_file") == str(motor_files["eng"])
+        assert _run_ta(other, 400, altitudes[400:]) == first
+        # and back to vehicle A with the block of a fresh instance
+        with ModelInstance(TA_CLASS) as fresh:
+            assert model.restore_state(fresh.save_state()) == 0
+            assert model.get("thrust") == 90e3
+        # a curve file changed since the state was saved: the block is refused, with a message
+        motor_files["eng"].write_text(ENG_TEXT.replace("100.0", "101.0"), encoding="utf-8")
+        with ModelInstance(TA_CLASS) as third:
+            assert third.restore_state(saved) == 3
+            assert "has changed since the state was saved" in third.last_message()
+            assert math.isnan(third.get("thrust"))
+
+
+def test_autopilot_state_restores_bit_for_bit_also_in_a_new_instance():
+    gyro = gyro_sequence(np.random.default_rng(9), 3.0, 900)
+    parameters = {"notch_frequency": 55.0, "roll_gain": 0.03, "fin_rate_limit": 3.0}
+    with c_model(AP_CLASS, parameters) as model, ModelInstance(AP_CLASS) as other:
+        _run_ap(model, 0, gyro[:300])
+        saved = model.save_state()
+        first = _run_ap(model, 300, gyro[300:])
+        assert model.restore_state(saved) == 0
+        assert _run_ap(model, 300, gyro[300:]) == first
+        assert other.restore_state(saved) == 0
+        assert other.get("notch_frequency") == 55.0
+        assert _run_ap(other, 300, gyro[300:]) == first
+
+
+# ============================================================================ beside the built Python FMUs
+FMU_RUN_SNIPPET = textwrap.dedent("""
+    driver = FmuDriver(ARGS["fmu"])
+    status = driver.initialize(0.0, ARGS["parameters"])
+    rows = []
+    t = 0.0
+    for k, inputs in enumerate(ARGS["inputs"]):
+        for name, value in inputs.items():
+            driver.set(name, value)
+        before = driver.get_many(ARGS["outputs"])
+        step_status = driver.do_step(t, ARGS["dt"])
+        after = driver.get_many(ARGS["outputs"])
+        rows.append([step_status, [before[n] for n in ARGS["outputs"]], [after[n] for n in ARGS["outputs"]]])
+        t = (k + 1) * ARGS["dt"]
+    driver.close()
+    emit({"status": status, "rows": rows})
+""")
+
+
+def _c_run(symbol, parameters, inputs, outputs, dt):
+    rows = []
+    with c_model(symbol, parameters) as model:
+        assert model.exit_status == 0, model.last_message()
+        t = 0.0
+        for k, values in enumerate(inputs):
+            for name, value in values.items():
+                model.set(name, value)
+            before = [model.get(n) for n in outputs]
+            status = model.do_step(t, dt)
+            rows.append([status, before, [model.get(n) for n in outputs]])
+            t = (k + 1) * dt
+    return rows
+
+
+def _compare_runs(c_rows, python_rows, outputs, label):
+    assert [row[0] for row in c_rows] == [row[0] for row in python_rows]
+    worst = {}
+    for index, name in enumerate(outputs):
+        for phase in (1, 2):
+            actual = np.array([float(row[phase][index]) for row in c_rows])
+            expected = np.array([float(row[phase][index]) for row in python_rows])
+            scale = np.max(np.abs(expected))
+            error = np.max(np.abs(actual - expected)) / scale if scale > 0 else np.max(np.abs(actual - expected))
+            worst[name] = max(worst.get(name, 0.0), float(error))
+    print(f"{label}: {len(c_rows)} steps beside the Python FMU, max relative error "
+          + ", ".join(f"{name} {value:.2g}" for name, value in worst.items()))
+    return worst
+
+
+def test_thrust_atmosphere_runs_beside_the_python_fmu_with_equal_outputs(fmu_provider, motor_files):
+    from fmu_support import run_snippet
+
+    dt = 1e-3
+    altitudes = np.cumsum(np.random.default_rng(11).normal(20.0, 30.0, 1800)) + 500.0
+    inputs = [{"altitude": float(a)} for a in altitudes]
+    parameters = {"thrust_curve_file": str(motor_files["csv"]), "thrust_scale": 1.1, "ignition_time": 0.05,
+                  "temperature_offset": 8.0}
+    outputs = list(TA_OUTPUTS) + ["motor_on"]
+    python = run_snippet(FMU_RUN_SNIPPET, {"fmu": str(fmu_provider.path("ThrustAtmosphere")), "parameters": parameters,
+                                           "inputs": inputs, "outputs": outputs, "dt": dt})
+    assert python["status"] == 0
+    c_rows = _c_run(TA_CLASS, parameters, inputs, outputs, dt)
+    worst = _compare_runs(c_rows, python["rows"], outputs, "ThrustAtmosphere")
+    assert max(worst.values()) <= RTOL
+    assert any(row[2][-1] for row in c_rows) and not all(row[2][-1] for row in c_rows)  # the burn ends
+
+
+def test_autopilot_runs_beside_the_python_fmu_with_equal_outputs(fmu_provider):
+    from fmu_support import run_snippet
+
+    dt = 1e-3
+    gyro = gyro_sequence(np.random.default_rng(13), 3.0, 600)
+    inputs = [dict(zip(GYRO, map(float, values))) for values in gyro]
+    parameters = {"notch_frequency": 50.0, "roll_gain": 0.02, "fin_rate_limit": 4.0}
+    python = run_snippet(FMU_RUN_SNIPPET, {"fmu": str(fmu_provider.path("Autopilot")), "parameters": parameters,
+                                           "inputs": inputs, "outputs": list(AP_OUTPUTS), "dt": dt})
+    assert python["status"] == 0
+    c_rows = _c_run(AP_CLASS, parameters, inputs, list(AP_OUTPUTS), dt)
+    worst = _compare_runs(c_rows, python["rows"], list(AP_OUTPUTS), "Autopilot")
+    assert max(worst.values()) <= RTOL
+
+
+# ============================================================================ random thrust files
+_TOKENS = ["0", "1", "0.5", "2.25", "-3", "1e3", "1_0", "_1", "1__0", ".5", "5.", "nan", "inf", "-inf", "abc",
+           "1e", "0x10", " ", "  ", "\t", "\u00a0", "\u2003", ",", ",", '"', '"1"', "#", ";", ";c", "\r", "\n",
+           "\r\n", "\x0b", "\x0c", "\x1c", "\x85", "\u2028", "time_s", "thrust_N", "TIME [S]", "Thrust [N]",
+           "\x00", "\u00e9", "+2", "1e400", "\x1f"]
+
+
+def _random_curve_file(rng, kind) -> bytes:
+    lines = []
+    if rng.random() < 0.8:
+        lines.append(rng.choice(["time_s,thrust_N", "Time_S , Thrust_N", "t [s],force [N]", "time,force", "# c"]
+                                if kind == "csv" else
+                                ["M 29 124 6-10 0.06 0.12 Test", "M 29 124 6 0.06 0.12", "M x 1 2 3 4 5 ; c", ";c"]))
+    t = 0.0
+    for _ in range(rng.randint(0, 6)):
+        if rng.random() < 0.6:
+            t += rng.choice([0.1, 0.25, 0.0, -0.1, 0.5])
+            separator = "," if kind == "csv" else rng.choice([" ", "\t", "  "])
+            lines.append(f"{t:g}{separator}{rng.choice(['0', '10', '100.5', '3e2', '-1', '7'])}")
+        else:
+            lines.append("".join(rng.choice(_TOKENS) for _ in range(rng.randint(0, 5))))
+    newline = rng.choice(["\n", "\r\n", "\r"])
+    data = (newline.join(lines) + (newline if rng.random() < 0.7 else "")).encode()
+    if rng.random() < 0.1:
+        data = b"\xef\xbb\xbf" + data
+    if rng.random() < 0.05:
+        cut = rng.randint(0, len(data))
+        data = data[:cut] + b"\xff" + data[cut:]
+    return data
+
+
+def test_random_thrust_files_are_read_or_refused_exactly_as_python_does(tmp_path):
+    """300 files from a grammar of numbers, words, separators, quotes, comments, Unicode spaces and
+    line breaks, NULs, BOMs and bad UTF-8: the same message, or the same curve."""
+    import random
+
+    rng = random.Random(2026)
+    read = 0
+    for case in range(300):
+        kind = rng.choice(["csv", "eng"])
+        path = tmp_path / f"f{case}.{kind}"
+        path.write_bytes(_random_curve_file(rng, kind))
+        reference = python_slave(PythonThrustAtmosphere, {"thrust_curve_file": str(path)})
+        with c_model(TA_CLASS, {"thrust_curve_file": str(path)}) as model:
+            assert [message for _, _, message in model.messages] == python_messages(reference), path.read_bytes()
+            if not model.messages:
+                read += 1
+                curve = ThrustCurve.from_file(path)
+                times = list(curve.time_s) + list(0.5 * (curve.time_s[1:] + curve.time_s[:-1]))
+                assert [c_thrust_at(model, float(t))[0] for t in times] == [curve.thrust_n_scalar(float(t)) for t in times]
+    assert read > 0
+
+
+# ============================================================================ the pure C functions
+from flexvehicle.runtime import parts  # noqa: E402
+
+
+def test_c_us1976_equals_python_on_random_altitudes_and_offsets_and_refuses_alike():
+    rng = np.random.default_rng(21)
+    altitudes, offsets = rng.uniform(0.0, 86000.0, 3000), rng.uniform(-100.0, 100.0, 3000)
+    actual = np.array([parts.us1976(z, d) for z, d in zip(altitudes, offsets)])
+    expected = np.array([us1976(float(z), float(d)) for z, d in zip(altitudes, offsets)])
+    assert relative_error(actual, expected) <= RTOL
+    assert np.array_equal(actual, expected)  # the same operations: the same doubles
+    for z, d in ((-1.0, 0.0), (86000.5, 0.0), (math.nan, 0.0), (100.0, 100.01), (100.0, -math.inf)):
+        with pytest.raises(InputError) as python_error:
+            us1976(z, d)
+        with pytest.raises(InputError) as c_error:
+            parts.us1976(z, d)
+        assert str(c_error.value) == str(python_error.value)
+
+
+def test_c_thrust_curve_one_sided_values_equal_python(motor_files):
+    for curve, c_curve in ((vehicle_a_motor(thrust_scale=0.5, ignition_time_s=0.2),
+                            parts.ThrustCurveC.vehicle_a(0.5, 0.2)),
+                           (ThrustCurve.from_file(motor_files["eng"]).with_options(ignition_time_s=0.1),
+                            parts.ThrustCurveC.from_file(motor_files["eng"], 1.0, 0.1)),
+                           (ThrustCurve.from_file(motor_files["csv"]), parts.ThrustCurveC.from_file(motor_files["csv"]))):
+        times = sample_times(curve, np.random.default_rng(1), 200) + [math.nan, -1.0]
+        for side in (-1, 0, 1):
+            assert [c_curve.thrust_n(t, side) for t in times] == [curve.thrust_n_scalar(t, side) for t in times]
+
+
+def _random_autopilot_state(rng, params):
+    limit, rate_limit = params.fin_limit_rad, params.fin_rate_limit_rad_s
+    state = np.zeros(autopilot.STATE_SIZE)
+    if params.notch_on:
+        state[0:4] = rng.normal(0.0, 0.5, 4)
+    state[4:7] = rng.uniform(-1.5 * limit, 1.5 * limit, 3) * rng.choice([0.01, 1.0])
+    state[7:13:2] = rng.uniform(-limit, limit, 3) * rng.choice([0.01, 0.9, 1.0])
+    state[8:13:2] = rng.uniform(-rate_limit, rate_limit, 3) * rng.choice([0.01, 0.5, 1.0])
+    period = params.sample_period_s
+    state[13] = rng.choice([0.0, 1e-15, 0.5e-9 * period, period * rng.uniform(), period])
+    return state
+
+
+def test_c_autopilot_step_equals_python_on_random_states_inputs_and_steps():
+    """400 random states (notch, held commands, fins anywhere up to their limits and rates, any
+    time to the next sample) and random gyro and step lengths (0, round-off, parts of a period,
+    several periods). Error per component relative to its scale: the gyro amplitude for the notch
+    states, the fin limit for commands and positions, the rate limit for rates, the period for the
+    time to the sample."""
+    rng = np.random.default_rng(33)
+    worst = 0.0
+    for case in range(400):
+        params = autopilot.AutopilotParameters(
+            rate_gain_s=rng.choice([0.0, 0.05, 0.3]), roll_gain_s=rng.choice([0.0, 0.02]),
+            sample_period_s=rng.choice([1e-3, 2e-3, 5e-4]), notch_frequency_hz=rng.choice([0.0, 40.0, 120.0]),
+            actuator_frequency_hz=rng.choice([30.0, 12.0]), actuator_damping=rng.choice([0.7, 0.4, 1.3]))
+        state = _random_autopilot_state(rng, params)
+        gyro = rng.normal(0.0, rng.choice([0.1, 3.0, 30.0]), 3)
+        period = params.sample_period_s
+        dt = float(rng.choice([0.0, 1e-12, period / 3, period, 2.5 * period, rng.uniform(0, 4 * period)]))
+        expected, expected_outputs = autopilot.step(state, gyro, params, dt)
+        actual, actual_outputs = parts.autopilot_step(state, gyro, params, dt)
+        gyro_scale = max(1.0, float(np.max(np.abs(gyro))))
+        scale = np.array([gyro_scale] * 4 + [params.fin_limit_rad] * 3
+                         + [params.fin_limit_rad, params.fin_rate_limit_rad_s] * 3 + [period])
+        error = float(np.max(np.abs(actual - expected) / np.maximum(np.abs(expected), scale)))
+        worst = max(worst, error)
+        assert error <= RTOL, (case, state.tolist(), gyro.tolist(), params, dt, actual - expected)
+        np.testing.assert_array_equal(actual_outputs, np.concatenate([actual[7:13:2], actual[4:7]]))
+    print(f"autopilot step, 400 random states: max relative error {worst:.3g}")
+
+
+@pytest.mark.parametrize("field, value", [("rate_gain_s", -1.0), ("sample_period_s", 0.0),
+                                          ("notch_frequency_hz", 700.0), ("notch_pole_damping", -0.5),
+                                          ("fin_rate_limit_rad_s", math.inf), ("actuator_damping", math.nan)])
+def test_c_autopilot_validation_messages_equal_python(field, value):
+    from types import SimpleNamespace
+
+    values = {f: getattr(autopilot.AutopilotParameters(), f) for f in autopilot.AutopilotParameters.__dataclass_fields__}
+    values[field] = value
+    with pytest.raises(InputError) as python_error:
+        autopilot.AutopilotParameters(**values)
+    with pytest.raises(InputError) as c_error:
+        parts.autopilot_validate(SimpleNamespace(**values))
+    assert str(c_error.value) == str(python_error.value)
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/kmsg"), reason="no /proc/kmsg here")
+def test_a_link_to_proc_kmsg_named_like_a_curve_file_is_refused_without_blocking(tmp_path):
+    """/proc/kmsg is a 'regular' file of size 0 whose reads wait for kernel messages. The C keeps
+    the descriptor non-blocking while it reads, so it answers at once (EAGAIN, or EACCES when not
+    root). (flexvehicle.files switches the descriptor back to blocking and would wait here.)"""
+    import threading
+
+    link = tmp_path / "motor.csv"
+    link.symlink_to("/proc/kmsg")
+    result = {}
+
+    def initialize():
+        with c_model(TA_CLASS, {"thrust_curve_file": str(link)}) as model:
+            result["status"], result["message"] = model.exit_status, model.last_message()
+
+    worker = threading.Thread(target=initialize, daemon=True)
+    worker.start()
+    worker.join(timeout=20.0)
+    assert not worker.is_alive(), "reading /proc/kmsg blocked"
+    assert result["status"] == 3
+    assert result["message"].startswith(f"invalid parameter: thrust_curve_file = {str(link)!r}: "
+                                        f"thrust curve file {str(link)!r}: ")
+
+
+# ============================================================================ Python's text rules in C
+def test_c_repr_format_and_float_follow_python():
+    """pyrepr.c: repr(float) and format(x, 'g') on 12000 random doubles (random bit patterns,
+    decimals) and the edge values; float() on 3000 random numeric-looking strings. Every message
+    the C logs uses them."""
+    import ctypes
+    import random
+
+    from flexvehicle.runtime import library
+
+    lib = library()
+    lib.fv_repr_double.argtypes = lib.fv_format_g.argtypes = [ctypes.c_double, ctypes.c_char_p, ctypes.c_size_t]
+    lib.fv_parse_float.argtypes = [ctypes.c_char_p, ctypes.c_size_t, ctypes.POINTER(ctypes.c_double)]
+    buffer = ctypes.create_string_buffer(64)
+    rng = random.Random(7)
+    values = [struct.unpack("d", struct.pack("Q", rng.getrandbits(64)))[0] for _ in range(8000)]
+    values += [round(rng.uniform(-1e4, 1e4), rng.randint(0, 7)) for _ in range(4000)]
+    values += [10.0 ** k for k in range(-323, 308)] + [5e-324, 2.2250738585072014e-308, 1.7976931348623157e308,
+                                                      0.1 + 0.2, 1e16, 1e15, 9.999999999999999e15, -0.0, 0.0]
+    for value in values:
+        lib.fv_repr_double(value, buffer, 64)
+        assert buffer.value.decode() == repr(value)
+        lib.fv_format_g(value, buffer, 64)
+        assert math.isnan(value) or buffer.value.decode() == format(value, "g")
+    pieces = ["1", "0", "9", "_", ".", "e", "E", "+", "-", "inf", "nan", "Infinity", "x", " "]
+    parsed = 0
+    for _ in range(3000):
+        text = "".join(rng.choice(pieces) for _ in range(rng.randint(1, 7)))
+        result = ctypes.c_double()
+        status = lib.fv_parse_float(text.encode(), len(text.encode()), ctypes.byref(result))
+        try:
+            expected = float(text) if text == text.strip() else None
+        except ValueError:
+            expected = None
+        if expected is None:
+            assert status != 0 or text != text.strip(), text
+        else:
+            parsed += 1
+            assert status == 0 and (result.value == expected or (math.isnan(expected) and math.isnan(result.value))), text
+    assert parsed > 100

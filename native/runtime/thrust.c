@@ -23,9 +23,21 @@
 #include <sys/stat.h>
 #include <sys/types.h>
 
+/* The same doubles as the Python: no fused multiply-add (GCC does not contract in ISO C mode;
+   clang would, within an expression, unless told not to). */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#endif
+
 #if !defined(_WIN32)
 #include <fcntl.h>
 #include <unistd.h>
+#else /* the Windows CRT's names */
+#if !defined(S_IFMT) && defined(_S_IFMT)
+#define S_IFMT _S_IFMT
+#define S_IFREG _S_IFREG
+#define S_IFDIR _S_IFDIR
+#endif
 #endif
 
 #define MIB (1024.0 * 1024.0)
@@ -142,6 +154,7 @@ static void say(char *message, size_t size, const char *format, ...)
 }
 
 /* ------------------------------------------------------------------------------ reading */
+#if !defined(_WIN32)
 /* flexvehicle.files._kind */
 static const char *file_kind(mode_t mode)
 {
@@ -170,6 +183,7 @@ static const char *file_kind(mode_t mode)
 #endif
     return "not a regular file";
 }
+#endif
 
 /* flexvehicle.files.read_bytes(path, what, FV_MAX_THRUST_CURVE_BYTES, missing=" does not exist"):
    *data is malloc'd (NUL-terminated). */
@@ -206,12 +220,9 @@ static int read_bounded(const char *path, const char *what, char **data, size_t 
         say(message, size, "%s: is %s; only regular files are read", what, file_kind(info.st_mode));
         goto finish;
     }
-    {
-        int current = fcntl(descriptor, F_GETFL);
-        if (current != -1) {
-            (void)fcntl(descriptor, F_SETFL, current & ~O_NONBLOCK);
-        }
-    }
+    /* The descriptor stays non-blocking (flexvehicle.files switches it back to blocking): reads of
+       a regular file never wait anyway, and a "regular" file that would (/proc/kmsg through a
+       link named motor.csv) gives EAGAIN here, a message instead of a host that hangs. */
     if ((double)info.st_size > (double)limit) {
         say(message, size, "%s: %.1f MiB is larger than the limit of 16 MiB", what, (double)info.st_size / MIB);
         goto finish;
