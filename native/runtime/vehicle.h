@@ -19,6 +19,7 @@
 #include <stddef.h>
 
 #include "fv_model.h"
+#include "thrust.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -155,10 +156,10 @@ void fv_vehicle_coefficients(const fv_vehicle_data *data, double alpha, double b
                              double *coefficients);
 void fv_vehicle_initial_state(const fv_vehicle_model *model, const fv_vehicle_conditions *conditions,
                               double speed_of_sound, double *state);
-/* U.S. Standard Atmosphere 1976 (flexvehicle.atmosphere.us1976_scalar): 0 or -1 out of range. */
+/* U.S. Standard Atmosphere 1976 (atmosphere.h fv_us1976): density and speed of sound; 0 or -1 out of range. */
 int fv_vehicle_us1976(double altitude, double temperature_offset, double *density, double *speed_of_sound);
 
-/* Python's repr() of a float (shortest round-trip digits), for messages equal to the Python FMU's. */
+/* Python's repr() of a float (pyrepr.h fv_repr_double), for messages equal to the Python FMU's. */
 void fv_vehicle_repr(char *buffer, size_t size, double value);
 
 /* -- in-process binding helpers (ctypes) -- */
@@ -172,6 +173,29 @@ void fv_vehicle_model_term_matrices(const fv_vehicle_model *model, double *out);
 /* monolithic loop helpers: n RK4 steps with held inputs */
 void fv_vehicle_steps(const fv_vehicle_model *model, double *state, double h, int n_steps,
                       const fv_vehicle_inputs *inputs);
+
+
+/* ------------------------------------------------------------------ the monolithic simulation (vehicle_sim.c) */
+/* flexvehicle.simulate.Environment: US 1976 + dT at the vehicle's altitude, the motor, a constant wind */
+typedef struct {
+    fv_thrust_curve thrust;      /* thrust.h (fv_thrust_n: ThrustCurve.thrust_n_scalar) */
+    double temperature_offset;
+    double wind[3];
+    const double *breakpoints;   /* sorted: ThrustCurve.breakpoints_s */
+    int n_breakpoints;
+} fv_vehicle_environment;
+
+int fv_vehicle_environment_inputs(const fv_vehicle_environment *environment, double t, double altitude, int side,
+                                  fv_vehicle_inputs *inputs);
+/* integrate.rk4_step_across_breakpoints with the environment at every stage, then the quaternion
+   renormalized; 0, or -1 when the atmosphere is left (state unchanged) */
+int fv_vehicle_staged_step(const fv_vehicle_model *model, const fv_vehicle_environment *environment, double *state,
+                           double t, double h);
+/* Steps from times[0] to times[k] (k <= n_steps), stopping after the first step that leaves the
+   atmosphere (reason 1, state at its start), turns the state non-finite (2) or exceeds the
+   |alpha|, |beta| limit (3); reason 0: all steps done. Returns the steps completed. */
+int fv_vehicle_run(const fv_vehicle_model *model, const fv_vehicle_environment *environment, double *state,
+                   const double *times, int n_steps, double limit_rad, int *reason);
 
 #ifdef __cplusplus
 }
