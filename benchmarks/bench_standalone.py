@@ -4,6 +4,8 @@
   ``flexcosim run`` command end to end: read and check the SSP, instantiate, run, write CSV and
   plots) with ``build/VehicleA_standalone.ssp`` against ``build/VehicleA.ssp``. Target: the
   standalone run at least 5x faster.
+  Also the co-simulation alone (flexcosim's master, ``run_system`` of both runs, without the
+  command's imports, CSV and plots, which take the same few seconds for both kinds).
 - **Two instances in two threads** of one C host (native/fmi2_threads.c, the vehicle FMU, constant
   scenario-A inputs) against one instance alone. Target: wall time within 1.3x (the instances
   share nothing; a pythonfmu FMU serializes them on the interpreter lock).
@@ -21,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -48,6 +49,27 @@ def flexcosim_run(ssp: Path, out: Path) -> float:
     if completed.returncode != 0:
         raise RuntimeError(f"flexcosim run {ssp} failed:\n{completed.stderr[-2000:]}")
     return elapsed
+
+
+SIMULATION = """
+import json, sys, time
+from flexcosim.ssp import read_system
+from flexcosim.runner import run_system
+with read_system(sys.argv[1]) as system:
+    start = time.perf_counter()
+    for name in ("rigid", "elastic"):
+        run_system(system, name, stop_s=10.0, step_s=1e-3, output_interval_s=0.01)
+    print(json.dumps(time.perf_counter() - start))
+"""
+
+
+def simulation_time(ssp: Path) -> float:
+    """Wall seconds of flexcosim's master alone (run_system, both runs; no imports, CSV or plots)."""
+    completed = subprocess.run([sys.executable, "-c", SIMULATION, str(ssp)], capture_output=True, text=True,
+                               timeout=3600)
+    if completed.returncode != 0:
+        raise RuntimeError(completed.stderr[-2000:])
+    return float(completed.stdout.strip().splitlines()[-1])
 
 
 def references(fmu: Path) -> tuple[str, dict]:
@@ -131,6 +153,9 @@ def main(argv=None) -> int:
             figures["flexcosim_standalone_s"] = flexcosim_run(standalone_ssp, work / "out-standalone")
             figures["flexcosim_python_s"] = flexcosim_run(python_ssp, work / "out-python")
             figures["flexcosim_speedup"] = figures["flexcosim_python_s"] / figures["flexcosim_standalone_s"]
+            figures["master_standalone_s"] = simulation_time(standalone_ssp)
+            figures["master_python_s"] = simulation_time(python_ssp)
+            figures["master_speedup"] = figures["master_python_s"] / figures["master_standalone_s"]
     if args.json:
         print(json.dumps(figures, indent=2))
         return 0
@@ -141,6 +166,9 @@ def main(argv=None) -> int:
     if "flexcosim_speedup" in figures:
         print(f"flexcosim run scenario A (rigid + elastic, CSV and plots): standalone {figures['flexcosim_standalone_s']:.1f} s, "
               f"Python {figures['flexcosim_python_s']:.1f} s: {figures['flexcosim_speedup']:.1f}x (target >= 5)")
+        print(f"  of which the co-simulation (flexcosim's master, both runs): standalone "
+              f"{figures['master_standalone_s']:.1f} s, Python {figures['master_python_s']:.1f} s: "
+              f"{figures['master_speedup']:.1f}x")
     print(f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
     return 0
 
