@@ -378,3 +378,19 @@ def test_without_a_c_compiler_the_build_says_so_and_keeps_the_python_fmus(tmp_pa
         in completed.stdout, completed.stdout
     assert (tmp_path / "out" / "ThrustAtmosphere.fmu").is_file()
     assert not (tmp_path / "out" / "standalone").exists()
+
+
+def test_flexcosim_run_fmus_standalone_picks_the_standalone_system(standalone_provider, tmp_path):
+    flexcosim = str(Path(sys.executable).parent / "flexcosim")
+    (tmp_path / "VehicleA.ssp").write_bytes(b"not an SSP: --fmus standalone must not read it")
+    shutil.copyfile(standalone_provider.ssp_path(), tmp_path / "VehicleA_standalone.ssp")
+    completed = subprocess.run([flexcosim, "run", str(tmp_path / "VehicleA.ssp"), "--fmus", "standalone", "--elastic",
+                                "--stop", "0.05", "--out", str(tmp_path / "out"), "--json"],
+                               capture_output=True, text=True, timeout=300)
+    assert completed.returncode == 0, completed.stderr
+    assert json.loads(completed.stdout)["runs"]["elastic"]["t_end"] == pytest.approx(0.05)
+    (tmp_path / "VehicleA_standalone.ssp").unlink()
+    completed = subprocess.run([flexcosim, "run", str(tmp_path / "VehicleA.ssp"), "--fmus", "standalone",
+                                "--out", str(tmp_path / "out2")], capture_output=True, text=True, timeout=300)
+    assert completed.returncode == 2
+    assert "VehicleA_standalone.ssp not found" in completed.stderr and not (tmp_path / "out2").exists()
