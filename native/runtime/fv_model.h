@@ -24,6 +24,20 @@
  *    names the variable and the value;
  *  - string values passed to set_string may be any bytes up to FV_MAX_STRING-1; the model copies
  *    them into its POD block (fixed-size char array) and never keeps the caller's pointer.
+ *
+ * What the entry layers (native/fmi_common/fv_entry.c) guarantee a model:
+ *  - every call comes in a state FMI allows it in, with existing value references of the setter's
+ *    type and a causality that may be set now (fixed parameters before exitInitializationMode);
+ *  - do_step gets the host's currentCommunicationPoint, which the layer has checked equals the
+ *    FMU's time (to 1e-9 relative + 1e-6 of the step), and a finite step > 0 within stopTime;
+ *  - a do_step that returns FV_DISCARD may leave its POD block changed: the layer copies the block
+ *    back to what it was before the step and calls state_restored, so the instance is at the
+ *    communication point bit for bit (the host may change an input and retry);
+ *  - FV_ERROR or FV_FATAL from exit_initialization or do_step puts the instance in the error state
+ *    (only get, reset, free and FMU-state calls afterwards), with the model's last error message
+ *    repeated to a host that calls anything else;
+ *  - the instantiation token the host must give is the build's (build_standalone.py writes it
+ *    into fv_fmu_config.h); `guid` is used only when the layer is compiled without one (tests).
  */
 #ifndef FV_MODEL_H
 #define FV_MODEL_H
