@@ -394,3 +394,20 @@ def test_flexcosim_run_fmus_standalone_picks_the_standalone_system(standalone_pr
                                 "--out", str(tmp_path / "out2")], capture_output=True, text=True, timeout=300)
     assert completed.returncode == 2
     assert "VehicleA_standalone.ssp not found" in completed.stderr and not (tmp_path / "out2").exists()
+
+
+def test_fmi3_fmus_give_the_fmi2_results_bit_for_bit(standalone_provider):
+    """One model code: fmpy runs the FMI 3.0 and FMI 2.0 vehicle and atmosphere alike."""
+    fmus = {f"{name} {version}": str(standalone_provider.path(name, version))
+            for name in ("FlexibleVehicle",) for version in ("2.0", "3.0")}
+    results = run_snippet(textwrap.dedent(SIMULATE), {"fmus": fmus})
+    assert results["FlexibleVehicle 3.0"] == results["FlexibleVehicle 2.0"]
+    assert results["FlexibleVehicle 2.0"]["zeta_1"][-1] != 0.0
+    atmosphere = run_snippet(textwrap.dedent("""
+        from fmpy import simulate_fmu
+        emit({v: simulate_fmu(p, stop_time=0.01, step_size=0.001, start_values={"altitude": 5000.0},
+                              output=["air_density", "thrust"])["air_density"].tolist() for v, p in ARGS.items()})
+    """), {version: str(standalone_provider.path("ThrustAtmosphere", version)) for version in ("2.0", "3.0")})
+    assert atmosphere["2.0"] == atmosphere["3.0"]
+    from flexvehicle.atmosphere import us1976_scalar
+    assert atmosphere["2.0"][-1] == pytest.approx(us1976_scalar(5000.0).density, rel=1e-15)   # US 1976 at 5 km
