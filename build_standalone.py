@@ -19,11 +19,14 @@ in. For each :class:`StandaloneDefinition` whose Python FMU was built in the sam
    vehicle's matrices computed by :mod:`flexvehicle` for the build-time vehicle) in
    ``resources/``.
 4. **Binary.** The FMU's own ``sources/*.c`` compiled with ``cc -std=c99 -Wall -Wextra -Werror
-   -pedantic -O2`` against the FMI headers that fmpy ships, into
-   ``binaries/linux64/<id>.so`` (FMI 2.0) or ``binaries/x86_64-linux/<id>.so`` (FMI 3.0).
+   -pedantic -O2`` against the FMI headers that fmpy ships (only the ``fmi2*`` / ``fmi3*``
+   functions exported, by a linker version script), into ``binaries/linux64/<id>.so`` (FMI 2.0)
+   or ``binaries/x86_64-linux/<id>.so`` (FMI 3.0). The model's object files are compiled once
+   per build and linked into every FMU (:class:`Compiler`).
 5. **Token.** The GUID / instantiationToken is a UUID made of a SHA-256 of everything in the FMU
-   but itself (sources, resources, the Python FMU's GUID, the FMI version): the same inputs give
-   the same FMU; the binary refuses a modelDescription of another build.
+   but itself (sources, resources, the Python FMU's modelDescription, the FMI version, the flags,
+   this file): the same inputs give the same FMU; the binary refuses a modelDescription of
+   another build.
 
 FMI 3.0 needs exactly one independent variable: ``time`` (unit s), with the value reference
 after the model's largest, served by the entry layer (``FV_TIME_VR`` in ``fv_fmu_config.h``).
@@ -205,7 +208,7 @@ def check_interface(python_md: ET.Element, table: Mapping, name: str) -> list[st
 
 
 # ----------------------------------------------------------------------------- model descriptions
-def _log_categories(tag_parent: ET.Element) -> ET.Element:
+def _log_categories() -> ET.Element:
     node = ET.Element("LogCategories")
     for category, description in LOG_CATEGORIES:
         ET.SubElement(node, "Category", {"name": category, "description": description})
@@ -234,10 +237,14 @@ def model_description_fmi2(python_md: ET.Element, name: str, token: str, runtime
         ET.SubElement(files, "File", {"name": source})
     root.insert(list(root).index(old), cosimulation)
     root.remove(old)
-    for node in root.findall("LogCategories"):
-        position = list(root).index(node)
-        root.remove(node)
-        root.insert(position, _log_categories(root))
+    old_categories = root.find("LogCategories")
+    if old_categories is not None:
+        position = list(root).index(old_categories)
+        root.remove(old_categories)
+    else:  # after UnitDefinitions / TypeDefinitions (FMI 2.0 element order)
+        position = max([list(root).index(n) for n in root if n.tag in ("CoSimulation", "UnitDefinitions",
+                                                                         "TypeDefinitions")]) + 1
+    root.insert(position, _log_categories())
     ET.indent(root, space="  ")
     return ('<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n").encode()
 
@@ -268,7 +275,7 @@ def model_description_fmi3(python_md: ET.Element, name: str, token: str) -> byte
     units = python_md.find("UnitDefinitions")
     if units is not None:
         root.append(ET.fromstring(ET.tostring(units)))
-    root.append(_log_categories(root))
+    root.append(_log_categories())
     experiment = python_md.find("DefaultExperiment")
     if experiment is not None:
         root.append(ET.fromstring(ET.tostring(experiment)))
