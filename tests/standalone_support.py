@@ -24,6 +24,7 @@ from native_support import clean_environment
 
 TEST_MODEL_SOURCE = ROOT / "tests" / "native" / "fv_test_model.c"
 STATUS_CHECK_SOURCE = ROOT / "native" / "fmi2_status_check.c"
+STATUS_CHECK3_SOURCE = ROOT / "native" / "fmi3_status_check.c"
 
 #: The analytic solution of the test model with its defaults: y(t) = gain u (1 - exp(-t / tau)).
 GAIN, TAU, U = 2.0, 0.05, 1.0

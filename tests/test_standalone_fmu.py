@@ -34,7 +34,7 @@ import pytest
 
 from fmu_support import ROOT, run_snippet
 from native_support import HOST_SOURCE, clean_environment, file_uri, run_host
-from standalone_support import STATUS_CHECK_SOURCE, compile_program, run_status_check, source_compiler, unzip
+from standalone_support import STATUS_CHECK3_SOURCE, STATUS_CHECK_SOURCE, compile_program, run_status_check, source_compiler, unzip
 
 NAMES = ("FlexibleVehicle", "ThrustAtmosphere", "Autopilot")
 FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
@@ -128,6 +128,19 @@ def test_status_cases_from_c_in_a_clean_environment(standalone_provider, status_
                                  unzipped / "resources", *status_keys(fmu, name))
     assert completed.returncode == 0, completed.stdout[-6000:] + completed.stderr
     assert "ALL PASSED" in completed.stdout and "PASS no libpython in the host process" in completed.stdout
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmi3_status_cases_from_c_in_a_clean_environment(standalone_provider, tmp_path, name):
+    fmu = standalone_provider.path(name, "3.0")
+    program = compile_program(STATUS_CHECK3_SOURCE, tmp_path / "fmi3_status_check")
+    unzipped = unzip(fmu, tmp_path / "unzipped")
+    keys = {key: _vr(fmu, value) for key, value in STATUS_KEYS[name].items() if key in ("input", "output", "fixed")}
+    completed = run_status_check(program, unzipped / "binaries" / "x86_64-linux" / f"{name}.so", _guid(fmu),
+                                 f"{unzipped / 'resources'}/", *(f"{k}={v}" for k, v in keys.items()),
+                                 f"time={_vr(fmu, 'time')}")
+    assert completed.returncode == 0, completed.stdout[-6000:] + completed.stderr
+    assert "ALL PASSED" in completed.stdout
 
 
 def test_two_vehicles_in_two_threads_give_the_single_result(standalone_provider, tmp_path):

@@ -20,6 +20,7 @@ import zipfile
 import pytest
 
 from standalone_support import (
+    STATUS_CHECK3_SOURCE,
     source_compiler,
     GAIN, STATUS_CHECK_SOURCE, TEST_MODEL_SOURCE, build_test_model_fmus, compile_layer_library, compile_program,
     run_status_check, lag_y, unzip,
@@ -205,3 +206,17 @@ def test_fmi3_state_machine_token_and_fmu_state_through_fmpy(fmus):
     assert result["nan_input"] == 2                                       # fmi3Discard
     assert result["time_after_step"] == 0.001 and result["time_after_restore"] == 0.0
     assert result["rollback_bit_exact"] is True and result["serialized_bit_exact"] is True
+
+
+def test_fmi3_status_cases_from_c_under_the_sanitizers(tmp_path):
+    flags = ("-O0", "-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-fno-sanitize-recover=all")
+    library = compile_layer_library("3.0", tmp_path / "FvTestModel.so",
+                                    [ROOT / "native" / "runtime" / "fv_log.c", TEST_MODEL_SOURCE],
+                                    "fv_test_model_class", "{asan-token}", *flags, "-DFV_TIME_VR=11u")
+    program = compile_program(STATUS_CHECK3_SOURCE, tmp_path / "fmi3_status_check_asan", *flags)
+    resources = tmp_path / "resources"
+    resources.mkdir()
+    completed = run_status_check(program, library, "{asan-token}", f"{resources}/", "input=3", "output=4", "fixed=1",
+                                 "time=11", environment={"PATH": "/usr/bin:/bin", "ASAN_OPTIONS": "detect_leaks=1"})
+    assert completed.returncode == 0, completed.stdout[-4000:] + completed.stderr[-6000:]
+    assert "ALL PASSED" in completed.stdout and "runtime error" not in completed.stderr

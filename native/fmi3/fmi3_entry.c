@@ -241,8 +241,9 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
 static int names_time(const fmi3ValueReference valueReferences[], size_t nValueReferences)
 {
     size_t i;
-    if (valueReferences == NULL) return 0;
-    for (i = 0; i < nValueReferences && i <= FV_MODEL_CLASS.n_variables; i++)
+    /* a count beyond the variables (time included) is refused by fv_entry before any reading */
+    if (valueReferences == NULL || nValueReferences > FV_MODEL_CLASS.n_variables + 1) return 0;
+    for (i = 0; i < nValueReferences; i++)
         if (valueReferences[i] == FV_TIME_VR) return 1;
     return 0;
 }
