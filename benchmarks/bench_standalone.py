@@ -124,7 +124,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--skip-cosim", action="store_true", help="skip the flexcosim runs (the slow part)")
-    parser.add_argument("--steps", type=int, default=3000, help="doSteps per C-host loop (default 3000)")
+    parser.add_argument("--steps", type=int, default=10000, help="doSteps per C-host loop (default 10000)")
     args = parser.parse_args(argv)
     standalone_ssp, python_ssp = BUILD / "VehicleA_standalone.ssp", BUILD / "VehicleA.ssp"
     vehicle = BUILD / "standalone" / "FlexibleVehicle.fmu"
@@ -146,6 +146,7 @@ def main(argv=None) -> int:
         figures["one_instance_s"] = found["single_s"]
         figures["two_threads_s"] = found["parallel_s"]
         figures["two_threads_ratio"] = found["parallel_s"] / found["single_s"]
+        figures["thread_cpu_ratio"] = max(found["thread_cpu_s_0"], found["thread_cpu_s_1"]) / found["single_cpu_s"]
         figures["python_do_step_us"] = python_do_step_us(host, BUILD / "FlexibleVehicle.fmu", work,
                                                          max(200, args.steps // 5))
         figures["do_step_speedup"] = figures["python_do_step_us"] / figures["c_do_step_us"]
@@ -162,7 +163,8 @@ def main(argv=None) -> int:
     print(f"vehicle doStep at 1 ms in a C host: standalone {figures['c_do_step_us']:.1f} us, "
           f"pythonfmu {figures['python_do_step_us']:.0f} us: {figures['do_step_speedup']:.1f}x")
     print(f"two vehicles in two threads: {figures['two_threads_s']:.3f} s against {figures['one_instance_s']:.3f} s "
-          f"for one: {figures['two_threads_ratio']:.2f}x (target <= 1.3)")
+          f"for one: {figures['two_threads_ratio']:.2f}x (target <= 1.3); CPU time per thread "
+          f"{figures['thread_cpu_ratio']:.2f}x the single instance's (1.0: nothing serializes them)")
     if "flexcosim_speedup" in figures:
         print(f"flexcosim run scenario A (rigid + elastic, CSV and plots): standalone {figures['flexcosim_standalone_s']:.1f} s, "
               f"Python {figures['flexcosim_python_s']:.1f} s: {figures['flexcosim_speedup']:.1f}x (target >= 5)")

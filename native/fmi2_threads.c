@@ -7,6 +7,8 @@
  * once, one per thread, each the same run; the VR=VALUE pairs (Real parameters and inputs) are set
  * before initialization. Prints
  *   "single_s <wall s>", "parallel_s <wall s>", "step_us <microseconds per doStep, single>",
+ *   "single_cpu_s <CPU s of the single run>", "thread_cpu_s_<i> <CPU s of thread i>" (a machine
+ *   busy with other work stretches wall times; equal CPU times show that nothing serializes),
  *   "value <thread> <OUTPUT_VR after the run, %.17g>" (thread -1: the single run)
  * and exits 0, or 1 on a failed call. No Python anywhere: instances share nothing but the code.
  */
@@ -50,6 +52,7 @@ typedef struct {
     int index;
     double value;
     int failed;
+    double cpu_s;   /* CPU time of the thread's run (CLOCK_THREAD_CPUTIME_ID) */
 } Job;
 
 static double now(void)
@@ -59,12 +62,20 @@ static double now(void)
     return t.tv_sec + 1e-9 * t.tv_nsec;
 }
 
+static double thread_cpu(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+    return t.tv_sec + 1e-9 * t.tv_nsec;
+}
+
 static void *run(void *argument)
 {
     Job *job = (Job *)argument;
     char name[32];
     int k;
     fmi2Component c;
+    double cpu0 = thread_cpu();
     snprintf(name, sizeof name, "instance%d", job->index);
     c = f.instantiate(name, fmi2CoSimulation, guid, uri, &callbacks, fmi2False, fmi2False);
     if (c == NULL) {
@@ -85,6 +96,7 @@ static void *run(void *argument)
         }
     f.get_real(c, &output, 1, &job->value);
     f.free_instance(c);
+    job->cpu_s = thread_cpu() - cpu0;
     return NULL;
 }
 
@@ -137,6 +149,8 @@ int main(int argc, char **argv)
     for (i = 0; i < n_threads; i++) pthread_join(threads[i], NULL);
     parallel_s = now() - t0;
     printf("single_s %.6f\nparallel_s %.6f\nstep_us %.3f\n", single_s, parallel_s, 1e6 * single_s / n_steps);
+    printf("single_cpu_s %.6f\n", single.cpu_s);
+    for (i = 0; i < n_threads; i++) printf("thread_cpu_s_%d %.6f\n", i, jobs[i].cpu_s);
     printf("value -1 %.17g\n", single.value);
     failed |= single.failed;
     for (i = 0; i < n_threads; i++) {
