@@ -15,6 +15,18 @@ outputs. Two ways to feed the environment:
   FlexibleVehicle FMU, which sub-steps ``H`` with ``round(H / step_s)`` RK4 steps. Runs in
   this mode reproduce the FMU bit for bit.
 
+Turbulence and gusts (SPEC section 13, :mod:`flexvehicle.turbulence`; scenario keys
+``turbulence``, ``turbulence_seed``, ``turbulence_sigma_m_s``, ``turbulence_length_m``,
+``gust_*``): the wind is sampled at the start of every interval (the RK4 step, or the input
+hold) and held over it, as a Wind FMU feeds the vehicle: the Dryden components of the
+path frame are turned into NED with the flight path angle and heading of the vehicle's inertial
+velocity at that time (state only, as the FlexibleVehicle FMU outputs them), the mean wind
+added, and the field then advances by the airspeed at the interval's start times its length.
+The table gains ``wind_north, wind_east, wind_down`` (the wind held from ``t``) and
+``turbulence_u, turbulence_v, turbulence_w`` (the path-frame components, gust included). The
+initial alpha0 and beta0 are relative to the whole wind at t = 0. The field is uniform along the
+body (no penetration delay; see :mod:`flexvehicle.turbulence` for what that neglects).
+
 The run stops with the reason when ``|alpha|`` or ``|beta|`` exceeds the scenario's limit
 (10 deg by default, SPEC section 6) or the state becomes non-finite.
 
@@ -49,6 +61,7 @@ from .errors import InputError
 from .integrate import check_step, renormalize_quaternion, rk4_step_across_breakpoints
 from .thrust import ThrustCurve
 from .timegrid import grid_times, whole_steps
+from .turbulence import WindField, WindSettings, check_severity, velocity_angles
 
 
 @dataclass(frozen=True)
@@ -78,7 +91,20 @@ class Scenario:
     alpha_limit_deg : float
         Divergence criterion on |alpha| and |beta| [deg].
     wind_ned_m_s : tuple of 3 floats
-        Constant wind in NED [m/s].
+        Constant (mean) wind in NED [m/s].
+    turbulence : int
+        Dryden turbulence (SPEC section 13, :mod:`flexvehicle.turbulence`): 0 none, 1 light,
+        2 moderate, 3 severe (the JSON file may give the name).
+    turbulence_seed : int
+        Seed of the turbulence field (>= 0): the same seed gives the same field bit for bit.
+    turbulence_sigma_m_s, turbulence_length_m : tuple of 3 floats
+        (u, v, w) intensities [m/s] and length scales [m]; 0 = from the severity and the
+        altitude (MIL-F-8785C), a positive value overrides.
+    gust_amplitude_m_s, gust_length_m, gust_start_m : float
+        Discrete "1 - cosine" gust: amplitude v_m [m/s], distance to its peak d_m [m], start
+        [m of flown distance].
+    gust_direction : int
+        Path-frame component of the gust: 1 u, 2 v, 3 w.
     """
 
     name: str = "A"
@@ -92,6 +118,22 @@ class Scenario:
     temperature_offset_k: float = 0.0
     alpha_limit_deg: float = 10.0
     wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    turbulence: int = 0
+    turbulence_seed: int = 0
+    turbulence_sigma_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    turbulence_length_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust_amplitude_m_s: float = 0.0
+    gust_length_m: float = 0.0
+    gust_start_m: float = 0.0
+    gust_direction: int = 3
+
+    def wind_settings(self) -> WindSettings:
+        """The scenario's wind: mean wind, turbulence and gust (:class:`WindSettings`)."""
+        return WindSettings(turbulence=self.turbulence, seed=self.turbulence_seed,
+                            sigma_m_s=tuple(self.turbulence_sigma_m_s), length_m=tuple(self.turbulence_length_m),
+                            mean_wind_ned_m_s=tuple(self.wind_ned_m_s), gust_amplitude_m_s=self.gust_amplitude_m_s,
+                            gust_length_m=self.gust_length_m, gust_start_m=self.gust_start_m,
+                            gust_direction=self.gust_direction)
 
     def validated(self) -> "Scenario":
         """Return self after checking every value (:class:`InputError` names a bad one)."""
@@ -107,6 +149,7 @@ class Scenario:
                 raise InputError(f"scenario {name} = {getattr(self, name)} is not finite")
         if len(self.wind_ned_m_s) != 3 or not all(math.isfinite(v) for v in self.wind_ned_m_s):
             raise InputError(f"scenario wind_ned_m_s = {self.wind_ned_m_s} must be 3 finite numbers")
+        self.wind_settings().validated(_WIND_NAMES)
         return self
 
 
@@ -128,7 +171,17 @@ _INITIAL_KEYS_DEG = {"flight_path_angle_deg", "heading_deg", "alpha_deg", "beta_
                      "p_deg_s", "q_deg_s", "r_deg_s"}
 
 
-_SCENARIO_NUMBERS = ("duration_s", "thrust_scale", "ignition_time_s", "temperature_offset_k", "alpha_limit_deg")
+_SCENARIO_NUMBERS = ("duration_s", "thrust_scale", "ignition_time_s", "temperature_offset_k", "alpha_limit_deg",
+                     "gust_amplitude_m_s", "gust_length_m", "gust_start_m")
+_SCENARIO_INTEGERS = ("turbulence_seed", "gust_direction")
+_SCENARIO_TRIPLES = {"wind_ned_m_s": "[north, east, down] in m/s", "turbulence_sigma_m_s": "[u, v, w] in m/s",
+                     "turbulence_length_m": "[u, v, w] in m"}
+#: How scenario messages name the WindSettings fields.
+_WIND_NAMES = {"turbulence": "scenario turbulence", "seed": "scenario turbulence_seed",
+               "sigma_m_s": "scenario turbulence_sigma_m_s", "length_m": "scenario turbulence_length_m",
+               "mean_wind_ned_m_s": "scenario wind_ned_m_s", "gust_amplitude_m_s": "scenario gust_amplitude_m_s",
+               "gust_length_m": "scenario gust_length_m", "gust_start_m": "scenario gust_start_m",
+               "gust_direction": "scenario gust_direction"}
 _SCENARIO_FILES = ("vehicle_file", "aero_model_file", "thrust_curve_file")
 
 
@@ -205,12 +258,28 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
                 raise InputError(f"scenario file {path}: {key} = {json.dumps(data[key])} must be a "
                                  "file name (a string) or null")
             data[key] = str((path.parent / data[key]).resolve()) if data[key] else None
-    if "wind_ned_m_s" in data:
-        wind = data["wind_ned_m_s"]
-        if not isinstance(wind, list) or len(wind) != 3:
-            raise InputError(f"scenario file {path}: wind_ned_m_s = {json.dumps(wind)} must be a list of "
-                             "3 numbers [north, east, down] in m/s")
-        data["wind_ned_m_s"] = tuple(_scenario_number(path, "wind_ned_m_s", v) for v in wind)
+    for key, meaning in _SCENARIO_TRIPLES.items():
+        if key in data:
+            triple = data[key]
+            if not isinstance(triple, list) or len(triple) != 3:
+                raise InputError(f"scenario file {path}: {key} = {json.dumps(triple)} must be a list of "
+                                 f"3 numbers {meaning}")
+            data[key] = tuple(_scenario_number(path, key, v) for v in triple)
+    for key in _SCENARIO_INTEGERS:
+        if key in data:
+            value = data[key]
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise InputError(f"scenario file {path}: {key} = {json.dumps(value)} must be an integer, "
+                                 f"not {_json_type(value)}")
+    if "turbulence" in data:
+        value = data["turbulence"]
+        if isinstance(value, bool) or not isinstance(value, (int, str)):
+            raise InputError(f"scenario file {path}: turbulence = {json.dumps(value)} must be 0-3 or one of "
+                             "none, light, moderate, severe")
+        try:
+            data["turbulence"] = check_severity(value, "turbulence")
+        except InputError as error:
+            raise InputError(f"scenario file {path}: {error}") from None
     try:
         scenario = Scenario(initial=InitialConditions(**initial_kwargs), **data).validated()
     except InputError as error:
@@ -267,7 +336,9 @@ def scenario_model(scenario: Scenario, options: ModelOptions) -> FlexibleVehicle
 
 
 #: Columns recorded besides the model's derived outputs.
-_EXTRA_COLUMNS = {"time": "s", "thrust": "N", "motor_on": "1", "air_density": "kg/m3", "speed_of_sound": "m/s"}
+_EXTRA_COLUMNS = {"time": "s", "thrust": "N", "motor_on": "1", "air_density": "kg/m3", "speed_of_sound": "m/s",
+                  "wind_north": "m/s", "wind_east": "m/s", "wind_down": "m/s",
+                  "turbulence_u": "m/s", "turbulence_v": "m/s", "turbulence_w": "m/s"}
 
 
 #: Columns :func:`flight_summary` needs.
@@ -498,7 +569,13 @@ def simulate(
     check_step(step_s, "step_s")
     environment = scenario_environment(scenario, model.vehicle)
     start_air = atmosphere.us1976_scalar(scenario.initial.altitude_m, scenario.temperature_offset_k)
-    state = model.initial_state(scenario.initial, start_air.speed_of_sound, scenario.wind_ned_m_s)
+    wind_settings = scenario.wind_settings()
+    field = WindField(wind_settings, scenario.initial.altitude_m) if wind_settings.active else None
+    wind_now = tuple(scenario.wind_ned_m_s)
+    if field is not None:  # alpha0, beta0 are relative to the whole wind at t = 0
+        wind_now = field.ned(scenario.initial.flight_path_angle_rad, scenario.initial.heading_rad)
+        environment.wind_ned_m_s = wind_now
+    state = model.initial_state(scenario.initial, start_air.speed_of_sound, wind_now)
     limit_rad = scenario.alpha_limit_deg * RAD_PER_DEG
 
     def with_fins(inputs):
@@ -529,15 +606,20 @@ def simulate(
         if autopilot is not None:
             for name, value in zip(autopilot_module.OUTPUT_NAMES, autopilot_module.outputs(autopilot_state).tolist()):
                 row[name] = value
+        if field is not None:
+            row["wind_north"], row["wind_east"], row["wind_down"] = environment.wind_ned_m_s
+            row["turbulence_u"], row["turbulence_v"], row["turbulence_w"] = field.path_components()
         rows.append(row)
         return row
 
     t = 0.0
     record(t, state, with_fins(inputs_at(t, -state[2])))
     diverged, reason = False, f"reached the end time {stop_s:g} s"
-    wind_only = FlightInputs(0.0, False, 1.0, 1.0, *scenario.wind_ned_m_s)
+    wind_only = FlightInputs(0.0, False, 1.0, 1.0, *wind_now)
     for n in range(1, n_intervals + 1):
         t_start, t_next = time_at(n - 1), time_at(n)
+        if field is not None:  # the field moves with the airspeed and altitude at t_start
+            airspeed_start, altitude_start = model.air_data(state, wind_only).airspeed_m_s, -float(state[2])
         try:
             if input_hold_s is None:
                 state = renormalize_quaternion(rk4_step_across_breakpoints(
@@ -558,6 +640,11 @@ def simulate(
         if not np.all(np.isfinite(state)):
             diverged, reason = True, f"state became non-finite at t = {t:.6g} s"
             break
+        if field is not None:  # the wind at t_next, held over the next interval
+            field.advance(airspeed_start * (t_next - t_start), altitude_start)
+            wind_now = field.ned(*velocity_angles(*state[3:6].tolist()))
+            environment.wind_ned_m_s = wind_now
+            wind_only = FlightInputs(0.0, False, 1.0, 1.0, *wind_now)
         air = model.air_data(state, wind_only)
         if abs(air.alpha_rad) > limit_rad or abs(air.beta_rad) > limit_rad:
             which = "alpha" if abs(air.alpha_rad) >= abs(air.beta_rad) else "beta"
