@@ -5,8 +5,9 @@ Usage::
     python build.py [--out build] [--skip-validate] [--only NAME]
 
 builds ``build/FlexibleVehicle.fmu``, ``build/ThrustAtmosphere.fmu``, ``build/Autopilot.fmu``,
-``build/VehicleA.ssp`` and ``build/VehicleA_autopilot.ssp``
-(the systems of ``ssp/``: scenario A open loop, and closed loop with the autopilot), prints
+``build/Wind.fmu``, ``build/VehicleA.ssp``, ``build/VehicleA_autopilot.ssp`` and
+``build/VehicleA_turbulence.ssp`` (the systems of ``ssp/``: scenario A open loop, closed loop
+with the autopilot, and in turbulence with the Wind FMU), prints
 what it built, and exits 1 with the problems listed when a build or a validation fails. Files
 land in the output folder only when every FMU and SSP built and validated (a failed build leaves it as it was). :func:`build_fmus` does
 the same from Python (the tests build into a temporary folder with it).
@@ -152,6 +153,7 @@ FMU_DEFINITIONS: tuple[FmuDefinition, ...] = (
     FmuDefinition("ThrustAtmosphere", "fmu/thrustatmosphere_fmu.py",
                   "flexvehicle_thrustatmosphere"),
     FmuDefinition("Autopilot", "fmu/autopilot_fmu.py", "flexvehicle_autopilot"),
+    FmuDefinition("Wind", "fmu/wind_fmu.py", "flexvehicle_wind"),
 )
 
 @dataclasses.dataclass(frozen=True)
@@ -188,6 +190,8 @@ SSP_DEFINITIONS: tuple[SspDefinition, ...] = (
                   ("ssp/VehicleA_imu_slope_node.ssv", "ssp/VehicleA_imu_forward.ssv",
                    "ssp/Autopilot_nominal.ssv", "ssp/Autopilot_high_gain.ssv",
                    "ssp/Autopilot_high_gain_notch.ssv")),
+    SspDefinition("VehicleA_turbulence", "ssp/VehicleA_turbulence.ssd",
+                  ("ssp/VehicleA_elastic.ssv", "ssp/Wind_moderate.ssv", "ssp/Wind_severe.ssv", "ssp/Wind_gust.ssv")),
 )
 
 #: Units that may appear in ``UNITS``: exponents of the SI base units (FMI 2.0 BaseUnit).

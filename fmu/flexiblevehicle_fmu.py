@@ -21,7 +21,9 @@ inputs
     ``thrust`` (N), ``motor_on`` (Boolean), ``air_density`` (kg/m3), ``speed_of_sound`` (m/s),
     ``wind_north``, ``wind_east``, ``wind_down`` (m/s), ``fin_pitch``, ``fin_yaw``, ``fin_roll``
     (rad, the equivalent fin deflections of SPEC section 10; 0 = the unguided vehicle).
-outputs (valid from initialization mode on, for the parameters set so far)
+outputs (valid from initialization mode on, for the parameters set so far; ``flight_path_angle``
+    and ``heading`` (rad, of the inertial velocity, state only: SPEC section 13, for the Wind FMU)
+    come last, after every earlier variable, so the earlier value references are unchanged)
     position, velocities, rates, quaternion, Euler angles, air data, the modal coordinates
     ``zeta_1..6``, ``zeta_dot_1..6``, ``eta_1..6``, ``eta_dot_1..6``, ``gamma_1..3``,
     ``gamma_dot_1..3`` (modes not carried read 0), nose deflections and twist, the rigid static
@@ -67,6 +69,7 @@ try:  # the renamed copies bundled in the FMU (build.py)
     from flexvehicle_flexiblevehicle import aero, dynamics, integrate, vehicle
     from flexvehicle_flexiblevehicle.atmosphere import us1976_scalar
     from flexvehicle_flexiblevehicle.errors import InputError
+    from flexvehicle_flexiblevehicle.turbulence import velocity_angles
     from flexvehicle_flexiblevehicle_guard import GuardedSlave
 except ModuleNotFoundError as _error:  # run from the source tree (build.py, tests)
     if _error.name not in ("flexvehicle_flexiblevehicle", "flexvehicle_flexiblevehicle_guard"):
@@ -76,6 +79,7 @@ except ModuleNotFoundError as _error:  # run from the source tree (build.py, tes
     from flexvehicle import aero, dynamics, integrate, vehicle
     from flexvehicle.atmosphere import us1976_scalar
     from flexvehicle.errors import InputError
+    from flexvehicle.turbulence import velocity_angles
 
 _DEG = math.pi / 180.0
 #: Default initial altitude (scenario A) [m]. The default air-data inputs are the U.S. Standard
@@ -146,12 +150,17 @@ _AIR_DATA_OUTPUTS = {"u": "u_m_s", "v": "v_m_s", "w": "w_m_s", "airspeed": "airs
                      "dynamic_pressure": "dynamic_pressure_pa"}
 #: Rate-gyro outputs, by position in FlexibleVehicleModel.imu_rates (cheap: no loads).
 _GYRO_OUTPUTS = {"imu_p": 0, "imu_q": 1, "imu_r": 2}
+#: Outputs appended after every earlier variable (SPEC section 13), so that the value
+#: references of the earlier ones stay unchanged: the flight path angle and heading of the
+#: inertial velocity (state only), which orient the Wind FMU's path frame.
+PATH_OUTPUTS = ("flight_path_angle", "heading")
 #: Every output, in modelDescription order.
-OUTPUTS = tuple(dynamics.OUTPUT_UNITS) + _MODAL_OUTPUTS
+OUTPUTS = tuple(dynamics.OUTPUT_UNITS) + _MODAL_OUTPUTS + PATH_OUTPUTS
 
 UNITS = {name: unit for name, _, unit, _ in REAL_PARAMETERS}
 UNITS.update({name: unit for name, _, unit, _ in REAL_INPUTS})
-UNITS.update({name: dynamics.output_unit(name) for name in OUTPUTS})
+UNITS.update({name: dynamics.output_unit(name) for name in OUTPUTS if name not in PATH_OUTPUTS})
+UNITS.update({name: "rad" for name in PATH_OUTPUTS})
 
 _WIND = ["wind_north", "wind_east", "wind_down"]
 #: Inputs each output depends on within a communication point (state outputs: none).
@@ -274,7 +283,7 @@ class FlexibleVehicle(GuardedSlave):
         self.motor_on = False
         self.register_variable(Boolean("motor_on", causality=Fmi2Causality.input,
                                        description="Motor burning: selects the motor-on axial-force model"))
-        for name in OUTPUTS:
+        for name in OUTPUTS:  # PATH_OUTPUTS last: appended after every earlier variable
             self.register_variable(Real(name, causality=Fmi2Causality.output,
                                         getter=self._output_getter(name), description=_describe(name)))
         self._model = None
@@ -307,6 +316,10 @@ class FlexibleVehicle(GuardedSlave):
                 return -float(self._state[2]) if name == "altitude" else float(self._state[index])
             if name in _MODAL_OUTPUT_SET:  # a mode this model does not carry (carried ones are state)
                 return 0.0
+            if name in PATH_OUTPUTS:  # of the inertial velocity: state only
+                if self._state is None:
+                    return 0.0
+                return velocity_angles(*self._state[3:6].tolist())[PATH_OUTPUTS.index(name)]
             if self._outputs_inputs != self._current_inputs():  # an input changed since
                 self.refresh_outputs()
             if name in _AIR_DATA_OUTPUTS and self._state is not None:  # cheap: no loads either
@@ -445,6 +458,8 @@ def _describe(name: str) -> str:
         "imu_p": "Rate gyro at imu_station: roll rate of the local cross-section",
         "imu_q": "Rate gyro at imu_station: pitch rate of the local cross-section (rigid + bending slope rate)",
         "imu_r": "Rate gyro at imu_station: yaw rate of the local cross-section (rigid + bending slope rate)",
+        "flight_path_angle": "Flight path angle of the inertial velocity (positive up; orients a Wind FMU)",
+        "heading": "Heading of the inertial velocity, from north toward east (orients a Wind FMU)",
         "imu_ax": "Accelerometer at imu_station: specific force, body x",
         "imu_ay": "Accelerometer at imu_station: specific force, body y (incl. elastic acceleration)",
         "imu_az": "Accelerometer at imu_station: specific force, body z (incl. elastic acceleration)",

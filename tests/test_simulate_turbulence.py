@@ -33,8 +33,8 @@ def test_same_seed_same_flight_bit_for_bit_other_seed_differs(rigid_model):
 def test_wind_columns_are_the_path_components_in_ned(rigid_model):
     scenario = replace(scenario_a(), turbulence=2, turbulence_seed=1, wind_ned_m_s=(3.0, -4.0, 0.5))
     table = _fly(rigid_model, scenario).table
-    for row in table[1::97]:
-        gamma, chi = velocity_angles(row["v_north"], row["v_east"], row["v_down"])
+    for previous, row in zip(table[:-1:97], table[1::97]):  # turned with the angles one step before
+        gamma, chi = velocity_angles(previous["v_north"], previous["v_east"], previous["v_down"])
         expected = np.add(path_to_ned(gamma, chi, row["turbulence_u"], row["turbulence_v"], row["turbulence_w"]),
                           (3.0, -4.0, 0.5))
         assert (row["wind_north"], row["wind_east"], row["wind_down"]) == pytest.approx(tuple(expected), abs=1e-12)

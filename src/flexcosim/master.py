@@ -203,7 +203,11 @@ class Master:
             for name, names in outputs.items():
                 if name in inputs and any(models[name].has_feedthrough(n) for n in names):
                     self._reread.add(name)
-        self._post_step_sources = [name for name in outputs if name not in self._reread]
+        # Every output is read after the step: a component whose outputs are re-read during the
+        # exchange may also feed a component that comes before it in the update order (the
+        # vehicle's state outputs to the atmosphere, when its airspeed feeds a Wind FMU), and
+        # that one must see the outputs of the new state, not those re-read before the step.
+        self._post_step_sources = list(outputs)
 
     def _read_outputs(self, names) -> None:
         values, readers = self._values, self._readers

@@ -18,10 +18,12 @@ outputs. Two ways to feed the environment:
 Turbulence and gusts (SPEC section 13, :mod:`flexvehicle.turbulence`; scenario keys
 ``turbulence``, ``turbulence_seed``, ``turbulence_sigma_m_s``, ``turbulence_length_m``,
 ``gust_*``): the wind is sampled at the start of every interval (the RK4 step, or the input
-hold) and held over it, as a Wind FMU feeds the vehicle: the Dryden components of the
-path frame are turned into NED with the flight path angle and heading of the vehicle's inertial
-velocity at that time (state only, as the FlexibleVehicle FMU outputs them), the mean wind
-added, and the field then advances by the airspeed at the interval's start times its length.
+hold) and held over it, exactly as the Wind FMU feeds the vehicle through a Gauss-Seidel
+master: over each interval the field advances by the airspeed at the interval's start times
+its length (length scales at that altitude), and the path-frame components at its end are
+turned into NED with the flight path angle and heading of the vehicle's inertial velocity at its
+start (state only, as the FlexibleVehicle FMU outputs them; one interval old, 1e-5 rad or so),
+the mean wind added. At t = 0 the scenario's flight path angle and heading turn them.
 The table gains ``wind_north, wind_east, wind_down`` (the wind held from ``t``) and
 ``turbulence_u, turbulence_v, turbulence_w`` (the path-frame components, gust included). The
 initial alpha0 and beta0 are relative to the whole wind at t = 0. The field is uniform along the
@@ -190,9 +192,9 @@ def _json_type(value) -> str:
         type(value), "a number")
 
 
-def _scenario_number(path, key: str, value) -> float:
+def _scenario_number(where: str, key: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(f"scenario file {path}: {key} = {json.dumps(value)} must be a number, "
+        raise InputError(f"{where}: {key} = {json.dumps(value)} must be a number, "
                          f"not {_json_type(value)}")
     return float(value)
 
@@ -223,67 +225,77 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
         raise InputError(f"scenario file {path}: line {error.lineno}: {error.msg}") from None
     except OSError as error:
         raise InputError(f"scenario file {path}: {error.strerror}") from None
+    return scenario_from_data(data, f"scenario file {path}", path.parent)
+
+
+def scenario_from_data(data, where: str, base_dir) -> Scenario:
+    """A :class:`Scenario` from the parsed JSON of a scenario (see :func:`load_scenario`).
+
+    ``where`` begins every message (e.g. ``"scenario file s.json"``); relative file names are
+    relative to ``base_dir``. The Monte Carlo configuration embeds a scenario this way.
+    """
     if not isinstance(data, dict):
-        raise InputError(f"scenario file {path}: the top level must be an object")
+        raise InputError(f"{where}: the top level must be an object")
+    data = dict(data)
     known = {f.name for f in fields(Scenario)}
     unknown = sorted(set(data) - known)
     if unknown:
-        raise InputError(f"scenario file {path}: unknown key {unknown[0]!r} "
+        raise InputError(f"{where}: unknown key {unknown[0]!r} "
                          f"(known: {', '.join(sorted(known))})")
     initial_data = data.pop("initial", {})
     if not isinstance(initial_data, dict):
-        raise InputError(f"scenario file {path}: initial = {json.dumps(initial_data)} must be an object, "
+        raise InputError(f"{where}: initial = {json.dumps(initial_data)} must be an object, "
                          f"not {_json_type(initial_data)}")
     initial_kwargs = {}
     initial_fields = {f.name for f in fields(InitialConditions)}
     for key, value in initial_data.items():
         if key in _INITIAL_KEYS_DEG:
             target = key.replace("_deg_s", "_rad_s").replace("_deg", "_rad")
-            number = _scenario_number(path, f"initial.{key}", value) * RAD_PER_DEG
+            number = _scenario_number(where, f"initial.{key}", value) * RAD_PER_DEG
         elif key in initial_fields:
-            target, number = key, _scenario_number(path, f"initial.{key}", value)
+            target, number = key, _scenario_number(where, f"initial.{key}", value)
         else:
-            raise InputError(f"scenario file {path}: unknown initial-condition key {key!r}")
+            raise InputError(f"{where}: unknown initial-condition key {key!r}")
         if target in initial_kwargs:
-            raise InputError(f"scenario file {path}: initial.{key} gives {target} a second time")
+            raise InputError(f"{where}: initial.{key} gives {target} a second time")
         initial_kwargs[target] = number
     if "name" in data and not isinstance(data["name"], str):
-        raise InputError(f"scenario file {path}: name = {json.dumps(data['name'])} must be a string")
+        raise InputError(f"{where}: name = {json.dumps(data['name'])} must be a string")
     for key in _SCENARIO_NUMBERS:
         if key in data:
-            data[key] = _scenario_number(path, key, data[key])
+            data[key] = _scenario_number(where, key, data[key])
     for key in _SCENARIO_FILES:
         if key in data:
             if data[key] is not None and not isinstance(data[key], str):
-                raise InputError(f"scenario file {path}: {key} = {json.dumps(data[key])} must be a "
+                raise InputError(f"{where}: {key} = {json.dumps(data[key])} must be a "
                                  "file name (a string) or null")
-            data[key] = str((path.parent / data[key]).resolve()) if data[key] else None
+            data[key] = str((Path(base_dir) / data[key]).resolve()) if data[key] else None
     for key, meaning in _SCENARIO_TRIPLES.items():
         if key in data:
             triple = data[key]
             if not isinstance(triple, list) or len(triple) != 3:
-                raise InputError(f"scenario file {path}: {key} = {json.dumps(triple)} must be a list of "
+                raise InputError(f"{where}: {key} = {json.dumps(triple)} must be a list of "
                                  f"3 numbers {meaning}")
-            data[key] = tuple(_scenario_number(path, key, v) for v in triple)
+            data[key] = tuple(_scenario_number(where, key, v) for v in triple)
     for key in _SCENARIO_INTEGERS:
         if key in data:
             value = data[key]
             if isinstance(value, bool) or not isinstance(value, int):
-                raise InputError(f"scenario file {path}: {key} = {json.dumps(value)} must be an integer, "
+                raise InputError(f"{where}: {key} = {json.dumps(value)} must be an integer, "
                                  f"not {_json_type(value)}")
     if "turbulence" in data:
         value = data["turbulence"]
         if isinstance(value, bool) or not isinstance(value, (int, str)):
-            raise InputError(f"scenario file {path}: turbulence = {json.dumps(value)} must be 0-3 or one of "
+            raise InputError(f"{where}: turbulence = {json.dumps(value)} must be 0-3 or one of "
                              "none, light, moderate, severe")
         try:
             data["turbulence"] = check_severity(value, "turbulence")
         except InputError as error:
-            raise InputError(f"scenario file {path}: {error}") from None
+            raise InputError(f"{where}: {error}") from None
     try:
         scenario = Scenario(initial=InitialConditions(**initial_kwargs), **data).validated()
     except InputError as error:
-        raise InputError(f"scenario file {path}: {error}") from None
+        raise InputError(f"{where}: {error}") from None
     return scenario
 
 
@@ -618,8 +630,9 @@ def simulate(
     wind_only = FlightInputs(0.0, False, 1.0, 1.0, *wind_now)
     for n in range(1, n_intervals + 1):
         t_start, t_next = time_at(n - 1), time_at(n)
-        if field is not None:  # the field moves with the airspeed and altitude at t_start
+        if field is not None:  # the field moves with the airspeed, altitude and path angles at t_start
             airspeed_start, altitude_start = model.air_data(state, wind_only).airspeed_m_s, -float(state[2])
+            angles_start = velocity_angles(*state[3:6].tolist())
         try:
             if input_hold_s is None:
                 state = renormalize_quaternion(rk4_step_across_breakpoints(
@@ -642,7 +655,7 @@ def simulate(
             break
         if field is not None:  # the wind at t_next, held over the next interval
             field.advance(airspeed_start * (t_next - t_start), altitude_start)
-            wind_now = field.ned(*velocity_angles(*state[3:6].tolist()))
+            wind_now = field.ned(*angles_start)
             environment.wind_ned_m_s = wind_now
             wind_only = FlightInputs(0.0, False, 1.0, 1.0, *wind_now)
         air = model.air_data(state, wind_only)

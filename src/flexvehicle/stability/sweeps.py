@@ -187,6 +187,80 @@ def _local_context():
     return multiprocessing.get_context("fork" if "fork" in methods else None)
 
 
+def check_workers(workers) -> int | None:
+    """``workers`` after checking it is None or a positive integer (:class:`InputError`)."""
+    if workers is not None and (isinstance(workers, bool) or int(workers) != workers or workers < 1):
+        raise InputError(f"workers = {workers!r} must be a positive integer")
+    return None if workers is None else int(workers)
+
+
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C is the parent's to handle (it lets running tasks finish)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def map_tasks(function, items: Sequence, workers: int | None = None, client=None, prepare=None):
+    """Evaluate ``function(item)`` for every item serially, on local processes or on Dask.
+
+    The engine of :func:`run_cases` and of :mod:`flexvehicle.montecarlo`: a generator of
+    ``(position, result)`` in the order the tasks finish (results are pure functions of their
+    item, so the way they are computed does not change them).
+
+    Parameters
+    ----------
+    function : callable
+        A picklable top-level function of one item.
+    items : sequence
+        Picklable task descriptions.
+    workers : int, optional
+        Local processes (default: one per core, ``os.cpu_count()``), with the ``fork`` start
+        method where the platform has it; 1 runs serially in this process.
+    client : dask.distributed.Client, optional
+        Run on this Dask client instead of local processes.
+    prepare : callable, optional
+        Called once in this process before forking local workers (e.g. to build and cache the
+        models that the forked workers then inherit).
+
+    Notes
+    -----
+    Local workers ignore SIGINT: on Ctrl-C (a KeyboardInterrupt in this process) the tasks not
+    started are cancelled, the ones running finish, and the generator is closed; the caller
+    keeps every result it has received.
+    """
+    workers = check_workers(workers)
+    if client is not None:
+        from dask.distributed import as_completed
+
+        futures = client.map(function, list(items), pure=False)
+        index = {future.key: position for position, future in enumerate(futures)}
+        try:
+            for future in as_completed(futures):
+                yield index[future.key], future.result()
+        finally:
+            client.cancel([future for future in futures if not future.done()])
+        return
+    n_workers = (os.cpu_count() or 1) if workers is None else workers
+    n_workers = min(n_workers, len(items))
+    if n_workers <= 1:
+        for position, item in enumerate(items):
+            yield position, function(item)
+        return
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    context = _local_context()
+    if prepare is not None and context.get_start_method() == "fork":
+        prepare()
+    pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=context, initializer=_ignore_sigint)
+    try:
+        futures = {pool.submit(function, item): position for position, item in enumerate(items)}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
 def run_cases(cases: Sequence[StabilityCase], workers: int | None = None, client=None,
               progress: bool = True, label: str = "stability sweep") -> list[dict]:
     """Evaluate cases serially, on local processes or on a Dask cluster; results in case order.
@@ -206,39 +280,19 @@ def run_cases(cases: Sequence[StabilityCase], workers: int | None = None, client
     from ..progress import ProgressBar
 
     cases = [case.validated() for case in cases]
-    if workers is not None and (isinstance(workers, bool) or int(workers) != workers or workers < 1):
-        raise InputError(f"workers = {workers!r} must be a positive integer")
+    check_workers(workers)
+
+    def prepare():  # build the models once here: the forked workers inherit the cache
+        for key in dict.fromkeys((c.vehicle_file, c.aero_model_file, c.model_options()) for c in cases):
+            case_model(*key)
+
     bar = ProgressBar(len(cases), label, enabled=progress)
     results: list = [None] * len(cases)
     try:
-        if client is not None:
-            from dask.distributed import as_completed
-
-            futures = client.map(evaluate_case, cases, pure=False)
-            index = {future.key: position for position, future in enumerate(futures)}
-            for done, future in enumerate(as_completed(futures), start=1):
-                results[index[future.key]] = future.result()
-                bar.update(done)
-        else:
-            n_workers = (os.cpu_count() or 1) if workers is None else int(workers)
-            n_workers = min(n_workers, len(cases))
-            if n_workers <= 1:
-                for done, case in enumerate(cases, start=1):
-                    results[done - 1] = evaluate_case(case)
-                    bar.update(done)
-            else:
-                from concurrent.futures import ProcessPoolExecutor, as_completed
-
-                context = _local_context()
-                if context.get_start_method() == "fork":
-                    # build the models once here: the forked workers inherit the cache
-                    for key in dict.fromkeys((c.vehicle_file, c.aero_model_file, c.model_options()) for c in cases):
-                        case_model(*key)
-                with ProcessPoolExecutor(max_workers=n_workers, mp_context=context) as pool:
-                    futures = {pool.submit(evaluate_case, case): position for position, case in enumerate(cases)}
-                    for done, future in enumerate(as_completed(futures), start=1):
-                        results[futures[future]] = future.result()
-                        bar.update(done)
+        for done, (position, result) in enumerate(map_tasks(evaluate_case, cases, workers, client, prepare),
+                                                   start=1):
+            results[position] = result
+            bar.update(done)
     finally:
         bar.close()
     return results

@@ -1,0 +1,167 @@
+"""Wind.fmu and build/VehicleA_turbulence.ssp (SPEC section 13), run in subprocesses (tests/fmu_support.py).
+
+The FMU must carry exactly SPEC 13's variables, reproduce flexvehicle.turbulence.WindField bit
+for bit, answer bad parameters and inputs with its documented status, and, in the SSP, feed the
+vehicle's wind inputs so that the co-simulation of a gust is the monolithic one.
+"""
+
+import math
+import textwrap
+
+import numpy as np
+import pytest
+
+from flexvehicle.simulate import scenario_a, simulate
+from flexvehicle.turbulence import WindField, WindSettings
+from fmu_support import FMI_DISCARD, FMI_OK, run_snippet
+
+
+def snippet(code: str, **args):
+    return run_snippet(textwrap.dedent(code), args, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def wind_fmu(fmu_provider):
+    return str(fmu_provider.path("Wind"))
+
+
+def test_variables_are_exactly_spec_13(wind_fmu, fmu_provider):
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(wind_fmu) == []
+    variables = {v.name: v for v in read_model_description(wind_fmu).modelVariables}
+    expected = {"turbulence": ("parameter", None), "seed": ("parameter", None),
+                "gust_direction": ("parameter", None),
+                **{f"sigma_{c}": ("parameter", "m/s") for c in "uvw"},
+                **{f"length_{c}": ("parameter", "m") for c in "uvw"},
+                **{f"mean_wind_{c}": ("parameter", "m/s") for c in ("north", "east", "down")},
+                "gust_amplitude": ("parameter", "m/s"), "gust_length": ("parameter", "m"),
+                "gust_start": ("parameter", "m"),
+                "airspeed": ("input", "m/s"), "altitude": ("input", "m"),
+                "flight_path_angle": ("input", "rad"), "heading": ("input", "rad"),
+                **{f"wind_{c}": ("output", "m/s") for c in ("north", "east", "down")},
+                **{f"turbulence_{c}": ("output", "m/s") for c in "uvw"}}
+    assert set(variables) == set(expected)
+    for name, (causality, unit) in expected.items():
+        assert (variables[name].causality, variables[name].unit) == (causality, unit), name
+    assert {variables[n].type for n in ("turbulence", "seed", "gust_direction")} == {"Integer"}
+    # the vehicle's new outputs come after every earlier variable (value references unchanged)
+    vehicle = read_model_description(str(fmu_provider.path("FlexibleVehicle"))).modelVariables
+    references = {v.name: v.valueReference for v in vehicle}
+    assert sorted(references.values())[-2:] == [references["flight_path_angle"], references["heading"]]
+    assert references["gamma_dot_3"] == references["flight_path_angle"] - 1
+
+
+SEQUENCE = """
+    driver = FmuDriver(ARGS["fmu"], "sequence")
+    for name, value in ARGS["inputs"][0].items():
+        driver.set(name, value)
+    status = driver.initialize(0.0, parameters=ARGS["parameters"])
+    rows = [driver.get_many(ARGS["outputs"])]
+    H = ARGS["step"]
+    for n, inputs in enumerate(ARGS["inputs"][1:]):
+        status = driver.do_step(n * H, H)
+        assert status == FMI_OK, driver.messages[-3:]
+        for name, value in inputs.items():
+            driver.set(name, value)
+        rows.append(driver.get_many(ARGS["outputs"]))
+    emit(rows)
+    driver.close()
+"""
+
+OUTPUTS = ["wind_north", "wind_east", "wind_down", "turbulence_u", "turbulence_v", "turbulence_w"]
+
+
+def test_fmu_is_the_wind_field_bit_for_bit(wind_fmu):
+    parameters = {"turbulence": 3, "seed": 42, "mean_wind_north": 4.0, "mean_wind_down": -1.0,
+                  "length_w": 250.0, "gust_amplitude": 6.0, "gust_length": 40.0, "gust_start": 30.0,
+                  "gust_direction": 2}
+    step, n = 1e-3, 120
+    inputs = [{"airspeed": 900.0 + k, "altitude": 400.0 - 0.5 * k, "flight_path_angle": 0.001 * k,
+               "heading": 0.3 - 0.002 * k} for k in range(n + 1)]
+    rows = snippet(SEQUENCE, fmu=wind_fmu, parameters=parameters, inputs=inputs, outputs=OUTPUTS, step=step)
+    field = WindField(WindSettings(turbulence=3, seed=42, mean_wind_ned_m_s=(4.0, 0.0, -1.0),
+                                   length_m=(0.0, 0.0, 250.0), gust_amplitude_m_s=6.0, gust_length_m=40.0,
+                                   gust_start_m=30.0, gust_direction=2), 400.0)
+    expected = []
+    for k in range(len(inputs)):
+        held = inputs[max(k - 1, 0)]  # the inputs held over the step that ended here
+        if k:
+            field.advance(held["airspeed"] * step, held["altitude"])
+        expected.append(list(field.ned(held["flight_path_angle"], held["heading"])) + list(field.path_components()))
+    np.testing.assert_array_equal(np.array([[row[name] for name in OUTPUTS] for row in rows]), np.array(expected))
+    assert max(abs(row["turbulence_v"]) for row in rows) > 3.0  # the gust (6 m/s at 70 m) is in
+
+
+BAD = """
+    results = {}
+    for label, (parameters, bad_input) in ARGS["cases"].items():
+        driver = FmuDriver(ARGS["fmu"], label)
+        exit_status = driver.initialize(0.0, parameters=parameters)
+        count = len(driver.messages)
+        if bad_input:
+            driver.set(*bad_input)
+        step = driver.do_step(0.0, 1e-3)
+        messages = [m[2] for m in driver.messages]
+        value = driver.get("wind_down")
+        driver.close()
+        results[label] = {"exit": exit_status, "step": step, "messages": messages, "value": value}
+    emit(results)
+"""
+
+
+def test_bad_parameters_and_inputs_answer_with_a_message(wind_fmu):
+    cases = {"severity": [{"turbulence": 5}, None], "seed": [{"seed": -3}, None],
+             "sigma": [{"sigma_w": -1.0}, None], "gust": [{"gust_amplitude": 3.0}, None],
+             "airspeed": [{"turbulence": 2}, ["airspeed", math.nan]],
+             "negative": [{"turbulence": 2}, ["airspeed", -5.0]]}
+    result = snippet(BAD, fmu=wind_fmu, cases=cases)
+    for label, text in (("severity", "turbulence = 5"), ("seed", "seed = -3"), ("sigma", "sigma_w = -1.0"),
+                        ("gust", "gust_length = 0.0 must be > 0")):
+        case = result[label]
+        assert case["step"] != FMI_OK and math.isnan(case["value"]), label
+        assert any(text in message for message in case["messages"]), (label, case["messages"])
+    for label, text in (("airspeed", "input airspeed = nan"), ("negative", "airspeed = -5.0")):
+        case = result[label]
+        assert case["exit"] == FMI_OK and case["step"] == FMI_DISCARD, label
+        assert any(text in message for message in case["messages"]), (label, case["messages"])
+
+
+RUN = """
+    from flexcosim.ssp import read_system
+    from flexcosim.runner import run_system
+    with read_system(ARGS["ssp"]) as system:
+        runs = list(system.runs)
+        components = list(system.components)
+        result = run_system(system, ARGS["run"], stop_s=ARGS["stop"], step_s=1e-3,
+                            output_interval_s=ARGS["interval"], record=ARGS["record"])
+    emit({"runs": runs, "components": components, "reason": result.reason,
+          **{n: result.table[n].tolist() for n in result.table.dtype.names}})
+"""
+
+
+def test_ssp_gust_run_is_the_monolithic_gust_flight(fmu_provider):
+    """build/VehicleA_turbulence.ssp, run "gust" (15 m/s vertical, d_m = 300 m from 1000 m):
+    flexcosim's Gauss-Seidel through vehicle, motor/atmosphere and Wind is the monolithic
+    simulation of the same gust in input-hold mode (the same exchange: the Wind FMU has no
+    direct feedthrough, the vehicle gets the wind of t_n and the Wind the vehicle's airspeed
+    and angles of t_n), bit for bit."""
+    ssp = fmu_provider.ssp_path("VehicleA_turbulence")
+    stop = 1.6
+    record = ["FlexibleVehicle." + n for n in ("alpha", "beta", "airspeed")] + \
+             ["Wind." + n for n in ("wind_down", "turbulence_w")]
+    cosim = snippet(RUN, ssp=str(ssp), run="gust", stop=stop, interval=0.01, record=record)
+    assert cosim["runs"] == ["moderate", "severe", "gust"]
+    assert cosim["components"] == ["FlexibleVehicle", "ThrustAtmosphere", "Wind"]
+    assert cosim["reason"] == "reached the end time 1.6 s"
+    from dataclasses import replace
+
+    gusty = replace(scenario_a(), gust_amplitude_m_s=15.0, gust_length_m=300.0, gust_start_m=1000.0)
+    reference = simulate(gusty, stop_s=stop, input_hold_s=1e-3, output_interval_s=0.01).table
+    assert np.max(reference["turbulence_w"]) == pytest.approx(15.0, rel=1e-3)
+    calm = simulate(scenario_a(), stop_s=stop, input_hold_s=1e-3, output_interval_s=0.01).table
+    excursion = np.max(np.abs(reference["alpha"] - calm["alpha"]))
+    assert excursion > math.radians(0.3)  # the gust moves alpha
+    for name in ("turbulence_w", "wind_down", "alpha", "beta", "airspeed"):
+        np.testing.assert_array_equal(np.asarray(cosim[name]), reference[name], err_msg=name)
