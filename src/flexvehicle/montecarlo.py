@@ -835,7 +835,7 @@ def read_results(path: Path, config: MonteCarloConfig) -> list[dict]:
         for name, cell in zip(columns, cells):
             if name == "reason":
                 row[name] = cell
-            elif name in ("run", "turbulence_seed"):
+            elif name in ("run", "turbulence_seed") or (name in QUANTITIES and QUANTITIES[name].integer):
                 row[name] = int(cell)
             else:
                 row[name] = float(cell)
@@ -915,7 +915,7 @@ def write_sorted_results(out: Path, config: MonteCarloConfig, rows: list[dict]) 
         import pyarrow.parquet as pq
     except ImportError:
         return written
-    table = pa.table({name: [row[name] for name in columns] for name in columns})
+    table = pa.table({name: [row[name] for row in rows] for name in columns})
     units = column_units(config)
     table = table.replace_schema_metadata({"units": json.dumps({n: units.get(n, "") for n in columns}),
                                            "config_digest": config.digest()})

@@ -1,0 +1,255 @@
+"""flexvehicle.montecarlo and `flexvehicle montecarlo` (SPEC section 13): seeds, reproducibility
+across worker counts, resume, statistics against exact values, bad input.
+
+The flights are tiny (a coarse 40-element rigid or 2-mode elastic vehicle, 0.2-0.3 s, 1 ms
+steps): the tests check the machinery, the physics has its own tests.
+"""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from flexvehicle import montecarlo
+from flexvehicle.errors import InputError
+from flexvehicle.montecarlo import (QUANTITIES, clopper_pearson, config_from_data, draw_inputs, load_config,
+                                    parse_dispersion, run_montecarlo, run_seed_sequence, summarize)
+
+TINY = {
+    "description": "tiny",
+    "scenario": {"duration_s": 0.2, "turbulence": "moderate"},
+    "model": {"elastic": True, "n_bending_modes": 2, "n_torsion_modes": 1, "n_elements": 40},
+    "simulation": {"step_s": 1e-3, "output_interval_s": 1e-2},
+    "dispersions": {
+        "thrust_scale": {"distribution": "normal", "mean": 1.0, "std": 0.03},
+        "initial.alpha_deg": {"distribution": "truncated_normal", "mean": 1.0, "std": 3.0, "low": -4.0, "high": 9.8},
+        "stiffness_scale": {"distribution": "uniform", "low": 0.9, "high": 1.1},
+        "aero.Cm_Cn_scale": {"distribution": "normal", "mean": 1.0, "std": 0.05},
+        "turbulence": {"distribution": "choice", "values": [1, 2, 3], "weights": [0.5, 0.3, 0.2]},
+    },
+}
+
+
+def tiny_config(tmp_path, **changes):
+    data = json.loads(json.dumps(TINY))
+    data.update(changes)
+    path = tmp_path / "mc.json"
+    path.write_text(json.dumps(data))
+    return load_config(path)
+
+
+def test_run_seed_is_the_spawned_child_for_any_n():
+    for n in (3, 10):
+        children = np.random.SeedSequence(1234).spawn(n)
+        for index, child in enumerate(children):
+            assert np.array_equal(child.generate_state(8), run_seed_sequence(1234, index).generate_state(8))
+    assert not np.array_equal(run_seed_sequence(1234, 0).generate_state(4), run_seed_sequence(1235, 0).generate_state(4))
+
+
+def test_draws_follow_their_distributions(tmp_path):
+    """2000 draws of each distribution: means within 4 standard errors, the truncated normal
+    inside its bounds and matching scipy's truncnorm mean, the choice weights within 4 standard
+    errors of their proportions."""
+    from scipy.stats import truncnorm
+
+    config = tiny_config(tmp_path)
+    draws = [draw_inputs(config, 7, i) for i in range(2000)]
+    thrust = np.array([d["thrust_scale"] for d in draws])
+    assert abs(thrust.mean() - 1.0) < 4 * 0.03 / math.sqrt(2000) and abs(thrust.std() - 0.03) < 0.003
+    alpha = np.array([d["initial.alpha_deg"] for d in draws])
+    assert alpha.min() >= -4.0 and alpha.max() <= 9.8
+    reference = truncnorm((-4.0 - 1.0) / 3.0, (9.8 - 1.0) / 3.0, loc=1.0, scale=3.0)
+    assert abs(alpha.mean() - reference.mean()) < 4 * reference.std() / math.sqrt(2000)
+    stiffness = np.array([d["stiffness_scale"] for d in draws])
+    assert stiffness.min() >= 0.9 and stiffness.max() <= 1.1 and abs(stiffness.mean() - 1.0) < 4 * 0.2 / math.sqrt(12 * 2000)
+    levels = np.array([d["turbulence"] for d in draws])
+    for level, weight in ((1, 0.5), (2, 0.3), (3, 0.2)):
+        assert abs(np.mean(levels == level) - weight) < 4 * math.sqrt(weight * (1 - weight) / 2000)
+    seeds = [d["turbulence_seed"] for d in draws]
+    assert len(set(seeds)) == len(seeds)
+    assert draw_inputs(config, 7, 5) == draws[5]  # a pure function of (config, seed, index)
+
+
+def test_clopper_pearson_exact_values():
+    # k = 0: the upper bound is 1 - (alpha/2)^(1/n); k = n mirrors it; k = 5 of 10: [0.1871, 0.8129]
+    assert clopper_pearson(0, 10) == (0.0, pytest.approx(1 - 0.025 ** 0.1, rel=1e-12))
+    assert clopper_pearson(10, 10) == (pytest.approx(0.025 ** 0.1, rel=1e-12), 1.0)
+    low, high = clopper_pearson(5, 10)
+    assert (low, high) == (pytest.approx(0.18709, abs=5e-5), pytest.approx(0.81291, abs=5e-5))
+    low, high = clopper_pearson(3, 40)
+    from scipy.stats import binom
+    assert binom.sf(2, 40, low) == pytest.approx(0.025, rel=1e-9)   # P(X >= 3 | p_low) = 2.5 %
+    assert binom.cdf(3, 40, high) == pytest.approx(0.025, rel=1e-9)  # P(X <= 3 | p_high) = 2.5 %
+
+
+def test_influence_ranks_the_input_that_decides(tmp_path):
+    """Synthetic outcomes: divergence when the stiffness scale is below 1 (noise on the others):
+    stiffness ranks first with a strong negative rank correlation and a negative logistic
+    coefficient; the unrelated inputs stay near zero."""
+    config = tiny_config(tmp_path)
+    rng = np.random.default_rng(0)
+    rows = []
+    for i in range(400):
+        values = draw_inputs(config, 3, i)
+        diverged = float(values["stiffness_scale"] < 1.0)
+        rows.append({"run": i, **values, "diverged": diverged, "t_divergence": 4.0 if diverged else math.nan,
+                     "mach_at_divergence": 3.6 if diverged else math.nan, "max_abs_alpha": 10.0 * diverged + rng.random(),
+                     "max_nose_deflection": 0.01, "elapsed_s": 1.0})
+    summary = summarize(rows, config, 3)
+    first = summary["influence"][0]
+    assert first["input"] == "stiffness_scale"
+    assert first["rank_correlation_diverged"] < -0.8 and first["logistic_coefficient"] < -1.0
+    for entry in summary["influence"][1:]:
+        assert abs(entry["rank_correlation_diverged"]) < 0.15, entry
+    k = int(sum(row["diverged"] for row in rows))
+    assert summary["probability_of_divergence"] == k / 400
+    assert summary["ci95_clopper_pearson"] == list(clopper_pearson(k, 400))
+    assert summary["convergence"][-1]["n"] == 400 and summary["convergence"][-1]["probability"] == k / 400
+
+
+def _without_timing(path):
+    return (path / "runs.csv").read_bytes()
+
+
+def test_results_identical_for_one_and_two_workers_and_resume(tmp_path):
+    config = tiny_config(tmp_path)
+    serial = run_montecarlo(config, 4, tmp_path / "serial", seed=11, workers=1, progress=False, plots=False)
+    parallel = run_montecarlo(config, 4, tmp_path / "parallel", seed=11, workers=2, progress=False, plots=True)
+    assert _without_timing(tmp_path / "serial") == _without_timing(tmp_path / "parallel")
+    assert {"convergence.png", "histograms.png", "influence.png", "summary.json"} <= set(parallel.files)
+    assert serial.summary["runs"] == 4 and serial.computed == 4
+    # the runs are not all alike: the dispersions and the turbulence seeds act
+    alphas = [row["max_abs_alpha"] for row in serial.rows]
+    assert len(set(alphas)) == 4
+    # resume: 2 runs, then extend to 4: the same file as the 4 runs at once
+    first = run_montecarlo(config, 2, tmp_path / "resumed", seed=11, workers=1, progress=False, plots=False)
+    assert first.computed == 2
+    second = run_montecarlo(config, 4, tmp_path / "resumed", seed=11, workers=2, progress=False, plots=False)
+    assert (second.resumed, second.computed) == (2, 2)
+    assert _without_timing(tmp_path / "resumed") == _without_timing(tmp_path / "serial")
+    # another seed or configuration in the same folder is refused, with one line
+    with pytest.raises(InputError, match="another seed"):
+        run_montecarlo(config, 4, tmp_path / "resumed", seed=12, workers=1, progress=False)
+    other = tiny_config(tmp_path, turbulence_seed=5)
+    with pytest.raises(InputError, match="another configuration"):
+        run_montecarlo(other, 4, tmp_path / "resumed", seed=11, workers=1, progress=False)
+
+
+def test_interrupt_keeps_finished_runs_and_rerun_resumes(tmp_path, monkeypatch):
+    config = tiny_config(tmp_path, dispersions={"thrust_scale": TINY["dispersions"]["thrust_scale"]},
+                         scenario={"duration_s": 0.1})
+    calls = []
+    real = montecarlo.evaluate_run
+
+    def interrupted_at_third(task):
+        calls.append(task[2])
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(task)
+
+    monkeypatch.setattr(montecarlo, "evaluate_run", interrupted_at_third)
+    with pytest.raises(KeyboardInterrupt):
+        run_montecarlo(config, 4, tmp_path / "out", seed=1, workers=1, progress=False, plots=False)
+    lines = (tmp_path / "out" / "runs.csv").read_text().splitlines()
+    assert [line.split(",")[0] for line in lines[1:]] == ["0", "1"]
+    # a run killed in the middle of a line leaves a torn last line: it is dropped
+    with open(tmp_path / "out" / "runs.csv", "a") as handle:
+        handle.write("2,1.01")
+    monkeypatch.setattr(montecarlo, "evaluate_run", real)
+    result = run_montecarlo(config, 4, tmp_path / "out", seed=1, workers=1, progress=False, plots=False)
+    assert (result.resumed, result.computed) == (2, 2)
+    fresh = run_montecarlo(config, 4, tmp_path / "fresh", seed=1, workers=1, progress=False, plots=False)
+    assert _without_timing(tmp_path / "out") == _without_timing(tmp_path / "fresh")
+
+
+@pytest.mark.parametrize("change, text", [
+    ({"dispersions": {"stiffnes_scale": {"distribution": "uniform", "low": 0.9, "high": 1.1}}},
+     "dispersions: unknown quantity 'stiffnes_scale'"),
+    ({"dispersions": {"thrust_scale": {"distribution": "gaussian", "mean": 1, "std": 0.1}}},
+     "dispersions.thrust_scale: distribution = \"gaussian\" must be one of normal, truncated_normal, uniform, choice"),
+    ({"dispersions": {"thrust_scale": {"distribution": "normal", "mean": 1}}},
+     "a normal distribution needs mean, std \\(missing std\\)"),
+    ({"dispersions": {"thrust_scale": {"distribution": "normal", "mean": 1, "std": -0.1}}}, "std = -0.1 must be > 0"),
+    ({"dispersions": {"bending_damping_ratio": {"distribution": "normal", "mean": 0.02, "std": 0.01}}},
+     "outside the range of bending_damping_ratio \\[0, 1\\]; use a truncated_normal"),
+    ({"dispersions": {"stiffness_scale": {"distribution": "uniform", "low": 1.1, "high": 0.9}}},
+     "low = 1.1 must be below high = 0.9"),
+    ({"dispersions": {"turbulence": {"distribution": "uniform", "low": 0, "high": 3}}}, "use a choice distribution"),
+    ({"dispersions": {"turbulence": {"distribution": "choice", "values": [1, 4]}}}, "lies outside its range"),
+    ({"dispersions": {"autopilot.rate_gain_s": {"distribution": "uniform", "low": 0.05, "high": 0.1}}},
+     "needs an \"autopilot\" section"),
+    ({"dispersions": {"thrust_scale": {"distribution": "uniform", "low": 0.9, "high": 1.1, "mean": 1}}},
+     "unknown key 'mean' for a uniform distribution"),
+    ({"simulation": {"step_s": 1e-3, "output_interval_s": 1.5e-3}}, "simulation.output_interval_s"),
+    ({"simulation": {"runtime": "fortran"}}, "simulation.runtime = \"fortran\" must be one of python, c"),
+    ({"turbulence_seed": -1}, "turbulence_seed = -1"),
+    ({"model": {"elastic": "yes"}}, "model.elastic = \"yes\" must be true or false"),
+    ({"scenario": {"turbulence": "stormy"}}, "scenario: turbulence = 'stormy'"),
+    ({"dispersons": {}}, "unknown key 'dispersons'"),
+])
+def test_bad_configuration_is_one_line(tmp_path, change, text):
+    data = json.loads(json.dumps(TINY))
+    data.update(change)
+    with pytest.raises(InputError, match=text) as error:
+        config_from_data(data, "config mc.json", tmp_path)
+    assert "\n" not in str(error.value) and str(error.value).startswith("config mc.json")
+
+
+def test_c_runtime_missing_is_a_clear_error(tmp_path):
+    config = tiny_config(tmp_path, simulation={"runtime": "c", "step_s": 1e-3, "output_interval_s": 1e-2},
+                         dispersions={"thrust_scale": TINY["dispersions"]["thrust_scale"]})
+    try:
+        from flexvehicle.runtime import simulate  # noqa: F401
+    except ImportError:
+        with pytest.raises(InputError, match="no in-process C flight simulator"):
+            run_montecarlo(config, 2, tmp_path / "out", seed=0, workers=1, progress=False)
+        assert not (tmp_path / "out").exists()
+    else:  # pragma: no cover - once branch runtime-vehicle has landed
+        pytest.skip("the C runtime exists: its equality with the Python simulator is tested there")
+
+
+def test_cli_bad_input_exits_2_and_leaves_nothing(tmp_path):
+    config = tmp_path / "bad.json"
+    config.write_text(json.dumps({"dispersions": {"thrust_scale": {"distribution": "normal", "mean": 1}}}))
+    out = tmp_path / "out"
+    for arguments, text in (([str(config), "--runs", "3"], "missing std"),
+                            ([str(tmp_path / "none.json"), "--runs", "3"], "does not exist"),
+                            ([str(config), "--runs", "0"], "--runs 0: must be >= 1")):
+        completed = subprocess.run([sys.executable, "-m", "flexvehicle", "montecarlo", *arguments, "--out", str(out)],
+                                   capture_output=True, text=True, timeout=120)
+        assert completed.returncode == 2, completed.stderr
+        lines = completed.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("flexvehicle montecarlo: error:") and text in lines[0]
+        assert not out.exists()
+
+
+def test_cli_json_summary(tmp_path):
+    path = tmp_path / "mc.json"
+    data = json.loads(json.dumps(TINY))
+    data["scenario"]["duration_s"] = 0.1
+    data["model"] = {"elastic": False, "n_elements": 40}
+    path.write_text(json.dumps(data))
+    completed = subprocess.run([sys.executable, "-m", "flexvehicle", "montecarlo", str(path), "--runs", "3",
+                                "--workers", "1", "--seed", "4", "--out", str(tmp_path / "out"), "--json",
+                                "--no-plots"], capture_output=True, text=True, timeout=300)
+    assert completed.returncode == 0, completed.stderr
+    summary = json.loads(completed.stdout)
+    assert summary["runs"] == 3 and summary["seed"] == 4 and summary["elastic"] is False
+    assert summary["ci95_clopper_pearson"] == list(clopper_pearson(summary["diverged"], 3))
+    assert {entry["input"] for entry in summary["influence"]} == set(TINY["dispersions"])
+    assert QUANTITIES["thrust_scale"].unit == "1"
+
+
+def test_parquet_holds_the_csv_rows(tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    config = tiny_config(tmp_path, dispersions={"thrust_scale": TINY["dispersions"]["thrust_scale"]},
+                         scenario={"duration_s": 0.1})
+    result = run_montecarlo(config, 3, tmp_path / "out", seed=2, workers=1, progress=False, plots=False)
+    assert "runs.parquet" in result.files
+    table = pq.read_table(tmp_path / "out" / "runs.parquet")
+    assert table.column("run").to_pylist() == [0, 1, 2]
+    assert table.column("thrust_scale").to_pylist() == [row["thrust_scale"] for row in result.rows]
+    assert json.loads(table.schema.metadata[b"units"])["t_divergence"] == "s"
