@@ -95,7 +95,8 @@ def test_influence_ranks_the_input_that_decides(tmp_path):
     for i in range(400):
         values = draw_inputs(config, 3, i)
         diverged = float(values["stiffness_scale"] < 1.0)
-        rows.append({"run": i, **values, "diverged": diverged, "t_divergence": 4.0 if diverged else math.nan,
+        rows.append({"run": i, **values, "diverged": diverged, "left_atmosphere": 0.0,
+                     "t_divergence": 4.0 if diverged else math.nan,
                      "mach_at_divergence": 3.6 if diverged else math.nan, "max_abs_alpha": 10.0 * diverged + rng.random(),
                      "max_nose_deflection": 0.01, "elapsed_s": 1.0})
     summary = summarize(rows, config, 3)
@@ -253,3 +254,15 @@ def test_parquet_holds_the_csv_rows(tmp_path):
     assert table.column("run").to_pylist() == [0, 1, 2]
     assert table.column("thrust_scale").to_pylist() == [row["thrust_scale"] for row in result.rows]
     assert json.loads(table.schema.metadata[b"units"])["t_divergence"] == "s"
+
+
+def test_ground_impact_is_not_counted_as_divergence(tmp_path):
+    config = tiny_config(tmp_path, scenario={"duration_s": 0.2, "initial": {"altitude_m": 20.0,
+                                                                            "flight_path_angle_deg": -30.0}},
+                         model={"elastic": False, "n_elements": 40},
+                         dispersions={"thrust_scale": TINY["dispersions"]["thrust_scale"]})
+    result = run_montecarlo(config, 2, tmp_path / "out", seed=0, workers=1, progress=False, plots=False)
+    for row in result.rows:
+        assert (row["diverged"], row["left_atmosphere"]) == (0.0, 1.0), row["reason"]
+        assert "outside the U.S. Standard Atmosphere" in row["reason"] and math.isnan(row["t_divergence"])
+    assert result.summary["diverged"] == 0 and result.summary["left_atmosphere"] == 2

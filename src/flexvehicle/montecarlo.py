@@ -18,7 +18,8 @@ same platform, in any order, and a rerun with the same seed resumes where an int
 stopped (:func:`run_montecarlo`).
 
 Outcomes per run (:data:`OUTCOME_UNITS`): whether it diverged (the scenario's |alpha| or |beta|
-limit, or a non-finite state), the time, Mach number and dynamic pressure of divergence, the
+limit, or a non-finite state; a run that ends because the altitude left the atmosphere model,
+below ground or above 86 km, is ``left_atmosphere`` instead), the time, Mach number and dynamic pressure of divergence, the
 maxima of |alpha|, |beta|, Mach number and nose deflection, and for closed-loop runs whether a
 bending coordinate grew (:func:`flexvehicle.closed_loop.bending_growth`). The maximum bending
 moment joins them when the internal loads (SPEC section 12) land in the simulator.
@@ -133,7 +134,7 @@ QUANTITIES: dict[str, Quantity] = {
 OUTCOME_UNITS = {
     "diverged": "1", "t_divergence": "s", "mach_at_divergence": "1", "dynamic_pressure_at_divergence": "Pa",
     "t_end": "s", "max_abs_alpha": "deg", "max_abs_beta": "deg", "max_mach": "1",
-    "max_nose_deflection": "m", "bending_grew": "1",
+    "max_nose_deflection": "m", "bending_grew": "1", "left_atmosphere": "1",
 }
 #: Keys of the configuration file.
 CONFIG_KEYS = ("description", "scenario", "model", "autopilot", "simulation", "turbulence_seed", "dispersions")
@@ -611,8 +612,14 @@ def evaluate_run(task) -> dict:
         from .closed_loop import bending_growth
 
         bending_grew = float(bending_growth(table)["any_grew"])
+    # the simulator stops with "diverged" also when the environment refuses the state (the
+    # altitude below ground or above 86 km): that is not a divergence, it is its own outcome
+    divergence = summary["diverged"] and ("exceeded the limit" in run.reason or "non-finite" in run.reason)
+    left_atmosphere = summary["diverged"] and not divergence
+    if left_atmosphere:
+        summary.update(t_divergence=None, mach_at_divergence=None, dynamic_pressure_at_divergence=None)
     result = {"run": index, **values,
-              "diverged": float(summary["diverged"]),
+              "diverged": float(divergence),
               "t_divergence": math.nan if summary["t_divergence"] is None else summary["t_divergence"],
               "mach_at_divergence": math.nan if summary["mach_at_divergence"] is None else summary["mach_at_divergence"],
               "dynamic_pressure_at_divergence": (math.nan if summary["dynamic_pressure_at_divergence"] is None
@@ -620,7 +627,7 @@ def evaluate_run(task) -> dict:
               "t_end": summary["t_end"], "max_abs_alpha": summary["max_abs_alpha"],
               "max_abs_beta": summary["max_abs_beta"], "max_mach": summary["max_mach"],
               "max_nose_deflection": deflection, "bending_grew": bending_grew,
-              "reason": summary["reason"], "elapsed_s": time.perf_counter() - start}
+              "left_atmosphere": float(left_atmosphere), "reason": summary["reason"], "elapsed_s": time.perf_counter() - start}
     return result
 
 
@@ -739,6 +746,7 @@ def summarize(rows: list[dict], config: MonteCarloConfig, master_seed: int) -> d
         "cost_per_run_s": float(np.mean(elapsed)) if elapsed else None,
         "runs_timed": len(elapsed),
     }
+    summary["left_atmosphere"] = int(sum(row["left_atmosphere"] for row in rows))
     if config.autopilot is not None and config.model_options.elastic:
         grew = np.array([row["bending_grew"] for row in rows], dtype=float)
         summary["bending_grew"] = int(np.nansum(grew))
@@ -762,6 +770,9 @@ def format_summary(summary: dict, description: str = "") -> str:
         s = summary.get(key)
         if s:
             lines.append(f"{label}: median {s['median']:.4g} {unit} (5-95 %: {s['p05']:.4g} - {s['p95']:.4g})".replace("  ", " "))
+    if summary.get("left_atmosphere"):
+        lines.append(f"ended below ground or above the atmosphere (not counted as divergence): "
+                     f"{summary['left_atmosphere']} runs")
     if "bending_grew" in summary:
         lines.append(f"bending coordinate grew (closed loop): {summary['bending_grew']} runs")
     if summary["influence"]:

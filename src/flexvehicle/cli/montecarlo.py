@@ -31,6 +31,7 @@ def register(parser) -> None:
 def run(args) -> int:
     from ..errors import InputError
     from ..montecarlo import _json_ready, format_summary, load_config, run_montecarlo
+    from ..signals import Terminated
 
     if args.runs < 1:
         raise InputError(f"--runs {args.runs}: must be >= 1")
@@ -53,7 +54,7 @@ def run(args) -> int:
         try:
             result = run_montecarlo(config, args.runs, args.out, seed=args.seed, workers=args.workers, client=client,
                                     progress=not args.json, plots=not args.no_plots)
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, Terminated):
             print(f"flexvehicle montecarlo: the finished runs are kept in {args.out}/runs.csv; "
                   "rerun the same command to resume", file=sys.stderr)
             raise
