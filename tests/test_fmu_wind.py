@@ -165,3 +165,25 @@ def test_ssp_gust_run_is_the_monolithic_gust_flight(fmu_provider):
     assert excursion > math.radians(0.3)  # the gust moves alpha
     for name in ("turbulence_w", "wind_down", "alpha", "beta", "airspeed"):
         np.testing.assert_array_equal(np.asarray(cosim[name]), reference[name], err_msg=name)
+
+
+VEHICLE = """
+    driver = FmuDriver(ARGS["fmu"], "vehicle")
+    driver.initialize(0.0, parameters={"flight_path_angle0": 0.1, "heading0": 0.3, "n_elements": 40})
+    rows = [driver.get_many(ARGS["outputs"])]
+    driver.set("wind_down", 20.0)   # no feedthrough: the path angles are those of the inertial velocity
+    rows.append(driver.get_many(ARGS["outputs"]))
+    emit(rows)
+    driver.close()
+"""
+
+
+def test_vehicle_path_angle_outputs(fmu_provider):
+    from flexvehicle.turbulence import velocity_angles
+
+    names = ["flight_path_angle", "heading", "v_north", "v_east", "v_down", "alpha"]
+    rows = snippet(VEHICLE, fmu=str(fmu_provider.path("FlexibleVehicle")), outputs=names)
+    for row in rows:
+        assert (row["flight_path_angle"], row["heading"]) == pytest.approx((0.1, 0.3), abs=1e-12)
+        assert (row["flight_path_angle"], row["heading"]) == velocity_angles(row["v_north"], row["v_east"], row["v_down"])
+    assert rows[1]["alpha"] != rows[0]["alpha"]  # the wind input acts on the air data
