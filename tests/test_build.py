@@ -23,8 +23,9 @@ def run_build(*args, cwd=ROOT):
 # ----------------------------------------------------------------------------- definitions
 def test_definitions_list_the_fmus_with_unique_module_names():
     names = {d.name: d for d in build.FMU_DEFINITIONS}
-    assert set(names) == {"FlexibleVehicle", "ThrustAtmosphere", "Autopilot"}
+    assert set(names) == {"FlexibleVehicle", "ThrustAtmosphere", "Autopilot", "Wind"}
     assert names["Autopilot"].script == "fmu/autopilot_fmu.py"
+    assert names["Wind"].script == "fmu/wind_fmu.py"
     assert names["FlexibleVehicle"].script == "fmu/flexiblevehicle_fmu.py"
     assert names["ThrustAtmosphere"].script == "fmu/thrustatmosphere_fmu.py"
     aliases = [d.package_alias for d in build.FMU_DEFINITIONS]

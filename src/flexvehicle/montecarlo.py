@@ -296,8 +296,9 @@ def parse_dispersion(where: str, name: str, spec) -> Dispersion:
         quantity.check(name, high)
     except InputError:
         what = "can draw" if kind == "normal" else "reaches"
-        raise InputError(f"{label}: the {kind} distribution {what} values from {low:g} to {high:g} "
-                         f"{quantity.unit}, outside the range of {name}"
+        unit = "" if quantity.unit == "1" else f" {quantity.unit}"
+        raise InputError(f"{label}: the {kind} distribution {what} values from {low:g} to {high:g}{unit}, "
+                         f"outside the range of {name}"
                          f" [{quantity.low:g}, {quantity.high:g}]; use a truncated_normal") from None
     return dispersion
 
