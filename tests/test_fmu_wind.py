@@ -135,31 +135,34 @@ RUN = """
         runs = list(system.runs)
         components = list(system.components)
         result = run_system(system, ARGS["run"], stop_s=ARGS["stop"], step_s=1e-3,
-                            output_interval_s=ARGS["interval"], record=ARGS["record"])
+                            output_interval_s=ARGS["interval"], record=ARGS["record"],
+                            overrides=ARGS["overrides"])
     emit({"runs": runs, "components": components, "reason": result.reason,
           **{n: result.table[n].tolist() for n in result.table.dtype.names}})
 """
 
 
 def test_ssp_gust_run_is_the_monolithic_gust_flight(fmu_provider):
-    """build/VehicleA_turbulence.ssp, run "gust" (15 m/s vertical, d_m = 300 m from 1000 m):
+    """build/VehicleA_turbulence.ssp, run "gust" (15 m/s vertical; here d_m = 100 m from 150 m of
+    flown distance, to keep the flight short):
     flexcosim's Gauss-Seidel through vehicle, motor/atmosphere and Wind is the monolithic
     simulation of the same gust in input-hold mode (the same exchange: the Wind FMU has no
     direct feedthrough, the vehicle gets the wind of t_n and the Wind the vehicle's airspeed
     and angles of t_n), bit for bit."""
     ssp = fmu_provider.ssp_path("VehicleA_turbulence")
-    stop = 1.6
+    stop = 0.5
+    overrides = {"Wind.gust_start": 150.0, "Wind.gust_length": 100.0}
     record = ["FlexibleVehicle." + n for n in ("alpha", "beta", "airspeed")] + \
              ["Wind." + n for n in ("wind_down", "turbulence_w")]
-    cosim = snippet(RUN, ssp=str(ssp), run="gust", stop=stop, interval=0.01, record=record)
+    cosim = snippet(RUN, ssp=str(ssp), run="gust", stop=stop, interval=0.01, record=record, overrides=overrides)
     assert cosim["runs"] == ["moderate", "severe", "gust"]
     assert cosim["components"] == ["FlexibleVehicle", "ThrustAtmosphere", "Wind"]
-    assert cosim["reason"] == "reached the end time 1.6 s"
+    assert cosim["reason"] == "reached the end time 0.5 s"
     from dataclasses import replace
 
-    gusty = replace(scenario_a(), gust_amplitude_m_s=15.0, gust_length_m=300.0, gust_start_m=1000.0)
+    gusty = replace(scenario_a(), gust_amplitude_m_s=15.0, gust_length_m=100.0, gust_start_m=150.0)
     reference = simulate(gusty, stop_s=stop, input_hold_s=1e-3, output_interval_s=0.01).table
-    assert np.max(reference["turbulence_w"]) == pytest.approx(15.0, rel=1e-3)
+    assert np.max(reference["turbulence_w"]) == pytest.approx(15.0, rel=1e-2)  # sampled every 10 m
     calm = simulate(scenario_a(), stop_s=stop, input_hold_s=1e-3, output_interval_s=0.01).table
     excursion = np.max(np.abs(reference["alpha"] - calm["alpha"]))
     assert excursion > math.radians(0.3)  # the gust moves alpha
