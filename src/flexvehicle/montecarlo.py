@@ -741,6 +741,8 @@ def summarize(rows: list[dict], config: MonteCarloConfig, master_seed: int) -> d
         "max_abs_alpha_deg": stats(max_alpha),
         "max_nose_deflection_m": stats(np.array([row["max_nose_deflection"] for row in rows], dtype=float)),
         "influence": influence,
+        # |rank correlation| below this is not distinguishable from zero (5 % level, large-N)
+        "rank_correlation_noise_level": 1.96 / math.sqrt(n - 1) if n > 1 else math.nan,
         "elastic": bool(config.model_options.elastic), "closed_loop": config.autopilot is not None,
         "runtime": config.runtime, "step_s": config.step_s, "stop_s": config.stop_s,
         "config_digest": config.digest(),
@@ -778,7 +780,8 @@ def format_summary(summary: dict, description: str = "") -> str:
         lines.append(f"bending coordinate grew (closed loop): {summary['bending_grew']} runs")
     if summary["influence"]:
         lines.append("inputs by influence (Spearman rank correlation with divergence / with max |alpha|; "
-                     "logistic coefficient per std):")
+                     "logistic coefficient per std; |rank correlation| < "
+                     f"{summary['rank_correlation_noise_level']:.2f} is within the noise of {summary['runs']} runs):")
         for entry in summary["influence"]:
             def cell(value):
                 return "   -  " if not math.isfinite(value) else f"{value:+.3f}"

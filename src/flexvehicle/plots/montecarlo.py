@@ -76,6 +76,11 @@ def plot_montecarlo(rows: list[dict], summary: dict, config, out) -> list[str]:
         ax.barh(y - 0.2, np.nan_to_num(alpha), height=0.4, label="with max |alpha|", color="tab:blue")
         ax.set_yticks(y, names, fontsize=8)
         ax.axvline(0.0, color="k", lw=0.8)
+        noise = summary.get("rank_correlation_noise_level")
+        if noise is not None and math.isfinite(noise):
+            for sign in (-1, 1):
+                ax.axvline(sign * noise, color="0.4", lw=0.8, ls="--",
+                           label=f"noise level of {summary['runs']} runs (5 %)" if sign > 0 else None)
         ax.set_xlim(-1, 1)
         ax.set_xlabel("Spearman rank correlation")
         ax.set_title("inputs ranked by influence", fontsize=10)
