@@ -96,6 +96,7 @@ COMMANDS = {
     "simulate": (FLEXVEHICLE, ["simulate", "--stop", "0.01"]),
     "stability": (FLEXVEHICLE, ["stability"]),
     "ase": (FLEXVEHICLE, ["ase"]),
+    "montecarlo": (FLEXVEHICLE, ["montecarlo", str(ROOT / "examples" / "montecarlo_vehicle_a.json"), "--runs", "1"]),
     "flexcosim run": (FLEXCOSIM, ["run", "SSP", "--stop", "0.01"]),
 }
 
