@@ -46,8 +46,16 @@ def plot_loop_bode(analysis, path) -> None:
     if rigid.crossover_hz is not None:
         top.plot([rigid.crossover_hz], [0.0], "o", color="k",
                  label=f"rigid crossover {rigid.crossover_hz:.2f} Hz, PM {rigid.phase_margin_deg:.0f} deg")
-    top.axvspan(f[0], rigid.band_hz[1], color="0.9", zorder=0, label="rigid band")
-    bottom.axvspan(f[0], rigid.band_hz[1], color="0.9", zorder=0)
+    if rigid.gain_margin_db is not None:
+        top.plot([rigid.phase_crossover_hz], [-rigid.gain_margin_db], "s", color="k",
+                 label=f"GM rigid-only loop: {rigid.gain_margin_db:.1f} dB")
+    rigid_response = getattr(analysis, "rigid_loop_response", None)
+    if rigid_response is not None:
+        rigid_phase = np.degrees(np.unwrap(np.angle(rigid_response)))
+        rigid_phase -= 360.0 * np.round(rigid_phase[0] / 360.0)
+        top.semilogx(f, 20.0 * np.log10(np.maximum(np.abs(rigid_response), 1e-300)), color="0.5", linestyle="--",
+                     linewidth=1.0, label="rigid-only loop")
+        bottom.semilogx(f, rigid_phase, color="0.5", linestyle="--", linewidth=1.0)
     critical = analysis.critical
     title = (f"Loop at the pitch actuator input: Mach {analysis.point.mach:g}, qbar "
              f"{analysis.point.dynamic_pressure_pa / 1e3:.0f} kPa, gyro at {analysis.imu_station_m:g} m"
@@ -121,4 +129,131 @@ def plot_station_sweep(sweep: dict, path, imu_station_m: float, rate_gain_s: flo
     for ax in (top, bottom):
         ax.axvline(imu_station_m, color="0.4", linestyle=":", linewidth=1.0)
     bottom.set_xlim(0.0, length_m)
+    save_figure(fig, path)
+
+
+def _wrapped_phase(response: np.ndarray) -> np.ndarray:
+    """Phase of ``L`` in (-360, 0] deg with nan at the wraps (so every -180 deg crossing meets the
+    one critical point of the Nichols chart)."""
+    phase = np.degrees(np.angle(response))
+    phase = np.where(phase > 0.0, phase - 360.0, phase)
+    jumps = np.abs(np.diff(phase)) > 180.0
+    phase = phase.copy()
+    phase[1:][jumps] = np.nan
+    return phase
+
+
+def _exclusion(ax, gain_db: float, phase_deg: float, color: str, label: str) -> None:
+    """The diamond around (-180 deg, 0 dB) with corners at +-gain_db and -180 +- phase_deg."""
+    from matplotlib.patches import Polygon
+
+    corners = [(-180.0 - phase_deg, 0.0), (-180.0, gain_db), (-180.0 + phase_deg, 0.0), (-180.0, -gain_db)]
+    ax.add_patch(Polygon(corners, closed=True, facecolor=color, edgecolor=color, alpha=0.18, label=label))
+
+
+def plot_nichols(analysis, path, requirements=None) -> None:
+    """Nichols chart of the full loop and the rigid-only loop with the requirement regions.
+
+    The rigid requirement (gain and phase margin) and the structural ones (gain margin of a
+    gain-stabilized mode, phase margin of a phase-stabilized one) are drawn as exclusion
+    diamonds around the critical point; the crossings of each band are marked.
+
+    Parameters
+    ----------
+    analysis : flexvehicle.stability.servo.ServoAnalysis
+    path : path-like
+    requirements : flexvehicle.stability.servo.MarginRequirements, optional
+    """
+    from ..stability.servo import MarginRequirements
+
+    requirements = requirements or MarginRequirements()
+    response = np.asarray(analysis.loop_response)
+    f = np.asarray(analysis.frequencies_hz)
+    fig, axes = new_figure(1, 1, width_in=8.0, height_in=6.5)
+    ax = axes[0, 0]
+    _exclusion(ax, requirements.structural_gain_margin_db, requirements.structural_phase_margin_deg, "C3",
+               f"structural: {requirements.structural_gain_margin_db:g} dB (gain-stab.) / "
+               f"{requirements.structural_phase_margin_deg:g} deg (phase-stab.)")
+    _exclusion(ax, requirements.rigid_gain_margin_db, requirements.rigid_phase_margin_deg, "C1",
+               f"rigid: {requirements.rigid_gain_margin_db:g} dB / {requirements.rigid_phase_margin_deg:g} deg")
+    gain = 20.0 * np.log10(np.maximum(np.abs(response), 1e-300))
+    ax.plot(_wrapped_phase(response), gain, color="C0", linewidth=1.2, label=f"full loop, K = {analysis.params.rate_gain_s:g} s")
+    rigid_response = getattr(analysis, "rigid_loop_response", None)
+    if rigid_response is not None:
+        ax.plot(_wrapped_phase(np.asarray(rigid_response)), 20.0 * np.log10(np.maximum(np.abs(rigid_response), 1e-300)),
+                color="0.45", linestyle="--", linewidth=1.0, label="rigid-only loop")
+    for k, band in enumerate(analysis.modes):
+        inside = (f >= band.band_hz[0]) & (f <= band.band_hz[1])
+        peak = int(np.argmax(np.where(inside, gain, -np.inf)))
+        ax.plot([_wrapped_phase(response[[peak]])[0]], [gain[peak]], "o", color=f"C{k + 4}", markersize=5,
+                label=f"{band.name} peak {gain[peak]:.1f} dB ({band.stabilization}-stabilized)")
+    ax.plot([-180.0], [0.0], "k+", markersize=12)
+    ax.set_xlim(-360.0, 0.0)
+    ax.set_ylim(max(-60.0, float(np.nanmin(gain[np.isfinite(gain)])) - 5) if np.any(np.isfinite(gain)) else -60, 
+                max(20.0, float(np.nanmax(gain)) + 5.0) if np.any(np.isfinite(gain)) else 20.0)
+    ax.set_xticks(np.arange(-360, 1, 45))
+    ax.set_xlabel("phase of L [deg] (wrapped to (-360, 0])")
+    ax.set_ylabel("|L| [dB]")
+    ax.set_title(f"Nichols chart, loop at the pitch actuator input: Mach {analysis.point.mach:g}, gyro at "
+                 f"{analysis.imu_station_m:g} m" + (f", notch {analysis.params.notch_frequency_hz:g} Hz"
+                                                     if analysis.params.notch_on else ""), fontsize=10)
+    ax.legend(fontsize=7, loc="lower left")
+    save_figure(fig, path)
+
+
+def plot_window_sweep(rows: list, x, xlabel: str, path, rate_gain_s: float, title: str) -> None:
+    """The stable window [K_min, K_max] and the margins at the rate gain along a sweep.
+
+    Parameters
+    ----------
+    rows : list of dict
+        :func:`flexvehicle.stability.servo.window_sweep` output.
+    x : array_like
+        Abscissa of each row (time [s] or Mach).
+    xlabel, title : str
+    path : path-like
+    rate_gain_s : float
+        The gain of the margins (drawn across the window).
+    """
+    x = np.asarray(x, dtype=float)
+
+    def column(name):
+        return np.array([np.nan if row[name] is None else float(row[name]) for row in rows])
+
+    k_min, k_max = column("k_min_s"), column("k_max_s")
+    empty = ~np.isfinite(k_min)  # no stable gain (None in JSON, nan here)
+    k_max = np.where(~empty & ~np.isfinite(k_max), 100.0, k_max)  # stable up to the scan's end
+    k_max[empty] = np.nan
+    fig, axes = new_figure(2, 1, width_in=8.0, height_in=7.0, sharex=True)
+    top, bottom = axes[0, 0], axes[1, 0]
+    shown_min = np.where(empty, np.nan, np.maximum(k_min, 1e-4))
+    top.fill_between(x, np.where(empty, 1e-4, shown_min), np.where(empty, 1e-4, k_max), where=~empty, color="C2",
+                     alpha=0.25, label="stable window [K_min, K_max] (K_min = 0 drawn at 1e-4)")
+    lower = sorted({r["lower_mode"] for r, e in zip(rows, empty) if not e and r["k_min_s"] > 0})
+    upper = sorted({r["upper_mode"] for r, e in zip(rows, empty) if not e})
+    top.plot(x, shown_min, "v-", color="C3", label="K_min" + (f" ({', '.join(lower)})" if lower else ""))
+    top.plot(x, k_max, "^-", color="C0", label="K_max" + (f" ({', '.join(upper)})" if upper else ""))
+    if np.any(empty):
+        top.plot(x[empty], np.full(empty.sum(), 1e-2), "s", color="k", markersize=7,
+                 label="no stable rate gain (K <= 100 s)")
+    top.axhline(rate_gain_s, color="k", linestyle="--", linewidth=1.0, label=f"K = {rate_gain_s:g} s")
+    top.set_yscale("log")
+    top.set_ylabel("rate gain K [s]")
+    top.set_title(title, fontsize=10)
+    top.legend(fontsize=7, loc="upper right")
+    bottom.plot(x, column("rigid_gain_margin_db"), "o-", color="C1", label="rigid GM [dB]")
+    bottom.plot(x, column("mode1_gain_margin_db"), "s-", color="C4", label="bending 1 GM [dB]")
+    bottom.axhline(6.0, color="C1", linestyle=":", linewidth=0.8)
+    bottom.axhline(8.0, color="C4", linestyle=":", linewidth=0.8)
+    bottom.set_ylabel("gain margin at K [dB]")
+    twin = bottom.twinx()
+    twin.plot(x, column("rigid_phase_margin_deg"), "o--", color="C5", label="rigid PM [deg]")
+    twin.plot(x, column("mode1_phase_margin_deg"), "s--", color="C6", label="bending 1 PM [deg]")
+    twin.set_ylabel("phase margin at K [deg]")
+    unstable = np.array([not row["stable_at_gain"] for row in rows])
+    if np.any(unstable):
+        bottom.plot(x[unstable], np.zeros(unstable.sum()), "x", color="r", markersize=10, label="closed loop UNSTABLE at K")
+    lines, more = bottom.get_legend_handles_labels(), twin.get_legend_handles_labels()
+    bottom.legend(lines[0] + more[0], lines[1] + more[1], fontsize=7, loc="lower left")
+    bottom.set_xlabel(xlabel)
     save_figure(fig, path)
