@@ -332,15 +332,27 @@ def test_bad_thrust_options_are_named_as_python_names_them(parameter, value):
 
 # ============================================================================ autopilot
 from flexvehicle import autopilot  # noqa: E402
-from autopilot_fmu import OUTPUTS as AP_OUTPUT_TABLE, PARAMETERS as AP_PARAMETER_TABLE  # noqa: E402
+from autopilot_fmu import OUTER_PARAMETERS as AP_OUTER_TABLE, OUTPUTS as AP_OUTPUT_TABLE  # noqa: E402
+from autopilot_fmu import PARAMETERS as AP_PARAMETER_TABLE  # noqa: E402
 from autopilot_fmu import Autopilot as PythonAutopilot, autopilot_parameters  # noqa: E402
 
 AP_OUTPUTS = tuple(name for name, _ in AP_OUTPUT_TABLE)
 GYRO = ("imu_p", "imu_q", "imu_r")
+AP_INPUTS = autopilot.INPUT_NAMES  # the gyro, dynamic_pressure, fin_pitch_injection
+#: An outer loop over vehicle A's dynamic pressures along scenario A (~2e5 .. 1e6 Pa).
+SCHEDULE = {"schedule_pressure_1": 2.0e5, "schedule_pressure_2": 4.0e5, "schedule_pressure_3": 4.0e5,
+            "schedule_pressure_4": 8.0e5, "attitude_gain_1": 0.0, "attitude_gain_2": 0.6, "attitude_gain_3": 1.1,
+            "attitude_gain_4": 1.8}
 
 AUTOPILOT_CASES = {  # name: (parameters, gyro amplitude [rad/s], step sizes cycled [s], steps)
     # (the limited cases are few steps: the Python RK4 sub-steps of 0.1 ms cost ~0.1 ms each)
+    # The outer-loop cases also sweep dynamic_pressure across the schedule (below, at, between and
+    # beyond the breakpoints, the equal pair included) and inject into the pitch actuator input.
     "defaults": ({}, 0.5, [1e-3], 2500),
+    "outer_washout": ({**SCHEDULE, "attitude_washout": 0.05, "notch_frequency": 60.0}, 0.5, [1e-3], 1500),
+    "outer_integrator": ({**SCHEDULE, "attitude_washout": 0.0}, 0.3, [1e-3, 2.2e-3, 4e-4], 1200),
+    "outer_limits": ({**SCHEDULE, "attitude_washout": 0.4, "sample_period": 2e-3, "fin_rate_limit": 2.0,
+                      "notch_frequency": 45.0}, 8.0, [1e-3, 3e-3], 300),
     "notch_roll": ({"notch_frequency": 60.0, "roll_gain": 0.02}, 2.0, [1e-3], 600),
     "limits_substeps": ({"notch_frequency": 45.0, "roll_gain": 0.05}, 20.0, [2.5e-4, 2.7e-3, 1e-3], 400),
     "slow_sampling": ({"notch_frequency": 45.0, "sample_period": 2e-3, "fin_rate_limit": 2.0},
@@ -357,12 +369,39 @@ def gyro_sequence(rng, amplitude, count):
     return amplitude * (smooth + 0.3 * rng.standard_normal((count, 3)) + 0.5 * steps)
 
 
-def run_c_autopilot(parameters, gyro, steps):
+def input_sequence(rng, amplitude, count, outer: bool):
+    """The 5 inputs: the gyro; without the outer loop dynamic pressure and injection 0, with it a
+    dynamic pressure ramp over the schedule (0 .. 1e6 Pa, held at the breakpoints for a while)
+    and a multisine-like injection [rad] switched on and off."""
+    gyro = gyro_sequence(rng, amplitude, count)
+    if not outer:
+        return np.hstack([gyro, np.zeros((count, 2))])
+    ramp = np.linspace(0.0, 1.0e6, count)
+    for breakpoint in (2.0e5, 4.0e5, 8.0e5):  # stretches exactly on a breakpoint
+        near = np.abs(ramp - breakpoint) < 2.5e4
+        ramp[near] = breakpoint
+    t = np.arange(count) * 1e-3
+    injection = 0.01 * (np.sin(2 * np.pi * 13 * t) + 0.5 * np.sin(2 * np.pi * 37 * t + 0.3))
+    injection[(np.arange(count) // 100) % 3 == 0] = 0.0
+    return np.hstack([gyro, ramp[:, None], injection[:, None]])
+
+
+def ap_parameter_values(parameters) -> dict:
+    """Every FMU parameter of the Autopilot: the defaults, updated by ``parameters``."""
+    defaults = autopilot.AutopilotParameters()
+    values = {name: getattr(defaults, field) for name, field, _, _ in AP_PARAMETER_TABLE}
+    for name, field, index, _, _ in AP_OUTER_TABLE:
+        values[name] = getattr(defaults, field) if index is None else getattr(defaults, field)[index]
+    values.update(parameters)
+    return values
+
+
+def run_c_autopilot(parameters, inputs, steps):
     with c_model(AP_CLASS, parameters) as model:
         assert model.exit_status == 0, model.last_message()
         t, rows = 0.0, []
-        for k, values in enumerate(gyro):
-            for name, value in zip(GYRO, values):
+        for k, values in enumerate(inputs):
+            for name, value in zip(AP_INPUTS, values):
                 assert model.set(name, float(value)) == 0
             dt = steps[k % len(steps)]
             assert model.do_step(t, dt) == 0, model.last_message()
@@ -371,13 +410,11 @@ def run_c_autopilot(parameters, gyro, steps):
     return np.array(rows)
 
 
-def run_python_autopilot(parameters, gyro, steps):
+def run_python_autopilot(parameters, inputs, steps):
     """flexvehicle.autopilot.step itself, with the FMU's parameter mapping."""
-    values = {name: getattr(autopilot.AutopilotParameters(), field) for name, field, _, _ in AP_PARAMETER_TABLE}
-    values.update(parameters)
-    params = autopilot_parameters(values)
+    params = autopilot_parameters(ap_parameter_values(parameters))
     state, rows = autopilot.initial_state(), []
-    for k, values in enumerate(gyro):
+    for k, values in enumerate(inputs):
         state, outputs = autopilot.step(state, [float(v) for v in values], params, steps[k % len(steps)])
         rows.append(outputs.tolist())
     return np.array(rows), params
@@ -396,17 +433,23 @@ def channel_errors(actual, expected):
 @pytest.mark.parametrize("case", sorted(AUTOPILOT_CASES))
 def test_autopilot_equals_flexvehicle_autopilot_step_for_step(case):
     parameters, amplitude, steps, count = AUTOPILOT_CASES[case]
-    gyro = gyro_sequence(np.random.default_rng(len(case)), amplitude, count)
-    actual = run_c_autopilot(parameters, gyro, steps)
-    expected, params = run_python_autopilot(parameters, gyro, steps)
+    outer = case.startswith("outer")
+    inputs = input_sequence(np.random.default_rng(len(case)), amplitude, count, outer)
+    actual = run_c_autopilot(parameters, inputs, steps)
+    expected, params = run_python_autopilot(parameters, inputs, steps)
     errors = channel_errors(actual, expected)
     exact = int(np.sum(np.all(actual == expected, axis=1)))
-    print(f"autopilot {case}: {len(gyro)} steps, {exact} bit-identical, max relative error "
+    print(f"autopilot {case}: {len(inputs)} steps, {exact} bit-identical, max relative error "
           + ", ".join(f"{name} {value:.2g}" for name, value in errors.items()))
     assert max(errors.values()) <= RTOL, errors
-    # the held commands come from the notch and the gains alone: the same operations, the same bits
+    # the held commands come from the notch, the attitude integrators and the gains alone (not the
+    # actuator): the same operations, the same bits
     np.testing.assert_array_equal(actual[:, 3:], expected[:, 3:])
-    if case in ("limits_substeps", "no_notch_limits"):  # the position limit was reached and held
+    if outer:  # the outer loop acted: the commands differ from the rate law's alone
+        rate_only, _ = run_python_autopilot({k: v for k, v in parameters.items() if not k.startswith("attitude_g")},
+                                            inputs, steps)
+        assert np.max(np.abs(expected[:, 3] - rate_only[:, 3])) > 1e-3 * np.max(np.abs(expected[:, 3]))
+    if case in ("limits_substeps", "no_notch_limits", "outer_limits"):  # the position limit was reached and held
         assert np.max(np.abs(expected[:, :3])) == params.fin_limit_rad
         assert np.max(np.abs(actual[:, :3])) == params.fin_limit_rad
 

@@ -22,9 +22,30 @@
 
 #define PI 3.141592653589793 /* math.pi */
 
-const char *const fv_autopilot_field_names[FV_AUTOPILOT_N_PARAMETERS] = {
+const char *const fv_autopilot_field_names[FV_AUTOPILOT_N_NAMES] = {
     "rate_gain_s", "roll_gain_s", "sample_period_s", "notch_frequency_hz", "notch_zero_damping",
-    "notch_pole_damping", "actuator_frequency_hz", "actuator_damping", "fin_limit_rad", "fin_rate_limit_rad_s"};
+    "notch_pole_damping", "actuator_frequency_hz", "actuator_damping", "fin_limit_rad", "fin_rate_limit_rad_s",
+    "schedule_pressure_pa[0]", "schedule_pressure_pa[1]", "schedule_pressure_pa[2]", "schedule_pressure_pa[3]",
+    "attitude_gain[0]", "attitude_gain[1]", "attitude_gain[2]", "attitude_gain[3]", "attitude_washout_s",
+    "schedule_pressure_pa"};
+
+double *fv_autopilot_parameter_slot(fv_autopilot_parameters *p, unsigned int slot)
+{
+    double *const scalars[10] = {&p->rate_gain_s,           &p->roll_gain_s,         &p->sample_period_s,
+                                 &p->notch_frequency_hz,    &p->notch_zero_damping,  &p->notch_pole_damping,
+                                 &p->actuator_frequency_hz, &p->actuator_damping,    &p->fin_limit_rad,
+                                 &p->fin_rate_limit_rad_s};
+    if (slot < 10) {
+        return scalars[slot];
+    }
+    if (slot < 10 + FV_AUTOPILOT_SCHEDULE_POINTS) {
+        return &p->schedule_pressure_pa[slot - 10];
+    }
+    if (slot < 10 + 2 * FV_AUTOPILOT_SCHEDULE_POINTS) {
+        return &p->attitude_gain[slot - 10 - FV_AUTOPILOT_SCHEDULE_POINTS];
+    }
+    return &p->attitude_washout_s;
+}
 
 static void say(char *message, size_t size, const char *format, ...)
 #if defined(__GNUC__)
@@ -55,6 +76,9 @@ void fv_autopilot_defaults(fv_autopilot_parameters *p)
     p->actuator_damping = 0.7;
     p->fin_limit_rad = 20.0 * (PI / 180.0);       /* math.radians */
     p->fin_rate_limit_rad_s = 300.0 * (PI / 180.0);
+    memset(p->schedule_pressure_pa, 0, sizeof p->schedule_pressure_pa);
+    memset(p->attitude_gain, 0, sizeof p->attitude_gain);
+    p->attitude_washout_s = 2.0;
 }
 
 /* flexvehicle.autopilot._number(name, value, 0.0, strict) */
@@ -103,6 +127,38 @@ int fv_autopilot_validate(const fv_autopilot_parameters *p, const char *const *n
         || check_number(names[9], p->fin_rate_limit_rad_s, 1, message, size)) {
         return -1;
     }
+    {
+        int k;
+        for (k = 0; k < FV_AUTOPILOT_SCHEDULE_POINTS; ++k) {
+            if (check_number(names[10 + k], p->schedule_pressure_pa[k], 0, message, size)) {
+                return -1;
+            }
+        }
+        for (k = 0; k < FV_AUTOPILOT_SCHEDULE_POINTS; ++k) {
+            if (check_number(names[10 + FV_AUTOPILOT_SCHEDULE_POINTS + k], p->attitude_gain[k], 0, message, size)) {
+                return -1;
+            }
+        }
+        for (k = 1; k < FV_AUTOPILOT_SCHEDULE_POINTS; ++k) {
+            if (p->schedule_pressure_pa[k] < p->schedule_pressure_pa[k - 1]) {
+                /* the tuple's repr: (a, b, c, d) */
+                char tuple[4 * FV_REPR_SIZE + 16];
+                size_t used = 0;
+                int j;
+                tuple[used++] = '(';
+                for (j = 0; j < FV_AUTOPILOT_SCHEDULE_POINTS; ++j) {
+                    fv_repr_double(p->schedule_pressure_pa[j], text, sizeof text);
+                    used += (size_t)snprintf(tuple + used, sizeof tuple - used, "%s%s", j ? ", " : "", text);
+                }
+                (void)snprintf(tuple + used, sizeof tuple - used, ")");
+                say(message, size, "%s = %s must be non-decreasing", names[FV_AUTOPILOT_N_NAMES - 1], tuple);
+                return -1;
+            }
+        }
+    }
+    if (check_number(names[18], p->attitude_washout_s, 0, message, size)) {
+        return -1;
+    }
     return 0;
 }
 
@@ -130,7 +186,34 @@ void fv_autopilot_notch_coefficients(const fv_autopilot_parameters *p, double b[
     }
 }
 
-void fv_autopilot_sample(double state[FV_AUTOPILOT_STATE_SIZE], const double gyro[3], const fv_autopilot_parameters *p)
+/* ------------------------------------------------------------------------------ outer loop */
+double fv_autopilot_scheduled_gain(const fv_autopilot_parameters *p, double qbar)
+{
+    const double *pressures = p->schedule_pressure_pa, *gains = p->attitude_gain;
+    int k;
+    if (qbar <= pressures[0]) {
+        return gains[0];
+    }
+    for (k = 1; k < FV_AUTOPILOT_SCHEDULE_POINTS; ++k) {
+        if (qbar < pressures[k]) {
+            const double span = pressures[k] - pressures[k - 1];
+            const double fraction = (qbar - pressures[k - 1]) / span;
+            return gains[k - 1] + fraction * (gains[k] - gains[k - 1]);
+        }
+    }
+    return gains[FV_AUTOPILOT_SCHEDULE_POINTS - 1];
+}
+
+double fv_autopilot_washout_factor(const fv_autopilot_parameters *p)
+{
+    if (p->attitude_washout_s == 0.0) {
+        return 1.0;
+    }
+    return exp(-p->sample_period_s / p->attitude_washout_s);
+}
+
+void fv_autopilot_sample(double state[FV_AUTOPILOT_STATE_SIZE], const double gyro[3], const fv_autopilot_parameters *p,
+                         double dynamic_pressure_pa)
 {
     const double roll = gyro[0], pitch = gyro[1], yaw = gyro[2];
     double filtered_pitch = pitch, filtered_yaw = yaw;
@@ -150,9 +233,22 @@ void fv_autopilot_sample(double state[FV_AUTOPILOT_STATE_SIZE], const double gyr
         state[FV_AP_NOTCH_YAW + 1] = b[2] * yaw - a[2] * y;
         filtered_yaw = y;
     }
-    state[FV_AP_COMMAND] = p->rate_gain_s * filtered_pitch;
-    state[FV_AP_COMMAND + 1] = p->rate_gain_s * filtered_yaw;
-    state[FV_AP_COMMAND + 2] = -p->roll_gain_s * roll;
+    {
+        double command_pitch = p->rate_gain_s * filtered_pitch, command_yaw = p->rate_gain_s * filtered_yaw;
+        const double w = fv_autopilot_washout_factor(p), period = p->sample_period_s;
+        const double theta = w * state[FV_AP_ATTITUDE] + period * filtered_pitch;
+        const double psi = w * state[FV_AP_ATTITUDE + 1] + period * filtered_yaw;
+        const double k_att = fv_autopilot_scheduled_gain(p, dynamic_pressure_pa);
+        state[FV_AP_ATTITUDE] = theta;
+        state[FV_AP_ATTITUDE + 1] = psi;
+        if (k_att != 0.0) { /* only then: the default law stays bit for bit the rate-damping one */
+            command_pitch += k_att * theta;
+            command_yaw += k_att * psi;
+        }
+        state[FV_AP_COMMAND] = command_pitch;
+        state[FV_AP_COMMAND + 1] = command_yaw;
+        state[FV_AP_COMMAND + 2] = -p->roll_gain_s * roll;
+    }
 }
 
 /* ------------------------------------------------------------------------------ actuator */
@@ -363,23 +459,39 @@ void fv_autopilot_actuator_advance(double x[6], const double command[3], const f
 }
 
 /* ------------------------------------------------------------------------------ step */
-int fv_autopilot_step(double state[FV_AUTOPILOT_STATE_SIZE], const double gyro[3], const fv_autopilot_parameters *p,
-                      double dt, fv_autopilot_cache *cache, char *message, size_t size)
+int fv_autopilot_step(double state[FV_AUTOPILOT_STATE_SIZE], const double *inputs, int n_inputs,
+                      const fv_autopilot_parameters *p, double dt, fv_autopilot_cache *cache, char *message,
+                      size_t size)
 {
-    double work[FV_AUTOPILOT_STATE_SIZE], period, tolerance, remaining, advance;
-    int first = 1;
+    double work[FV_AUTOPILOT_STATE_SIZE], period, tolerance, remaining, advance, dynamic_pressure, injection;
+    double command[3];
+    int first = 1, k, finite = 1;
     if (check_number("dt", dt, 0, message, size) != 0) {
         return -1;
     }
-    if (!(isfinite(gyro[0]) && isfinite(gyro[1]) && isfinite(gyro[2]))) {
-        char p0[FV_REPR_SIZE], p1[FV_REPR_SIZE], p2[FV_REPR_SIZE];
-        fv_repr_double(gyro[0], p0, sizeof p0);
-        fv_repr_double(gyro[1], p1, sizeof p1);
-        fv_repr_double(gyro[2], p2, sizeof p2);
-        say(message, size, "autopilot inputs (imu_p, imu_q, imu_r) = [%s, %s, %s] must be 3 finite numbers", p0, p1,
-            p2);
+    if (n_inputs == 3 || n_inputs == FV_AUTOPILOT_N_INPUTS) {
+        for (k = 0; k < n_inputs; ++k) {
+            finite = finite && isfinite(inputs[k]);
+        }
+    }
+    if (!(n_inputs == 3 || n_inputs == FV_AUTOPILOT_N_INPUTS) || !finite) {
+        /* Python: f"autopilot inputs {INPUT_NAMES} = {values.tolist()!r} must be 3 or 5 finite numbers" */
+        char list[FV_AUTOPILOT_N_INPUTS * (FV_REPR_SIZE + 2) + 4], text[FV_REPR_SIZE];
+        size_t used = 0;
+        list[used++] = '[';
+        for (k = 0; k < n_inputs && k < FV_AUTOPILOT_N_INPUTS; ++k) {
+            fv_repr_double(inputs[k], text, sizeof text);
+            used += (size_t)snprintf(list + used, sizeof list - used, "%s%s", k ? ", " : "", text);
+        }
+        (void)snprintf(list + used, sizeof list - used, "]");
+        say(message, size,
+            "autopilot inputs ('imu_p', 'imu_q', 'imu_r', 'dynamic_pressure', 'fin_pitch_injection') = %s must be 3 "
+            "or %d finite numbers",
+            list, FV_AUTOPILOT_N_INPUTS);
         return -1;
     }
+    dynamic_pressure = n_inputs > 3 ? inputs[3] : 0.0;
+    injection = n_inputs > 4 ? inputs[4] : 0.0;
     memcpy(work, state, sizeof work);
     period = p->sample_period_s;
     tolerance = FV_AP_SAMPLE_TOLERANCE * period;
@@ -387,12 +499,16 @@ int fv_autopilot_step(double state[FV_AUTOPILOT_STATE_SIZE], const double gyro[3
     for (;;) {
         /* a sample when due, except within round-off of the end of the step */
         if (work[FV_AP_TIME_TO_SAMPLE] <= tolerance && (first || remaining > tolerance)) {
-            fv_autopilot_sample(work, gyro, p);
+            fv_autopilot_sample(work, inputs, p, dynamic_pressure);
             work[FV_AP_TIME_TO_SAMPLE] += period;
         }
         first = 0;
         advance = remaining <= work[FV_AP_TIME_TO_SAMPLE] + tolerance ? remaining : work[FV_AP_TIME_TO_SAMPLE];
-        fv_autopilot_actuator_advance(work + FV_AP_ACTUATOR, work + FV_AP_COMMAND, p, advance, cache);
+        memcpy(command, work + FV_AP_COMMAND, sizeof command);
+        if (injection != 0.0) { /* the actuator input: the held command plus the injection */
+            command[0] += injection;
+        }
+        fv_autopilot_actuator_advance(work + FV_AP_ACTUATOR, command, p, advance, cache);
         work[FV_AP_TIME_TO_SAMPLE] -= advance;
         remaining -= advance;
         if (remaining <= 0.0) {

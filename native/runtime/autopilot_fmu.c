@@ -9,12 +9,16 @@
  *   10..12 inputs imu_p, imu_q, imu_r [rad/s]
  *   13..18 outputs fin_pitch, fin_yaw, fin_roll [rad] (actuator positions),
  *          fin_pitch_command, fin_yaw_command, fin_roll_command [rad] (held commands)
+ *   appended (issue 18; the variables above keep their value references):
+ *   19..27 parameters schedule_pressure_1..4 [Pa], attitude_gain_1..4 [1], attitude_washout [s]
+ *   28, 29 inputs dynamic_pressure [Pa] (the schedule's argument), fin_pitch_injection [rad]
+ *          (added to the pitch command at the actuator input)
  *
  * Behaviour (as the Python FMU): samples at t_k = k sample_period from the start, commands held
- * in between, the gyro set for t used by every sample inside doStep(t, h); outputs are the state
+ * in between, the inputs set for t used by every sample inside doStep(t, h); outputs are the state
  * at the end of the step (no direct feedthrough). An invalid parameter: FV_ERROR at
  * exit_initialization naming it and its value, outputs NaN, every doStep FV_ERROR. A NaN or
- * infinite gyro input: the setter returns FV_DISCARD naming it, and doStep returns FV_DISCARD
+ * infinite input: the setter returns FV_DISCARD naming it, and doStep returns FV_DISCARD
  * with the Python FMU's message, the state unchanged, until a finite value is set. A parameter
  * set after initialization is ignored with FV_WARNING.
  *
@@ -34,6 +38,10 @@
 #define AP_MESSAGE_SIZE 1024
 #define VR_FIRST_INPUT 10
 #define VR_FIRST_OUTPUT 13
+#define VR_FIRST_OUTER_PARAMETER 19
+#define VR_FIRST_APPENDED_INPUT 28
+#define N_SCALAR_PARAMETERS 10
+#define N_ORIGINAL_INPUTS 3
 
 static const fv_variable VARIABLES[] = {
     {0, "rate_gain", FV_REAL, FV_PARAMETER},
@@ -55,20 +63,39 @@ static const fv_variable VARIABLES[] = {
     {16, "fin_pitch_command", FV_REAL, FV_OUTPUT},
     {17, "fin_yaw_command", FV_REAL, FV_OUTPUT},
     {18, "fin_roll_command", FV_REAL, FV_OUTPUT},
+    {19, "schedule_pressure_1", FV_REAL, FV_PARAMETER},
+    {20, "schedule_pressure_2", FV_REAL, FV_PARAMETER},
+    {21, "schedule_pressure_3", FV_REAL, FV_PARAMETER},
+    {22, "schedule_pressure_4", FV_REAL, FV_PARAMETER},
+    {23, "attitude_gain_1", FV_REAL, FV_PARAMETER},
+    {24, "attitude_gain_2", FV_REAL, FV_PARAMETER},
+    {25, "attitude_gain_3", FV_REAL, FV_PARAMETER},
+    {26, "attitude_gain_4", FV_REAL, FV_PARAMETER},
+    {27, "attitude_washout", FV_REAL, FV_PARAMETER},
+    {28, "dynamic_pressure", FV_REAL, FV_INPUT},
+    {29, "fin_pitch_injection", FV_REAL, FV_INPUT},
 };
 #define N_VARIABLES (sizeof VARIABLES / sizeof VARIABLES[0])
 
-/* FMU names of the parameters, in AutopilotParameters order */
-static const char *const PARAMETER_NAMES[FV_AUTOPILOT_N_PARAMETERS] = {
+/* FMU names of the parameter slots (fv_autopilot_parameter_slot order), then of the whole
+   schedule, as fmu/autopilot_fmu.py's autopilot_parameters renames Python's messages */
+static const char *const PARAMETER_NAMES[FV_AUTOPILOT_N_NAMES] = {
     "rate_gain", "roll_gain", "sample_period", "notch_frequency", "notch_zero_damping",
-    "notch_pole_damping", "actuator_frequency", "actuator_damping", "fin_limit", "fin_rate_limit"};
+    "notch_pole_damping", "actuator_frequency", "actuator_damping", "fin_limit", "fin_rate_limit",
+    "schedule_pressure_1", "schedule_pressure_2", "schedule_pressure_3", "schedule_pressure_4",
+    "attitude_gain_1", "attitude_gain_2", "attitude_gain_3", "attitude_gain_4", "attitude_washout",
+    "schedule_pressure_1..4"};
+/* inputs in flexvehicle.autopilot.INPUT_NAMES order, their value references and units */
+static const char *const INPUT_NAMES[FV_AUTOPILOT_N_INPUTS] = {"imu_p", "imu_q", "imu_r", "dynamic_pressure",
+                                                               "fin_pitch_injection"};
+static const char *const INPUT_UNITS[FV_AUTOPILOT_N_INPUTS] = {"rad/s", "rad/s", "rad/s", "Pa", "rad"};
 
 /* The POD block: everything an FMU state holds. */
 typedef struct {
     fv_autopilot_parameters parameters;  /* as set */
     fv_autopilot_parameters applied;     /* validated at exit_initialization */
     double state[FV_AUTOPILOT_STATE_SIZE];
-    double gyro[3];                      /* imu_p, imu_q, imu_r */
+    double inputs[FV_AUTOPILOT_N_INPUTS]; /* imu_p, imu_q, imu_r, dynamic_pressure, fin_pitch_injection */
     double time_s;
     int initialized;
     int has_problem;
@@ -108,20 +135,28 @@ static fv_status report(ap_instance *m, fv_status status, const char *message)
     return status;
 }
 
-static double *parameter_slot(fv_autopilot_parameters *p, unsigned int index)
+/* the parameter slot of a value reference, or -1 */
+static int parameter_index(unsigned int vr)
 {
-    double *slots[FV_AUTOPILOT_N_PARAMETERS];
-    slots[0] = &p->rate_gain_s;
-    slots[1] = &p->roll_gain_s;
-    slots[2] = &p->sample_period_s;
-    slots[3] = &p->notch_frequency_hz;
-    slots[4] = &p->notch_zero_damping;
-    slots[5] = &p->notch_pole_damping;
-    slots[6] = &p->actuator_frequency_hz;
-    slots[7] = &p->actuator_damping;
-    slots[8] = &p->fin_limit_rad;
-    slots[9] = &p->fin_rate_limit_rad_s;
-    return slots[index];
+    if (vr < N_SCALAR_PARAMETERS) {
+        return (int)vr;
+    }
+    if (vr >= VR_FIRST_OUTER_PARAMETER && vr < VR_FIRST_APPENDED_INPUT) {
+        return (int)(vr - VR_FIRST_OUTER_PARAMETER) + N_SCALAR_PARAMETERS;
+    }
+    return -1;
+}
+
+/* the input index (INPUT_NAMES) of a value reference, or -1 */
+static int input_index(unsigned int vr)
+{
+    if (vr >= VR_FIRST_INPUT && vr < VR_FIRST_OUTPUT) {
+        return (int)(vr - VR_FIRST_INPUT);
+    }
+    if (vr >= VR_FIRST_APPENDED_INPUT && vr < N_VARIABLES) {
+        return (int)(vr - VR_FIRST_APPENDED_INPUT) + N_ORIGINAL_INPUTS;
+    }
+    return -1;
 }
 
 static void ap_defaults(ap_state *s)
@@ -172,24 +207,25 @@ static fv_status ap_set_real(void *instance, unsigned int vr, double value)
     ap_instance *m = (ap_instance *)instance;
     ap_state *s = &m->s;
     char text[FV_REPR_SIZE], message[AP_MESSAGE_SIZE];
-    if (vr < FV_AUTOPILOT_N_PARAMETERS) {
+    const int parameter = parameter_index(vr), input = input_index(vr);
+    if (parameter >= 0) {
         if (s->initialized) {
             fv_repr_double(value, text, sizeof text);
             format_text(message, sizeof message,
                         "%s = %s ignored: %s is a fixed parameter and cannot change after initialization",
-                        PARAMETER_NAMES[vr], text, PARAMETER_NAMES[vr]);
+                        PARAMETER_NAMES[parameter], text, PARAMETER_NAMES[parameter]);
             return report(m, FV_WARNING, message);
         }
-        *parameter_slot(&s->parameters, vr) = value;
+        *fv_autopilot_parameter_slot(&s->parameters, (unsigned int)parameter) = value;
         return FV_OK;
     }
-    if (vr >= VR_FIRST_INPUT && vr < VR_FIRST_OUTPUT) {
-        s->gyro[vr - VR_FIRST_INPUT] = value;
+    if (input >= 0) {
+        s->inputs[input] = value;
         if (!isfinite(value)) {
             fv_repr_double(value, text, sizeof text);
             format_text(message, sizeof message,
-                        "input %s = %s rad/s is not finite: doSteps are refused until it is set to a finite value",
-                        VARIABLES[vr].name, text);
+                        "input %s = %s %s is not finite: doSteps are refused until it is set to a finite value",
+                        INPUT_NAMES[input], text, INPUT_UNITS[input]);
             return report(m, FV_DISCARD, message);
         }
         return FV_OK;
@@ -201,15 +237,16 @@ static fv_status ap_get_real(void *instance, unsigned int vr, double *value)
 {
     ap_instance *m = (ap_instance *)instance;
     ap_state *s = &m->s;
-    if (vr < FV_AUTOPILOT_N_PARAMETERS) {
-        *value = *parameter_slot(&s->parameters, vr);
+    const int parameter = parameter_index(vr), input = input_index(vr);
+    if (parameter >= 0) {
+        *value = *fv_autopilot_parameter_slot(&s->parameters, (unsigned int)parameter);
         return FV_OK;
     }
-    if (vr >= VR_FIRST_INPUT && vr < VR_FIRST_OUTPUT) {
-        *value = s->gyro[vr - VR_FIRST_INPUT];
+    if (input >= 0) {
+        *value = s->inputs[input];
         return FV_OK;
     }
-    if (vr >= VR_FIRST_OUTPUT && vr < N_VARIABLES) {
+    if (vr >= VR_FIRST_OUTPUT && vr < VR_FIRST_OUTER_PARAMETER) {
         double outputs[6];
         fv_autopilot_outputs(s->state, outputs);
         *value = s->has_problem ? NAN : outputs[vr - VR_FIRST_OUTPUT];
@@ -279,7 +316,7 @@ static fv_status ap_exit_initialization(void *instance)
     s->has_problem = 0;
     s->problem[0] = '\0';
     for (k = 0; k < FV_AUTOPILOT_N_PARAMETERS; ++k) {
-        const double value = *parameter_slot(&s->parameters, k);
+        const double value = *fv_autopilot_parameter_slot(&s->parameters, k);
         if (!isfinite(value)) {
             fv_repr_double(value, text, sizeof text);
             format_text(s->problem, sizeof s->problem, "invalid parameter: %s = %s must be a finite number",
@@ -302,7 +339,6 @@ static fv_status ap_exit_initialization(void *instance)
 
 static fv_status ap_do_step(void *instance, double current_time, double step_size)
 {
-    static const char *const inputs[3] = {"imu_p", "imu_q", "imu_r"};
     ap_instance *m = (ap_instance *)instance;
     ap_state *s = &m->s;
     char message[AP_MESSAGE_SIZE], t[FV_REPR_SIZE], h[FV_REPR_SIZE], reason[AP_MESSAGE_SIZE];
@@ -320,17 +356,17 @@ static fv_status ap_do_step(void *instance, double current_time, double step_siz
                     t, h);
         return report(m, FV_ERROR, message);
     }
-    for (k = 0; k < 3; ++k) {
-        if (!isfinite(s->gyro[k])) {
+    for (k = 0; k < FV_AUTOPILOT_N_INPUTS; ++k) {
+        if (!isfinite(s->inputs[k])) {
             char value[FV_REPR_SIZE];
-            fv_repr_double(s->gyro[k], value, sizeof value);
+            fv_repr_double(s->inputs[k], value, sizeof value);
             format_text(message, sizeof message, "doStep at t = %s s rejected: input %s = %s is not finite", t,
-                        inputs[k], value);
+                        INPUT_NAMES[k], value);
             return report(m, FV_DISCARD, message);
         }
     }
     memcpy(next, s->state, sizeof next);
-    if (fv_autopilot_step(next, s->gyro, &s->applied, step_size, &m->cache, reason, sizeof reason) != 0) {
+    if (fv_autopilot_step(next, s->inputs, FV_AUTOPILOT_N_INPUTS, &s->applied, step_size, &m->cache, reason, sizeof reason) != 0) {
         format_text(message, sizeof message, "doStep at t = %s s rejected: %s", t, reason);
         return report(m, FV_DISCARD, message);
     }
@@ -362,7 +398,7 @@ static fv_status ap_state_restored(void *instance)
 
 const fv_model_class fv_autopilot_class = {
     "Autopilot",
-    "{92c15568-4f76-5f0c-8dd8-e6996bcd2d63}",
+    "{3689c78b-4038-547a-85b7-163209ae7344}",
     VARIABLES,
     N_VARIABLES,
     sizeof(ap_state),

@@ -17,7 +17,7 @@ from dataclasses import fields
 import numpy as np
 
 from ..atmosphere import Atmosphere
-from ..autopilot import STATE_SIZE, AutopilotParameters
+from ..autopilot import INPUT_NAMES, SCHEDULE_POINTS, STATE_SIZE, AutopilotParameters
 from ..errors import InputError
 from .library import library
 
@@ -29,8 +29,13 @@ class _Atmosphere(ctypes.Structure):
                 ("density_kg_m3", ctypes.c_double), ("speed_of_sound_m_s", ctypes.c_double)]
 
 
+#: AutopilotParameters' tuple fields (the schedule): arrays of SCHEDULE_POINTS doubles in C.
+_TUPLE_FIELDS = ("schedule_pressure_pa", "attitude_gain")
+
+
 class _Parameters(ctypes.Structure):
-    _fields_ = [(f.name, ctypes.c_double) for f in fields(AutopilotParameters)]
+    _fields_ = [(f.name, ctypes.c_double * SCHEDULE_POINTS if f.name in _TUPLE_FIELDS else ctypes.c_double)
+                for f in fields(AutopilotParameters)]
 
 
 class _Cache(ctypes.Structure):
@@ -53,8 +58,10 @@ def _functions():
     if not getattr(lib, "_fv_parts_ready", False):
         lib.fv_us1976.argtypes = [ctypes.c_double, ctypes.c_double, ctypes.POINTER(_Atmosphere), ctypes.c_char_p,
                                   ctypes.c_size_t]
-        lib.fv_autopilot_step.argtypes = [_DOUBLES, _DOUBLES, ctypes.POINTER(_Parameters), ctypes.c_double,
-                                          ctypes.POINTER(_Cache), ctypes.c_char_p, ctypes.c_size_t]
+        lib.fv_autopilot_step.argtypes = [_DOUBLES, _DOUBLES, ctypes.c_int, ctypes.POINTER(_Parameters),
+                                          ctypes.c_double, ctypes.POINTER(_Cache), ctypes.c_char_p, ctypes.c_size_t]
+        lib.fv_autopilot_scheduled_gain.argtypes = [ctypes.POINTER(_Parameters), ctypes.c_double]
+        lib.fv_autopilot_scheduled_gain.restype = ctypes.c_double
         lib.fv_autopilot_validate.argtypes = [ctypes.POINTER(_Parameters), ctypes.c_void_p, ctypes.c_char_p,
                                               ctypes.c_size_t]
         lib.fv_autopilot_outputs.argtypes = [_DOUBLES, _DOUBLES]
@@ -78,34 +85,50 @@ def us1976(altitude_m: float, temperature_offset_k: float = 0.0) -> Atmosphere:
     return Atmosphere(air.temperature_k, air.pressure_pa, air.density_kg_m3, air.speed_of_sound_m_s)
 
 
-def _parameters(params: AutopilotParameters) -> _Parameters:
-    return _Parameters(*(float(getattr(params, f.name)) for f in fields(AutopilotParameters)))
+def _parameters(params) -> _Parameters:
+    values = []
+    for f in fields(AutopilotParameters):
+        value = getattr(params, f.name)
+        if f.name in _TUPLE_FIELDS:
+            values.append((ctypes.c_double * SCHEDULE_POINTS)(*(float(v) for v in value)))
+        else:
+            values.append(float(value))
+    return _Parameters(*values)
 
 
 def autopilot_validate(params) -> None:
     """``fv_autopilot_validate`` of an object with AutopilotParameters' fields (not validated by
     Python first: a ``types.SimpleNamespace`` will do); raises InputError with the C message."""
     message = ctypes.create_string_buffer(_MESSAGE_SIZE)
-    c_params = _Parameters(*(float(getattr(params, f.name)) for f in fields(AutopilotParameters)))
+    c_params = _parameters(params)
     if _functions().fv_autopilot_validate(ctypes.byref(c_params), None, message, _MESSAGE_SIZE) != 0:
         raise InputError(message.value.decode())
 
 
 def autopilot_step(state, inputs, params: AutopilotParameters, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """``fv_autopilot_step``: the C twin of :func:`flexvehicle.autopilot.step` (no cache)."""
+    """``fv_autopilot_step``: the C twin of :func:`flexvehicle.autopilot.step` (no cache).
+
+    ``inputs``: the gyro rates alone (3) or all :data:`flexvehicle.autopilot.INPUT_NAMES` (5).
+    """
     lib = _functions()
     vector = np.array(state, dtype=float)
     if vector.shape != (STATE_SIZE,):
         raise InputError(f"autopilot state has shape {vector.shape}, expected ({STATE_SIZE},)")
     c_state = (ctypes.c_double * STATE_SIZE)(*vector.tolist())
-    gyro = (ctypes.c_double * 3)(*(float(v) for v in inputs))
+    values = [float(v) for v in inputs]
+    c_inputs = (ctypes.c_double * max(len(values), len(INPUT_NAMES)))(*values)
     message = ctypes.create_string_buffer(_MESSAGE_SIZE)
-    if lib.fv_autopilot_step(c_state, gyro, ctypes.byref(_parameters(params)), float(dt), None, message,
-                             _MESSAGE_SIZE) != 0:
+    if lib.fv_autopilot_step(c_state, c_inputs, len(values), ctypes.byref(_parameters(params)), float(dt), None,
+                             message, _MESSAGE_SIZE) != 0:
         raise InputError(message.value.decode())
     outputs = (ctypes.c_double * 6)()
     lib.fv_autopilot_outputs(c_state, outputs)
     return np.array(c_state[:]), np.array(outputs[:])
+
+
+def scheduled_attitude_gain(params: AutopilotParameters, dynamic_pressure_pa: float) -> float:
+    """``fv_autopilot_scheduled_gain``: the C twin of :func:`flexvehicle.autopilot.scheduled_attitude_gain`."""
+    return _functions().fv_autopilot_scheduled_gain(ctypes.byref(_parameters(params)), float(dynamic_pressure_pa))
 
 
 class ThrustCurveC:
