@@ -476,8 +476,19 @@ def test_autopilot_samples_at_multiples_of_the_period_and_holds():
     ("notch_frequency", 500.0), ("notch_frequency", 812.5), ("notch_frequency", -1.0),
     ("notch_zero_damping", -0.1), ("notch_pole_damping", 0.0), ("actuator_frequency", math.inf),
     ("actuator_damping", 0.0), ("fin_limit", -0.2), ("fin_rate_limit", 0.0),
+    ("schedule_pressure_1", -1.0), ("schedule_pressure_3", math.nan), ("schedule_pressure_4", 5.0),
+    ("attitude_gain_2", -0.5), ("attitude_gain_4", math.inf), ("attitude_washout", -2.0),
+    ("attitude_washout", math.nan),
 ])
 def test_autopilot_invalid_parameters_are_errors_named_as_python_names_them(name, value):
+    if name == "schedule_pressure_4":  # below the breakpoint before it: not non-decreasing
+        reference = python_slave(PythonAutopilot, {"schedule_pressure_3": 10.0, name: value})
+        expected = python_messages(reference)
+        assert expected[-1] == ("invalid parameter: schedule_pressure_1..4 = (0.0, 0.0, 10.0, 5.0) "
+                                "must be non-decreasing")
+        with c_model(AP_CLASS, {"schedule_pressure_3": 10.0, name: value}) as model:
+            assert model.exit_status == 3 and model.last_message() == expected[-1]
+        return
     reference = python_slave(PythonAutopilot, {name: value})
     expected = python_messages(reference)
     assert expected and expected[-1].startswith("invalid parameter: ")
@@ -491,8 +502,8 @@ def test_autopilot_invalid_parameters_are_errors_named_as_python_names_them(name
 
 
 @pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
-@pytest.mark.parametrize("gyro", GYRO)
-def test_autopilot_non_finite_gyro_is_discarded_and_changes_nothing(gyro, value):
+@pytest.mark.parametrize("gyro", AP_INPUTS)
+def test_autopilot_non_finite_input_is_discarded_and_changes_nothing(gyro, value):
     reference = python_slave(PythonAutopilot)
     with c_model(AP_CLASS) as model:
         for step in range(5):
@@ -546,7 +557,7 @@ def _run_ta(model, start_step, altitudes, dt=1e-3):
 def _run_ap(model, start_step, gyro, dt=1e-3):
     rows = []
     for k, values in enumerate(gyro, start=start_step):
-        for name, value in zip(GYRO, values):
+        for name, value in zip(AP_INPUTS, values):
             model.set(name, float(value))
         assert model.do_step(k * dt, dt) == 0
         rows.append(_bits([model.get(name) for name in AP_OUTPUTS]))
@@ -579,9 +590,12 @@ def test_thrust_atmosphere_state_restores_bit_for_bit_also_in_a_new_instance(mot
             assert math.isnan(third.get("thrust"))
 
 
-def test_autopilot_state_restores_bit_for_bit_also_in_a_new_instance():
-    gyro = gyro_sequence(np.random.default_rng(9), 3.0, 900)
+@pytest.mark.parametrize("outer", [False, True])
+def test_autopilot_state_restores_bit_for_bit_also_in_a_new_instance(outer):
+    gyro = input_sequence(np.random.default_rng(9), 3.0, 900, outer)
     parameters = {"notch_frequency": 55.0, "roll_gain": 0.03, "fin_rate_limit": 3.0}
+    if outer:  # the attitude integrators and the 5 inputs are in the block too
+        parameters.update(SCHEDULE, attitude_washout=0.3)
     with c_model(AP_CLASS, parameters) as model, ModelInstance(AP_CLASS) as other:
         _run_ap(model, 0, gyro[:300])
         saved = model.save_state()
@@ -590,6 +604,7 @@ def test_autopilot_state_restores_bit_for_bit_also_in_a_new_instance():
         assert _run_ap(model, 300, gyro[300:]) == first
         assert other.restore_state(saved) == 0
         assert other.get("notch_frequency") == 55.0
+        assert other.get("attitude_washout") == (0.3 if outer else 2.0)
         assert _run_ap(other, 300, gyro[300:]) == first
 
 
@@ -660,13 +675,16 @@ def test_thrust_atmosphere_runs_beside_the_python_fmu_with_equal_outputs(fmu_pro
     assert any(row[2][-1] for row in c_rows) and not all(row[2][-1] for row in c_rows)  # the burn ends
 
 
-def test_autopilot_runs_beside_the_python_fmu_with_equal_outputs(fmu_provider):
+@pytest.mark.parametrize("outer", [False, True])
+def test_autopilot_runs_beside_the_python_fmu_with_equal_outputs(fmu_provider, outer):
     from fmu_support import run_snippet
 
     dt = 1e-3
-    gyro = gyro_sequence(np.random.default_rng(13), 3.0, 600)
-    inputs = [dict(zip(GYRO, map(float, values))) for values in gyro]
+    values = input_sequence(np.random.default_rng(13), 3.0, 600, outer)
+    inputs = [dict(zip(AP_INPUTS if outer else GYRO, map(float, row))) for row in values]
     parameters = {"notch_frequency": 50.0, "roll_gain": 0.02, "fin_rate_limit": 4.0}
+    if outer:
+        parameters.update(SCHEDULE, attitude_washout=0.1)
     python = run_snippet(FMU_RUN_SNIPPET, {"fmu": str(fmu_provider.path("Autopilot")), "parameters": parameters,
                                            "inputs": inputs, "outputs": list(AP_OUTPUTS), "dt": dt})
     assert python["status"] == 0
@@ -768,7 +786,17 @@ def _random_autopilot_state(rng, params):
     state[8:13:2] = rng.uniform(-rate_limit, rate_limit, 3) * rng.choice([0.01, 0.5, 1.0])
     period = params.sample_period_s
     state[13] = rng.choice([0.0, 1e-15, 0.5e-9 * period, period * rng.uniform(), period])
+    state[14:16] = rng.normal(0.0, rng.choice([1e-3, 0.05, 0.5]), 2) * rng.choice([0.0, 1.0])
     return state
+
+
+def _random_schedule(rng):
+    """Random non-decreasing breakpoints (equal pairs and a zero start among them) and gains."""
+    pressures = np.sort(rng.choice([0.0, 1e4, 1e5, 3e5, 3e5, 6e5, 1e6], 4, replace=True))
+    if rng.random() < 0.3:
+        pressures = np.sort(rng.uniform(0.0, 1e6, 4))
+    gains = rng.choice([0.0, 0.2, 1.0, 2.5], 4) * (rng.random() < 0.8)
+    return tuple(float(p) for p in pressures), tuple(float(g) for g in gains)
 
 
 def test_c_autopilot_step_equals_python_on_random_states_inputs_and_steps():
@@ -778,31 +806,66 @@ def test_c_autopilot_step_equals_python_on_random_states_inputs_and_steps():
     states, the fin limit for commands and positions, the rate limit for rates, the period for the
     time to the sample."""
     rng = np.random.default_rng(33)
-    worst = 0.0
-    for case in range(400):
+    worst, outer_steps = 0.0, 0
+    for case in range(600):
+        pressures, gains = _random_schedule(rng)
         params = autopilot.AutopilotParameters(
             rate_gain_s=rng.choice([0.0, 0.05, 0.3]), roll_gain_s=rng.choice([0.0, 0.02]),
             sample_period_s=rng.choice([1e-3, 2e-3, 5e-4]), notch_frequency_hz=rng.choice([0.0, 40.0, 120.0]),
-            actuator_frequency_hz=rng.choice([30.0, 12.0]), actuator_damping=rng.choice([0.7, 0.4, 1.3]))
+            actuator_frequency_hz=rng.choice([30.0, 12.0]), actuator_damping=rng.choice([0.7, 0.4, 1.3]),
+            schedule_pressure_pa=pressures, attitude_gain=gains,
+            attitude_washout_s=float(rng.choice([0.0, 0.01, 0.5, 2.0])))
         state = _random_autopilot_state(rng, params)
         gyro = rng.normal(0.0, rng.choice([0.1, 3.0, 30.0]), 3)
+        if rng.random() < 0.25:  # the gyro alone (dynamic pressure and injection 0)
+            inputs = gyro
+        else:  # a dynamic pressure anywhere on the schedule, on a breakpoint, or beyond; an injection
+            qbar = float(rng.choice([rng.uniform(0.0, 1.2e6), pressures[rng.integers(4)], 0.0, 2e6]))
+            injection = float(rng.choice([0.0, rng.normal(0.0, 0.02), rng.normal(0.0, 1.0)]))
+            inputs = np.concatenate([gyro, [qbar, injection]])
+        outer_steps += params.outer_loop_on and len(inputs) == 5
         period = params.sample_period_s
         dt = float(rng.choice([0.0, 1e-12, period / 3, period, 2.5 * period, rng.uniform(0, 4 * period)]))
-        expected, expected_outputs = autopilot.step(state, gyro, params, dt)
-        actual, actual_outputs = parts.autopilot_step(state, gyro, params, dt)
+        expected, expected_outputs = autopilot.step(state, inputs, params, dt)
+        actual, actual_outputs = parts.autopilot_step(state, inputs, params, dt)
         gyro_scale = max(1.0, float(np.max(np.abs(gyro))))
         scale = np.array([gyro_scale] * 4 + [params.fin_limit_rad] * 3
-                         + [params.fin_limit_rad, params.fin_rate_limit_rad_s] * 3 + [period])
+                         + [params.fin_limit_rad, params.fin_rate_limit_rad_s] * 3 + [period]
+                         + [max(1e-3, float(np.max(np.abs(expected[14:16]))))] * 2)
         error = float(np.max(np.abs(actual - expected) / np.maximum(np.abs(expected), scale)))
         worst = max(worst, error)
-        assert error <= RTOL, (case, state.tolist(), gyro.tolist(), params, dt, actual - expected)
+        assert error <= RTOL, (case, state.tolist(), list(inputs), params, dt, actual - expected)
+        # the notch, the attitude integrators and the commands: the same operations, the same bits
+        np.testing.assert_array_equal(actual[list(range(7)) + [14, 15]], expected[list(range(7)) + [14, 15]])
         np.testing.assert_array_equal(actual_outputs, np.concatenate([actual[7:13:2], actual[4:7]]))
-    print(f"autopilot step, 400 random states: max relative error {worst:.3g}")
+    assert outer_steps > 200
+    print(f"autopilot step, 600 random states ({outer_steps} with the outer loop and the 5 inputs): "
+          f"max relative error {worst:.3g}")
+
+
+def test_c_scheduled_attitude_gain_equals_python():
+    """On and between the breakpoints, below and beyond them, equal breakpoints (the later gain
+    from there on), random schedules: the same doubles."""
+    rng = np.random.default_rng(8)
+    schedules = [((1e5, 2e5, 2e5, 5e5), (0.1, 0.4, 1.0, 0.7)), ((0.0, 0.0, 0.0, 0.0), (0.3, 0.5, 0.9, 1.1)),
+                 ((3e5,) * 4, (0.0, 0.0, 2.0, 2.0))] + [_random_schedule(rng) for _ in range(40)]
+    for pressures, gains in schedules:
+        params = autopilot.AutopilotParameters(schedule_pressure_pa=pressures, attitude_gain=gains)
+        qbars = list(pressures) + [0.0, -1.0, 2e6, math.nextafter(pressures[1], 0.0),
+                                   math.nextafter(pressures[2], math.inf)] + rng.uniform(0.0, 1.2e6, 50).tolist()
+        assert [parts.scheduled_attitude_gain(params, q) for q in qbars] == \
+            [autopilot.scheduled_attitude_gain(params, q) for q in qbars]
 
 
 @pytest.mark.parametrize("field, value", [("rate_gain_s", -1.0), ("sample_period_s", 0.0),
                                           ("notch_frequency_hz", 700.0), ("notch_pole_damping", -0.5),
-                                          ("fin_rate_limit_rad_s", math.inf), ("actuator_damping", math.nan)])
+                                          ("fin_rate_limit_rad_s", math.inf), ("actuator_damping", math.nan),
+                                          ("schedule_pressure_pa", (0.0, -1.0, 0.0, 0.0)),
+                                          ("schedule_pressure_pa", (0.0, math.inf, 0.0, 0.0)),
+                                          ("schedule_pressure_pa", (1e5, 3e5, 2e5, 4.5e5)),
+                                          ("attitude_gain", (0.0, 0.0, 0.0, -0.25)),
+                                          ("attitude_gain", (math.nan, 0.0, 0.0, 0.0)),
+                                          ("attitude_washout_s", -1e-3), ("attitude_washout_s", -math.inf)])
 def test_c_autopilot_validation_messages_equal_python(field, value):
     from types import SimpleNamespace
 
