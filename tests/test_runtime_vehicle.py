@@ -407,6 +407,76 @@ def test_state_save_and_restore_is_bit_exact(resources):
     assert instance.restore_state(bytes(damaged)) == 3
 
 
+PATH_OUTPUTS = ("flight_path_angle", "heading")
+
+
+def test_path_angles_equal_velocity_angles_on_random_and_special_velocities():
+    """fv_vehicle_path_angles against flexvehicle.turbulence.velocity_angles (what the Python FMU
+    outputs) on 2000 random inertial velocities of scenario A's kind, any direction, and the
+    special ones: vertical, at rest, signed zeros, heading at +-pi, tiny and huge."""
+    from flexvehicle.turbulence import velocity_angles
+
+    rng = np.random.default_rng(41)
+    velocities = [rng.normal(0.0, 1.0, 3) * rng.choice([1.0, 30.0, 1000.0]) for _ in range(1000)]
+    velocities += [np.array([rng.uniform(600, 1300), *rng.normal(0.0, 20.0, 2)]) for _ in range(1000)]
+    for special in ((0.0, 0.0, 0.0), (0.0, 0.0, -5.0), (0.0, 0.0, 5.0), (-0.0, 0.0, 0.0), (-1.0, 0.0, 0.0),
+                    (-1.0, -0.0, 0.0), (-1.0, 1e-300, 0.0), (1e-310, -1e-310, 1e-310), (1e300, 1e300, -1e300),
+                    (3.0, 4.0, -0.0), (-700.0, -1e-12, 3.0)):
+        velocities.append(np.array(special))
+    worst, identical = 0.0, 0
+    for v in velocities:
+        state = np.concatenate([[1.0, 2.0, -3000.0], v])
+        expected = velocity_angles(*v.tolist())
+        actual = runtime.path_angles(state)
+        identical += actual == expected
+        for a, e in zip(actual, expected):
+            assert math.copysign(1.0, a) == math.copysign(1.0, e), (v, a, e)  # signed zeros, +-pi alike
+            worst = max(worst, abs(a - e) / max(abs(e), 1e-300))
+    print(f"path angles, {len(velocities)} velocities: {identical} bit-identical pairs, "
+          f"max relative error {worst:.2g}")
+    assert worst <= 1e-12
+
+
+def test_path_outputs_of_the_c_model_class_are_the_state_velocitys(resources):
+    """flight_path_angle and heading (value references 103, 104, after every earlier variable):
+    velocity_angles of the state's inertial velocity, from initialization mode on, for
+    flight_path_angle0 / heading0 set; state only (an input changes nothing); NaN after a bad
+    parameter, as every output."""
+    from flexvehicle.turbulence import velocity_angles
+
+    for gamma0, heading0 in ((0.0, 0.0), (0.3, 1.2), (-0.5, -2.9), (0.05, math.pi)):
+        instance = make_instance(resources, flight_path_angle0=gamma0, heading0=heading0)
+        assert (instance.variables["flight_path_angle"], instance.variables["heading"]) == ((103, 0, 3), (104, 0, 3))
+        instance.enter_initialization(0.0)
+        velocity = [instance.get(name) for name in ("v_north", "v_east", "v_down")]
+        assert [instance.get(name) for name in PATH_OUTPUTS] == list(velocity_angles(*velocity))
+        assert instance.exit_initialization() == 0
+        instance.set("thrust", 9e4)
+        for n in range(30):
+            assert instance.do_step(n * 1e-3, 1e-3) == 0
+            velocity = [instance.get(name) for name in ("v_north", "v_east", "v_down")]
+            angles = [instance.get(name) for name in PATH_OUTPUTS]
+            expected = velocity_angles(*velocity)
+            assert np.allclose(angles, expected, rtol=1e-12, atol=1e-300), (angles, expected)
+        # the inertial velocity's angles, not the air's: the path angles at the start are the parameters'
+        # (alpha0, beta0 are relative to the air, which moves with no wind here)
+        before = [instance.get(name) for name in PATH_OUTPUTS]
+        instance.set("wind_north", 40.0)
+        instance.set("wind_down", -7.0)
+        assert [instance.get(name) for name in PATH_OUTPUTS] == before  # no direct feedthrough
+    bad = make_instance(resources, mach0=0.001)
+    bad.enter_initialization(0.0)
+    assert bad.exit_initialization() == 3
+    assert all(math.isnan(bad.get(name)) for name in PATH_OUTPUTS)
+
+
+def test_path_outputs_start_at_the_initial_flight_path_angle_and_heading(resources):
+    instance = make_instance(resources, flight_path_angle0=0.4, heading0=-1.1)
+    instance.enter_initialization(0.0)
+    assert instance.exit_initialization() == 0
+    assert [instance.get(name) for name in PATH_OUTPUTS] == pytest.approx([0.4, -1.1], rel=1e-13)
+
+
 # --------------------------------------------------------------------------- scenario A
 def gauss_seidel_scenario_a(resources, elastic: bool, stop_s: float):
     """Scenario A with the C model class, the Python atmosphere and motor held over 1 ms steps
@@ -448,13 +518,20 @@ def gauss_seidel_scenario_a(resources, elastic: bool, stop_s: float):
 
 
 def compare_with_monolithic(rows, run):
+    from flexvehicle.turbulence import velocity_angles
+
     table = run.table
     assert len(rows) == len(table)
+    # the Python FMU's flight_path_angle and heading: velocity_angles of the state's inertial velocity
+    path = np.array([velocity_angles(*v) for v in zip(table["v_north"], table["v_east"], table["v_down"])])
     for name in rows[0]:
-        if name not in table.dtype.names:
+        if name in ("flight_path_angle", "heading"):
+            expected = path[:, ("flight_path_angle", "heading").index(name)]
+        elif name not in table.dtype.names:
             continue
+        else:
+            expected = table[name]
         actual = np.array([row[name] for row in rows])
-        expected = table[name]
         scale = max(float(np.max(np.abs(expected))), 1e-300)
         error = float(np.max(np.abs(actual - expected)))
         assert error <= 1e-10 * scale, (name, error, scale)

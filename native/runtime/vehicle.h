@@ -147,6 +147,9 @@ void fv_vehicle_step(const fv_vehicle_model *model, double *state, double h, con
 void fv_vehicle_outputs(const fv_vehicle_model *model, const double *state, const fv_vehicle_inputs *inputs,
                         double *outputs);
 void fv_vehicle_imu_rates(const fv_vehicle_model *model, const double *state, double *rates);
+/* flight path angle and heading [rad] of the inertial velocity state[3..5] (NED; heading in
+   (-pi, pi]): flexvehicle.turbulence.velocity_angles, the FMU outputs of SPEC section 13 */
+void fv_vehicle_path_angles(const double *state, double *angles);
 /* air data: u, v, w, airspeed, alpha, beta, mach, dynamic_pressure */
 void fv_vehicle_air_data(const double *state, const fv_vehicle_inputs *inputs, double *air);
 void fv_vehicle_lift_part_weights(const fv_vehicle_model *model, double mach, double *weights);

@@ -35,7 +35,9 @@
 #define VR_MOTOR_ON 32
 #define VR_FIRST_OUTPUT 33
 #define VR_FIRST_MODAL (VR_FIRST_OUTPUT + FV_VEHICLE_N_OUTPUTS)
-#define N_VARIABLES 103
+/* flight_path_angle, heading: appended after every earlier variable (SPEC section 13) */
+#define VR_FIRST_PATH 103
+#define N_VARIABLES 105
 #define MAX_SUBSTEPS 1000000.0
 #define MIN_STEP_S 1.0e-6
 
@@ -150,6 +152,8 @@ static const fv_variable variables[N_VARIABLES] = {
     {100, "gamma_dot_1", FV_REAL, FV_OUTPUT},
     {101, "gamma_dot_2", FV_REAL, FV_OUTPUT},
     {102, "gamma_dot_3", FV_REAL, FV_OUTPUT},
+    {103, "flight_path_angle", FV_REAL, FV_OUTPUT},
+    {104, "heading", FV_REAL, FV_OUTPUT},
 };
 
 /* The parameters a model and its initial state are built from (FlexibleVehicle._parameters). */
@@ -621,6 +625,12 @@ static fv_status vehicle_get_real(void *instance, unsigned int vr, double *value
         }
     } else if (!s->has_model) {
         *value = NAN;
+        return FV_OK;
+    }
+    if (vr >= VR_FIRST_PATH) { /* of the inertial velocity: state only */
+        double angles[2];
+        fv_vehicle_path_angles(s->state, angles);
+        *value = angles[vr - VR_FIRST_PATH];
         return FV_OK;
     }
     if (vr >= VR_FIRST_MODAL) { /* zeta_1..6, zeta_dot_1..6, eta.., eta_dot.., gamma_1..3, gamma_dot_1..3 */

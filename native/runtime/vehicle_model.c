@@ -662,6 +662,14 @@ static double dot(const double *a, const double *b, int n)
     return sum;
 }
 
+void fv_vehicle_path_angles(const double *x, double *angles)
+{
+    /* velocity_angles(v_north, v_east, v_down) = (atan2(-v_down, hypot(v_north, v_east)),
+       atan2(v_east, v_north)): state only, no input */
+    angles[0] = atan2(-x[5], hypot(x[3], x[4]));
+    angles[1] = atan2(x[4], x[3]);
+}
+
 void fv_vehicle_outputs(const fv_vehicle_model *model, const double *x, const fv_vehicle_inputs *inputs,
                         double *o)
 {

@@ -99,6 +99,7 @@ def _functions() -> ctypes.CDLL:
         "fv_vehicle_steps": (None, [_P, _DP, _D, _I, ctypes.POINTER(_Inputs)]),
         "fv_vehicle_outputs": (None, [_P, _DP, ctypes.POINTER(_Inputs), _DP]),
         "fv_vehicle_imu_rates": (None, [_P, _DP, _DP]),
+        "fv_vehicle_path_angles": (None, [_DP, _DP]),
         "fv_vehicle_initial_state": (None, [_P, ctypes.POINTER(_Conditions), _D, _DP]),
         "fv_vehicle_lift_part_weights": (None, [_P, _D, _DP]),
         "fv_vehicle_us1976": (_I, [_D, _D, _DP, _DP]),
@@ -300,6 +301,17 @@ def us1976(altitude_m: float, temperature_offset_k: float = 0.0) -> tuple[float,
                                       ctypes.byref(speed)) != 0:
         return math.nan, math.nan
     return density.value, speed.value
+
+
+def path_angles(state) -> tuple[float, float]:
+    """``fv_vehicle_path_angles``: (flight path angle, heading) [rad] of the inertial velocity
+    ``state[3:6]`` (the FlexibleVehicle FMU's outputs; :func:`flexvehicle.turbulence.velocity_angles`)."""
+    x = np.ascontiguousarray(np.asarray(state, dtype=float)[:6])
+    if x.shape != (6,):
+        raise InputError(f"a vehicle state has at least 6 elements, not {x.size}")
+    angles = np.zeros(2)
+    _functions().fv_vehicle_path_angles(_pointer(x), _pointer(angles))
+    return float(angles[0]), float(angles[1])
 
 
 def python_repr(value: float) -> str:
