@@ -266,3 +266,17 @@ def test_ground_impact_is_not_counted_as_divergence(tmp_path):
         assert (row["diverged"], row["left_atmosphere"]) == (0.0, 1.0), row["reason"]
         assert "outside the U.S. Standard Atmosphere" in row["reason"] and math.isnan(row["t_divergence"])
     assert result.summary["diverged"] == 0 and result.summary["left_atmosphere"] == 2
+
+
+def test_a_local_dask_cluster_gives_the_same_bytes(tmp_path):
+    """Dask's workers run single-threaded BLAS, whose modal eigensolution differs from this
+    process's in the last bits: the driver's modal analysis is scattered to them, so the runs
+    are the same bit for bit."""
+    distributed = pytest.importorskip("dask.distributed")
+    config = tiny_config(tmp_path, scenario={"duration_s": 0.1, "turbulence": "severe"},
+                         model={"elastic": True, "n_bending_modes": 2, "n_torsion_modes": 1, "n_elements": 200})
+    run_montecarlo(config, 3, tmp_path / "serial", seed=5, workers=1, progress=False, plots=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=40) as cluster, distributed.Client(cluster) as client:
+        run_montecarlo(config, 3, tmp_path / "dask", seed=5, client=client, progress=False, plots=False)
+    assert _without_timing(tmp_path / "dask") == _without_timing(tmp_path / "serial")

@@ -15,7 +15,7 @@ from flexvehicle.turbulence import one_minus_cosine, path_to_ned, velocity_angle
 
 @pytest.fixture(scope="module")
 def rigid_model():
-    return build_model(options=ModelOptions(elastic=False))
+    return build_model(options=ModelOptions(elastic=False, n_elements=40))
 
 
 def _fly(model, scenario, stop_s=0.8, step_s=1e-3):

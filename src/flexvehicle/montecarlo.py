@@ -469,14 +469,36 @@ def draw_inputs(config: MonteCarloConfig, master_seed: int, index: int) -> dict:
     return values
 
 
-@functools.lru_cache(maxsize=4)
+#: Modal analyses by (vehicle file, bending modes, torsion modes, elements), per process. The run
+#: driver computes the one it needs once and installs it in every worker (local or Dask), so
+#: that every run uses the same bits: an eigen-solution's last bits depend on the BLAS threads
+#: of the process that computes it.
+_MODALS: dict = {}
+
+
+def _modal_key(vehicle_file, n_bending, n_torsion, n_elements) -> tuple:
+    return (vehicle_file, max(int(n_bending), 1), max(int(n_torsion), 1), int(n_elements))
+
+
 def _base_modal(vehicle_file, n_bending, n_torsion, n_elements):
     from . import structure
     from .stability.sweeps import _vehicle_and_aero
 
-    vehicle, _ = _vehicle_and_aero(vehicle_file, None)
-    return structure.modal_analysis(vehicle, n_bending=max(n_bending, 1), n_torsion=max(n_torsion, 1),
-                                    n_elements=n_elements, stiffness_scale=1.0)
+    key = _modal_key(vehicle_file, n_bending, n_torsion, n_elements)
+    if key not in _MODALS:
+        vehicle, _ = _vehicle_and_aero(vehicle_file, None)
+        _MODALS[key] = structure.modal_analysis(vehicle, n_bending=key[1], n_torsion=key[2], n_elements=key[3],
+                                                stiffness_scale=1.0)
+    return _MODALS[key]
+
+
+def install_modal(shared) -> None:
+    """Install ``(key, modal)`` computed by the driver (see :data:`_MODALS`)."""
+    if shared is not None:
+        key, modal = shared
+        if _MODALS.get(key) is not modal:
+            _MODALS[key] = modal
+            _model.cache_clear()
 
 
 def scaled_modal(modal, stiffness_scale: float):
@@ -584,7 +606,7 @@ def runtime_simulator(name: str):
     raise InputError(f"simulation.runtime = {name!r} must be one of {', '.join(RUNTIMES)}")
 
 
-def evaluate_run(task) -> dict:
+def evaluate_run(task, shared=None) -> dict:
     """Fly run ``index`` of a configuration; a dict of its drawn inputs and outcomes (pure).
 
     ``task`` is ``(config, master_seed, index)``. Keys: ``run``, the input names, then
@@ -592,6 +614,7 @@ def evaluate_run(task) -> dict:
     identity).
     """
     config, master_seed, index = task
+    install_modal(shared)  # on Dask, the driver's modal analysis arrives with the task
     start = time.perf_counter()
     values = draw_inputs(config, master_seed, index)
     scenario, options, autopilot, aero_scales = apply_inputs(config, values)
@@ -1000,15 +1023,16 @@ def run_montecarlo(config: MonteCarloConfig, runs: int, out, *, seed: int = 0, w
     tasks = [(config, int(seed), index) for index in todo]
     timed = []
 
-    def prepare():  # the modal analysis once, inherited by forked workers
-        n, nt = config.model_options.modes
-        _base_modal(config.scenario.vehicle_file, n, nt, config.model_options.n_elements)
+    n, nt = config.model_options.modes  # the modal analysis once, here, installed in every worker
+    key = _modal_key(config.scenario.vehicle_file, n, nt, config.model_options.n_elements)
+    shared = (key, _base_modal(*key)) if config.runtime == "python" else None
 
     writer = ResultWriter(out / RESULTS_CSV, config)
     bar = ProgressBar(runs, "montecarlo", enabled=progress)
     bar.update(resumed)
     try:
-        for count, (_, row) in enumerate(map_tasks(evaluate_run, tasks, workers, client, prepare), start=1):
+        for count, (_, row) in enumerate(map_tasks(evaluate_run, tasks, workers, client, shared=shared,
+                                                   install=install_modal), start=1):
             writer.write(row)
             done[row["run"]] = row
             timed.append(row["run"])

@@ -201,7 +201,14 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def map_tasks(function, items: Sequence, workers: int | None = None, client=None, prepare=None):
+def _install_in_worker(install, shared) -> None:
+    _ignore_sigint()
+    if install is not None:
+        install(shared)
+
+
+def map_tasks(function, items: Sequence, workers: int | None = None, client=None, prepare=None,
+              shared=None, install=None):
     """Evaluate ``function(item)`` for every item serially, on local processes or on Dask.
 
     The engine of :func:`run_cases` and of :mod:`flexvehicle.montecarlo`: a generator of
@@ -222,6 +229,12 @@ def map_tasks(function, items: Sequence, workers: int | None = None, client=None
     prepare : callable, optional
         Called once in this process before forking local workers (e.g. to build and cache the
         models that the forked workers then inherit).
+    shared, install : object and callable, optional
+        Data every worker needs, computed once here (e.g. a modal analysis, whose last bits
+        depend on the BLAS threads of the process that computes it): ``install(shared)`` runs
+        once in each local worker process (and here when serial); on Dask, ``shared`` is
+        scattered to every worker once and passed to ``function`` as its keyword ``shared``,
+        which then installs it itself.
 
     Notes
     -----
@@ -233,7 +246,10 @@ def map_tasks(function, items: Sequence, workers: int | None = None, client=None
     if client is not None:
         from dask.distributed import as_completed
 
-        futures = client.map(function, list(items), pure=False)
+        extra = {}
+        if shared is not None:
+            extra["shared"] = client.scatter(shared, broadcast=True)
+        futures = client.map(function, list(items), pure=False, **extra)
         index = {future.key: position for position, future in enumerate(futures)}
         try:
             for future in as_completed(futures):
@@ -244,6 +260,8 @@ def map_tasks(function, items: Sequence, workers: int | None = None, client=None
     n_workers = (os.cpu_count() or 1) if workers is None else workers
     n_workers = min(n_workers, len(items))
     if n_workers <= 1:
+        if install is not None:
+            install(shared)
         for position, item in enumerate(items):
             yield position, function(item)
         return
@@ -252,7 +270,8 @@ def map_tasks(function, items: Sequence, workers: int | None = None, client=None
     context = _local_context()
     if prepare is not None and context.get_start_method() == "fork":
         prepare()
-    pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=context, initializer=_ignore_sigint)
+    pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=context, initializer=_install_in_worker,
+                               initargs=(install, shared))
     try:
         futures = {pool.submit(function, item): position for position, item in enumerate(items)}
         for future in as_completed(futures):
