@@ -16,7 +16,7 @@ import pytest
 from flexvehicle import montecarlo
 from flexvehicle.errors import InputError
 from flexvehicle.montecarlo import (QUANTITIES, clopper_pearson, config_from_data, draw_inputs, load_config,
-                                    parse_dispersion, run_montecarlo, run_seed_sequence, summarize)
+                                    run_montecarlo, run_seed_sequence, scaled_aero, scaled_modal, summarize)
 
 TINY = {
     "description": "tiny",
@@ -280,3 +280,27 @@ def test_a_local_dask_cluster_gives_the_same_bytes(tmp_path):
                                   silence_logs=40) as cluster, distributed.Client(cluster) as client:
         run_montecarlo(config, 3, tmp_path / "dask", seed=5, client=client, progress=False, plots=False)
     assert _without_timing(tmp_path / "dask") == _without_timing(tmp_path / "serial")
+
+
+def test_stiffness_and_aero_factors_are_exact():
+    """A uniform stiffness factor keeps the shapes and scales the frequencies by its square root
+    (the modal analysis at that factor gives the same to 1e-9); the aerodynamic factors scale the
+    coefficients exactly and move the static margin by the Cm/CN ratio."""
+    from flexvehicle import structure, vehicle
+    from flexvehicle.aero import vehicle_a_model
+
+    base = structure.modal_analysis(vehicle.vehicle_a(), 3, 1, 60, 1.0)
+    direct = structure.modal_analysis(vehicle.vehicle_a(), 3, 1, 60, 1.1)
+    scaled = scaled_modal(base, 1.1)
+    np.testing.assert_allclose(scaled.bending_omega_rad_s, direct.bending_omega_rad_s, rtol=1e-9)
+    np.testing.assert_allclose(scaled.torsion_omega_rad_s, direct.torsion_omega_rad_s, rtol=1e-9)
+    np.testing.assert_allclose(np.abs(scaled.phi_q), np.abs(direct.phi_q), atol=1e-9)
+    aero = vehicle_a_model()
+    factors = {"aero.CA_scale": 0.9, "aero.CN_CY_scale": 1.1, "aero.Cm_Cn_scale": 0.95, "aero.Cl_scale": 1.2}
+    dispersed = scaled_aero(aero, factors)
+    for motor_on in (True, False):
+        before = np.array(aero.coefficients(0.03, -0.02, 3.2, motor_on))
+        after = np.array(dispersed.coefficients(0.03, -0.02, 3.2, motor_on))
+        np.testing.assert_allclose(after, before * [0.9, 1.1, 1.1, 1.2, 0.95, 0.95], rtol=1e-12)
+    cn_alpha, margin = aero.lift_slope_and_margin(3.3)
+    assert dispersed.lift_slope_and_margin(3.3) == pytest.approx((1.1 * cn_alpha, margin * 0.95 / 1.1), rel=1e-12)
