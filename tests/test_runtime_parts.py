@@ -332,15 +332,27 @@ def test_bad_thrust_options_are_named_as_python_names_them(parameter, value):
 
 # ============================================================================ autopilot
 from flexvehicle import autopilot  # noqa: E402
-from autopilot_fmu import OUTPUTS as AP_OUTPUT_TABLE, PARAMETERS as AP_PARAMETER_TABLE  # noqa: E402
+from autopilot_fmu import OUTER_PARAMETERS as AP_OUTER_TABLE, OUTPUTS as AP_OUTPUT_TABLE  # noqa: E402
+from autopilot_fmu import PARAMETERS as AP_PARAMETER_TABLE  # noqa: E402
 from autopilot_fmu import Autopilot as PythonAutopilot, autopilot_parameters  # noqa: E402
 
 AP_OUTPUTS = tuple(name for name, _ in AP_OUTPUT_TABLE)
 GYRO = ("imu_p", "imu_q", "imu_r")
+AP_INPUTS = autopilot.INPUT_NAMES  # the gyro, dynamic_pressure, fin_pitch_injection
+#: An outer loop over vehicle A's dynamic pressures along scenario A (~2e5 .. 1e6 Pa).
+SCHEDULE = {"schedule_pressure_1": 2.0e5, "schedule_pressure_2": 4.0e5, "schedule_pressure_3": 4.0e5,
+            "schedule_pressure_4": 8.0e5, "attitude_gain_1": 0.0, "attitude_gain_2": 0.6, "attitude_gain_3": 1.1,
+            "attitude_gain_4": 1.8}
 
 AUTOPILOT_CASES = {  # name: (parameters, gyro amplitude [rad/s], step sizes cycled [s], steps)
     # (the limited cases are few steps: the Python RK4 sub-steps of 0.1 ms cost ~0.1 ms each)
+    # The outer-loop cases also sweep dynamic_pressure across the schedule (below, at, between and
+    # beyond the breakpoints, the equal pair included) and inject into the pitch actuator input.
     "defaults": ({}, 0.5, [1e-3], 2500),
+    "outer_washout": ({**SCHEDULE, "attitude_washout": 0.05, "notch_frequency": 60.0}, 0.5, [1e-3], 1500),
+    "outer_integrator": ({**SCHEDULE, "attitude_washout": 0.0}, 0.3, [1e-3, 2.2e-3, 4e-4], 1200),
+    "outer_limits": ({**SCHEDULE, "attitude_washout": 0.4, "sample_period": 2e-3, "fin_rate_limit": 2.0,
+                      "notch_frequency": 45.0}, 8.0, [1e-3, 3e-3], 300),
     "notch_roll": ({"notch_frequency": 60.0, "roll_gain": 0.02}, 2.0, [1e-3], 600),
     "limits_substeps": ({"notch_frequency": 45.0, "roll_gain": 0.05}, 20.0, [2.5e-4, 2.7e-3, 1e-3], 400),
     "slow_sampling": ({"notch_frequency": 45.0, "sample_period": 2e-3, "fin_rate_limit": 2.0},
@@ -357,12 +369,39 @@ def gyro_sequence(rng, amplitude, count):
     return amplitude * (smooth + 0.3 * rng.standard_normal((count, 3)) + 0.5 * steps)
 
 
-def run_c_autopilot(parameters, gyro, steps):
+def input_sequence(rng, amplitude, count, outer: bool):
+    """The 5 inputs: the gyro; without the outer loop dynamic pressure and injection 0, with it a
+    dynamic pressure ramp over the schedule (0 .. 1e6 Pa, held at the breakpoints for a while)
+    and a multisine-like injection [rad] switched on and off."""
+    gyro = gyro_sequence(rng, amplitude, count)
+    if not outer:
+        return np.hstack([gyro, np.zeros((count, 2))])
+    ramp = np.linspace(0.0, 1.0e6, count)
+    for breakpoint in (2.0e5, 4.0e5, 8.0e5):  # stretches exactly on a breakpoint
+        near = np.abs(ramp - breakpoint) < 2.5e4
+        ramp[near] = breakpoint
+    t = np.arange(count) * 1e-3
+    injection = 0.01 * (np.sin(2 * np.pi * 13 * t) + 0.5 * np.sin(2 * np.pi * 37 * t + 0.3))
+    injection[(np.arange(count) // 100) % 3 == 0] = 0.0
+    return np.hstack([gyro, ramp[:, None], injection[:, None]])
+
+
+def ap_parameter_values(parameters) -> dict:
+    """Every FMU parameter of the Autopilot: the defaults, updated by ``parameters``."""
+    defaults = autopilot.AutopilotParameters()
+    values = {name: getattr(defaults, field) for name, field, _, _ in AP_PARAMETER_TABLE}
+    for name, field, index, _, _ in AP_OUTER_TABLE:
+        values[name] = getattr(defaults, field) if index is None else getattr(defaults, field)[index]
+    values.update(parameters)
+    return values
+
+
+def run_c_autopilot(parameters, inputs, steps):
     with c_model(AP_CLASS, parameters) as model:
         assert model.exit_status == 0, model.last_message()
         t, rows = 0.0, []
-        for k, values in enumerate(gyro):
-            for name, value in zip(GYRO, values):
+        for k, values in enumerate(inputs):
+            for name, value in zip(AP_INPUTS, values):
                 assert model.set(name, float(value)) == 0
             dt = steps[k % len(steps)]
             assert model.do_step(t, dt) == 0, model.last_message()
@@ -371,13 +410,11 @@ def run_c_autopilot(parameters, gyro, steps):
     return np.array(rows)
 
 
-def run_python_autopilot(parameters, gyro, steps):
+def run_python_autopilot(parameters, inputs, steps):
     """flexvehicle.autopilot.step itself, with the FMU's parameter mapping."""
-    values = {name: getattr(autopilot.AutopilotParameters(), field) for name, field, _, _ in AP_PARAMETER_TABLE}
-    values.update(parameters)
-    params = autopilot_parameters(values)
+    params = autopilot_parameters(ap_parameter_values(parameters))
     state, rows = autopilot.initial_state(), []
-    for k, values in enumerate(gyro):
+    for k, values in enumerate(inputs):
         state, outputs = autopilot.step(state, [float(v) for v in values], params, steps[k % len(steps)])
         rows.append(outputs.tolist())
     return np.array(rows), params
@@ -396,17 +433,23 @@ def channel_errors(actual, expected):
 @pytest.mark.parametrize("case", sorted(AUTOPILOT_CASES))
 def test_autopilot_equals_flexvehicle_autopilot_step_for_step(case):
     parameters, amplitude, steps, count = AUTOPILOT_CASES[case]
-    gyro = gyro_sequence(np.random.default_rng(len(case)), amplitude, count)
-    actual = run_c_autopilot(parameters, gyro, steps)
-    expected, params = run_python_autopilot(parameters, gyro, steps)
+    outer = case.startswith("outer")
+    inputs = input_sequence(np.random.default_rng(len(case)), amplitude, count, outer)
+    actual = run_c_autopilot(parameters, inputs, steps)
+    expected, params = run_python_autopilot(parameters, inputs, steps)
     errors = channel_errors(actual, expected)
     exact = int(np.sum(np.all(actual == expected, axis=1)))
-    print(f"autopilot {case}: {len(gyro)} steps, {exact} bit-identical, max relative error "
+    print(f"autopilot {case}: {len(inputs)} steps, {exact} bit-identical, max relative error "
           + ", ".join(f"{name} {value:.2g}" for name, value in errors.items()))
     assert max(errors.values()) <= RTOL, errors
-    # the held commands come from the notch and the gains alone: the same operations, the same bits
+    # the held commands come from the notch, the attitude integrators and the gains alone (not the
+    # actuator): the same operations, the same bits
     np.testing.assert_array_equal(actual[:, 3:], expected[:, 3:])
-    if case in ("limits_substeps", "no_notch_limits"):  # the position limit was reached and held
+    if outer:  # the outer loop acted: the commands differ from the rate law's alone
+        rate_only, _ = run_python_autopilot({k: v for k, v in parameters.items() if not k.startswith("attitude_g")},
+                                            inputs, steps)
+        assert np.max(np.abs(expected[:, 3] - rate_only[:, 3])) > 1e-3 * np.max(np.abs(expected[:, 3]))
+    if case in ("limits_substeps", "no_notch_limits", "outer_limits"):  # the position limit was reached and held
         assert np.max(np.abs(expected[:, :3])) == params.fin_limit_rad
         assert np.max(np.abs(actual[:, :3])) == params.fin_limit_rad
 
@@ -433,8 +476,19 @@ def test_autopilot_samples_at_multiples_of_the_period_and_holds():
     ("notch_frequency", 500.0), ("notch_frequency", 812.5), ("notch_frequency", -1.0),
     ("notch_zero_damping", -0.1), ("notch_pole_damping", 0.0), ("actuator_frequency", math.inf),
     ("actuator_damping", 0.0), ("fin_limit", -0.2), ("fin_rate_limit", 0.0),
+    ("schedule_pressure_1", -1.0), ("schedule_pressure_3", math.nan), ("schedule_pressure_4", 5.0),
+    ("attitude_gain_2", -0.5), ("attitude_gain_4", math.inf), ("attitude_washout", -2.0),
+    ("attitude_washout", math.nan),
 ])
 def test_autopilot_invalid_parameters_are_errors_named_as_python_names_them(name, value):
+    if name == "schedule_pressure_4":  # below the breakpoint before it: not non-decreasing
+        reference = python_slave(PythonAutopilot, {"schedule_pressure_3": 10.0, name: value})
+        expected = python_messages(reference)
+        assert expected[-1] == ("invalid parameter: schedule_pressure_1..4 = (0.0, 0.0, 10.0, 5.0) "
+                                "must be non-decreasing")
+        with c_model(AP_CLASS, {"schedule_pressure_3": 10.0, name: value}) as model:
+            assert model.exit_status == 3 and model.last_message() == expected[-1]
+        return
     reference = python_slave(PythonAutopilot, {name: value})
     expected = python_messages(reference)
     assert expected and expected[-1].startswith("invalid parameter: ")
@@ -448,8 +502,8 @@ def test_autopilot_invalid_parameters_are_errors_named_as_python_names_them(name
 
 
 @pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
-@pytest.mark.parametrize("gyro", GYRO)
-def test_autopilot_non_finite_gyro_is_discarded_and_changes_nothing(gyro, value):
+@pytest.mark.parametrize("gyro", AP_INPUTS)
+def test_autopilot_non_finite_input_is_discarded_and_changes_nothing(gyro, value):
     reference = python_slave(PythonAutopilot)
     with c_model(AP_CLASS) as model:
         for step in range(5):
@@ -503,7 +557,7 @@ def _run_ta(model, start_step, altitudes, dt=1e-3):
 def _run_ap(model, start_step, gyro, dt=1e-3):
     rows = []
     for k, values in enumerate(gyro, start=start_step):
-        for name, value in zip(GYRO, values):
+        for name, value in zip(AP_INPUTS, values):
             model.set(name, float(value))
         assert model.do_step(k * dt, dt) == 0
         rows.append(_bits([model.get(name) for name in AP_OUTPUTS]))
@@ -536,9 +590,12 @@ def test_thrust_atmosphere_state_restores_bit_for_bit_also_in_a_new_instance(mot
             assert math.isnan(third.get("thrust"))
 
 
-def test_autopilot_state_restores_bit_for_bit_also_in_a_new_instance():
-    gyro = gyro_sequence(np.random.default_rng(9), 3.0, 900)
+@pytest.mark.parametrize("outer", [False, True])
+def test_autopilot_state_restores_bit_for_bit_also_in_a_new_instance(outer):
+    gyro = input_sequence(np.random.default_rng(9), 3.0, 900, outer)
     parameters = {"notch_frequency": 55.0, "roll_gain": 0.03, "fin_rate_limit": 3.0}
+    if outer:  # the attitude integrators and the 5 inputs are in the block too
+        parameters.update(SCHEDULE, attitude_washout=0.3)
     with c_model(AP_CLASS, parameters) as model, ModelInstance(AP_CLASS) as other:
         _run_ap(model, 0, gyro[:300])
         saved = model.save_state()
@@ -547,6 +604,7 @@ def test_autopilot_state_restores_bit_for_bit_also_in_a_new_instance():
         assert _run_ap(model, 300, gyro[300:]) == first
         assert other.restore_state(saved) == 0
         assert other.get("notch_frequency") == 55.0
+        assert other.get("attitude_washout") == (0.3 if outer else 2.0)
         assert _run_ap(other, 300, gyro[300:]) == first
 
 
@@ -617,13 +675,16 @@ def test_thrust_atmosphere_runs_beside_the_python_fmu_with_equal_outputs(fmu_pro
     assert any(row[2][-1] for row in c_rows) and not all(row[2][-1] for row in c_rows)  # the burn ends
 
 
-def test_autopilot_runs_beside_the_python_fmu_with_equal_outputs(fmu_provider):
+@pytest.mark.parametrize("outer", [False, True])
+def test_autopilot_runs_beside_the_python_fmu_with_equal_outputs(fmu_provider, outer):
     from fmu_support import run_snippet
 
     dt = 1e-3
-    gyro = gyro_sequence(np.random.default_rng(13), 3.0, 600)
-    inputs = [dict(zip(GYRO, map(float, values))) for values in gyro]
+    values = input_sequence(np.random.default_rng(13), 3.0, 600, outer)
+    inputs = [dict(zip(AP_INPUTS if outer else GYRO, map(float, row))) for row in values]
     parameters = {"notch_frequency": 50.0, "roll_gain": 0.02, "fin_rate_limit": 4.0}
+    if outer:
+        parameters.update(SCHEDULE, attitude_washout=0.1)
     python = run_snippet(FMU_RUN_SNIPPET, {"fmu": str(fmu_provider.path("Autopilot")), "parameters": parameters,
                                            "inputs": inputs, "outputs": list(AP_OUTPUTS), "dt": dt})
     assert python["status"] == 0
@@ -725,7 +786,17 @@ def _random_autopilot_state(rng, params):
     state[8:13:2] = rng.uniform(-rate_limit, rate_limit, 3) * rng.choice([0.01, 0.5, 1.0])
     period = params.sample_period_s
     state[13] = rng.choice([0.0, 1e-15, 0.5e-9 * period, period * rng.uniform(), period])
+    state[14:16] = rng.normal(0.0, rng.choice([1e-3, 0.05, 0.5]), 2) * rng.choice([0.0, 1.0])
     return state
+
+
+def _random_schedule(rng):
+    """Random non-decreasing breakpoints (equal pairs and a zero start among them) and gains."""
+    pressures = np.sort(rng.choice([0.0, 1e4, 1e5, 3e5, 3e5, 6e5, 1e6], 4, replace=True))
+    if rng.random() < 0.3:
+        pressures = np.sort(rng.uniform(0.0, 1e6, 4))
+    gains = rng.choice([0.0, 0.2, 1.0, 2.5], 4) * (rng.random() < 0.8)
+    return tuple(float(p) for p in pressures), tuple(float(g) for g in gains)
 
 
 def test_c_autopilot_step_equals_python_on_random_states_inputs_and_steps():
@@ -735,31 +806,66 @@ def test_c_autopilot_step_equals_python_on_random_states_inputs_and_steps():
     states, the fin limit for commands and positions, the rate limit for rates, the period for the
     time to the sample."""
     rng = np.random.default_rng(33)
-    worst = 0.0
-    for case in range(400):
+    worst, outer_steps = 0.0, 0
+    for case in range(600):
+        pressures, gains = _random_schedule(rng)
         params = autopilot.AutopilotParameters(
             rate_gain_s=rng.choice([0.0, 0.05, 0.3]), roll_gain_s=rng.choice([0.0, 0.02]),
             sample_period_s=rng.choice([1e-3, 2e-3, 5e-4]), notch_frequency_hz=rng.choice([0.0, 40.0, 120.0]),
-            actuator_frequency_hz=rng.choice([30.0, 12.0]), actuator_damping=rng.choice([0.7, 0.4, 1.3]))
+            actuator_frequency_hz=rng.choice([30.0, 12.0]), actuator_damping=rng.choice([0.7, 0.4, 1.3]),
+            schedule_pressure_pa=pressures, attitude_gain=gains,
+            attitude_washout_s=float(rng.choice([0.0, 0.01, 0.5, 2.0])))
         state = _random_autopilot_state(rng, params)
         gyro = rng.normal(0.0, rng.choice([0.1, 3.0, 30.0]), 3)
+        if rng.random() < 0.25:  # the gyro alone (dynamic pressure and injection 0)
+            inputs = gyro
+        else:  # a dynamic pressure anywhere on the schedule, on a breakpoint, or beyond; an injection
+            qbar = float(rng.choice([rng.uniform(0.0, 1.2e6), pressures[rng.integers(4)], 0.0, 2e6]))
+            injection = float(rng.choice([0.0, rng.normal(0.0, 0.02), rng.normal(0.0, 1.0)]))
+            inputs = np.concatenate([gyro, [qbar, injection]])
+        outer_steps += params.outer_loop_on and len(inputs) == 5
         period = params.sample_period_s
         dt = float(rng.choice([0.0, 1e-12, period / 3, period, 2.5 * period, rng.uniform(0, 4 * period)]))
-        expected, expected_outputs = autopilot.step(state, gyro, params, dt)
-        actual, actual_outputs = parts.autopilot_step(state, gyro, params, dt)
+        expected, expected_outputs = autopilot.step(state, inputs, params, dt)
+        actual, actual_outputs = parts.autopilot_step(state, inputs, params, dt)
         gyro_scale = max(1.0, float(np.max(np.abs(gyro))))
         scale = np.array([gyro_scale] * 4 + [params.fin_limit_rad] * 3
-                         + [params.fin_limit_rad, params.fin_rate_limit_rad_s] * 3 + [period])
+                         + [params.fin_limit_rad, params.fin_rate_limit_rad_s] * 3 + [period]
+                         + [max(1e-3, float(np.max(np.abs(expected[14:16]))))] * 2)
         error = float(np.max(np.abs(actual - expected) / np.maximum(np.abs(expected), scale)))
         worst = max(worst, error)
-        assert error <= RTOL, (case, state.tolist(), gyro.tolist(), params, dt, actual - expected)
+        assert error <= RTOL, (case, state.tolist(), list(inputs), params, dt, actual - expected)
+        # the notch, the attitude integrators and the commands: the same operations, the same bits
+        np.testing.assert_array_equal(actual[list(range(7)) + [14, 15]], expected[list(range(7)) + [14, 15]])
         np.testing.assert_array_equal(actual_outputs, np.concatenate([actual[7:13:2], actual[4:7]]))
-    print(f"autopilot step, 400 random states: max relative error {worst:.3g}")
+    assert outer_steps > 200
+    print(f"autopilot step, 600 random states ({outer_steps} with the outer loop and the 5 inputs): "
+          f"max relative error {worst:.3g}")
+
+
+def test_c_scheduled_attitude_gain_equals_python():
+    """On and between the breakpoints, below and beyond them, equal breakpoints (the later gain
+    from there on), random schedules: the same doubles."""
+    rng = np.random.default_rng(8)
+    schedules = [((1e5, 2e5, 2e5, 5e5), (0.1, 0.4, 1.0, 0.7)), ((0.0, 0.0, 0.0, 0.0), (0.3, 0.5, 0.9, 1.1)),
+                 ((3e5,) * 4, (0.0, 0.0, 2.0, 2.0))] + [_random_schedule(rng) for _ in range(40)]
+    for pressures, gains in schedules:
+        params = autopilot.AutopilotParameters(schedule_pressure_pa=pressures, attitude_gain=gains)
+        qbars = list(pressures) + [0.0, -1.0, 2e6, math.nextafter(pressures[1], 0.0),
+                                   math.nextafter(pressures[2], math.inf)] + rng.uniform(0.0, 1.2e6, 50).tolist()
+        assert [parts.scheduled_attitude_gain(params, q) for q in qbars] == \
+            [autopilot.scheduled_attitude_gain(params, q) for q in qbars]
 
 
 @pytest.mark.parametrize("field, value", [("rate_gain_s", -1.0), ("sample_period_s", 0.0),
                                           ("notch_frequency_hz", 700.0), ("notch_pole_damping", -0.5),
-                                          ("fin_rate_limit_rad_s", math.inf), ("actuator_damping", math.nan)])
+                                          ("fin_rate_limit_rad_s", math.inf), ("actuator_damping", math.nan),
+                                          ("schedule_pressure_pa", (0.0, -1.0, 0.0, 0.0)),
+                                          ("schedule_pressure_pa", (0.0, math.inf, 0.0, 0.0)),
+                                          ("schedule_pressure_pa", (1e5, 3e5, 2e5, 4.5e5)),
+                                          ("attitude_gain", (0.0, 0.0, 0.0, -0.25)),
+                                          ("attitude_gain", (math.nan, 0.0, 0.0, 0.0)),
+                                          ("attitude_washout_s", -1e-3), ("attitude_washout_s", -math.inf)])
 def test_c_autopilot_validation_messages_equal_python(field, value):
     from types import SimpleNamespace
 

@@ -15,6 +15,20 @@ outputs. Two ways to feed the environment:
   FlexibleVehicle FMU, which sub-steps ``H`` with ``round(H / step_s)`` RK4 steps. Runs in
   this mode reproduce the FMU bit for bit.
 
+Turbulence and gusts (SPEC section 13, :mod:`flexvehicle.turbulence`; scenario keys
+``turbulence``, ``turbulence_seed``, ``turbulence_sigma_m_s``, ``turbulence_length_m``,
+``gust_*``): the wind is sampled at the start of every interval (the RK4 step, or the input
+hold) and held over it, exactly as the Wind FMU feeds the vehicle through a Gauss-Seidel
+master: over each interval the field advances by the airspeed at the interval's start times
+its length (length scales at that altitude), and the path-frame components at its end are
+turned into NED with the flight path angle and heading of the vehicle's inertial velocity at its
+start (state only, as the FlexibleVehicle FMU outputs them; one interval old, 1e-5 rad or so),
+the mean wind added. At t = 0 the scenario's flight path angle and heading turn them.
+The table gains ``wind_north, wind_east, wind_down`` (the wind held from ``t``) and
+``turbulence_u, turbulence_v, turbulence_w`` (the path-frame components, gust included). The
+initial alpha0 and beta0 are relative to the whole wind at t = 0. The field is uniform along the
+body (no penetration delay; see :mod:`flexvehicle.turbulence` for what that neglects).
+
 The run stops with the reason when ``|alpha|`` or ``|beta|`` exceeds the scenario's limit
 (10 deg by default, SPEC section 6) or the state becomes non-finite.
 
@@ -50,6 +64,7 @@ from .limits import check_name, shown
 from .integrate import check_step, renormalize_quaternion, rk4_step_across_breakpoints
 from .thrust import ThrustCurve
 from .timegrid import grid_times, whole_steps
+from .turbulence import WindField, WindSettings, check_severity, velocity_angles
 
 
 @dataclass(frozen=True)
@@ -79,7 +94,20 @@ class Scenario:
     alpha_limit_deg : float
         Divergence criterion on |alpha| and |beta| [deg].
     wind_ned_m_s : tuple of 3 floats
-        Constant wind in NED [m/s].
+        Constant (mean) wind in NED [m/s].
+    turbulence : int
+        Dryden turbulence (SPEC section 13, :mod:`flexvehicle.turbulence`): 0 none, 1 light,
+        2 moderate, 3 severe (the JSON file may give the name).
+    turbulence_seed : int
+        Seed of the turbulence field (>= 0): the same seed gives the same field bit for bit.
+    turbulence_sigma_m_s, turbulence_length_m : tuple of 3 floats
+        (u, v, w) intensities [m/s] and length scales [m]; 0 = from the severity and the
+        altitude (MIL-F-8785C), a positive value overrides.
+    gust_amplitude_m_s, gust_length_m, gust_start_m : float
+        Discrete "1 - cosine" gust: amplitude v_m [m/s], distance to its peak d_m [m], start
+        [m of flown distance].
+    gust_direction : int
+        Path-frame component of the gust: 1 u, 2 v, 3 w.
     """
 
     name: str = "A"
@@ -93,6 +121,22 @@ class Scenario:
     temperature_offset_k: float = 0.0
     alpha_limit_deg: float = 10.0
     wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    turbulence: int = 0
+    turbulence_seed: int = 0
+    turbulence_sigma_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    turbulence_length_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust_amplitude_m_s: float = 0.0
+    gust_length_m: float = 0.0
+    gust_start_m: float = 0.0
+    gust_direction: int = 3
+
+    def wind_settings(self) -> WindSettings:
+        """The scenario's wind: mean wind, turbulence and gust (:class:`WindSettings`)."""
+        return WindSettings(turbulence=self.turbulence, seed=self.turbulence_seed,
+                            sigma_m_s=tuple(self.turbulence_sigma_m_s), length_m=tuple(self.turbulence_length_m),
+                            mean_wind_ned_m_s=tuple(self.wind_ned_m_s), gust_amplitude_m_s=self.gust_amplitude_m_s,
+                            gust_length_m=self.gust_length_m, gust_start_m=self.gust_start_m,
+                            gust_direction=self.gust_direction)
 
     def validated(self) -> "Scenario":
         """Return self after checking every value (:class:`InputError` names a bad one)."""
@@ -108,6 +152,7 @@ class Scenario:
                 raise InputError(f"scenario {name} = {getattr(self, name)} is not finite")
         if len(self.wind_ned_m_s) != 3 or not all(math.isfinite(v) for v in self.wind_ned_m_s):
             raise InputError(f"scenario wind_ned_m_s = {self.wind_ned_m_s} must be 3 finite numbers")
+        self.wind_settings().validated(_WIND_NAMES)
         return self
 
 
@@ -129,7 +174,17 @@ _INITIAL_KEYS_DEG = {"flight_path_angle_deg", "heading_deg", "alpha_deg", "beta_
                      "p_deg_s", "q_deg_s", "r_deg_s"}
 
 
-_SCENARIO_NUMBERS = ("duration_s", "thrust_scale", "ignition_time_s", "temperature_offset_k", "alpha_limit_deg")
+_SCENARIO_NUMBERS = ("duration_s", "thrust_scale", "ignition_time_s", "temperature_offset_k", "alpha_limit_deg",
+                     "gust_amplitude_m_s", "gust_length_m", "gust_start_m")
+_SCENARIO_INTEGERS = ("turbulence_seed", "gust_direction")
+_SCENARIO_TRIPLES = {"wind_ned_m_s": "[north, east, down] in m/s", "turbulence_sigma_m_s": "[u, v, w] in m/s",
+                     "turbulence_length_m": "[u, v, w] in m"}
+#: How scenario messages name the WindSettings fields.
+_WIND_NAMES = {"turbulence": "scenario turbulence", "seed": "scenario turbulence_seed",
+               "sigma_m_s": "scenario turbulence_sigma_m_s", "length_m": "scenario turbulence_length_m",
+               "mean_wind_ned_m_s": "scenario wind_ned_m_s", "gust_amplitude_m_s": "scenario gust_amplitude_m_s",
+               "gust_length_m": "scenario gust_length_m", "gust_start_m": "scenario gust_start_m",
+               "gust_direction": "scenario gust_direction"}
 _SCENARIO_FILES = ("vehicle_file", "aero_model_file", "thrust_curve_file")
 
 
@@ -138,9 +193,9 @@ def _json_type(value) -> str:
         type(value), "a number")
 
 
-def _scenario_number(path, key: str, value) -> float:
+def _scenario_number(where: str, key: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(f"scenario file {path}: {key} = {shown(value)} must be a number, "
+        raise InputError(f"{where}: {key} = {shown(value)} must be a number, "
                          f"not {_json_type(value)}")
     return float(value)
 
@@ -171,53 +226,79 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
         raise InputError(f"scenario file {path}: line {error.lineno}: {error.msg}") from None
     except OSError as error:
         raise InputError(f"scenario file {path}: {error.strerror}") from None
+    return scenario_from_data(data, f"scenario file {path}", path.parent)
+
+
+def scenario_from_data(data, where: str, base_dir) -> Scenario:
+    """A :class:`Scenario` from the parsed JSON of a scenario (see :func:`load_scenario`).
+
+    ``where`` begins every message (e.g. ``"scenario file s.json"``); relative file names are
+    relative to ``base_dir``. The Monte Carlo configuration embeds a scenario this way.
+    """
     if not isinstance(data, dict):
-        raise InputError(f"scenario file {path}: the top level must be an object")
+        raise InputError(f"{where}: the top level must be an object")
+    data = dict(data)
     known = {f.name for f in fields(Scenario)}
     unknown = sorted(set(data) - known)
     if unknown:
-        raise InputError(f"scenario file {path}: unknown key {unknown[0]!r} "
+        raise InputError(f"{where}: unknown key {unknown[0]!r} "
                          f"(known: {', '.join(sorted(known))})")
     initial_data = data.pop("initial", {})
     if not isinstance(initial_data, dict):
-        raise InputError(f"scenario file {path}: initial = {shown(initial_data)} must be an object, "
+        raise InputError(f"{where}: initial = {shown(initial_data)} must be an object, "
                          f"not {_json_type(initial_data)}")
     initial_kwargs = {}
     initial_fields = {f.name for f in fields(InitialConditions)}
     for key, value in initial_data.items():
         if key in _INITIAL_KEYS_DEG:
             target = key.replace("_deg_s", "_rad_s").replace("_deg", "_rad")
-            number = _scenario_number(path, f"initial.{key}", value) * RAD_PER_DEG
+            number = _scenario_number(where, f"initial.{key}", value) * RAD_PER_DEG
         elif key in initial_fields:
-            target, number = key, _scenario_number(path, f"initial.{key}", value)
+            target, number = key, _scenario_number(where, f"initial.{key}", value)
         else:
-            raise InputError(f"scenario file {path}: unknown initial-condition key {key!r}")
+            raise InputError(f"{where}: unknown initial-condition key {key!r}")
         if target in initial_kwargs:
-            raise InputError(f"scenario file {path}: initial.{key} gives {target} a second time")
+            raise InputError(f"{where}: initial.{key} gives {target} a second time")
         initial_kwargs[target] = number
     if "name" in data and not isinstance(data["name"], str):
-        raise InputError(f"scenario file {path}: name = {shown(data['name'])} must be a string")
+        raise InputError(f"{where}: name = {shown(data['name'])} must be a string")
     if "name" in data:
-        check_name(data["name"], f"scenario file {path}: name")
+        check_name(data["name"], f"{where}: name")
     for key in _SCENARIO_NUMBERS:
         if key in data:
-            data[key] = _scenario_number(path, key, data[key])
+            data[key] = _scenario_number(where, key, data[key])
     for key in _SCENARIO_FILES:
         if key in data:
             if data[key] is not None and not isinstance(data[key], str):
-                raise InputError(f"scenario file {path}: {key} = {shown(data[key])} must be a "
+                raise InputError(f"{where}: {key} = {shown(data[key])} must be a "
                                  "file name (a string) or null")
-            data[key] = str((path.parent / data[key]).resolve()) if data[key] else None
-    if "wind_ned_m_s" in data:
-        wind = data["wind_ned_m_s"]
-        if not isinstance(wind, list) or len(wind) != 3:
-            raise InputError(f"scenario file {path}: wind_ned_m_s = {shown(wind)} must be a list of "
-                             "3 numbers [north, east, down] in m/s")
-        data["wind_ned_m_s"] = tuple(_scenario_number(path, "wind_ned_m_s", v) for v in wind)
+            data[key] = str((Path(base_dir) / data[key]).resolve()) if data[key] else None
+    for key, meaning in _SCENARIO_TRIPLES.items():
+        if key in data:
+            triple = data[key]
+            if not isinstance(triple, list) or len(triple) != 3:
+                raise InputError(f"{where}: {key} = {shown(triple)} must be a list of "
+                                 f"3 numbers {meaning}")
+            data[key] = tuple(_scenario_number(where, key, v) for v in triple)
+    for key in _SCENARIO_INTEGERS:
+        if key in data:
+            value = data[key]
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise InputError(f"{where}: {key} = {shown(value)} must be an integer, "
+                                 f"not {_json_type(value)}")
+    if "turbulence" in data:
+        value = data["turbulence"]
+        if isinstance(value, bool) or not isinstance(value, (int, str)):
+            raise InputError(f"{where}: turbulence = {shown(value)} must be 0-3 or one of "
+                             "none, light, moderate, severe")
+        try:
+            data["turbulence"] = check_severity(value, "turbulence")
+        except InputError as error:
+            raise InputError(f"{where}: {error}") from None
     try:
         scenario = Scenario(initial=InitialConditions(**initial_kwargs), **data).validated()
     except InputError as error:
-        raise InputError(f"scenario file {path}: {error}") from None
+        raise InputError(f"{where}: {error}") from None
     return scenario
 
 
@@ -282,7 +363,9 @@ def scenario_model(scenario: Scenario, options: ModelOptions) -> FlexibleVehicle
 
 
 #: Columns recorded besides the model's derived outputs.
-_EXTRA_COLUMNS = {"time": "s", "thrust": "N", "motor_on": "1", "air_density": "kg/m3", "speed_of_sound": "m/s"}
+_EXTRA_COLUMNS = {"time": "s", "thrust": "N", "motor_on": "1", "air_density": "kg/m3", "speed_of_sound": "m/s",
+                  "wind_north": "m/s", "wind_east": "m/s", "wind_down": "m/s",
+                  "turbulence_u": "m/s", "turbulence_v": "m/s", "turbulence_w": "m/s"}
 
 
 #: Columns :func:`flight_summary` needs.
@@ -509,6 +592,9 @@ def simulate(
     options = options or ModelOptions()
     if runtime not in ("python", "c"):
         raise InputError(f"runtime = {runtime!r} must be 'python' or 'c'")
+    if runtime == "c" and scenario.wind_settings().active:
+        raise InputError("runtime = 'c' steps no turbulence or gust yet (the wind field of SPEC section 13 "
+                         "is Python only): use runtime = 'python'")
     c_model = None
     if runtime == "c":
         from .dynamics import MAX_BENDING_MODES, MAX_TORSION_MODES
@@ -543,7 +629,13 @@ def simulate(
     check_step(step_s, "step_s")
     environment = scenario_environment(scenario, model.vehicle)
     start_air = atmosphere.us1976_scalar(scenario.initial.altitude_m, scenario.temperature_offset_k)
-    state = model.initial_state(scenario.initial, start_air.speed_of_sound, scenario.wind_ned_m_s)
+    wind_settings = scenario.wind_settings()
+    field = WindField(wind_settings, scenario.initial.altitude_m) if wind_settings.active else None
+    wind_now = tuple(scenario.wind_ned_m_s)
+    if field is not None:  # alpha0, beta0 are relative to the whole wind at t = 0
+        wind_now = field.ned(scenario.initial.flight_path_angle_rad, scenario.initial.heading_rad)
+        environment.wind_ned_m_s = wind_now
+    state = model.initial_state(scenario.initial, start_air.speed_of_sound, wind_now)
     limit_rad = scenario.alpha_limit_deg * RAD_PER_DEG
 
     def with_fins(inputs):
@@ -574,13 +666,16 @@ def simulate(
         if autopilot is not None:
             for name, value in zip(autopilot_module.OUTPUT_NAMES, autopilot_module.outputs(autopilot_state).tolist()):
                 row[name] = value
+        if field is not None:
+            row["wind_north"], row["wind_east"], row["wind_down"] = environment.wind_ned_m_s
+            row["turbulence_u"], row["turbulence_v"], row["turbulence_w"] = field.path_components()
         rows.append(row)
         return row
 
     t = 0.0
     record(t, state, with_fins(inputs_at(t, -state[2])))
     diverged, reason = False, f"reached the end time {stop_s:g} s"
-    wind_only = FlightInputs(0.0, False, 1.0, 1.0, *scenario.wind_ned_m_s)
+    wind_only = FlightInputs(0.0, False, 1.0, 1.0, *wind_now)
     c_environment = None if c_model is None else CEnvironment(environment)
     imu_rates = model.imu_rates if c_model is None else c_model.imu_rates
     c_staged = c_environment is not None and input_hold_s is None
@@ -616,6 +711,9 @@ def simulate(
             progress.update(t)
     for n in range(1, 0 if c_staged else n_intervals + 1):
         t_start, t_next = time_at(n - 1), time_at(n)
+        if field is not None:  # the field moves with the airspeed, altitude and path angles at t_start
+            airspeed_start, altitude_start = model.air_data(state, wind_only).airspeed_m_s, -float(state[2])
+            angles_start = velocity_angles(*state[3:6].tolist())
         try:
             if c_model is not None:
                 held = with_fins(inputs_at(t_start, -state[2]))
@@ -642,6 +740,11 @@ def simulate(
         if not np.all(np.isfinite(state)):
             diverged, reason = True, f"state became non-finite at t = {t:.6g} s"
             break
+        if field is not None:  # the wind at t_next, held over the next interval
+            field.advance(airspeed_start * (t_next - t_start), altitude_start)
+            wind_now = field.ned(*angles_start)
+            environment.wind_ned_m_s = wind_now
+            wind_only = FlightInputs(0.0, False, 1.0, 1.0, *wind_now)
         air = model.air_data(state, wind_only)
         if abs(air.alpha_rad) > limit_rad or abs(air.beta_rad) > limit_rad:
             which = "alpha" if abs(air.alpha_rad) >= abs(air.beta_rad) else "beta"
