@@ -199,17 +199,33 @@ def test_bad_configuration_is_one_line(tmp_path, change, text):
     assert "\n" not in str(error.value) and str(error.value).startswith("config mc.json")
 
 
-def test_c_runtime_missing_is_a_clear_error(tmp_path):
-    config = tiny_config(tmp_path, simulation={"runtime": "c", "step_s": 1e-3, "output_interval_s": 1e-2},
-                         dispersions={"thrust_scale": TINY["dispersions"]["thrust_scale"]})
-    try:
-        from flexvehicle.runtime import simulate  # noqa: F401
-    except ImportError:
-        with pytest.raises(InputError, match="no in-process C flight simulator"):
-            run_montecarlo(config, 2, tmp_path / "out", seed=0, workers=1, progress=False)
-        assert not (tmp_path / "out").exists()
-    else:  # pragma: no cover - once branch runtime-vehicle has landed
-        pytest.skip("the C runtime exists: its equality with the Python simulator is tested there")
+def test_c_runtime_flies_the_same_runs_as_the_python_runtime(tmp_path):
+    """The C runtime (SPEC section 11) on the same drawn runs: every outcome as the Python
+    simulator's to 1e-9 relative (the C right-hand side agrees to round-off; the C runtime's own
+    modal analysis of the export model differs from the shared one by ~1e-9 in the shapes),
+    aerodynamic and stiffness factors included."""
+    dispersions = {name: TINY["dispersions"][name] for name in TINY["dispersions"]
+                   if not name.startswith("turbulence")}
+    common = dict(dispersions=dispersions, scenario={"duration_s": 0.3})
+    python = tiny_config(tmp_path, **common)
+    c = tiny_config(tmp_path, simulation={**json.loads(json.dumps(TINY.get("simulation", {}))), "runtime": "c"}, **common)
+    assert c.runtime == "c"
+    runs_python = run_montecarlo(python, 3, tmp_path / "py", seed=5, workers=1, progress=False, plots=False).rows
+    runs_c = run_montecarlo(c, 3, tmp_path / "c", seed=5, workers=1, progress=False, plots=False).rows
+    for row_python, row_c in zip(runs_python, runs_c):
+        for name, value in row_python.items():
+            if name in ("elapsed_s", "reason"):
+                continue
+            if isinstance(value, float) and math.isfinite(value):
+                assert row_c[name] == pytest.approx(value, rel=1e-9, abs=1e-12), name
+            else:
+                assert row_c[name] == value or (value != value and row_c[name] != row_c[name]), name
+
+
+def test_c_runtime_refuses_turbulence(tmp_path):
+    with pytest.raises(InputError, match="steps no turbulence or gust yet") as error:
+        tiny_config(tmp_path, simulation={"runtime": "c"})
+    assert "\n" not in str(error.value)
 
 
 def test_cli_bad_input_exits_2_and_leaves_nothing(tmp_path):

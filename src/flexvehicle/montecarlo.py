@@ -24,12 +24,12 @@ maxima of |alpha|, |beta|, Mach number and nose deflection, and for closed-loop 
 bending coordinate grew (:func:`flexvehicle.closed_loop.bending_growth`). The maximum bending
 moment joins them when the internal loads (SPEC section 12) land in the simulator.
 
-Runtime. ``"runtime": "python"`` flies :func:`flexvehicle.simulate.simulate`. ``"c"`` is the
-in-process C runtime (``flexvehicle simulate --runtime c``, branch runtime-vehicle): a function
-``flexvehicle.runtime.simulate`` with the signature of :func:`flexvehicle.simulate.simulate`
-(scenario, options, step_s, output_interval_s, input_hold_s, stop_s, autopilot), used when it
-exists; until then asking for it is a one-line error. The aerodynamic scale factors need a
-runtime that takes a model object (``model=``), i.e. the Python one.
+Runtime. ``"runtime": "python"`` flies :func:`flexvehicle.simulate.simulate`; ``"c"`` flies the
+same function on the in-process C runtime (``flexvehicle simulate --runtime c``, SPEC section 11:
+the vehicle's right-hand side, RK4, atmosphere and thrust in C, about 40x faster), exported from
+the same drawn model (aerodynamic scale factors and stiffness scale included). The C runtime
+steps no turbulence or gust yet: a configuration that asks for them with ``"c"`` is refused when
+it is read.
 
 Not dispersed yet (they need new inputs of :mod:`flexvehicle.dynamics`): thrust misalignment
 (the nozzle's angle to the body axis in the follower-thrust terms) and a CG offset (the CG is
@@ -389,11 +389,12 @@ def config_from_data(data, where: str, base_dir) -> MonteCarloConfig:
         for dispersion in dispersions:
             if dispersion.quantity.startswith("autopilot."):
                 raise InputError(f"{where}: dispersions.{dispersion.quantity} needs an \"autopilot\" section")
-    if simulation["runtime"] != "python":
-        for dispersion in dispersions:
-            if dispersion.quantity.startswith("aero."):
-                raise InputError(f"{where}: dispersions.{dispersion.quantity} needs simulation.runtime \"python\" "
-                                 "(the aerodynamic scale factors act on the model object)")
+    if simulation["runtime"] == "c":  # the C runtime steps no wind field (turbulence, gust) yet
+        wind = [d.quantity for d in dispersions if d.quantity.startswith(("turbulence", "gust"))]
+        if scenario.wind_settings().active or wind:
+            raise InputError(f"{where}: simulation.runtime \"c\" steps no turbulence or gust yet "
+                             f"({'dispersions.' + wind[0] if wind else 'the scenario asks for them'}): "
+                             "use \"runtime\": \"python\"")
     description = data.get("description", "")
     if not isinstance(description, str):
         raise InputError(f"{where}: description must be a string")
@@ -596,13 +597,14 @@ def runtime_simulator(name: str):
 
         return simulate
     if name == "c":
+        from .runtime import RuntimeUnavailable, library_path
+        from .simulate import simulate
+
         try:
-            from .runtime import simulate as c_simulate  # lands with branch runtime-vehicle
-        except ImportError:
-            raise InputError("simulation.runtime \"c\": this installation has no in-process C flight simulator "
-                             "(flexvehicle.runtime.simulate, coming with `flexvehicle simulate --runtime c`); "
-                             "use \"runtime\": \"python\"") from None
-        return c_simulate
+            library_path()  # built (or found in the cache) here, before any worker starts
+        except RuntimeUnavailable as error:
+            raise InputError(f"simulation.runtime \"c\": {' '.join(str(error).split())}") from None
+        return functools.partial(simulate, runtime="c")
     raise InputError(f"simulation.runtime = {name!r} must be one of {', '.join(RUNTIMES)}")
 
 
@@ -621,8 +623,7 @@ def evaluate_run(task, shared=None) -> dict:
     simulator = runtime_simulator(config.runtime)
     kwargs = dict(step_s=config.step_s, output_interval_s=config.output_interval_s, input_hold_s=config.input_hold_s,
                   stop_s=config.stop_s, autopilot=autopilot, label=f"run {index}")
-    if config.runtime == "python":
-        kwargs["model"] = _model(scenario.vehicle_file, scenario.aero_model_file, options, aero_scales)
+    kwargs["model"] = _model(scenario.vehicle_file, scenario.aero_model_file, options, aero_scales)
     run = simulator(scenario, options, **kwargs)
     summary = run.summary()
     table = run.table
@@ -1025,7 +1026,7 @@ def run_montecarlo(config: MonteCarloConfig, runs: int, out, *, seed: int = 0, w
 
     n, nt = config.model_options.modes  # the modal analysis once, here, installed in every worker
     key = _modal_key(config.scenario.vehicle_file, n, nt, config.model_options.n_elements)
-    shared = (key, _base_modal(*key)) if config.runtime == "python" else None
+    shared = (key, _base_modal(*key))
 
     writer = ResultWriter(out / RESULTS_CSV, config)
     bar = ProgressBar(runs, "montecarlo", enabled=progress)

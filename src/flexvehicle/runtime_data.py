@@ -79,7 +79,7 @@ def data_checksum(data: bytes) -> int:
     return zlib.crc32(data) & 0xFFFFFFFF
 
 
-def build_export_model(vehicle=None, aero=None, n_elements: int = 200) -> dynamics.FlexibleVehicleModel:
+def build_export_model(vehicle=None, aero=None, n_elements: int = 200, modal=None) -> dynamics.FlexibleVehicleModel:
     """The model whose constants are exported: the largest mode counts, default options.
 
     Parameters
@@ -88,10 +88,13 @@ def build_export_model(vehicle=None, aero=None, n_elements: int = 200) -> dynami
         As :func:`flexvehicle.dynamics.build_model` (vehicle A and its model by default).
     n_elements : int
         Finite elements of the modal analysis (fixed at build time).
+    modal : flexvehicle.structure.ModalModel, optional
+        The vehicle's modal analysis with the largest mode counts at stiffness scale 1, to reuse
+        (it does not depend on the aerodynamic model); computed when omitted.
     """
     options = dynamics.ModelOptions(elastic=True, n_bending_modes=dynamics.MAX_BENDING_MODES,
                                     n_torsion_modes=dynamics.MAX_TORSION_MODES, n_elements=n_elements)
-    return dynamics.build_model(vehicle, aero, options)
+    return dynamics.build_model(vehicle, aero, options, modal=modal)
 
 
 def _lift_slope_polynomial(model, with_respect_to: str = "alpha"):

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import dynamics, runtime_data
+from .. import dynamics, runtime_data, structure
+from .. import vehicle as vehicle_module
 from ..errors import InputError
 from .library import _cache_root, library
 
@@ -322,8 +323,19 @@ def python_repr(value: float) -> str:
 
 
 @functools.lru_cache(maxsize=4)
+def _export_modal(vehicle, n_elements: int):
+    """The export model's modal analysis (6 + 3 modes, stiffness scale 1): it depends on the
+    vehicle and the mesh only, so runs that change only the aerodynamic model share it."""
+    return structure.modal_analysis(vehicle, n_bending=dynamics.MAX_BENDING_MODES,
+                                    n_torsion=dynamics.MAX_TORSION_MODES, n_elements=n_elements,
+                                    stiffness_scale=1.0)
+
+
+@functools.lru_cache(maxsize=4)
 def _export_for(vehicle, aero, n_elements: int) -> dynamics.FlexibleVehicleModel:
-    return runtime_data.build_export_model(vehicle, aero, n_elements)
+    if vehicle is None:
+        vehicle = vehicle_module.vehicle_a()
+    return runtime_data.build_export_model(vehicle, aero, n_elements, modal=_export_modal(vehicle, n_elements))
 
 
 def export_model_for(vehicle, aero, n_elements: int = 200) -> dynamics.FlexibleVehicleModel:
