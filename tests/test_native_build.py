@@ -98,9 +98,27 @@ def test_without_a_compiler_the_build_keeps_pythonfmus_binary_and_says_so(tmp_pa
         assert build.guid_for(definition) not in text
 
 
+def _python3_wrapper(bin_dir: Path, *options: str) -> Path:
+    """``bin_dir/python3``: a shell script that runs this test's interpreter (with ``options``).
+
+    A symlink to a virtual environment's ``python3`` is not that environment any more (Python
+    looks for ``pyvenv.cfg`` beside the link, finds none and falls back to the base
+    interpreter, which may lack numpy); a script that ``exec``\ s the interpreter is, on any
+    machine.
+    """
+    bin_dir.mkdir(parents=True, exist_ok=True)
+    wrapper = bin_dir / "python3"
+    quoted = " ".join(["'" + sys.executable.replace("'", "'\\''") + "'", *options])
+    wrapper.write_text(f'#!/bin/sh\nexec {quoted} "$@"\n', encoding="utf-8")
+    wrapper.chmod(0o755)
+    return wrapper
+
+
 def test_without_the_recorded_interpreter_python3_on_path_is_used(thrust_atmosphere_fmu, tmp_path):
-    """A shim whose recorded interpreter is gone: python3 on PATH is tried next (the system's
-    python3 here lacks numpy: a clear NULL; a python3 with numpy and scipy first on PATH: runs)."""
+    """A shim whose recorded interpreter is gone: python3 on PATH is tried next (a python3 with
+    numpy and scipy first on PATH: runs; one without them (``-S``: no site-packages): a clear
+    NULL naming both candidates). Both python3 are this test's interpreter behind a wrapper
+    script, so the test does not depend on the machine's other Pythons."""
     unzipped = extract_fmu(Path(thrust_atmosphere_fmu), tmp_path / "fmu")
     library = library_of(unzipped, "ThrustAtmosphere")
     compile_host(library, ROOT / "native" / "fmi2_python_shim.c",
@@ -112,8 +130,7 @@ def test_without_the_recorded_interpreter_python3_on_path_is_used(thrust_atmosph
         "setup 0 0", "enter 0", "exit 0", "step 0 0 0.1", "free 0"]
 
     bin_dir = tmp_path / "bin"
-    bin_dir.mkdir()
-    (bin_dir / "python3").symlink_to(Path(sys.prefix) / "bin" / "python3")
+    _python3_wrapper(bin_dir)
     found = run_host(host, plan, tmp_path / "found",
                      environment=clean_environment(PATH=f"{bin_dir}:/usr/bin:/bin"))
     assert found.returncode == 0, found.describe()
@@ -121,16 +138,13 @@ def test_without_the_recorded_interpreter_python3_on_path_is_used(thrust_atmosph
     started = [m for _, _, _, m in found.logs if m.startswith("started Python")]
     assert started == [f"started Python {sys.version.split()[0]} at {bin_dir}/python3 (python3 on PATH)"]
 
-    system_python = shutil.which("python3", path="/usr/bin:/bin")
-    if system_python is None:
-        return
-    probe = subprocess.run([system_python, "-c", "import numpy, scipy"], capture_output=True, timeout=120)
-    if probe.returncode == 0:
-        return                                   # this machine's python3 is suitable
-    missing = run_host(host, plan[:4], tmp_path / "missing")
+    bare_dir = tmp_path / "bare"
+    _python3_wrapper(bare_dir, "-S", "-s")       # no site-packages: neither numpy nor scipy
+    missing = run_host(host, plan[:4], tmp_path / "missing",
+                       environment=clean_environment(PATH=f"{bare_dir}:/usr/bin:/bin"))
     assert missing.returncode == 0 and missing.instantiated[0] is False, missing.describe()
     (_, status, category, message), = missing.logs
     assert category == "logStatusError"
     assert "FLEXVEHICLE_PYTHON is not set" in message
     assert "/nonexistent/recorded/python3 (recorded at build time) cannot be run" in message
-    assert f"{system_python} (python3 on PATH) is Python 3." in message and "numpy (" in message
+    assert f"{bare_dir}/python3 (python3 on PATH) is Python 3." in message and "numpy (" in message
