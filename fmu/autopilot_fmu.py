@@ -130,6 +130,7 @@ class Autopilot(GuardedSlave):
     version = _PACKAGE_VERSION
     license = "MIT"
     STATE_FORMAT = _STATE_FORMAT
+    REQUIRED_MODULES = ("numpy", "scipy")   # the discretized filters need scipy
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -252,6 +252,7 @@ class FlexibleVehicle(GuardedSlave):
     version = _PACKAGE_VERSION
     license = "MIT"
     STATE_FORMAT = _STATE_FORMAT
+    REQUIRED_MODULES = ("numpy", "scipy")   # the modal analysis needs scipy
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -83,12 +83,36 @@ class GuardedSlave(Fmi2Slave):
 
     #: Identifies the FMU state layout; a state of another format is rejected.
     STATE_FORMAT = "GuardedSlave/1"
+    #: Modules the slave needs in the host's Python (checked at instantiate).
+    REQUIRED_MODULES: tuple = ("numpy",)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.problem: str | None = None
         self.initialized = False
         self.time_s = 0.0
+        self.missing_modules = self._missing_modules_message()
+        if self.missing_modules:  # instantiate fails (NULL) with this message; nothing else can work
+            raise ImportError(self.missing_modules)
+
+    def _missing_modules_message(self) -> str | None:
+        """The FMU's own words when the host's Python lacks a module of :attr:`REQUIRED_MODULES`."""
+        import importlib
+        import platform
+
+        missing = []
+        for name in self.REQUIRED_MODULES:
+            try:
+                importlib.import_module(name)
+            except Exception as error:  # noqa: BLE001 -- ImportError, or a broken installation
+                missing.append(f"{name} ({type(error).__name__}: {error})")
+        if not missing:
+            return None
+        needed = " and ".join(self.REQUIRED_MODULES)
+        return (f"{self.instance_name}: this FMU runs in the host's Python ({sys.executable or 'embedded'}, "
+                f"Python {platform.python_version()}), which needs {needed}; missing: {'; '.join(missing)}. "
+                f"Install them into that Python (python -m pip install {' '.join(self.REQUIRED_MODULES)}) "
+                "or use a host whose Python has them")
 
     # ------------------------------------------------------------------ hooks
     def initialize(self) -> None:
@@ -176,6 +200,11 @@ class GuardedSlave(Fmi2Slave):
             self._guard("terminate", error)
 
     def exit_initialization_mode(self):
+        if self.missing_modules:
+            self.problem = self.missing_modules
+            self.log_error(self.problem)
+            self.initialized = True
+            return
         try:
             self.problem = None
             try:

@@ -65,12 +65,12 @@ def test_readable_report_with_the_cosimulation_delay_and_a_notch(tmp_path, capsy
 
 @pytest.mark.parametrize("argv, message", [
     (["--imu-station", "12"], "imu_station_m = 12.0 m must be within [0, 10] m"),
-    (["--notch", "600"], "notch_frequency_hz = 600.0 must be below the Nyquist frequency"),
+    (["--notch", "600"], "--notch 600: must be below the Nyquist frequency"),
     (["--communication-step", "3e-4"], "communication_step_s"),
-    (["--rate-gain", "-1"], "--rate-gain = -1.0: must be >= 0"),
-    (["--sample-period", "0"], "--sample-period = 0.0: must be > 0"),
-    (["--mach", "nan"], "--mach = nan"),
-    (["--modes", "9"], "--modes = 9"),
+    (["--rate-gain", "-1"], "--rate-gain -1: must be >= 0"),
+    (["--sample-period", "0"], "--sample-period 0: must be > 0"),
+    (["--mach", "nan"], "--mach nan: must be > 0"),
+    (["--modes", "9"], "--modes 9: must be within 1..6"),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, message):
     out = tmp_path / "ase"

@@ -192,7 +192,7 @@ def test_argparse_errors_show_the_subcommand_usage(tmp_path):
 
 def test_negative_numbers_reach_the_range_checks(tmp_path):
     line = error_line(run(FLEXVEHICLE, "stability", "--thrust", "-1e4", "--out", tmp_path / "o", cwd=tmp_path))
-    assert line == "flexvehicle stability: error: --thrust = -10000.0: must be >= 0"
+    assert line == "flexvehicle stability: error: --thrust -10000: must be >= 0"
     line = error_line(run(FLEXCOSIM, "run", "--step", "-1e-3", cwd=tmp_path))
     assert line == "flexcosim run: error: --step -0.001: must be > 0"
 
@@ -468,13 +468,14 @@ def test_the_table9_text_says_which_case_the_published_values_are_for():
     from flexvehicle.stability.table9 import Table9
 
     other = Table9(3.0, 0.0, 90000.0, 3, 1)
-    assert ("  (the published values are for Mach 3.3 without thrust, not for this case: Mach 3, "
-            "thrust 90000 N)") in other.format().splitlines()
-    assert other.to_dict()["published_case"] == {"mach": 3.3, "thrust": 0.0}
+    assert ("  (published values not shown: they are for the embedded vehicle A at Mach 3.3, stiffness "
+            "scale 1, without thrust; this case differs: Mach 3, thrust 90000 N)") in other.format().splitlines()
+    assert other.to_dict()["published_case"] == {"vehicle": "vehicle A (embedded)", "stiffness_scale": 1.0,
+                                                 "mach": 3.3, "thrust": 0.0}
     assert other.to_dict()["published_case_matches"] is False
     published = Table9(3.3, 0.0, 0.0, 3, 1)
-    assert "published values are for" not in published.format() and published.to_dict()["published_case_matches"]
-    assert "not for this case" in Table9(3.3, 0.0, 1000.0, 3, 1).format()
+    assert "published values not shown" not in published.format() and published.to_dict()["published_case_matches"]
+    assert "this case differs: thrust 1000 N" in Table9(3.3, 0.0, 1000.0, 3, 1).format()
 
 
 # ----------------------------------------------------------------------------- README claims

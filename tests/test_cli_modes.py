@@ -71,9 +71,9 @@ def test_modes_table_output(tmp_path, capsys):
     "arguments, message",
     [
         (["--vehicle", "no_such_vehicle.json"], "not found"),
-        (["--modes", "-1"], "--modes = -1"),
-        (["--elements", "2"], "n_elements = 2"),
-        (["--stiffness-scale", "0"], "stiffness_scale = 0.0"),
+        (["--modes", "-1"], "--modes -1: must be >= 0"),
+        (["--elements", "2"], "--elements 2: must be within 10..1000"),
+        (["--stiffness-scale", "0"], "--stiffness-scale 0: must be positive"),
     ],
 )
 def test_modes_bad_input_exits_2_with_one_line(tmp_path, capsys, arguments, message):

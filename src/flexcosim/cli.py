@@ -45,15 +45,20 @@ DEFAULT_SYSTEM = Path("build") / "VehicleA.ssp"
 
 
 class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line: ``flexcosim run: error: ...``, exit 2."""
+    """An ArgumentParser whose errors are the usage and one line ``flexcosim run: error: ...``,
+    exit 2 (as ``flexvehicle``'s)."""
 
     def error(self, message: str):  # noqa: D401 -- argparse's hook
+        self.print_usage(sys.stderr)
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())}\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``flexcosim`` argument parser."""
+    from flexvehicle.cli import add_version_option
+
     parser = _Parser(prog=PROG, description="Co-simulation of the flexvehicle FMUs (fmpy master, SSP).")
+    add_version_option(parser, PROG)
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     run = commands.add_parser("run", help="co-simulate a system (default: scenario A, rigid and elastic)",
                               description="Co-simulate an SSP system through its FMUs: scenario A of "
@@ -83,7 +88,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="divergence limit on |alpha| and |beta| [deg] (default 10)")
     run.add_argument("--out", default=os.path.join("results", "cosim"), metavar="DIR",
                      help="output folder (default results/cosim)")
-    run.add_argument("--json", action="store_true", help="print the summary as JSON (only JSON on stdout)")
+    from flexvehicle.cli._options import add_json_option
+
+    add_json_option(run)
     run.set_defaults(handler=run_command)
     from flexvehicle.cli import accept_negative_numbers
 
@@ -105,14 +112,39 @@ def parse_parameters(items) -> dict[str, str]:
     return parameters
 
 
-def check_overrides(system, overrides) -> None:
-    """Refuse ``--param`` on an input that a connection sets (the master overwrites it every step)."""
+#: Initial angles of the FlexibleVehicle FMU [rad]: a value beyond the divergence limit is
+#: taken for degrees typed into radians.
+_ANGLE_PARAMETERS = ("alpha0", "beta0")
+
+
+def check_overrides(system, overrides, alpha_limit_deg: float | None = None) -> None:
+    """Refuse ``--param`` on a component or variable that does not exist (with a "did you mean"),
+    on an input that a connection sets (the master overwrites it every step), and an initial
+    ``alpha0``/``beta0`` at or beyond the divergence limit (degrees typed into radians)."""
+    from flexvehicle.cli._options import did_you_mean
     from flexvehicle.errors import InputError
 
     sources = {(c.target_component, c.target_variable): f"{c.source_component}.{c.source_variable}"
                for c in system.connections}
-    for reference in overrides:
+    for reference, value in overrides.items():
         component, _, variable = reference.partition(".")
+        if component not in system.components:
+            raise InputError(f"--param {reference}: there is no component {component!r}"
+                             + did_you_mean(component, system.components, "components"))
+        variables = getattr(system.model(component), "variables", None)
+        if variables is not None and variable not in variables:
+            raise InputError(f"--param {reference}: {component} has no variable {variable!r}"
+                             + did_you_mean(variable, variables, "variables"))
+        if variable in _ANGLE_PARAMETERS and alpha_limit_deg is not None:
+            try:
+                angle_rad = float(value)
+            except ValueError:
+                angle_rad = None
+            if angle_rad is not None and math.isfinite(angle_rad) and \
+                    abs(math.degrees(angle_rad)) >= alpha_limit_deg:
+                raise InputError(f"--param {reference}={value}: {math.degrees(angle_rad):.4g} deg, at or beyond "
+                                 f"the divergence limit {alpha_limit_deg:g} deg (--alpha-limit); {variable} is "
+                                 f"in radians (1 deg = {math.radians(1.0):.6g})")
         if (component, variable) in sources:
             raise InputError(f"--param {reference}: this input is connected to {sources[component, variable]}, "
                              "which sets it at every step; a connected input cannot be given a value")
@@ -136,6 +168,46 @@ def check_time_grid(system, args) -> None:
     whole_steps(args.output_interval, step, "--output-interval", step_name)
 
 
+#: The options a figure's caption and the printed header show (summary.json records them all).
+CAPTION_OPTIONS = ("--step", "--stop", "--algorithm", "--run")
+
+
+def run_provenance(args, system, system_path, runs, overrides) -> dict:
+    """The ``provenance`` of a ``flexcosim run``: version, vehicle (the FlexibleVehicle's
+    ``vehicle_file`` parameter, else the embedded vehicle A), options, ``--param`` overrides, the
+    system file and its SHA-256, and the autopilot parameters of each run."""
+    from flexvehicle.provenance import file_sha256, provenance
+    from flexvehicle.vehicle import load_vehicle
+
+    from .runner import flight_component
+
+    from flexvehicle.errors import InputError
+
+    vehicle, vehicle_file = None, None
+    flight = flight_component(system)
+    autopilot = {}
+    for name in runs:
+        values = system.parameters(name, overrides)
+        if flight is not None and values.get(flight, {}).get("vehicle_file"):
+            vehicle_file = values[flight]["vehicle_file"]
+            try:
+                vehicle = load_vehicle(vehicle_file)
+            except InputError:  # the FMU reports it, in its own words, when it initializes
+                vehicle = None
+        for component, settings in values.items():
+            if getattr(system.model(component), "model_identifier", component) == "Autopilot":
+                autopilot[name or system.name] = dict(settings)
+    sha = file_sha256(system_path) if Path(system_path).is_file() else None
+    record = provenance("flexcosim run", args, vehicle, parameters=overrides, system=str(system_path),
+                        system_sha256=sha)
+    if vehicle_file and vehicle is None:
+        record["vehicle"] = {"name": None, "file": str(vehicle_file), "sha256": file_sha256(vehicle_file),
+                             "embedded": False}
+    if autopilot:
+        record["autopilot"] = autopilot
+    return record
+
+
 def default_system() -> Path:
     """``build/VehicleA.ssp`` of the current folder (``InputError`` saying how to make it)."""
     from flexvehicle.errors import InputError
@@ -150,7 +222,9 @@ def run_command(args) -> int:
     """``flexcosim run``: see the module docstring."""
     from flexvehicle.errors import InputError
     from flexvehicle.output import atomic_output_dir
+    from flexvehicle.plots import captioned
     from flexvehicle.progress import ProgressBar
+    from flexvehicle.provenance import caption
     from flexvehicle.signals import deferred_signals
     from flexvehicle.simulate import format_summary
 
@@ -164,7 +238,7 @@ def run_command(args) -> int:
             raise InputError(f"{flag} {value:g}: must be > 0")
     system_path = Path(args.system) if args.system else default_system()
     with read_system(system_path) as system:
-        check_overrides(system, overrides)
+        check_overrides(system, overrides, args.alpha_limit)
         check_time_grid(system, args)
         if args.runs is not None:
             for name in args.runs:
@@ -177,8 +251,9 @@ def run_command(args) -> int:
         for name in runs:  # every parameter checked before the first FMU runs
             system.parameters(name, overrides)
         flight = flight_component(system) is not None
+        record = run_provenance(args, system, system_path, runs, overrides)
         results = {}
-        with atomic_output_dir(args.out, replace_all=True) as staging:
+        with atomic_output_dir(args.out, replace_all=True) as staging, captioned(caption(record, CAPTION_OPTIONS)):
             for name in runs:
                 label = name or system.name
                 stop = args.stop if args.stop is not None else system.stop_time_s
@@ -209,7 +284,8 @@ def run_command(args) -> int:
 
                 plot_flight_comparison({label: r.table for label, r in results.items()}, staging,
                                        title=f"{system.name} (co-simulation): ")
-            document = {"runs": summaries, "settings": {label: r.settings for label, r in results.items()}}
+            document = {"provenance": record, "runs": summaries,
+                        "settings": {label: r.settings for label, r in results.items()}}
             (staging / "summary.json").write_text(json.dumps(document, indent=2) + "\n", encoding="utf-8")
     if args.json:
         print(json.dumps({"runs": summaries}, indent=2))
@@ -217,6 +293,11 @@ def run_command(args) -> int:
         first = next(iter(results.values()))
         print(f"system {system.name} ({system_path}), {args.algorithm}, communication step "
               f"{first.settings['step_s']:g} s, {first.settings['stop_s']:g} s")
+        print(caption(record, CAPTION_OPTIONS))
+        for label, settings in record.get("autopilot", {}).items():
+            shown = ", ".join(f"{name} {value:g}" if isinstance(value, float) else f"{name} {value}"
+                              for name, value in settings.items())
+            print(f"autopilot ({label}): {shown}")
         if flight:
             print(format_summary(summaries))
         if closed_loop:

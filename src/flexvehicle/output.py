@@ -137,7 +137,10 @@ def atomic_output_dir(destination: str | os.PathLike, replace_all: bool = False)
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise InputError(f"--out {destination}: cannot create the folder: {error.strerror}") from None
-    staging = Path(tempfile.mkdtemp(prefix=f".{destination.name}.partial-", dir=parent))
+    try:
+        staging = Path(tempfile.mkdtemp(prefix=f".{destination.name}.partial-", dir=parent))
+    except OSError as error:  # e.g. /proc/x, /sys/x, a read-only or full file system
+        raise InputError(f"--out {destination}: cannot create the folder: {error.strerror}") from None
     if replace_all:  # the staging folder becomes the output folder: give it a folder's usual mode
         mask = os.umask(0o022)
         os.umask(mask)

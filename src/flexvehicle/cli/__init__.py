@@ -6,7 +6,9 @@ arguments returning the exit code). Modules are discovered automatically. Heavy 
 inside the handlers so that ``flexvehicle --help`` is fast.
 
 Bad input (any :class:`flexvehicle.errors.InputError`) prints one line
-``flexvehicle <command>: error: <reason>`` to standard error and exits with code 2.
+``flexvehicle <command>: error: <reason>`` to standard error and exits with code 2; a failure of
+the environment (disk full, a folder that cannot be written: an :class:`OSError`) prints the same
+kind of line and exits with code 1.
 """
 
 from __future__ import annotations
@@ -36,6 +38,52 @@ def accept_negative_numbers(parser: argparse.ArgumentParser) -> argparse.Argumen
     return parser
 
 
+def add_version_option(parser: argparse.ArgumentParser, prog: str) -> None:
+    """``--version``: prints ``<prog> <version> (Python <version>, numpy <version>, scipy <version>)``."""
+
+    class _Version(argparse.Action):
+        def __init__(self, option_strings, dest=argparse.SUPPRESS, **kwargs):
+            super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
+                             help="print the version and exit")
+
+        def __call__(self, parser, namespace, values, option_string=None):
+            print(version_text(prog))
+            parser.exit(0)
+
+    parser.add_argument("--version", action=_Version)
+
+
+def version_text(prog: str) -> str:
+    """``flexvehicle 0.1.0 (Python 3.11.2, numpy 1.26.4, scipy 1.11.4)``."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    from ..provenance import package_version
+
+    parts = [f"Python {platform.python_version()}"]
+    for name in ("numpy", "scipy"):
+        try:
+            parts.append(f"{name} {version(name)}")
+        except PackageNotFoundError:
+            parts.append(f"{name} not installed")
+    return f"{prog} {package_version()} ({', '.join(parts)})"
+
+
+def environment_failure(error: OSError, out=None) -> str:
+    """One line for an :class:`OSError` of the environment (disk full, no permission).
+
+    ``cannot write the results into results/modes: No space left on device (nothing was
+    written)`` when the run writes an output folder ``out``, else ``<file>: <reason>``.
+    """
+    reason = error.strerror or plain_text(error)
+    name = os.path.basename(os.path.abspath(os.fspath(out))) if out is not None else None
+    if name is not None and (error.filename is None or name in os.fspath(error.filename)):
+        return plain_text(f"cannot write the results into {out}: {reason} (nothing was written)")
+    if error.filename is None:
+        return plain_text(reason)
+    return plain_text(f"{error.filename}: {reason}")
+
+
 def _command_modules():
     modules = []
     for info in pkgutil.iter_modules(__path__):
@@ -53,6 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="flexvehicle",
         description="Aeroelastic analysis of flexible supersonic flight vehicles (GANAM aerodynamics).",
     )
+    add_version_option(parser, "flexvehicle")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for module in _command_modules():
         sub = subparsers.add_parser(module.COMMAND, help=module.HELP, description=module.HELP)
@@ -106,13 +155,17 @@ def run_handler(prog: str, parser: argparse.ArgumentParser, argv: list[str] | No
     if not getattr(args, "handler", None):
         parser.print_help()
         return 2
+    args._parser = _subcommand_parser(parser, getattr(args, "command", None))  # provenance: option names
     try:
         with terminate_as_exception():
             if getattr(args, "out", None) is not None:
                 check_output_dir(args.out)
             return int(args.handler(args) or 0)
     except InputError as error:
-        print(f"{prog} {args.command}: error: {error}", file=sys.stderr)
+        from ._options import as_typed, option_strings
+
+        print(f"{prog} {args.command}: error: {as_typed(str(error), option_strings(args._parser))}",
+              file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{prog} {args.command}: interrupted", file=sys.stderr)
@@ -124,6 +177,10 @@ def run_handler(prog: str, parser: argparse.ArgumentParser, argv: list[str] | No
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
+    except OSError as error:  # the environment failed (disk full, no permission): nothing was committed
+        print(f"{prog} {args.command}: error: {environment_failure(error, getattr(args, 'out', None))}",
+              file=sys.stderr)
+        return 1
     except Exception as error:  # noqa: BLE001 -- only the listed failure classes are handled
         for kind, code in failures:
             if isinstance(error, kind):

@@ -31,7 +31,7 @@ ORDER = 45
 def register(parser) -> None:
     """Add the arguments of ``flexvehicle ase``."""
     parser.add_argument("--vehicle", metavar="FILE", help="vehicle JSON file (default: the embedded vehicle A)")
-    parser.add_argument("--mach", type=float, default=3.0, help="Mach number (default 3.0)")
+    parser.add_argument("--mach", type=float, default=3.0, metavar="M", help="Mach number (default 3.0, scenario A's)")
     parser.add_argument("--altitude", type=float, default=1000.0, metavar="M",
                         help="altitude [m]: US 1976 density and speed of sound (default 1000)")
     parser.add_argument("--thrust", type=float, default=0.0, metavar="N",
@@ -62,12 +62,14 @@ def register(parser) -> None:
     parser.add_argument("--stations", type=int, default=50, metavar="N",
                         help="gyro stations of the station sweep along the body (default 50; 0 = none)")
     parser.add_argument("--out", default="results/ase", metavar="DIR", help="output folder (default results/ase)")
-    parser.add_argument("--json", action="store_true", help="print the summary as JSON only")
+    from ._options import add_json_option
+
+    add_json_option(parser)
     parser.set_defaults(handler=run)
 
 
 def _check_arguments(args) -> None:
-    from ..errors import InputError
+    from ._options import option_error
 
     checks = [
         ("--mach", math.isfinite(args.mach) and args.mach > 0.0, "must be > 0"),
@@ -87,8 +89,7 @@ def _check_arguments(args) -> None:
     ]
     for flag, ok, reason in checks:
         if not ok:
-            value = getattr(args, flag[2:].replace("-", "_"))
-            raise InputError(f"{flag} = {value}: {reason}")
+            raise option_error(flag, getattr(args, flag[2:].replace("-", "_")), reason)
 
 
 def _margin_cells(band) -> tuple[str, str]:

@@ -105,7 +105,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--table-rows", type=int, default=10,
                         help="rows of the printed and markdown tables (default 10)")
     parser.add_argument("--out", default="results/fit", metavar="DIR", help="output folder (default results/fit)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+    from ._options import add_json_option
+
+    add_json_option(parser)
     parser.set_defaults(handler=run)
 
 
@@ -175,6 +177,10 @@ def run(args: argparse.Namespace) -> int:
 
     inputs = _names(args.inputs, "--inputs")
     responses = _names(args.responses, "--responses")
+    both = [name for name in responses if name in inputs]
+    if both:
+        raise InputError(f"--responses {args.responses}: {', '.join(both)} is also in --inputs; a response "
+                         "cannot be one of its own explanatory variables")
     if args.max_order < 1:
         raise InputError(f"--max-order must be >= 1, got {args.max_order}")
     if args.table_rows < 1:

@@ -26,16 +26,21 @@ ORDER = 20
 def register(parser) -> None:
     """Add the arguments of ``flexvehicle modes``."""
     parser.add_argument("--vehicle", metavar="FILE", help="vehicle JSON file (default: the embedded vehicle A)")
-    parser.add_argument("--modes", type=int, default=6, metavar="N", help="elastic bending modes (default 6)")
+    parser.add_argument("--modes", type=int, default=6, metavar="N",
+                        help="elastic bending modes to report (default 6: more than the 3 per plane that "
+                             "simulate, stability and ase fly with, to show the spectrum)")
     parser.add_argument(
         "--torsion-modes", type=int, default=3, metavar="N", help="elastic torsion modes (default 3)"
     )
-    parser.add_argument("--elements", type=int, default=200, metavar="N", help="finite elements (default 200)")
+    parser.add_argument("--elements", type=int, default=200, metavar="N",
+                        help="finite elements, 10..1000 (default 200)")
     parser.add_argument(
         "--stiffness-scale", type=float, default=1.0, metavar="X", help="factor on EI and GJ (default 1.0)"
     )
     parser.add_argument("--out", default="results/modes", metavar="DIR", help="output folder (default results/modes)")
-    parser.add_argument("--json", action="store_true", help="print the summary as JSON only")
+    from ._options import add_json_option
+
+    add_json_option(parser)
     parser.set_defaults(handler=run)
 
 
@@ -163,19 +168,22 @@ def _format_table(model, out_dir: str) -> str:
 
 def run(args) -> int:
     """Handler of ``flexvehicle modes``; returns the exit code."""
-    from ..errors import InputError
     from ..output import atomic_output_dir
     from ..plots.modes import plot_distributed_properties, plot_mode_shapes
     from ..structure import modal_analysis
     from ..vehicle import load_vehicle, vehicle_a
 
+    from ..structure import MAX_ELEMENTS, MIN_ELEMENTS
+    from ._options import option_error
+
     for flag, value, smallest in (
         ("--modes", args.modes, 0),
         ("--torsion-modes", args.torsion_modes, 0),
-        ("--elements", args.elements, 1),
     ):
         if value < smallest:
-            raise InputError(f"{flag} = {value}: must be >= {smallest}")
+            raise option_error(flag, value, f"must be >= {smallest}")
+    if not MIN_ELEMENTS <= args.elements <= MAX_ELEMENTS:
+        raise option_error("--elements", args.elements, f"must be within {MIN_ELEMENTS}..{MAX_ELEMENTS}")
     vehicle = load_vehicle(args.vehicle) if args.vehicle else vehicle_a()
     model = modal_analysis(
         vehicle,

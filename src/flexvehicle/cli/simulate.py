@@ -10,6 +10,10 @@ COMMAND = "simulate"
 HELP = "simulate a flight (scenario A by default), rigid and elastic; CSV, plots, summary"
 ORDER = 30
 
+#: The options a figure's caption shows (summary.json records them all).
+CAPTION_OPTIONS = ("--config", "--modes", "--torsion-modes", "--elements", "--stiffness-scale", "--step",
+                   "--input-hold", "--rate-gain", "--roll-gain", "--imu-station", "--notch", "--sample-period")
+
 
 def register(parser) -> None:
     source = parser.add_mutually_exclusive_group()
@@ -26,8 +30,14 @@ def register(parser) -> None:
                         help="end time [s], a whole number of steps (default: the scenario's, 10)")
     parser.add_argument("--output-interval", type=float, default=0.01, metavar="S",
                         help="recording interval [s], a whole number of steps (default 0.01)")
-    parser.add_argument("--modes", type=int, default=3, help="bending modes per plane (default 3)")
-    parser.add_argument("--torsion-modes", type=int, default=1, help="torsion modes (default 1)")
+    parser.add_argument("--vehicle", metavar="FILE",
+                        help="vehicle JSON file (default: the scenario's, the embedded vehicle A)")
+    parser.add_argument("--modes", type=int, default=3, metavar="N", help="bending modes per plane (default 3)")
+    parser.add_argument("--torsion-modes", type=int, default=1, metavar="N", help="torsion modes (default 1)")
+    parser.add_argument("--elements", type=int, default=200, metavar="N",
+                        help="finite elements of the modal analysis, 10..1000 (default 200)")
+    parser.add_argument("--stiffness-scale", type=float, default=1.0, metavar="X",
+                        help="factor on EI and GJ (default 1)")
     parser.add_argument("--alpha-limit", type=float, default=None, metavar="DEG",
                         help="divergence limit on |alpha| and |beta| [deg] (default: the scenario's, 10)")
     parser.add_argument("--input-hold", type=float, default=None, metavar="S",
@@ -39,21 +49,28 @@ def register(parser) -> None:
     loop.add_argument("--imu-station", type=float, default=None, metavar="S",
                       help="gyro station from the nose [m] (default: the vehicle's, 2.5)")
     loop.add_argument("--notch", type=float, default=0.0, metavar="HZ", help="notch frequency [Hz] (default 0: none)")
-    loop.add_argument("--sample-period", type=float, default=1e-3, metavar="S",
+    loop.add_argument("--sample-period", type=float, default=None, metavar="S",
                       help="autopilot sample period [s] (default 1e-3; also the input hold)")
     parser.add_argument("--out", default="results/simulate", metavar="DIR", help="output folder (default results/simulate)")
-    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    from ._options import add_json_option
+
+    add_json_option(parser)
     parser.set_defaults(handler=run)
 
 
 def run(args) -> int:
-    from dataclasses import replace
+    from dataclasses import asdict, replace
 
     from ..dynamics import ModelOptions
     from ..errors import InputError
     from ..integrate import check_step
     from ..output import atomic_output_dir
+    from ..plots import captioned
+    from ..structure import MAX_ELEMENTS, MIN_ELEMENTS
+    from ._options import option_error
     from ..progress import ProgressBar
+    from ..provenance import caption, provenance
+    from ..vehicle import load_vehicle
     from ..simulate import format_summary, load_scenario, scenario_a, simulate, time_grid
 
     for flag, value in (("--step", args.step), ("--stop", args.stop), ("--output-interval", args.output_interval),
@@ -63,8 +80,21 @@ def run(args) -> int:
     check_step(args.step, "--step")
     for flag, value in (("--modes", args.modes), ("--torsion-modes", args.torsion_modes)):
         if value < 0:
-            raise InputError(f"{flag} {value}: must be >= 0")
+            raise option_error(flag, value, "must be >= 0")
+    if not MIN_ELEMENTS <= args.elements <= MAX_ELEMENTS:
+        raise option_error("--elements", args.elements, f"must be within {MIN_ELEMENTS}..{MAX_ELEMENTS}")
+    loop_options = [f"{flag} {value:g}" for flag, value, given in (
+        ("--roll-gain", args.roll_gain, args.roll_gain != 0.0), ("--notch", args.notch, args.notch != 0.0),
+        ("--sample-period", args.sample_period or 0.0, args.sample_period is not None)) if given]
+    if args.rate_gain is None and loop_options:
+        raise InputError(f"{', '.join(loop_options)}: autopilot options without --rate-gain, which closes the "
+                         "loop (give --rate-gain K, e.g. --rate-gain 0.05, or leave them out for an open-loop "
+                         "run)")
+    if args.sample_period is None:
+        args.sample_period = 1e-3
     scenario = load_scenario(args.config) if args.config else scenario_a()
+    if args.vehicle is not None:
+        scenario = replace(scenario, vehicle_file=args.vehicle)
     if args.alpha_limit is not None:
         scenario = replace(scenario, alpha_limit_deg=args.alpha_limit)
     scenario = scenario.validated()
@@ -82,20 +112,18 @@ def run(args) -> int:
     if args.rate_gain is not None:
         from ..autopilot import AutopilotParameters
 
-        try:
-            autopilot = AutopilotParameters(rate_gain_s=args.rate_gain, roll_gain_s=args.roll_gain,
-                                            notch_frequency_hz=args.notch, sample_period_s=args.sample_period)
-        except InputError as error:  # name the flags
-            message = str(error)
-            for field, flag in (("rate_gain_s", "--rate-gain"), ("roll_gain_s", "--roll-gain"),
-                                ("notch_frequency_hz", "--notch"), ("sample_period_s", "--sample-period")):
-                message = message.replace(field, flag)
-            raise InputError(message) from None
+        # a field's message (rate_gain_s = -1 must be >= 0) is written as the option by the caller
+        autopilot = AutopilotParameters(rate_gain_s=args.rate_gain, roll_gain_s=args.roll_gain,
+                                        notch_frequency_hz=args.notch, sample_period_s=args.sample_period)
+    vehicle = load_vehicle(scenario.vehicle_file) if scenario.vehicle_file else None
+    record = provenance("flexvehicle simulate", args, vehicle, scenario=scenario.name,
+                        autopilot=None if autopilot is None else asdict(autopilot))
     runs = {}
-    with atomic_output_dir(args.out, replace_all=True) as staging:
+    with atomic_output_dir(args.out, replace_all=True) as staging, captioned(caption(record, CAPTION_OPTIONS)):
         for label in args.runs:
             options = ModelOptions(elastic=(label == "elastic"), n_bending_modes=args.modes,
-                                   n_torsion_modes=args.torsion_modes, imu_station_m=args.imu_station)
+                                   n_torsion_modes=args.torsion_modes, imu_station_m=args.imu_station,
+                                   n_elements=args.elements, stiffness_scale=args.stiffness_scale).validated()
             with ProgressBar(stop_s, label=f"{label:8s}") as progress:
                 result = simulate(scenario, options, step_s=args.step, output_interval_s=args.output_interval,
                                   input_hold_s=args.input_hold, stop_s=stop_s, label=label, progress=progress,
@@ -106,7 +134,7 @@ def run(args) -> int:
 
         plot_flight_comparison({label: r.table for label, r in runs.items()}, staging,
                                title=f"scenario {scenario.name}: ")
-        summary = {"runs": {label: r.summary() for label, r in runs.items()},
+        summary = {"provenance": record, "runs": {label: r.summary() for label, r in runs.items()},
                    "settings": {label: r.settings for label, r in runs.items()}}
         if autopilot is not None:
             from ..closed_loop import bending_growth
@@ -122,6 +150,7 @@ def run(args) -> int:
     else:
         print(f"scenario {scenario.name}, RK4 step {args.step:g} s, {stop_s:g} s, recorded every "
               f"{args.output_interval:g} s")
+        print(caption(record, CAPTION_OPTIONS))
         print(format_summary(summary["runs"]))
         if autopilot is not None:
             from ..closed_loop import format_growth

@@ -26,6 +26,9 @@ COMMAND = "stability"
 HELP = "aeroelastic divergence dynamic pressure (quasi-static, eigenvalue, time domain): the paper's Table 9"
 ORDER = 40
 
+#: The options a figure's caption and the table header show (summary.json records them all).
+CAPTION_OPTIONS = ("--mach", "--altitude", "--modes", "--torsion-modes", "--thrust", "--stiffness-scale")
+
 _METHOD_NAMES = {
     "quasi-static": "quasi_static", "quasi_static": "quasi_static", "qs": "quasi_static",
     "eigen": "eigen", "eigenvalue": "eigen", "eigenvalues": "eigen",
@@ -36,9 +39,11 @@ _METHOD_NAMES = {
 def register(parser) -> None:
     """Add the arguments of ``flexvehicle stability``."""
     parser.add_argument("--vehicle", metavar="FILE", help="vehicle JSON file (default: the embedded vehicle A)")
-    parser.add_argument("--mach", type=float, default=3.3, help="Mach number of the Table 9 comparison (default 3.3)")
-    parser.add_argument("--altitude", type=float, default=0.0, metavar="M",
-                        help="reference altitude for the speed of sound, V = M a(h) [m] (default 0, sea level)")
+    parser.add_argument("--mach", type=float, default=3.3, metavar="M",
+                        help="Mach number (default 3.3: the published Table 9 case; ase's default is scenario A's 3.0)")
+    parser.add_argument("--altitude", type=float, default=1000.0, metavar="M",
+                        help="altitude [m]: US 1976 speed of sound, V = M a(h) (default 1000, scenario A's, "
+                             "as in ase; q_div itself does not depend on it)")
     parser.add_argument("--modes", type=int, default=3, metavar="N", help="bending modes per plane (default 3)")
     parser.add_argument("--torsion-modes", type=int, default=1, metavar="N", help="torsion modes (default 1)")
     parser.add_argument("--thrust", type=float, default=0.0, metavar="N",
@@ -56,7 +61,9 @@ def register(parser) -> None:
                         help="do not simulate scenario A's rigid flight path for the boundary plot")
     parser.add_argument("--out", default="results/stability", metavar="DIR",
                         help="output folder (default results/stability)")
-    parser.add_argument("--json", action="store_true", help="print the summary as JSON only")
+    from ._options import add_json_option
+
+    add_json_option(parser)
     parser.set_defaults(handler=run)
 
 
@@ -69,11 +76,11 @@ def parse_methods(text: str) -> tuple:
         if not item:
             continue
         if item not in _METHOD_NAMES:
-            raise InputError(f"--methods: {item!r} is not one of quasi-static, eigen, time")
+            raise InputError(f"--methods {text}: {item!r} is not one of quasi-static, eigen, time")
         if _METHOD_NAMES[item] not in methods:
             methods.append(_METHOD_NAMES[item])
     if not methods:
-        raise InputError(f"--methods = {text!r}: give at least one of quasi-static, eigen, time")
+        raise InputError(f"--methods {text!r}: must name at least one of quasi-static, eigen, time")
     return tuple(methods)
 
 
@@ -86,16 +93,18 @@ def parse_mach_range(text: str, points: int) -> list:
     try:
         low, high = (float(part) for part in str(text).split(","))
     except ValueError:
-        raise InputError(f"--mach-range = {text!r}: expected LO,HI (two numbers)") from None
+        raise InputError(f"--mach-range {text}: must be LO,HI (two numbers)") from None
     if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low < high):
-        raise InputError(f"--mach-range = {text!r}: need 0 < LO < HI")
+        raise InputError(f"--mach-range {text}: must have 0 < LO < HI")
     if not 2 <= points <= 1000:
-        raise InputError(f"--mach-points = {points}: must be within 2..1000")
+        from ._options import option_error
+
+        raise option_error("--mach-points", points, "must be within 2..1000")
     return np.linspace(low, high, points).tolist()
 
 
 def _check_arguments(args) -> None:
-    from ..errors import InputError
+    from ._options import option_error
 
     checks = [
         ("--mach", math.isfinite(args.mach) and args.mach > 0.0, "must be > 0"),
@@ -108,8 +117,7 @@ def _check_arguments(args) -> None:
     ]
     for flag, ok, reason in checks:
         if not ok:
-            value = getattr(args, flag[2:].replace("-", "_"))
-            raise InputError(f"{flag} = {value}: {reason}")
+            raise option_error(flag, getattr(args, flag[2:].replace("-", "_")), reason)
 
 
 def _flight_path(vehicle_file, progress_enabled=True):
@@ -141,8 +149,10 @@ def run(args) -> int:
 
     from ..dynamics import ModelOptions, build_model
     from ..output import atomic_output_dir
+    from ..plots import captioned
     from ..plots.stability import plot_divergence_boundary, plot_effective_static_margin, plot_eigenvalues
     from ..progress import ProgressBar
+    from ..provenance import caption, header_lines, provenance
     from ..results import write_csv
     from ..stability import (
         OperatingPoint,
@@ -204,10 +214,13 @@ def run(args) -> int:
            for m in boundary_methods},
     }
     summary["units"]["divergence_boundary"] = "Pa (mach: 1)"
+    record = provenance("flexvehicle stability", args, vehicle)
+    summary = {"provenance": record, **summary}
 
-    with atomic_output_dir(args.out, replace_all=True) as folder:
+    with atomic_output_dir(args.out, replace_all=True) as folder, captioned(caption(record, CAPTION_OPTIONS)):
         (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-        (folder / "table9.txt").write_text(result.format() + "\n", encoding="utf-8")
+        (folder / "table9.txt").write_text(header_lines(record, CAPTION_OPTIONS) + result.format() + "\n",
+                                           encoding="utf-8")
         sm_table = np.zeros(len(q_values), dtype=[(name, "f8") for name in curves])
         for name in curves:
             sm_table[name] = curves[name]

@@ -67,7 +67,9 @@ class CsvTable:
     def __init__(self, path: str | os.PathLike):
         self.path = str(path)
         try:
-            handle, size = files.open_text(path, str(path), missing=": no such file", newline="")
+            # utf-8-sig: a spreadsheet's "CSV UTF-8" starts with a byte-order mark, which is not a column name
+            handle, size = files.open_text(path, str(path), missing=": no such file", newline="",
+                                           encoding="utf-8-sig")
         except InputError as error:
             raise GanamInputError(str(error)) from None
         try:

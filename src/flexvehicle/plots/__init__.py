@@ -12,7 +12,23 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+import contextlib  # noqa: E402
+
 import matplotlib.pyplot as plt  # noqa: E402
+
+#: The caption line :func:`save_figure` writes under every figure (see :func:`captioned`).
+_CAPTION: list[str] = []
+
+
+@contextlib.contextmanager
+def captioned(text: str):
+    """Within the block, every figure saved by :func:`save_figure` carries ``text`` as a small
+    caption line at its bottom (the run's provenance: :func:`flexvehicle.provenance.caption`)."""
+    _CAPTION.append(str(text))
+    try:
+        yield
+    finally:
+        _CAPTION.pop()
 
 
 def new_figure(nrows: int = 1, ncols: int = 1, width_in: float = 7.0, height_in: float = 4.5, **kwargs):
@@ -24,7 +40,14 @@ def new_figure(nrows: int = 1, ncols: int = 1, width_in: float = 7.0, height_in:
 
 
 def save_figure(fig, path, dpi: int = 120) -> None:
-    """Save a figure as PNG and release its memory."""
+    """Save a figure as PNG and release its memory (with the caption of :func:`captioned`)."""
+    if _CAPTION:
+        fig.tight_layout(rect=(0.0, 0.035, 1.0, 1.0))
+        fig.text(0.005, 0.005, _CAPTION[-1], fontsize=6, color="0.35", ha="left", va="bottom",
+                 wrap=True)
+        fig.savefig(path, dpi=dpi)
+        plt.close(fig)
+        return
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
     plt.close(fig)

@@ -29,8 +29,9 @@ from .time_domain import time_domain_divergence
 
 #: The paper's Table 9 [Pa].
 PUBLISHED_Q_DIV_PA = {"Elyada (1989)": 1.149e6, "Haddadpour (2006)": 1.087e6, "paper": 1.013e6}
-#: The case the published values are for: Mach 3.3, no thrust.
-PUBLISHED_CASE = {"mach": 3.3, "thrust": 0.0}
+#: The case the published values are for: the embedded vehicle A, stiffness as given, Mach 3.3,
+#: no thrust.
+PUBLISHED_CASE = {"vehicle": "vehicle A (embedded)", "stiffness_scale": 1.0, "mach": 3.3, "thrust": 0.0}
 
 #: Methods of :func:`table9` (the three main ones; the variants come with ``quasi_static``).
 TABLE9_METHODS = ("quasi_static", "eigen", "time_domain")
@@ -82,6 +83,11 @@ class Table9:
         time-domain bracket.
     rigid_static_margin : float
     rigid_coupled_stability_lost_mach : float
+    vehicle_name : str
+    vehicle_embedded : bool
+        Whether the vehicle is the embedded vehicle A (the published values are for it alone).
+    stiffness_scale : float
+        The factor on EI and GJ of the run.
     """
 
     mach: float
@@ -93,22 +99,43 @@ class Table9:
     details: dict = field(default_factory=dict)
     rigid_static_margin: float = math.nan
     rigid_coupled_stability_lost_mach: float = math.nan
+    vehicle_name: str = "vehicle A"
+    vehicle_embedded: bool = True
+    stiffness_scale: float = 1.0
+
+    @property
+    def differences_from_published_case(self) -> list:
+        """How this case differs from the published one (empty: it is the published case)."""
+        differences = []
+        if not self.vehicle_embedded:
+            differences.append(f"vehicle {self.vehicle_name!r}")
+        if self.stiffness_scale != PUBLISHED_CASE["stiffness_scale"]:
+            differences.append(f"stiffness scale {self.stiffness_scale:g}")
+        if not math.isclose(self.mach, PUBLISHED_CASE["mach"], rel_tol=1e-9):
+            differences.append(f"Mach {self.mach:g}")
+        if self.thrust_n != PUBLISHED_CASE["thrust"]:
+            differences.append(f"thrust {self.thrust_n:g} N")
+        return differences
 
     @property
     def matches_published_case(self) -> bool:
-        """Whether this is the case of the published values (Mach 3.3, no thrust)."""
-        return math.isclose(self.mach, PUBLISHED_CASE["mach"], rel_tol=1e-9) and self.thrust_n == PUBLISHED_CASE["thrust"]
+        """Whether this is the case of the published values (embedded vehicle A, stiffness
+        scale 1, Mach 3.3, no thrust)."""
+        return not self.differences_from_published_case
 
     def to_dict(self) -> dict:
         """JSON-ready summary (non-finite values as null), with a ``units`` entry."""
         return {
+            "vehicle": self.vehicle_name,
+            "vehicle_embedded": self.vehicle_embedded,
+            "stiffness_scale": self.stiffness_scale,
             "mach": self.mach,
             "altitude": self.altitude_m,
             "thrust": self.thrust_n,
             "n_bending_modes": self.n_bending_modes,
             "n_torsion_modes": self.n_torsion_modes,
             "q_div": {key: _finite_or_none(self.q_div.get(key)) for key in Q_DIV_KEYS},
-            "published_q_div": dict(PUBLISHED_Q_DIV_PA),
+            "published_q_div": dict(PUBLISHED_Q_DIV_PA) if self.matches_published_case else None,
             "published_case": dict(PUBLISHED_CASE),
             "published_case_matches": self.matches_published_case,
             "rigid_static_margin": _finite_or_none(self.rigid_static_margin),
@@ -125,15 +152,19 @@ class Table9:
     def format(self) -> str:
         """The comparison as a readable table."""
         lines = [
-            f"Table 9: divergence dynamic pressure, Mach {self.mach:g}, thrust {self.thrust_n:g} N, "
+            f"Table 9: divergence dynamic pressure, {self.vehicle_name}, Mach {self.mach:g}, thrust "
+            f"{self.thrust_n:g} N, stiffness scale {self.stiffness_scale:g}, "
             f"{self.n_bending_modes} bending modes per plane, altitude {self.altitude_m:g} m (speed of sound)",
             f"  {'source':46s} {'q_div [N/m^2]':>14s}",
         ]
-        for source, value in PUBLISHED_Q_DIV_PA.items():
-            lines.append(f"  {'published: ' + source:46s} {value:14.4e}")
-        if not self.matches_published_case:
-            lines.append(f"  (the published values are for Mach {PUBLISHED_CASE['mach']:g} without thrust, "
-                         f"not for this case: Mach {self.mach:g}, thrust {self.thrust_n:g} N)")
+        differences = self.differences_from_published_case
+        if differences:
+            lines.append(f"  (published values not shown: they are for the embedded vehicle A at Mach "
+                         f"{PUBLISHED_CASE['mach']:g}, stiffness scale 1, without thrust; this case differs: "
+                         f"{', '.join(differences)})")
+        else:
+            for source, value in PUBLISHED_Q_DIV_PA.items():
+                lines.append(f"  {'published: ' + source:46s} {value:14.4e}")
         for key in Q_DIV_KEYS:
             value = self.q_div.get(key)
             text = "(not run)" if value is None else ("stable" if math.isinf(value) else f"{value:.4e}")
@@ -183,7 +214,13 @@ def table9(vehicle=None, aero=None, *, mach: float = 3.3, altitude_m: float = 0.
     OperatingPoint(mach, 0.0, thrust_n, altitude_m)  # validates
     model = build_model(vehicle, aero, options)
     n, nt = options.modes
-    result = Table9(mach, float(altitude_m), float(thrust_n), n, nt)
+    from ..vehicle import vehicle_a
+
+    reference = vehicle_a()
+    result = Table9(mach, float(altitude_m), float(thrust_n), n, nt,
+                    vehicle_name=(vehicle or reference).name,
+                    vehicle_embedded=vehicle is None or vehicle == reference,
+                    stiffness_scale=float(options.stiffness_scale))
     result.q_div = {key: None for key in Q_DIV_KEYS}
     result.rigid_static_margin = float(model.aero.lift_slope_and_margin(mach)[1])
     ranges = getattr(model.aero, "validity_ranges", lambda: {})()
