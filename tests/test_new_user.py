@@ -282,3 +282,56 @@ def test_the_same_option_has_the_same_default_and_metavar_everywhere():
             assert len(set(by_command.values())) == 1, (option, by_command)
     assert {"--vehicle", "--elements", "--stiffness-scale"} <= {o for o, c in metavars.items() if "simulate" in c}
     assert seen["--altitude"] == {"stability": (1000.0, ""), "ase": (1000.0, "")}
+
+
+def test_an_unknown_initial_condition_key_lists_the_allowed_ones(tmp_path, capsys):
+    config = tmp_path / "s.json"
+    config.write_text(json.dumps({"initial": {"altitude": 1000}}), encoding="utf-8")
+    assert main(["simulate", "--config", str(config), "--out", str(tmp_path / "out")]) == 2
+    line = _one_error_line(capsys, "flexvehicle simulate: error: ")
+    assert "unknown initial-condition key 'altitude' (known: " in line and "altitude_m" in line and "alpha_deg" in line
+
+
+# ----------------------------------------------------------------------------- flexcosim run
+@pytest.fixture(scope="module")
+def vehicle_ssp(fmu_provider):
+    return fmu_provider.ssp_path()
+
+
+def _cosim(*arguments, cwd):
+    return subprocess.run([*FLEXCOSIM, "run", *map(str, arguments)], capture_output=True, text=True,
+                          cwd=cwd, timeout=600)
+
+
+def test_flexcosim_records_the_overrides_and_the_vehicle(vehicle_ssp, tmp_path):
+    out = tmp_path / "cosim"
+    completed = _cosim(vehicle_ssp, "--rigid", "--stop", "0.2", "--param", "FlexibleVehicle.mach0=2.5",
+                       "--out", out, cwd=tmp_path)
+    assert completed.returncode == 0, completed.stderr
+    record = json.loads((out / "summary.json").read_text())["provenance"]
+    assert record["command"] == "flexcosim run" and record["parameters"] == {"FlexibleVehicle.mach0": "2.5"}
+    assert record["vehicle"]["embedded"] is True and len(record["system_sha256"]) == 64
+    assert record["options"]["--stop"] == 0.2
+    assert "FlexibleVehicle.mach0=2.5" in completed.stdout.splitlines()[1]
+
+
+@pytest.mark.parametrize("parameter, message", [
+    ("FlexibleVehicle.alpah0=0.01", "FlexibleVehicle has no variable 'alpah0' (did you mean 'alpha0'?)"),
+    ("FlexibleVehicel.alpha0=0.01", "there is no component 'FlexibleVehicel' (did you mean 'FlexibleVehicle'?)"),
+    ("FlexibleVehicle.alpha0=1", "--param FlexibleVehicle.alpha0=1: 57.3 deg, at or beyond the divergence limit "
+                                 "10 deg (--alpha-limit); alpha0 is in radians"),
+])
+def test_flexcosim_param_mistakes_are_named(vehicle_ssp, tmp_path, parameter, message):
+    completed = _cosim(vehicle_ssp, "--param", parameter, "--out", tmp_path / "cosim", cwd=tmp_path)
+    assert completed.returncode == 2
+    lines = completed.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("flexcosim run: error: --param ") and message in lines[0], lines
+    assert not (tmp_path / "cosim").exists()
+
+
+def test_flexcosim_shows_its_usage_on_parse_errors(tmp_path):
+    completed = subprocess.run([*FLEXCOSIM, "run", "--stop", "abc"], capture_output=True, text=True,
+                               cwd=tmp_path, timeout=120)
+    assert completed.returncode == 2 and completed.stderr.startswith("usage: flexcosim run ")
+    assert completed.stderr.rstrip().splitlines()[-1] == \
+        "flexcosim run: error: argument --stop: invalid float value: 'abc'"

@@ -190,7 +190,9 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
         elif key in initial_fields:
             target, number = key, _scenario_number(path, f"initial.{key}", value)
         else:
-            raise InputError(f"scenario file {path}: unknown initial-condition key {key!r}")
+            allowed = sorted(set(_INITIAL_KEYS_DEG) | initial_fields)
+            raise InputError(f"scenario file {path}: unknown initial-condition key {key!r} "
+                             f"(known: {', '.join(allowed)})")
         if target in initial_kwargs:
             raise InputError(f"scenario file {path}: initial.{key} gives {target} a second time")
         initial_kwargs[target] = number

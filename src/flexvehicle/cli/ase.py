@@ -27,6 +27,11 @@ COMMAND = "ase"
 HELP = "closed-loop aeroservoelasticity: rate-damping autopilot margins and critical gain (SPEC section 10)"
 ORDER = 45
 
+#: The options a figure's caption shows (summary.json records them all).
+CAPTION_OPTIONS = ("--mach", "--altitude", "--thrust", "--imu-station", "--rate-gain", "--roll-gain", "--notch",
+                   "--sample-period", "--communication-step", "--command-delay", "--loops", "--modes",
+                   "--torsion-modes")
+
 
 def register(parser) -> None:
     """Add the arguments of ``flexvehicle ase``."""
@@ -209,7 +214,11 @@ def run(args) -> int:
     plant = servo.vehicle_plant(model, point, args.imu_station)
     loop = servo.ServoLoop(plant, params, args.loops, args.communication_step, args.command_delay)
     analysis = servo.analyse_loop(loop)
-    summary = analysis.to_dict()
+    from ..plots import captioned
+    from ..provenance import caption, provenance
+
+    record = provenance("flexvehicle ase", args, vehicle)
+    summary = {"provenance": record, **analysis.to_dict()}
 
     sweep = None
     if args.stations:
@@ -233,7 +242,7 @@ def run(args) -> int:
         sweep["slope_station_m"] = fine
         sweep["slope_fine_per_m"] = plant.modal.bending_at(fine)[1][0]
 
-    with atomic_output_dir(args.out, replace_all=True) as folder:
+    with atomic_output_dir(args.out, replace_all=True) as folder, captioned(caption(record, CAPTION_OPTIONS)):
         (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
         response = analysis.loop_response
         table = np.zeros(len(response), dtype=[(n, "f8") for n in ("frequency", "gain_db", "phase_deg", "real", "imag")])

@@ -232,8 +232,14 @@ def run(args: argparse.Namespace) -> int:
     if checked:
         from ..symmetry import check_model
         violations = {response: check_model(model, checked) for response, model in models.items()}
+    from ..plots import captioned
+    from ..provenance import caption, file_sha256, provenance
+
+    record = provenance("flexvehicle fit", args, vehicle=False,
+                        data={"file": str(args.data), "sha256": file_sha256(args.data)})
     written = {}
-    with atomic_output_dir(args.out, replace_all=True) as stage:
+    with atomic_output_dir(args.out, replace_all=True) as stage, \
+            captioned(caption(record, ("--max-order", "--ranking", "--sigma", "--symmetry")) + f" | {args.data}"):
         for response, model in models.items():
             stem = _file_stem(response)
             files = {
@@ -251,6 +257,8 @@ def run(args: argparse.Namespace) -> int:
             aero.to_json(stage / "aero_model.json")
         if holdouts:
             _write_holdout_csv(holdouts, stage / "holdout.csv")
+        (stage / "summary.json").write_text(json.dumps({"provenance": record, "files": written}, indent=2) + "\n",
+                                            encoding="utf-8")
 
     if args.json:
         report = {

@@ -192,8 +192,13 @@ def run(args) -> int:
         n_elements=args.elements,
         stiffness_scale=args.stiffness_scale,
     )
-    result = summary(model)
-    with atomic_output_dir(args.out, replace_all=True) as folder:
+    from ..plots import captioned
+    from ..provenance import caption, provenance
+
+    record = provenance("flexvehicle modes", args, vehicle)
+    result = {"provenance": record, **summary(model)}
+    with atomic_output_dir(args.out, replace_all=True) as folder, \
+            captioned(caption(record, ("--modes", "--torsion-modes", "--elements", "--stiffness-scale"))):
         _write_tables(model, folder)
         plot_mode_shapes(model, folder / "mode_shapes.png")
         plot_distributed_properties(vehicle, folder / "properties.png")
