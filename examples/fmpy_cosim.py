@@ -5,7 +5,7 @@ fmpy's public API (``read_model_description``, ``extract``, ``FMU2Slave``) and r
 ``flexcosim run --elastic`` bit for bit (divergence at t = 4.307 s). Run ``python build.py``
 first, then::
 
-    python examples/fmpy_cosim.py                   # elastic; writes fmpy_cosim.csv and .png
+    python examples/fmpy_cosim.py                   # elastic; writes results/fmpy_cosim.csv and .png
     python examples/fmpy_cosim.py --rigid --stop 10 --out results/fmpy_rigid
     python examples/fmpy_cosim.py --autopilot       # closed loop: + build/Autopilot.fmu
     python examples/fmpy_cosim.py --autopilot --imu-station 1.0 --rate-gain 0.2 --stop 2
@@ -249,8 +249,8 @@ def main(argv=None) -> int:
     parser.add_argument("--imu-station", type=float, default=5.2, help="gyro station [m from the nose] (5.2)")
     parser.add_argument("--rate-gain", type=float, default=AUTOPILOT_PARAMETERS["rate_gain"],
                         help="autopilot pitch and yaw rate gain [s] (0.1)")
-    parser.add_argument("--out", type=Path, default=Path("fmpy_cosim"),
-                        help="output path without suffix: writes OUT.csv and OUT.png (fmpy_cosim)")
+    parser.add_argument("--out", type=Path, default=Path("results") / "fmpy_cosim",
+                        help="output path without suffix: writes OUT.csv and OUT.png (default results/fmpy_cosim)")
     args = parser.parse_args(argv)
     n_steps = round(args.stop / args.step) if args.step > 0 else 0
     if not (args.step > 0 and n_steps >= 1 and abs(n_steps * args.step - args.stop) <= 1e-9 * args.stop):
