@@ -479,8 +479,8 @@ def test_the_table9_text_says_which_case_the_published_values_are_for():
 
 
 # ----------------------------------------------------------------------------- README claims
-def test_the_f16_example_prints_its_r_squared_where_the_readme_says(tmp_path):
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+def test_the_f16_example_prints_its_r_squared_where_the_manual_says(tmp_path):
+    readme = (ROOT / "docs" / "manual" / "fit.md").read_text(encoding="utf-8")
     for csv, response in (("cm_alpha_elevator.csv", "Cm"), ("cx_alpha_elevator.csv", "CX")):
         command = next(line for line in readme.splitlines()  # the F-16 example's one-line command
                        if line.startswith(f"flexvehicle fit examples/f16/{csv}") and "--out results/f16_" in line
@@ -499,21 +499,22 @@ def test_the_f16_example_prints_its_r_squared_where_the_readme_says(tmp_path):
         assert claimed.startswith(f"R^2 = {model['statistics']['r_squared']:.4f}")
 
 
-def test_the_readme_does_not_claim_json_for_build_py():
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    assert "Every command prints a readable summary, takes `--json`" not in readme
+def test_the_manual_does_not_claim_json_for_build_py():
+    readme = (ROOT / "docs" / "manual" / "errors-and-outputs.md").read_text(encoding="utf-8")
+    for text in (readme, (ROOT / "README.md").read_text(encoding="utf-8")):
+        assert "Every command prints a readable summary, takes `--json`" not in text
     build = (ROOT / "build.py").read_text(encoding="utf-8")
     if '"--json"' not in build:
         assert "`python build.py` prints one line per FMU instead" in readme
 
 
-def test_the_readme_documents_every_scenario_key():
+def test_the_manual_documents_every_scenario_key():
     from dataclasses import fields
 
     from flexvehicle.dynamics import InitialConditions
     from flexvehicle.simulate import Scenario
 
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    readme = (ROOT / "docs" / "manual" / "simulate.md").read_text(encoding="utf-8")
     section = readme.split("**Scenario files**", 1)[1].split("**Time grid.**", 1)[0]
     assert "examples/scenario_a.json" in section
     for field in fields(Scenario):

@@ -266,13 +266,13 @@ def test_cached_candidate_sets_keep_their_checks():
 
 
 # ----------------------------------------------------------------------------- README example
-def test_readme_python_example_runs_as_written(monkeypatch):
-    readme = (ROOT / "README.md").read_text()
+def test_the_manual_python_example_runs_as_written(monkeypatch):
+    readme = (ROOT / "docs" / "manual" / "fit.md").read_text()
     blocks = [b for b in re.findall(r"```python\n(.*?)```", readme, flags=re.S) if "load_database" in b]
-    assert blocks, "the README shows a ganam.fit example with load_database"
+    assert blocks, "the manual shows a ganam.fit example with load_database"
     monkeypatch.chdir(ROOT)
     namespace = {}
-    exec(compile(blocks[0], "README.md", "exec"), namespace)
+    exec(compile(blocks[0], "docs/manual/fit.md", "exec"), namespace)
     model = namespace["model"]
     assert set(model.terms) == set(vehicle_a_model().models["CN"].terms)
 

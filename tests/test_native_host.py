@@ -3,7 +3,7 @@
 Every host is a subprocess with a clean environment (PATH=/usr/bin:/bin, no LD_PRELOAD, no
 PYTHONHOME, no virtual environment): the native layer of build.py (native/fmi2_python_shim.c)
 must find a Python with numpy and scipy by itself (here: the interpreter recorded at build
-time), load it, and forward the FMI calls to pythonfmu's library. See README "FMI tools".
+time), load it, and forward the FMI calls to pythonfmu's library. See the manual, docs/manual/fmus.md.
 """
 
 from __future__ import annotations
@@ -99,7 +99,7 @@ def test_scenario_a_in_a_c_host_agrees_bit_for_bit_with_flexcosim(host, fmu_prov
     assert len(header) == len(recorded) + 1
     assert run.end == "stopped"
     assert len(run.rows) == len(expected), (len(run.rows), len(expected))
-    # divergence of the elastic vehicle at 4.307 s (README, Table 9 runs)
+    # divergence of the elastic vehicle at 4.307 s (docs/manual/cosim.md)
     assert 4.2 < run.rows[-1][0] == expected[-1][0] < 4.4
     mismatches = [(row[0], header[j]) for row, reference in zip(run.rows, expected)
                   for j, (a, b) in enumerate(zip(row, reference)) if a != b]

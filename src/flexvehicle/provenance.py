@@ -8,9 +8,9 @@ result found later says which inputs made it:
 
     {"flexvehicle_version": "0.1.0",
      "command": "flexvehicle stability",
-     "vehicle": {"name": "vehicle A", "file": "(embedded)", "sha256": "3f0c...", "embedded": true},
+     "vehicle": {"name": "vehicle A", "file": "(embedded)", "sha256": "e5e4b7d4f9c3...", "embedded": true},
      "aero_model": {"name": "vehicle A, eqs. (77)-(83)", "file": "(embedded)", "sha256": "..."},
-     "options": {"--mach": 3.3, "--stiffness-scale": 0.5, ...},
+     "options": {"--mach": 3.3, "--stiffness-scale": 0.5},
      "parameters": {"FlexibleVehicle.stiffness_scale": "0.8"}}
 
 Options are listed under the names the user types (``--stiffness-scale``), with the values the

@@ -76,7 +76,7 @@ class Scenario:
     temperature_offset_k : float
         ISA + dT temperature offset [K].
     alpha_limit_deg : float
-        Divergence criterion on |alpha| and |beta| [deg].
+        Divergence criterion on ``|alpha|`` and ``|beta|`` [deg].
     wind_ned_m_s : tuple of 3 floats
         Constant wind in NED [m/s].
     """
