@@ -335,3 +335,15 @@ def test_flexcosim_shows_its_usage_on_parse_errors(tmp_path):
     assert completed.returncode == 2 and completed.stderr.startswith("usage: flexcosim run ")
     assert completed.stderr.rstrip().splitlines()[-1] == \
         "flexcosim run: error: argument --stop: invalid float value: 'abc'"
+
+
+def test_the_closed_loop_header_shows_the_autopilot_settings_and_overrides(fmu_provider, tmp_path):
+    system = fmu_provider.ssp_path("VehicleA_autopilot")
+    completed = _cosim(system, "--run", "nominal", "--stop", "0.05", "--param", "Autopilot.rate_gain=0.12",
+                       "--out", tmp_path / "closed", cwd=tmp_path)
+    assert completed.returncode == 0, completed.stderr
+    header = completed.stdout.splitlines()[:3]
+    assert "Autopilot.rate_gain=0.12" in header[1]
+    assert header[2].startswith("autopilot (nominal): rate_gain 0.12, ") and "sample_period 0.001" in header[2]
+    record = json.loads((tmp_path / "closed" / "summary.json").read_text())["provenance"]
+    assert record["autopilot"]["nominal"]["rate_gain"] == 0.12
