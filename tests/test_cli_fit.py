@@ -61,7 +61,7 @@ def test_cli_summary_text(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "m = 60 points" in text and "Cm = " in text and "PSE = " in text and "| N | Term |" in text
     assert sorted(p.name for p in out.iterdir() if p.name != MARKER) == [
-        "Cm_model.json", "Cm_pse.png", "Cm_table.csv", "Cm_table.md"]
+        "Cm_model.json", "Cm_pse.png", "Cm_table.csv", "Cm_table.md", "summary.json"]
     assert not (out / "aero_model.json").exists()
 
 

@@ -30,8 +30,8 @@ def test_closed_loop_runs_report_bending_growth_by_gyro_station(tmp_path, capsys
 
 
 @pytest.mark.parametrize("arguments, message", [
-    (["--rate-gain", "-1"], "--rate-gain = -1.0 must be >= 0"),
-    (["--rate-gain", "0.1", "--notch", "900"], "--notch = 900.0 must be below the Nyquist frequency"),
+    (["--rate-gain", "-1"], "--rate-gain -1: must be >= 0"),
+    (["--rate-gain", "0.1", "--notch", "900"], "--notch 900: must be below the Nyquist frequency"),
     (["--rate-gain", "0.1", "--imu-station", "11"], "imu_station_m = 11.0 m must be within [0, 10] m"),
 ])
 def test_closed_loop_errors_exit_2_and_write_nothing(tmp_path, capsys, arguments, message):
