@@ -29,7 +29,11 @@ def flexcosim(*args, cwd=ROOT):
 
 
 def error_lines(completed) -> list[str]:
-    return [line for line in completed.stderr.splitlines() if line.strip()]
+    """The non-empty lines of standard error, after the usage argparse shows on a parse error."""
+    lines = [line for line in completed.stderr.splitlines() if line.strip()]
+    if lines and lines[0].startswith("usage: flexcosim run "):
+        lines = [line for line in lines if line.startswith("flexcosim run: ")]
+    return lines
 
 
 @pytest.fixture(scope="module")

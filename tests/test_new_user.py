@@ -250,6 +250,7 @@ def test_as_typed_rewrites_only_fields_of_options_the_command_has():
         "n_bending_modes = 25 must be within 0..20"
     assert as_typed("vehicle file 'x': imu_station_m = 3 must be", {"--imu-station"}) == \
         "vehicle file 'x': imu_station_m = 3 must be"
+    assert as_typed("--step = 1e-300 s must be at least 1e-06 s", {"--step"}) == "--step 1e-300 s: must be at least 1e-06 s"
 
 
 # ----------------------------------------------------------------------------- 2.3 options

@@ -206,11 +206,11 @@ def test_step_and_substep_bounds():
 
 def test_cli_refuses_out_of_range_values_with_one_line(tmp_path):
     for argv, message in (
-            (["modes", "--elements", "10000", "--out", str(tmp_path / "m")], "n_elements = 10000 must be at most 1000"),
+            (["modes", "--elements", "10000", "--out", str(tmp_path / "m")], "--elements 10000: must be within 10..1000"),
             (["stability", "--stiffness-scale", "1e308", "--methods", "quasi-static",
-              "--out", str(tmp_path / "s")], "stiffness_scale = 1e+308 must be within"),
+              "--out", str(tmp_path / "s")], "--stiffness-scale 1e+308: must be within"),
             (["simulate", "--step", "1e-300", "--stop", "0.01", "--out", str(tmp_path / "r")],
-             "--step = 1e-300 s must be at least 1e-06 s")):
+             "--step 1e-300 s: must be at least 1e-06 s")):
         completed = subprocess.run([sys.executable, "-m", "flexvehicle", *argv], capture_output=True,
                                    text=True, timeout=120, cwd=tmp_path)
         assert completed.returncode == 2, (argv, completed.stderr)

@@ -37,6 +37,9 @@ OPTION_OF_FIELD = {
     "alpha_limit_deg": "--alpha-limit",
 }
 
+#: ``--option = value [unit] must ...``: an option named, in the older wording.
+_OPTION_MESSAGE = re.compile(r"^(?P<option>--[a-z][a-z0-9-]*) = (?P<value>\S+?)(?: (?P<unit>[A-Za-z/^0-9]+))?:? "
+                             r"(?P<reason>must .*)$")
 #: ``field = value must ...`` or ``field = value: ...`` at the start of a message.
 _FIELD_MESSAGE = re.compile(r"^(?P<field>[a-z_][a-z0-9_]*) = (?P<value>\S+?):? (?P<reason>(must|is|should) .*)$")
 
@@ -59,6 +62,10 @@ def as_typed(message: str, options) -> str:
     """``message`` with a leading library field (``n_elements = 5 must be at least 10``) written
     as the option the user typed (``--elements 5: must be at least 10``), when ``options`` (the
     option strings of the command) holds that option; otherwise ``message`` unchanged."""
+    typed = _OPTION_MESSAGE.match(message)
+    if typed and typed["option"] in options:  # "--step = 1e-300 s must be ..." -> "--step 1e-300 s: must be ..."
+        unit = f" {typed['unit']}" if typed["unit"] else ""
+        return f"{typed['option']} {typed['value']}{unit}: {typed['reason']}"
     match = _FIELD_MESSAGE.match(message)
     if not match:
         return message
