@@ -90,7 +90,7 @@ def run(args) -> int:
         raise InputError(f"{', '.join(loop_options)}: autopilot options without --rate-gain, which closes the "
                          "loop (give --rate-gain K, e.g. --rate-gain 0.05, or leave them out for an open-loop "
                          "run)")
-    if args.sample_period is None:
+    if args.sample_period is None and args.rate_gain is not None:
         args.sample_period = 1e-3
     scenario = load_scenario(args.config) if args.config else scenario_a()
     if args.vehicle is not None:
