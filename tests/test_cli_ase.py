@@ -20,7 +20,8 @@ def test_json_has_the_issue_shape_and_the_reference_figure(tmp_path, capsys):
     captured = capsys.readouterr()
     summary = json.loads(captured.out)  # stdout holds only JSON
     assert list(summary)[:len(ISSUE_KEYS)] == ISSUE_KEYS
-    assert set(summary) == set(ISSUE_KEYS) | {"details"}
+    assert set(summary) == set(ISSUE_KEYS) | {"details", "provenance"}
+    assert summary["provenance"]["command"] == "flexvehicle ase" and summary["provenance"]["options"]["--rate-gain"] == 0.05
     assert summary["mach"] == 3.0 and summary["imu_station"] == 1.0 and summary["rate_gain"] == 0.05
     assert summary["dynamic_pressure"] == pytest.approx(566.2e3, rel=1e-3)  # rho(1000 m) (3 a)^2 / 2
     assert set(summary["rigid"]) == {"gain_margin_db", "phase_margin_deg", "crossover_hz"}

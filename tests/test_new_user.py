@@ -115,12 +115,13 @@ def test_modes_refuses_element_counts_outside_10_to_1000(tmp_path, capsys, eleme
     assert _one_error_line(capsys, "") == f"flexvehicle modes: error: --elements {elements}: must be within 10..1000"
 
 
-def test_modal_analysis_refuses_fewer_than_10_elements():
-    from flexvehicle.structure import modal_analysis
-    from flexvehicle.vehicle import vehicle_a
+def test_the_model_options_refuse_fewer_than_10_elements_as_the_commands_do():
+    from flexvehicle.dynamics import ModelOptions
+    from flexvehicle.structure import MIN_ELEMENTS
 
-    with pytest.raises(InputError, match="n_elements = 5 must be within 10..1000"):
-        modal_analysis(vehicle_a(), n_bending=2, n_torsion=1, n_elements=5)
+    assert MIN_ELEMENTS == 10
+    with pytest.raises(InputError, match="n_elements = 9 must be at least 10"):
+        ModelOptions(n_elements=9).validated()
 
 
 # ----------------------------------------------------------------------------- 1.7 BOM

@@ -97,7 +97,9 @@ class StationModes:
 #: rigid-mode check fails on vehicle A, and memory grows as n_elements^2 (1000 elements: 0.19 GB,
 #: 10000 elements: 12.6 GB and a crash inside LAPACK).
 MAX_ELEMENTS = 1000
-#: Fewest finite elements: below 10 the higher modes a command reports are meaningless.
+#: Fewest finite elements the command lines accept (``--elements``): below 10 the higher modes
+#: they report are meaningless. (:func:`modal_analysis` itself takes coarser meshes, for
+#: convergence studies; :class:`~flexvehicle.dynamics.ModelOptions` requires 10.)
 MIN_ELEMENTS = 10
 #: Accepted factors on EI and GJ: 1e-6 lowers the frequencies 1000 times (vehicle A's first
 #: bending mode to 0.03 Hz), 1e6 raises them 1000 times (26 kHz, a rigid vehicle for every
@@ -281,11 +283,7 @@ def _check_count(value, name: str, largest: int) -> int:
 
 
 def check_element_count(n_elements) -> int:
-    """``n_elements`` after checking it is within :data:`MIN_ELEMENTS`..:data:`MAX_ELEMENTS`
-    (``InputError`` otherwise)."""
-    if n_elements < MIN_ELEMENTS:
-        raise InputError(f"n_elements = {n_elements} must be within {MIN_ELEMENTS}..{MAX_ELEMENTS} "
-                         "(fewer elements give meaningless higher modes; 200-400 is the useful range)")
+    """``n_elements`` after checking it is at most :data:`MAX_ELEMENTS` (``InputError`` otherwise)."""
     if n_elements > MAX_ELEMENTS:
         raise InputError(f"n_elements = {n_elements} must be at most {MAX_ELEMENTS} (200-400 is the "
                          "useful range; the dense eigensolver needs memory growing as n_elements^2)")

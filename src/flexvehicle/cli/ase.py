@@ -218,7 +218,7 @@ def run(args) -> int:
     from ..provenance import caption, provenance
 
     record = provenance("flexvehicle ase", args, vehicle)
-    summary = {"provenance": record, **analysis.to_dict()}
+    summary = {**analysis.to_dict(), "provenance": record}   # the keys first
 
     sweep = None
     if args.stations:
