@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from fmu_support import FmuProvider
@@ -17,3 +19,25 @@ def fmu_provider(tmp_path_factory) -> FmuProvider:
 def thrust_atmosphere_fmu(fmu_provider) -> str:
     """Path of an up-to-date ThrustAtmosphere.fmu."""
     return str(fmu_provider.path("ThrustAtmosphere"))
+
+
+#: Environment variables that set the BLAS and OpenMP thread counts (and one malloc setting)
+#: of every process started afterwards.
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MALLOC_TRIM_THRESHOLD_")
+
+
+@pytest.fixture(autouse=True)
+def _restore_the_thread_environment():
+    """Dask's ``LocalCluster`` sets ``OMP_NUM_THREADS=1`` (and MKL's, OpenBLAS's) in this process's
+    environment and leaves them set: every subprocess started later (an FMU in fmpy, a C host)
+    then runs single-threaded BLAS, whose rounding in the modal eigensolver differs from this
+    process's in the 9th digit, and the FMU-against-model tests fail. Serially those tests ran
+    before the Dask test; under pytest-xdist a file may run after it in the same worker. So the
+    variables are put back after every test."""
+    saved = {name: os.environ.get(name) for name in _THREAD_VARIABLES}
+    yield
+    for name, value in saved.items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
