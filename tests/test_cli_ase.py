@@ -20,7 +20,8 @@ def test_json_has_the_issue_shape_and_the_reference_figure(tmp_path, capsys):
     captured = capsys.readouterr()
     summary = json.loads(captured.out)  # stdout holds only JSON
     assert list(summary)[:len(ISSUE_KEYS)] == ISSUE_KEYS
-    assert set(summary) == set(ISSUE_KEYS) | {"details", "requirements"}
+    assert set(summary) == set(ISSUE_KEYS) | {"details", "requirements", "provenance"}
+    assert summary["provenance"]["command"] == "flexvehicle ase" and summary["provenance"]["options"]["--rate-gain"] == 0.05
     assert summary["mach"] == 3.0 and summary["imu_station"] == 1.0 and summary["rate_gain"] == 0.05
     assert summary["dynamic_pressure"] == pytest.approx(566.2e3, rel=1e-3)  # rho(1000 m) (3 a)^2 / 2
     assert set(summary["rigid"]) == {"gain_margin_db", "phase_margin_deg", "crossover_hz"}
@@ -65,12 +66,12 @@ def test_readable_report_with_the_cosimulation_delay_and_a_notch(tmp_path, capsy
 
 @pytest.mark.parametrize("argv, message", [
     (["--imu-station", "12"], "imu_station_m = 12.0 m must be within [0, 10] m"),
-    (["--notch", "600"], "notch_frequency_hz = 600.0 must be below the Nyquist frequency"),
+    (["--notch", "600"], "--notch 600: must be below the Nyquist frequency"),
     (["--communication-step", "3e-4"], "communication_step_s"),
-    (["--rate-gain", "-1"], "--rate-gain = -1.0: must be >= 0"),
-    (["--sample-period", "0"], "--sample-period = 0.0: must be > 0"),
-    (["--mach", "nan"], "--mach = nan"),
-    (["--modes", "9"], "--modes = 9"),
+    (["--rate-gain", "-1"], "--rate-gain -1: must be >= 0"),
+    (["--sample-period", "0"], "--sample-period 0: must be > 0"),
+    (["--mach", "nan"], "--mach nan: must be > 0"),
+    (["--modes", "9"], "--modes 9: must be within 1..6"),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, message):
     out = tmp_path / "ase"

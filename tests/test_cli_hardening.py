@@ -193,7 +193,7 @@ def test_argparse_errors_show_the_subcommand_usage(tmp_path):
 
 def test_negative_numbers_reach_the_range_checks(tmp_path):
     line = error_line(run(FLEXVEHICLE, "stability", "--thrust", "-1e4", "--out", tmp_path / "o", cwd=tmp_path))
-    assert line == "flexvehicle stability: error: --thrust = -10000.0: must be >= 0"
+    assert line == "flexvehicle stability: error: --thrust -10000: must be >= 0"
     line = error_line(run(FLEXCOSIM, "run", "--step", "-1e-3", cwd=tmp_path))
     assert line == "flexcosim run: error: --step -0.001: must be > 0"
 
@@ -469,18 +469,19 @@ def test_the_table9_text_says_which_case_the_published_values_are_for():
     from flexvehicle.stability.table9 import Table9
 
     other = Table9(3.0, 0.0, 90000.0, 3, 1)
-    assert ("  (the published values are for Mach 3.3 without thrust, not for this case: Mach 3, "
-            "thrust 90000 N)") in other.format().splitlines()
-    assert other.to_dict()["published_case"] == {"mach": 3.3, "thrust": 0.0}
+    assert ("  (published values not shown: they are for the embedded vehicle A at Mach 3.3, stiffness "
+            "scale 1, without thrust; this case differs: Mach 3, thrust 90000 N)") in other.format().splitlines()
+    assert other.to_dict()["published_case"] == {"vehicle": "vehicle A (embedded)", "stiffness_scale": 1.0,
+                                                 "mach": 3.3, "thrust": 0.0}
     assert other.to_dict()["published_case_matches"] is False
     published = Table9(3.3, 0.0, 0.0, 3, 1)
-    assert "published values are for" not in published.format() and published.to_dict()["published_case_matches"]
-    assert "not for this case" in Table9(3.3, 0.0, 1000.0, 3, 1).format()
+    assert "published values not shown" not in published.format() and published.to_dict()["published_case_matches"]
+    assert "this case differs: thrust 1000 N" in Table9(3.3, 0.0, 1000.0, 3, 1).format()
 
 
 # ----------------------------------------------------------------------------- README claims
-def test_the_f16_example_prints_its_r_squared_where_the_readme_says(tmp_path):
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+def test_the_f16_example_prints_its_r_squared_where_the_manual_says(tmp_path):
+    readme = (ROOT / "docs" / "manual" / "fit.md").read_text(encoding="utf-8")
     for csv, response in (("cm_alpha_elevator.csv", "Cm"), ("cx_alpha_elevator.csv", "CX")):
         command = next(line for line in readme.splitlines()  # the F-16 example's one-line command
                        if line.startswith(f"flexvehicle fit examples/f16/{csv}") and "--out results/f16_" in line
@@ -499,21 +500,22 @@ def test_the_f16_example_prints_its_r_squared_where_the_readme_says(tmp_path):
         assert claimed.startswith(f"R^2 = {model['statistics']['r_squared']:.4f}")
 
 
-def test_the_readme_does_not_claim_json_for_build_py():
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    assert "Every command prints a readable summary, takes `--json`" not in readme
+def test_the_manual_does_not_claim_json_for_build_py():
+    readme = (ROOT / "docs" / "manual" / "errors-and-outputs.md").read_text(encoding="utf-8")
+    for text in (readme, (ROOT / "README.md").read_text(encoding="utf-8")):
+        assert "Every command prints a readable summary, takes `--json`" not in text
     build = (ROOT / "build.py").read_text(encoding="utf-8")
     if '"--json"' not in build:
         assert "`python build.py` prints one line per FMU instead" in readme
 
 
-def test_the_readme_documents_every_scenario_key():
+def test_the_manual_documents_every_scenario_key():
     from dataclasses import fields
 
     from flexvehicle.dynamics import InitialConditions
     from flexvehicle.simulate import Scenario
 
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    readme = (ROOT / "docs" / "manual" / "simulate.md").read_text(encoding="utf-8")
     section = readme.split("**Scenario files**", 1)[1].split("**Time grid.**", 1)[0]
     assert "examples/scenario_a.json" in section
     for field in fields(Scenario):

@@ -92,7 +92,7 @@ class Scenario:
     temperature_offset_k : float
         ISA + dT temperature offset [K].
     alpha_limit_deg : float
-        Divergence criterion on |alpha| and |beta| [deg].
+        Divergence criterion on ``|alpha|`` and ``|beta|`` [deg].
     wind_ned_m_s : tuple of 3 floats
         Constant (mean) wind in NED [m/s].
     turbulence : int
@@ -256,7 +256,8 @@ def scenario_from_data(data, where: str, base_dir) -> Scenario:
         elif key in initial_fields:
             target, number = key, _scenario_number(where, f"initial.{key}", value)
         else:
-            raise InputError(f"{where}: unknown initial-condition key {key!r}")
+            allowed = sorted(set(_INITIAL_KEYS_DEG) | initial_fields)
+            raise InputError(f"{where}: unknown initial-condition key {key!r} (known: {', '.join(allowed)})")
         if target in initial_kwargs:
             raise InputError(f"{where}: initial.{key} gives {target} a second time")
         initial_kwargs[target] = number

@@ -97,6 +97,10 @@ class StationModes:
 #: rigid-mode check fails on vehicle A, and memory grows as n_elements^2 (1000 elements: 0.19 GB,
 #: 10000 elements: 12.6 GB and a crash inside LAPACK).
 MAX_ELEMENTS = 1000
+#: Fewest finite elements the command lines accept (``--elements``): below 10 the higher modes
+#: they report are meaningless. (:func:`modal_analysis` itself takes coarser meshes, for
+#: convergence studies; :class:`~flexvehicle.dynamics.ModelOptions` requires 10.)
+MIN_ELEMENTS = 10
 #: Accepted factors on EI and GJ: 1e-6 lowers the frequencies 1000 times (vehicle A's first
 #: bending mode to 0.03 Hz), 1e6 raises them 1000 times (26 kHz, a rigid vehicle for every
 #: purpose); beyond, the stiffness matrices overflow long before anything physical is reached.

@@ -31,11 +31,16 @@ COMMAND = "ase"
 HELP = "closed-loop aeroservoelasticity: rate-damping autopilot margins and critical gain (SPEC section 10)"
 ORDER = 45
 
+#: The options a figure's caption shows (summary.json records them all).
+CAPTION_OPTIONS = ("--mach", "--altitude", "--thrust", "--imu-station", "--rate-gain", "--roll-gain", "--notch",
+                   "--sample-period", "--communication-step", "--command-delay", "--loops", "--modes",
+                   "--torsion-modes")
+
 
 def register(parser) -> None:
     """Add the arguments of ``flexvehicle ase``."""
     parser.add_argument("--vehicle", metavar="FILE", help="vehicle JSON file (default: the embedded vehicle A)")
-    parser.add_argument("--mach", type=float, default=3.0, help="Mach number (default 3.0)")
+    parser.add_argument("--mach", type=float, default=3.0, metavar="M", help="Mach number (default 3.0, scenario A's)")
     parser.add_argument("--altitude", type=float, default=1000.0, metavar="M",
                         help="altitude [m]: US 1976 density and speed of sound (default 1000)")
     parser.add_argument("--thrust", type=float, default=0.0, metavar="N",
@@ -89,12 +94,14 @@ def register(parser) -> None:
                         help="write the plant (fins -> gyro) and the loop (A, B, C, D, sample time, names, units) "
                              "to FILE.npz (numpy) or FILE.mat (MATLAB, scipy.io)")
     parser.add_argument("--out", default="results/ase", metavar="DIR", help="output folder (default results/ase)")
-    parser.add_argument("--json", action="store_true", help="print the summary as JSON only")
+    from ._options import add_json_option
+
+    add_json_option(parser)
     parser.set_defaults(handler=run)
 
 
 def _check_arguments(args) -> None:
-    from ..errors import InputError
+    from ._options import option_error
 
     checks = [
         ("--mach", math.isfinite(args.mach) and args.mach > 0.0, "must be > 0"),
@@ -123,8 +130,7 @@ def _check_arguments(args) -> None:
         raise InputError(f"--export = {args.export}: must end in .npz or .mat")
     for flag, ok, reason in checks:
         if not ok:
-            value = getattr(args, flag[2:].replace("-", "_"))
-            raise InputError(f"{flag} = {value}: {reason}")
+            raise option_error(flag, getattr(args, flag[2:].replace("-", "_")), reason)
 
 
 def _numbers(flag: str, text: str) -> list:
@@ -340,7 +346,11 @@ def run(args) -> int:
     plant = servo.vehicle_plant(model, point, args.imu_station)
     loop = servo.ServoLoop(plant, params, args.loops, args.communication_step, args.command_delay)
     analysis = servo.analyse_loop(loop)
-    summary = analysis.to_dict()
+    from ..plots import captioned
+    from ..provenance import caption, provenance
+
+    record = provenance("flexvehicle ase", args, vehicle)
+    summary = {**analysis.to_dict(), "provenance": record}   # the issue's keys first
     requirements = servo.MarginRequirements(*args.require_rigid, *args.require_structural)
     requirement_table = servo.requirement_rows(analysis, requirements)
     summary["requirements"] = {"rigid_gain_margin_db": requirements.rigid_gain_margin_db,
@@ -410,7 +420,7 @@ def run(args) -> int:
         summary["window"]["here"] = {"k_min_s": window.k_min_s, "k_max_s": window.k_max_s,
                                      "lower_mode": window.lower_mode, "upper_mode": window.upper_mode}
 
-    with atomic_output_dir(args.out, replace_all=True) as folder:
+    with atomic_output_dir(args.out, replace_all=True) as folder, captioned(caption(record, CAPTION_OPTIONS)):
         (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
         response = analysis.loop_response
         table = np.zeros(len(response), dtype=[(n, "f8") for n in ("frequency", "gain_db", "phase_deg", "real", "imag")])
