@@ -127,21 +127,21 @@ def _check_arguments(args) -> None:
             _numbers(flag, getattr(args, flag[2:].replace("-", "_")))
     _schedule(args.attitude_schedule)
     if args.export is not None and not args.export.lower().endswith((".npz", ".mat")):
-        raise InputError(f"--export = {args.export}: must end in .npz or .mat")
+        raise option_error("--export", args.export, "must end in .npz or .mat")
     for flag, ok, reason in checks:
         if not ok:
             raise option_error(flag, getattr(args, flag[2:].replace("-", "_")), reason)
 
 
 def _numbers(flag: str, text: str) -> list:
-    from ..errors import InputError
+    from ._options import option_error
 
     try:
         values = [float(item) for item in text.split(",") if item.strip()]
     except ValueError:
-        raise InputError(f"{flag} = {text!r}: must be comma-separated numbers") from None
+        raise option_error(flag, text, "must be comma-separated numbers") from None
     if not values or not all(math.isfinite(v) for v in values):
-        raise InputError(f"{flag} = {text!r}: must be comma-separated finite numbers")
+        raise option_error(flag, text, "must be comma-separated finite numbers")
     return values
 
 
@@ -180,16 +180,16 @@ def format_window(rows, label: str, x, xname: str) -> str:
 
 def _schedule(text: str | None) -> dict:
     from ..autopilot import SCHEDULE_POINTS
-    from ..errors import InputError
+    from ._options import option_error
 
     if text is None:
         return {}
     try:
         pairs = [tuple(float(x) for x in item.split(":")) for item in text.split(",") if item.strip()]
     except ValueError:
-        raise InputError(f"--attitude-schedule = {text!r}: must be QBAR:GAIN pairs") from None
+        raise option_error("--attitude-schedule", text, "must be QBAR:GAIN pairs") from None
     if len(pairs) != SCHEDULE_POINTS or any(len(pair) != 2 for pair in pairs):
-        raise InputError(f"--attitude-schedule = {text!r}: must be {SCHEDULE_POINTS} QBAR:GAIN pairs")
+        raise option_error("--attitude-schedule", text, f"must be {SCHEDULE_POINTS} QBAR:GAIN pairs")
     return {"schedule_pressure_pa": tuple(p for p, _ in pairs), "attitude_gain": tuple(g for _, g in pairs)}
 
 
