@@ -70,6 +70,7 @@ try:  # the renamed copy bundled in the FMU (build.py)
     from flexvehicle_thrustatmosphere import __version__ as _PACKAGE_VERSION
     from flexvehicle_thrustatmosphere.atmosphere import us1976_scalar
     from flexvehicle_thrustatmosphere.errors import InputError
+    from flexvehicle_thrustatmosphere.limits import MAX_THRUST_SCALE
     from flexvehicle_thrustatmosphere.thrust import ThrustCurve, vehicle_a_motor
 except ModuleNotFoundError as _error:  # run from the source tree (build.py, tests)
     if _error.name != "flexvehicle_thrustatmosphere":
@@ -77,6 +78,7 @@ except ModuleNotFoundError as _error:  # run from the source tree (build.py, tes
     from flexvehicle import __version__ as _PACKAGE_VERSION
     from flexvehicle.atmosphere import us1976_scalar
     from flexvehicle.errors import InputError
+    from flexvehicle.limits import MAX_THRUST_SCALE
     from flexvehicle.thrust import ThrustCurve, vehicle_a_motor
 
 #: The physics package this module uses (the bundled copy inside a built FMU).
@@ -184,8 +186,8 @@ class ThrustAtmosphere(GuardedSlave):
     def initialize(self) -> None:
         """Validate the parameters and build the curve (ValueError names a bad one)."""
         scale = float(self.thrust_scale)
-        if not (math.isfinite(scale) and scale >= 0.0):
-            raise InputError(f"thrust_scale = {scale!r} must be finite and >= 0")
+        if not (math.isfinite(scale) and 0.0 <= scale <= MAX_THRUST_SCALE):
+            raise InputError(f"thrust_scale = {scale!r} must be finite and within [0, {MAX_THRUST_SCALE:g}]")
         ignition = float(self.ignition_time)
         if not math.isfinite(ignition):
             raise InputError(f"ignition_time = {ignition!r} s must be finite")

@@ -231,10 +231,10 @@ def test_files_of_other_kinds_are_not_printed_by_the_other_readers(tmp_path):
             reader(path)
         assert SECRET[:6] not in str(caught.value), (name, str(caught.value))
     table = tmp_path / "db.csv"
-    table.write_text(f"alpha,cn\n{SECRET},1\n0.1,2\n", encoding="utf-8")
-    with pytest.raises(InputError) as caught:
-        CsvTable(table).column("alpha")
-    assert SECRET[:6] not in str(caught.value) and "line 2" in str(caught.value)
+    table.write_text(f"alpha,[{SECRET * 3}]]\n1,1\n0.1,2\n", encoding="utf-8")
+    with pytest.raises(InputError) as caught:   # a header cell that is no column name
+        CsvTable(table)
+    assert SECRET * 2 not in str(caught.value) and "line 1" in str(caught.value)
 
 
 def test_flexcosim_vehicle_file_param_on_a_credentials_file_does_not_print_it(ssp, tmp_path):
@@ -257,3 +257,143 @@ def test_a_planted_lock_link_does_not_create_its_target(tmp_path):
             (staging / "a.txt").write_text("1")
     assert not os.path.lexists(target) and not (tmp_path / "out").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == [".out.lock", "elsewhere", "temp"]
+
+
+# ============================================================================ 3. silent wrong results
+def _int_variable(kind="Integer"):
+    from types import SimpleNamespace
+    return SimpleNamespace(type=kind)
+
+
+@pytest.mark.parametrize("value", [4294967297, "4294967297", "2147483648", "-2147483649", "1" * 400, 2**40 + 1])
+def test_integers_outside_32_bits_are_refused_not_wrapped(value):
+    from flexcosim.component import coerce_value
+
+    with pytest.raises(InputError, match="32-bit"):
+        coerce_value(_int_variable(), value, "FlexibleVehicle.n_bending_modes")
+    assert coerce_value(_int_variable(), "2147483647", "x") == 2**31 - 1
+
+
+@pytest.mark.parametrize("value, message", [("nan", "finite"), ("inf", "finite"), ("-inf", "finite"),
+                                            ("1e308", "beyond the limit"), ("1" * 400, "finite")])
+def test_non_finite_and_absurd_reals_are_refused_by_the_master(value, message):
+    from flexcosim.component import coerce_value
+
+    with pytest.raises(InputError, match=message):
+        coerce_value(_int_variable("Real"), value, "FlexibleVehicle.wind_north")
+
+
+@pytest.mark.parametrize("parameter, message", [
+    ("FlexibleVehicle.n_bending_modes=4294967297", "32-bit range"),
+    ("FlexibleVehicle.wind_north=nan", "must be a finite number"),
+    ("ThrustAtmosphere.thrust_scale=1e308", "beyond the limit"),
+])
+def test_flexcosim_refuses_wrapping_non_finite_and_absurd_params(ssp, tmp_path, parameter, message):
+    completed = run(FLEXCOSIM, "run", ssp, "--rigid", "--stop", "0.01", "--param", parameter,
+                    "--out", tmp_path / "out", cwd=tmp_path)
+    assert completed.returncode == 2, completed.stderr
+    assert message in error_line(completed) and not (tmp_path / "out").exists()
+
+
+def test_an_ssv_with_an_integer_outside_32_bits_is_refused_on_reading(ssp, tmp_path):
+    """A guard: an .ssv Integer is an xs:int (the schema refuses 2^32 + 1); --param is the master's."""
+    with zipfile.ZipFile(ssp) as archive:
+        ssv = archive.read("VehicleA_rigid.ssv").decode()
+    assert "<ssv:Parameters>" in ssv
+    ssv = ssv.replace("<ssv:Parameters>", '<ssv:Parameters><ssv:Parameter name="n_bending_modes">'
+                      '<ssv:Integer value="4294967297"/></ssv:Parameter>', 1)
+    crafted = craft(ssp, tmp_path / "wrap.ssp", members={"VehicleA_rigid.ssv": ssv.encode()})
+    with pytest.raises(InputError, match="4294967297"):   # the schema's xs:int, before the master's check
+        read_system(crafted)
+
+
+def test_thrust_scale_is_bounded():
+    from flexvehicle.thrust import vehicle_a_motor
+
+    with pytest.raises(InputError, match=r"thrust_scale = 1e\+308 must be within \[0, 100\]"):
+        vehicle_a_motor().with_options(thrust_scale=1e308)
+
+
+def test_an_aero_model_with_duplicate_inputs_is_refused(tmp_path):
+    from flexvehicle.aero import AeroModel
+    from flexvehicle.ganam.model import GanamModel
+
+    content = AeroModel.from_json(vehicle.VEHICLE_A_PATH.parent / "vehicle_a_aero.json").to_dict() \
+        if (vehicle.VEHICLE_A_PATH.parent / "vehicle_a_aero.json").exists() else None
+    model = {"response": "CN", "inputs": ["alpha", "alpha", "mach"], "terms": [[1, 0, 0]], "coefficients": [1.0]}
+    with pytest.raises(InputError, match="given twice"):
+        GanamModel.from_dict(model)
+    with pytest.raises(InputError, match="alpha given twice"):
+        GanamModel("CN", ["alpha", "alpha", "mach"], [(1, 0, 0)], [1.0])
+    del content
+
+
+@pytest.mark.parametrize("thrust, ok", [(-1e9, False), (-1.0, False), (2e9, False), (0.0, True), (9e4, True)])
+def test_the_vehicle_refuses_negative_or_absurd_thrust(thrust, ok):
+    from flexvehicle import dynamics
+
+    inputs = dynamics.FlightInputs(thrust, True, 1.1, 336.0, 0.0, 0.0, 0.0)
+    if ok:
+        dynamics.check_inputs(inputs)
+    else:
+        with pytest.raises(InputError, match="thrust"):
+            dynamics.check_inputs(inputs)
+
+
+@pytest.mark.parametrize("digits", [400, 5000])
+def test_json_integers_of_hundreds_of_digits_name_the_file(tmp_path, digits):
+    from flexvehicle.aero import AeroModel
+    from flexvehicle.simulate import load_scenario
+
+    data = json.loads(vehicle.VEHICLE_A_PATH.read_text())
+    for name, content, reader in (("v.json", {**data, "length_m": "@"}, vehicle.load_vehicle),
+                                  ("s.json", {"duration_s": "@"}, load_scenario),
+                                  ("a.json", {"format": "@"}, AeroModel.from_json)):
+        path = tmp_path / name
+        path.write_text(json.dumps(content).replace('"@"', "7" * digits), encoding="utf-8")
+        with pytest.raises(InputError) as caught:
+            reader(path)
+        assert name in str(caught.value) and f"{digits} digits" in str(caught.value), str(caught.value)
+
+
+def test_fit_of_values_that_overflow_is_one_line(tmp_path):
+    rows = "\n".join(f"{a / 20 - 1},{1e308 * (a / 20 - 1)}" for a in range(41))
+    (tmp_path / "big.csv").write_text("alpha,cn\n" + rows + "\n", encoding="utf-8")
+    completed = run(FLEXVEHICLE, "fit", "big.csv", "--responses", "cn", "--inputs", "alpha", "--out", "fit",
+                    cwd=tmp_path)
+    assert completed.returncode == 2, completed.stderr
+    assert "overflowed double precision" in error_line(completed) and not (tmp_path / "fit").exists()
+
+
+VEHICLE_FMU_THRUST = """
+driver = FmuDriver(ARGS["fmu"], "v")
+driver.initialize(0.0, parameters=ARGS.get("parameters", {}), inputs={"air_density": 1.1, "speed_of_sound": 336.4})
+results = {}
+for thrust in ARGS["thrusts"]:
+    driver.set("thrust", thrust)
+    results[str(thrust)] = driver.do_step(0.0, 1e-3)
+emit({"steps": results, "messages": [m[2] for m in driver.messages], "statuses": [m[0] for m in driver.messages]})
+driver.close()
+"""
+
+
+def test_the_vehicle_fmu_discards_a_step_with_negative_thrust(fmu_provider):
+    from fmu_support import FMI_DISCARD, FMI_FATAL, run_snippet
+
+    result = run_snippet(VEHICLE_FMU_THRUST, {"fmu": str(fmu_provider.path("FlexibleVehicle")),
+                                              "thrusts": [-1e9, 9e4]})
+    assert result["steps"]["-1000000000.0"] == FMI_DISCARD
+    assert any("input thrust = -1e+09 N must be within [0, 1e+09] N" in m for m in result["messages"])
+    assert result["steps"]["90000.0"] != FMI_DISCARD and FMI_FATAL not in result["statuses"]
+
+
+def test_the_vehicle_fmu_names_a_vehicle_file_with_a_400_digit_integer(fmu_provider, tmp_path):
+    from fmu_support import FMI_FATAL, run_snippet
+
+    data = json.loads(vehicle.VEHICLE_A_PATH.read_text())
+    path = tmp_path / "long.json"
+    path.write_text(json.dumps({**data, "length_m": "@"}).replace('"@"', "9" * 400), encoding="utf-8")
+    result = run_snippet(VEHICLE_FMU_THRUST, {"fmu": str(fmu_provider.path("FlexibleVehicle")), "thrusts": [0.0],
+                                              "parameters": {"vehicle_file": str(path)}})
+    assert any("long.json" in m and "400 digits" in m for m in result["messages"]), result["messages"]
+    assert not any("internal error" in m for m in result["messages"]) and FMI_FATAL not in result["statuses"]

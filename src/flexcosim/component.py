@@ -45,6 +45,8 @@ from pathlib import Path
 
 from fmpy.fmi1 import FMICallException
 
+from flexvehicle.limits import INT32_RANGE, MAX_ABS_REAL, check_text, shown, shown_name
+
 from . import temporary
 from .errors import FmuError, InputError, one_line
 
@@ -232,6 +234,20 @@ class FmuModel:
                 if v.causality == causality and v.type in wanted]
 
 
+def _shown(value) -> str:
+    """A value of a parameter set or ``--param`` in a message: its repr, cut to 40 characters."""
+    return shown_name(value) if isinstance(value, str) else shown(value)
+
+
+def _int32(number: int, where: str) -> int:
+    """``number`` if it is an FMI 2.0 Integer (32 bits); else :class:`InputError` (it would wrap)."""
+    low, high = INT32_RANGE
+    if not low <= number <= high:
+        raise InputError(f"{where} = {shown(number)} is outside the 32-bit range of an FMI Integer "
+                         f"[{low}, {high}]")
+    return number
+
+
 def coerce_value(variable, value, where: str):
     """``value`` converted to the Python type of an FMU variable; ``InputError`` if it does not fit.
 
@@ -252,24 +268,33 @@ def coerce_value(variable, value, where: str):
         try:
             number = float(value)
         except (TypeError, ValueError):
-            raise InputError(f"{where} = {value!r} is not a number") from None
+            raise InputError(f"{where} = {_shown(value)} is not a number") from None
+        except OverflowError:  # an int of 400 digits
+            number = math.inf
+        if not math.isfinite(number):
+            raise InputError(f"{where} = {_shown(value)}: must be a finite number")
+        if abs(number) > MAX_ABS_REAL:
+            raise InputError(f"{where} = {number:g} is beyond the limit of +-{MAX_ABS_REAL:g} "
+                             "the master sets")
         return number
     if kind in ("Integer", "Enumeration"):
         if isinstance(value, bool):
             raise InputError(f"{where} = {value!r}: an Integer needs a whole number")
         if isinstance(value, int):
-            return value
+            return _int32(value, where)
         text = str(value).strip()
+        if len(text) > 40:
+            raise InputError(f"{where} = {_shown(text)} is not a 32-bit integer")
         try:
-            return int(text)
+            return _int32(int(text), where)
         except ValueError:
             try:
                 number = float(text)
             except ValueError:
-                raise InputError(f"{where} = {value!r} is not an integer") from None
+                raise InputError(f"{where} = {_shown(value)} is not an integer") from None
             if not (math.isfinite(number) and number == int(number)):
-                raise InputError(f"{where} = {value!r} is not an integer") from None
-            return int(number)
+                raise InputError(f"{where} = {_shown(value)} is not an integer") from None
+            return _int32(int(number), where)
     if kind == "Boolean":
         if isinstance(value, bool):
             return value
@@ -280,9 +305,9 @@ def coerce_value(variable, value, where: str):
             return True
         if text in ("false", "0"):
             return False
-        raise InputError(f"{where} = {value!r} is not a Boolean (true, false, 1 or 0)")
+        raise InputError(f"{where} = {_shown(value)} is not a Boolean (true, false, 1 or 0)")
     if kind == "String":
-        return str(value)
+        return check_text(str(value), where)
     raise InputError(f"{where}: variables of type {kind} are not supported")
 
 

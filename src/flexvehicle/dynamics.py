@@ -71,6 +71,7 @@ from . import structure
 from . import vehicle as vehicle_module
 from .constants import STANDARD_GRAVITY_M_S2
 from .errors import InputError
+from .limits import MAX_THRUST_N
 from .integrate import renormalize_quaternion, rk4_step
 
 #: Largest mode counts the FMU interface carries (SPEC section 8).
@@ -252,6 +253,8 @@ def check_inputs(inputs: FlightInputs, names=FlightInputs._fields) -> None:
     for name, value in zip(names, inputs):
         if not isinstance(value, (bool, np.bool_)) and not math.isfinite(float(value)):
             raise InputError(f"input {name} = {value} is not finite")
+    if not 0.0 <= inputs.thrust_n <= MAX_THRUST_N:  # a motor file refuses negative thrust too
+        raise InputError(f"input {names[0]} = {inputs.thrust_n:g} N must be within [0, {MAX_THRUST_N:g}] N")
     if not inputs.air_density_kg_m3 > 0.0:
         raise InputError(f"input {names[2]} = {inputs.air_density_kg_m3} must be > 0")
     if not inputs.speed_of_sound_m_s > 0.0:

@@ -34,6 +34,15 @@ MAX_TEXT_CHARS = 4096
 MAX_RUN_STEPS = 10_000_000
 #: Most characters of a number shown in a message (longer ones are cut, ending in "...").
 MAX_SHOWN_NUMBER_CHARS = 24
+#: Largest magnitude of a Real value the co-simulation master sets (``--param``, a parameter
+#: set): the vehicle file's SI range; 1e308 overflowed the FMUs' arithmetic.
+MAX_ABS_REAL = 1e15
+#: FMI 2.0 Integers are 32-bit: a larger value would reach the FMU modulo 2^32.
+INT32_RANGE = (-2**31, 2**31 - 1)
+#: Largest factor on a thrust curve (``thrust_scale``).
+MAX_THRUST_SCALE = 100.0
+#: Largest thrust [N] the vehicle FMU takes as its ``thrust`` input (a Saturn V has 3.5e7 N).
+MAX_THRUST_N = 1e9
 #: Most digits of a JSON integer (a 64-bit integer has 20; longer ones are refused on reading).
 MAX_JSON_INTEGER_DIGITS = 30
 

@@ -46,7 +46,7 @@ from . import vehicle as vehicle_module
 from .constants import RAD_PER_DEG, rad_to_deg
 from .dynamics import FlexibleVehicleModel, FlightInputs, InitialConditions, ModelOptions, build_model, output_unit
 from .errors import InputError
-from .limits import check_name, shown
+from .limits import MAX_THRUST_SCALE, check_name, shown
 from .integrate import check_step, renormalize_quaternion, rk4_step_across_breakpoints
 from .thrust import ThrustCurve
 from .timegrid import grid_times, whole_steps
@@ -101,8 +101,8 @@ class Scenario:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise InputError(f"scenario {name} = {value} must be > 0")
-        if not (math.isfinite(self.thrust_scale) and self.thrust_scale >= 0.0):
-            raise InputError(f"scenario thrust_scale = {self.thrust_scale} must be >= 0")
+        if not (math.isfinite(self.thrust_scale) and 0.0 <= self.thrust_scale <= MAX_THRUST_SCALE):
+            raise InputError(f"scenario thrust_scale = {self.thrust_scale} must be within [0, {MAX_THRUST_SCALE:g}]")
         for name in ("ignition_time_s", "temperature_offset_k"):
             if not math.isfinite(getattr(self, name)):
                 raise InputError(f"scenario {name} = {getattr(self, name)} is not finite")

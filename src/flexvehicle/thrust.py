@@ -43,7 +43,7 @@ import numpy as np
 
 from . import files
 from .errors import InputError
-from .limits import shown, shown_name
+from .limits import MAX_THRUST_SCALE, shown, shown_name
 
 #: Vehicle A's motor (SPEC section 6): 90 kN constant thrust from t = 0 to 4 s.
 VEHICLE_A_THRUST_N = 90.0e3
@@ -102,8 +102,8 @@ class ThrustCurve:
         if kind == "constant" and (times.size != 2 or times[0] != 0.0 or thrusts[0] != thrusts[1]):
             raise InputError("a constant thrust curve needs time_s = [0, burn] and equal thrusts")
         scale = _finite_float(thrust_scale, "thrust_scale")
-        if scale < 0.0:
-            raise InputError(f"thrust_scale = {scale!r} must be >= 0")
+        if not 0.0 <= scale <= MAX_THRUST_SCALE:
+            raise InputError(f"thrust_scale = {scale!r} must be within [0, {MAX_THRUST_SCALE:g}]")
         ignition = _finite_float(ignition_time_s, "ignition_time_s")
         times.setflags(write=False)
         thrusts.setflags(write=False)

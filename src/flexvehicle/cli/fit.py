@@ -144,6 +144,16 @@ def _write_holdout_csv(holdouts: dict, path) -> None:
                              report["n_candidates"]])
 
 
+def _check_finite(model) -> None:
+    """Refuse a fit whose numbers overflowed double precision (data of 1e308): they cannot be
+    written as JSON, and they are no model."""
+    try:
+        json.dumps(model.to_dict(), allow_nan=False)
+    except ValueError:
+        raise InputError("the fit overflowed double precision (non-finite coefficients "
+                         "or statistics): scale the data (e.g. to values of order 1)") from None
+
+
 def _file_stem(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
 
@@ -165,6 +175,8 @@ def _aero_model_set(models: dict, inputs: list[str]):
 
 def run(args: argparse.Namespace) -> int:
     """Fit every response, write the reports atomically, print the summary or JSON."""
+    import numpy as np
+
     from ..ganam import fit
     from ..ganam.dataio import CsvTable, fit_columns
     from ..ganam.validation import holdout_report
@@ -207,7 +219,9 @@ def run(args: argparse.Namespace) -> int:
         progress = ProgressBar(len(responses), label="fit", enabled=sys.stderr.isatty())
         for index, response in enumerate(responses):
             try:
-                models[response] = fit(data, response, model_inputs, units=units, **options)
+                with np.errstate(all="ignore"):  # an overflow is refused below, with one line
+                    models[response] = fit(data, response, model_inputs, units=units, **options)
+                _check_finite(models[response])
                 if args.holdout is not None or args.holdout_folds is not None:
                     holdouts[response] = holdout_report(data, response, model_inputs, fraction=args.holdout,
                                                         holdout_folds=args.holdout_folds, holdout_seed=args.seed,

@@ -119,7 +119,7 @@ class CsvTable:
             try:
                 value = float(text)
             except ValueError:
-                what = "empty cell" if not text else f"non-numeric value ({shown(text)})"
+                what = "empty cell" if not text else f"non-numeric value {shown(text, True)}"
                 raise GanamInputError(f"{self.path}: line {number}, column {name!r}: {what}") from None
             if not math.isfinite(value):
                 raise GanamInputError(

@@ -82,6 +82,9 @@ class GanamModel:
     ):
         self.response = str(response)
         self.inputs = [str(name) for name in inputs]
+        if len(set(self.inputs)) != len(self.inputs):  # a second alpha would be read as the first
+            twice = sorted({name for name in self.inputs if self.inputs.count(name) > 1})
+            raise GanamInputError(f"inputs {', '.join(twice)} given twice")
         self.exponents = [tuple(int(p) for p in e) for e in exponents]
         self.coefficients = np.asarray(coefficients, dtype=float).copy()
         if len(self.exponents) != self.coefficients.size:
