@@ -397,3 +397,183 @@ def test_the_vehicle_fmu_names_a_vehicle_file_with_a_400_digit_integer(fmu_provi
                                               "parameters": {"vehicle_file": str(path)}})
     assert any("long.json" in m and "400 digits" in m for m in result["messages"]), result["messages"]
     assert not any("internal error" in m for m in result["messages"]) and FMI_FATAL not in result["statuses"]
+
+
+# ============================================================================ 2. hangs and exhaustion
+@pytest.mark.parametrize("arguments", [("--step", "1e-300"), ("--step", "5e-324"), ("--stop", "1e308"),
+                                       ("--output-interval", "1e308")])
+def test_flexcosim_step_counts_are_bounded(ssp, tmp_path, arguments):
+    completed = run(FLEXCOSIM, "run", ssp, "--rigid", *arguments, "--out", tmp_path / "out", cwd=tmp_path,
+                    timeout=120)
+    assert completed.returncode == 2, completed.stderr
+    assert "a run takes at most 1e+07 steps" in error_line(completed)
+
+
+def test_an_ssd_base_step_of_1e_300_is_refused(ssp, tmp_path):
+    crafted = craft(ssp, tmp_path / "tiny.ssp", edits=[('baseStepSize="0.001"', 'baseStepSize="1e-300"')])
+    completed = run(FLEXCOSIM, "run", crafted, "--rigid", "--out", tmp_path / "out", cwd=tmp_path, timeout=120)
+    assert completed.returncode == 2 and "steps" in error_line(completed), completed.stderr
+    from flexcosim.master import time_grid
+    with pytest.raises(InputError, match="at most 1e\\+07 steps"):
+        time_grid(0.0, 10.0, 1e-300)
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (("simulate", "--stop", "1e308"), "a run takes at most"),
+    (("simulate", "--output-interval", "1e308"), "a run takes at most"),
+    (("ase", "--communication-step", "1e-300", "--stations", "0"), "steps per sample period"),
+    (("ase", "--sample-period", "1e-300", "--stations", "0"), "sample_period_s = 1e-300 s must be at least 1e-06 s"),
+])
+def test_flexvehicle_steps_and_sample_periods_are_bounded(tmp_path, arguments, message):
+    completed = run(FLEXVEHICLE, *arguments, "--out", tmp_path / "out", cwd=tmp_path, timeout=120)
+    assert completed.returncode == 2, completed.stderr
+    assert message in error_line(completed) and "Traceback" not in completed.stderr
+
+
+def test_long_names_are_refused_on_loading(ssp, tmp_path):
+    from flexvehicle.simulate import load_scenario
+
+    data = json.loads(vehicle.VEHICLE_A_PATH.read_text())
+    path = tmp_path / "v.json"
+    path.write_text(json.dumps({**data, "name": "n" * 10_000_000}), encoding="utf-8")
+    with pytest.raises(InputError, match="10000000 characters, more than the limit of 100"):
+        vehicle.load_vehicle(path)
+    with pytest.raises(InputError, match="description': 5000 characters, more than the limit of 4096"):
+        vehicle.vehicle_from_dict({**data, "description": "d" * 5000})
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps({"name": "s" * 200_000}), encoding="utf-8")
+    with pytest.raises(InputError, match="200000 characters"):
+        load_scenario(path)
+    crafted = craft(ssp, tmp_path / "long.ssp", edits=[('version="1.0" name="VehicleA"',
+                                                         f'version="1.0" name="{"x" * 1_000_000}"')])
+    with pytest.raises(InputError, match="system name: 1000000 characters"):
+        read_system(crafted)
+
+
+def test_files_are_read_without_blocking(tmp_path, monkeypatch):
+    """/proc/kmsg is a "regular" file that blocks: every read must be non-blocking (EAGAIN)."""
+    from flexvehicle import files
+
+    path = tmp_path / "v.json"
+    path.write_text("{}", encoding="utf-8")
+    blocking = []
+    real_read = os.read
+
+    def read(descriptor, size):
+        blocking.append(os.get_blocking(descriptor))
+        return real_read(descriptor, size)
+
+    monkeypatch.setattr(files.os, "read", read)
+    files.read_bytes(path, "x", 100)
+    assert blocking and not any(blocking)
+
+    def would_block(descriptor, size):
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(files.os, "read", would_block)
+    with pytest.raises(InputError, match="cannot be read without waiting"):
+        files.read_bytes(path, "vehicle file 'kmsg'", 100)
+
+
+def test_an_ssd_folder_reads_only_the_files_it_references(ssp, tmp_path, monkeypatch):
+    folder = tmp_path / "folder"
+    with zipfile.ZipFile(ssp) as archive:
+        archive.extractall(folder)
+    sparse = tmp_path / "sparse.bin"
+    with open(sparse, "wb") as handle:
+        handle.truncate(2 * 1024**3)               # 2 GiB, no disk used
+    (folder / "unused.ssv").symlink_to(sparse)
+    (folder / "other.ssd").symlink_to(sparse)
+    real_write = zipfile.ZipFile.write
+
+    def write(self, filename, *args, **kwargs):
+        assert Path(filename).name not in ("unused.ssv", "other.ssd"), f"{filename} was read"
+        return real_write(self, filename, *args, **kwargs)
+
+    monkeypatch.setattr(zipfile.ZipFile, "write", write)
+    with read_system(folder) as system:
+        assert set(system.runs) == {"rigid", "elastic"}
+    # a referenced parameter set that is a link to such a file: refused by size, unread
+    (folder / "VehicleA_rigid.ssv").unlink()
+    (folder / "VehicleA_rigid.ssv").symlink_to(sparse)
+    with pytest.raises(InputError, match="larger than the limit|outside the system folder"):
+        read_system(folder)
+
+
+def _zip(path: Path, members: dict) -> Path:
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    return path
+
+
+def test_an_fmu_of_many_1_mib_members_is_refused_by_its_total_ratio(tmp_path):
+    from flexcosim.component import check_fmu_archive
+
+    members = {f"resources/zeros{k}.bin": bytes(1024 * 1024) for k in range(20)}
+    fmu = _zip(tmp_path / "bomb.fmu", {"modelDescription.xml": b"<fmiModelDescription/>", **members})
+    assert fmu.stat().st_size < 40 * 20 * 1024                # each member alone: ratio ~1000 at 1 MiB
+    with pytest.raises(InputError, match="expand more than 100 times in all"):
+        check_fmu_archive(fmu)
+
+
+def test_an_ssp_of_many_1_mib_members_is_refused_by_its_total_ratio(ssp, tmp_path, monkeypatch):
+    from flexcosim import ssp as ssp_module
+
+    with zipfile.ZipFile(ssp) as archive:
+        ssd = archive.read("SystemStructure.ssd").decode()
+    names = [f"p{k}.ssv" for k in range(12)]
+    bindings = "".join(f'<ssd:ParameterBinding source="{name}"/>' for name in names)
+    members = {name: b" " * (1024 * 1024) for name in names}
+    members.update({"resources/FlexibleVehicle.fmu": b"x", "resources/ThrustAtmosphere.fmu": b"x"})
+    assert "</ssd:ParameterBindings>" in ssd
+    crafted = craft(ssp, tmp_path / "many.ssp", edits=[("</ssd:ParameterBindings>", bindings + "</ssd:ParameterBindings>")],
+                    members=members)
+    with pytest.raises(InputError, match="expand more than 100 times in all"):
+        read_system(crafted)
+
+
+def test_model_descriptions_are_bounded_in_size_and_variables(tmp_path, monkeypatch):
+    from flexcosim import component
+    from flexcosim.component import check_fmu_archive
+
+    variables = b"".join(b'<ScalarVariable name="v%d" valueReference="%d"><Real/></ScalarVariable>' % (k, k)
+                         for k in range(60_000))
+    fmu = _zip(tmp_path / "wide.fmu", {"modelDescription.xml": b"<fmiModelDescription><ModelVariables>"
+                                       + variables + b"</ModelVariables></fmiModelDescription>"})
+    with pytest.raises(InputError, match="60000 variables, more than the limit of 50000"):
+        check_fmu_archive(fmu)
+    monkeypatch.setattr(component, "MAX_MODEL_DESCRIPTION_BYTES", 1024 * 1024)
+    with pytest.raises(InputError, match="modelDescription.xml is .* more than the limit|larger than the limit"):
+        check_fmu_archive(fmu)
+
+
+def test_fit_refuses_overlong_lines_and_samples_the_whole_file(tmp_path, monkeypatch):
+    from flexvehicle import files
+    from flexvehicle.ganam import dataio
+
+    long_line = tmp_path / "long.csv"
+    with open(long_line, "w", encoding="utf-8") as handle:
+        handle.write("alpha,cn\n" + "1" * (2 * 1024 * 1024) + "\n")
+    with pytest.raises(InputError, match="line 2 is longer than the limit of 1048576 characters"):
+        dataio.CsvTable(long_line)
+    dense = tmp_path / "dense.csv"            # a first line of 70 kB hides the dense rows after it
+    with open(dense, "w", encoding="utf-8") as handle:
+        handle.write("# " + "x" * 70_000 + "\nalpha,cn\n" + "1,2\n" * 500_000)
+    monkeypatch.setattr(files, "available_memory_bytes", lambda: 50e6)   # 1e6 cells need 150 MB
+    with pytest.raises(InputError, match="needs about .* GiB of memory"):
+        dataio.CsvTable(dense)
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"max_order": 100000}, "max_order must be at most 30"),
+    ({"max_order": 3, "include": ["alpha^99999999"]}, "above the limit of 30"),
+    ({"max_order": 25}, "more than 2000 candidate terms"),
+])
+def test_candidate_counts_are_bounded_before_anything_is_built(options, message):
+    from flexvehicle.ganam.candidates import candidate_exponents
+
+    with pytest.raises(InputError, match=message):
+        candidate_exponents(("alpha", "beta", "mach"), options["max_order"], None,
+                            tuple(options.get("include", ())))
+    assert len(candidate_exponents(("alpha",), 30)) == 31

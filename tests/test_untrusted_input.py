@@ -427,7 +427,7 @@ def test_the_extraction_limits_hold(ssp, tmp_path, monkeypatch):
     folder = tmp_path / "folder"
     with zipfile.ZipFile(ssp) as archive:
         archive.extractall(folder)
-    with pytest.raises(InputError, match="SystemStructure.ssd: larger than the limit of 0.0019"):
+    with pytest.raises(InputError, match="SystemStructure.ssd: .*larger than the limit of 2000 bytes"):
         read_system(folder)                                                 # an SSD directory too
 
 

@@ -45,7 +45,8 @@ from pathlib import Path
 
 from fmpy.fmi1 import FMICallException
 
-from flexvehicle.limits import INT32_RANGE, MAX_ABS_REAL, check_text, shown, shown_name
+from flexvehicle.limits import (INT32_RANGE, MAX_ABS_REAL, MAX_MODEL_DESCRIPTION_BYTES, MAX_MODEL_VARIABLES,
+                               check_text, shown, shown_name)
 
 from . import temporary
 from .errors import FmuError, InputError, one_line
@@ -136,15 +137,40 @@ def check_fmu_archive(path: str | os.PathLike) -> None:
     never writes more than a member's declared size, so checking them bounds the extraction.
     """
     with zipfile.ZipFile(path) as archive:
-        total = 0
+        total = compressed = 0
         for info in archive.infolist():
             total += info.file_size
+            compressed += info.compress_size
             if info.file_size > 1024 * 1024 and info.file_size > MAX_FMU_COMPRESSION_RATIO * max(info.compress_size, 1):
                 raise InputError(f"FMU {path}: {info.filename} expands more than "
                                  f"{MAX_FMU_COMPRESSION_RATIO:g} times (a zip bomb?); refused")
         if total > MAX_FMU_EXTRACTED_BYTES:
             raise InputError(f"FMU {path}: extracts to {total / 2**20:.0f} MiB, more than the limit of "
                              f"{MAX_FMU_EXTRACTED_BYTES / 2**20:.0f} MiB")
+        if total > 1024 * 1024 and total > MAX_FMU_COMPRESSION_RATIO * max(compressed, 1):
+            # in all, too: many members of exactly 1 MiB of zeros each pass the check above
+            raise InputError(f"FMU {path}: its members expand more than {MAX_FMU_COMPRESSION_RATIO:g} "
+                             "times in all (a zip bomb?); refused")
+        try:
+            description = archive.getinfo("modelDescription.xml")
+        except KeyError:
+            return  # fmpy's reader names it
+        if description.file_size > MAX_MODEL_DESCRIPTION_BYTES:
+            raise InputError(f"FMU {path}: modelDescription.xml is {description.file_size / 2**20:.0f} MiB, "
+                             f"more than the limit of {MAX_MODEL_DESCRIPTION_BYTES / 2**20:.0f} MiB")
+        count = 0
+        with archive.open(description) as source:  # counted while read: the directory's size may lie
+            tail = b""
+            read = 0
+            while chunk := source.read(1 << 20):
+                read += len(chunk)
+                if read > MAX_MODEL_DESCRIPTION_BYTES:
+                    raise InputError(f"FMU {path}: modelDescription.xml is larger than the limit of "
+                                     f"{MAX_MODEL_DESCRIPTION_BYTES / 2**20:.0f} MiB")
+                count += (tail + chunk).count(b"<ScalarVariable") - tail.count(b"<ScalarVariable")
+                tail = chunk[-32:]
+        if count > MAX_MODEL_VARIABLES:
+            raise InputError(f"FMU {path}: {count} variables, more than the limit of {MAX_MODEL_VARIABLES}")
 
 
 class FmuModel:

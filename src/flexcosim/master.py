@@ -54,6 +54,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from flexvehicle.signals import raise_if_pending
+from flexvehicle.limits import check_step_count
 from flexvehicle.timegrid import grid_times, whole_steps
 
 from .component import FMI_DISCARD, FmuComponent
@@ -115,6 +116,7 @@ def time_grid(start_time_s: float, stop_time_s: float, step_s: float) -> int:
     span = stop_time_s - start_time_s
     if not span > 0.0:
         raise InputError(f"stop time {stop_time_s!r} s must be after the start time {start_time_s!r} s")
+    check_step_count(span, step_s, "the run", "the communication step")  # 1e-300 s ran forever
     n_steps = int(round(span / step_s))
     if n_steps < 1 or abs(n_steps * step_s - span) > 1e-9 * max(1.0, abs(stop_time_s)):
         raise InputError(f"stop time {stop_time_s!r} s is not a whole number of communication steps "

@@ -63,7 +63,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from flexvehicle.limits import check_label, check_name, check_text, shown_name
+from flexvehicle.limits import MAX_COMPONENTS, check_label, check_name, check_text, shown_name
 
 from .component import FmuModel, coerce_value
 from .connection import Connection, check_connections, units_agree
@@ -353,14 +353,12 @@ def _validate(tree_root, schema: str, label: str) -> None:
 def _parse_xml(path: Path, label: str):
     from lxml import etree
 
-    from flexvehicle.files import regular_file_size
+    from flexvehicle.files import read_bytes
 
-    if path.exists() and regular_file_size(path, label) > MAX_SSP_XML_BYTES:
-        raise InputError(f"{label}: larger than the limit of {MAX_SSP_XML_BYTES / MIB:g} MiB")
+    # read as every file parameter is (regular, non-blocking, bounded: /proc/kmsg, a 2 GB link)
+    data = read_bytes(path, label, MAX_SSP_XML_BYTES, missing=" not found")
     try:
-        return etree.parse(str(path)).getroot()
-    except OSError:
-        raise InputError(f"{label} not found") from None
+        return etree.fromstring(data, base_url=str(path))
     except etree.XMLSyntaxError as error:
         raise InputError(f"{label} is not well-formed XML: {one_line(error)}") from None
 
@@ -429,13 +427,27 @@ def _resolve(root: Path, source: str) -> Path:
     return path
 
 
-def _memory_archive(root: Path) -> io.BytesIO:
-    """The XML files of an SSD directory as an in-memory zip (what fmpy's read_ssd reads)."""
+def _memory_archive(root: Path, xml) -> io.BytesIO:
+    """The SSD and the parameter sets it binds as an in-memory zip (what fmpy's read_ssd reads).
+
+    Only the files the SSD references are read, each as a file parameter is (regular,
+    non-blocking, within :data:`MAX_SSP_XML_BYTES`): a folder may hold other files, links to
+    a 2 GB file or to ``/proc/kmsg``.
+    """
+    from flexvehicle.files import read_bytes
+
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w") as archive:
-        for path in sorted(root.rglob("*")):
-            if path.is_file() and path.suffix.lower() in _XML_SUFFIXES:
-                archive.write(path, path.relative_to(root).as_posix())
+        archive.writestr(SSD_FILE, read_bytes(root / SSD_FILE, SSD_FILE, MAX_SSP_XML_BYTES))
+        done = {SSD_FILE}
+        for binding in xml.iter(f"{{{NS['ssd']}}}ParameterBinding"):
+            source = binding.get("source")
+            if source:
+                name = _member_name(source)
+                path = _resolve(root, source)
+                if name not in done and path.is_file():
+                    done.add(name)
+                    archive.writestr(name, read_bytes(path, f"parameter binding {source}", MAX_SSP_XML_BYTES))
     buffer.seek(0)
     return buffer
 
@@ -462,6 +474,7 @@ def _extract_member(archive: zipfile.ZipFile, name: str, root: Path, limit: int,
     target.parent.mkdir(parents=True, exist_ok=True)
     written = 0
     compressed = max(info.compress_size, 1)
+    budget[2] += info.compress_size  # the ratio is checked on the total too: members of exactly 1 MiB
     with archive.open(info) as source, open(target, "wb") as sink:
         while True:
             chunk = source.read(MIB)
@@ -476,15 +489,20 @@ def _extract_member(archive: zipfile.ZipFile, name: str, root: Path, limit: int,
             if written > _RATIO_FREE_BYTES and written / compressed > MAX_COMPRESSION_RATIO:
                 raise InputError(f"{name} expands more than {MAX_COMPRESSION_RATIO:g} times "
                                  "(a zip bomb?); refused")
+            total = budget[1] + written
+            if total > _RATIO_FREE_BYTES and total / max(budget[2], 1) > MAX_COMPRESSION_RATIO:
+                raise InputError(f"the files the system needs expand more than {MAX_COMPRESSION_RATIO:g} "
+                                 "times in all (a zip bomb?); refused")
             sink.write(chunk)
     budget[0] -= written
+    budget[1] += written
 
 
 def _extract_system(given: Path, root: Path) -> None:
     """Extract the SSD, the parameter sets it binds and the FMUs it names from an ``.ssp``."""
     from lxml import etree
 
-    budget = [MAX_SSP_EXTRACTED_BYTES]
+    budget = [MAX_SSP_EXTRACTED_BYTES, 0, 0]  # bytes left; written and compressed in all
     try:
         with zipfile.ZipFile(given) as archive:
             _extract_member(archive, SSD_FILE, root, MAX_SSP_XML_BYTES, budget)
@@ -613,7 +631,7 @@ def _read(given: Path, root: Path, read_ssd) -> SystemDescription:
             raise InputError(f"{label}: connection transformations are not supported")
 
     try:
-        ssd = read_ssd(_memory_archive(root), validate=False)
+        ssd = read_ssd(_memory_archive(root, xml), validate=False)
     except KeyError as error:
         raise InputError(f"{label}: {one_line(error)}") from None
     except Exception as error:  # noqa: BLE001 -- fmpy raises bare Exceptions
@@ -629,6 +647,8 @@ def _read(given: Path, root: Path, read_ssd) -> SystemDescription:
         connector_nodes[node.get("name")] = connectors
 
     components: dict[str, ComponentSpec] = {}
+    if len(ssd.system.elements) > MAX_COMPONENTS:
+        raise InputError(f"{label}: {len(ssd.system.elements)} components, more than the limit of {MAX_COMPONENTS}")
     for element in ssd.system.elements:
         check_name(element.name or "", f"{label}: component name")
         if element.name in components:

@@ -68,6 +68,7 @@ from functools import lru_cache
 import numpy as np
 
 from .errors import InputError
+from .limits import MIN_SAMPLE_PERIOD_S
 
 #: Names of the autopilot state vector, in order.
 STATE_NAMES = (
@@ -155,6 +156,8 @@ class AutopilotParameters:
         _number("rate_gain_s", self.rate_gain_s, 0.0)
         _number("roll_gain_s", self.roll_gain_s, 0.0)
         period = _number("sample_period_s", self.sample_period_s, 0.0, strict=True)
+        if not period >= MIN_SAMPLE_PERIOD_S:  # 1e-300 s gave a 3e290 Hz autopilot
+            raise InputError(f"sample_period_s = {period!r} s must be at least {MIN_SAMPLE_PERIOD_S:g} s")
         notch = _number("notch_frequency_hz", self.notch_frequency_hz, 0.0)
         if notch > 0.0 and not notch < 0.5 / period:
             raise InputError(f"notch_frequency_hz = {notch!r} must be below the Nyquist frequency "

@@ -89,8 +89,7 @@ def _open_regular(path, what: str, missing: str) -> tuple[int, os.stat_result]:
         info = os.fstat(descriptor)
         if not stat.S_ISREG(info.st_mode):
             raise InputError(f"{what}: is {_kind(info.st_mode)}; only regular files are read")
-        if hasattr(os, "set_blocking"):
-            os.set_blocking(descriptor, True)
+        # kept non-blocking: a "regular" file that blocks (/proc/kmsg) fails with EAGAIN
     except BaseException:
         os.close(descriptor)
         raise
@@ -130,7 +129,7 @@ def read_bytes(path: str | os.PathLike, what: str, max_bytes: int, missing: str 
     descriptor, info = _open_regular(path, what, missing)
     try:
         if info.st_size > max_bytes:
-            raise InputError(f"{what}: {info.st_size / MIB:.1f} MiB is larger than the limit of "
+            raise InputError(f"{what}: {_limit_text(info.st_size) if info.st_size < MIB else f'{info.st_size / MIB:.1f} MiB'} is larger than the limit of "
                              f"{_limit_text(max_bytes)}")
         chunks, total = [], 0
         while total <= max_bytes:
@@ -142,6 +141,8 @@ def read_bytes(path: str | os.PathLike, what: str, max_bytes: int, missing: str 
         if total > max_bytes:
             raise InputError(f"{what}: grew beyond the limit of {_limit_text(max_bytes)} while read")
         return b"".join(chunks)
+    except BlockingIOError:
+        raise InputError(f"{what}: cannot be read without waiting (not a plain file)") from None
     except OSError as error:
         raise InputError(f"{what}: cannot be read: {error.strerror or error}") from None
     finally:

@@ -32,6 +32,21 @@ MAX_NAME_CHARS = 100
 MAX_TEXT_CHARS = 4096
 #: Most communication steps of one run (scenario A: 10^4 at 1 ms; a day at 10 ms: 8.6 10^6).
 MAX_RUN_STEPS = 10_000_000
+#: Shortest autopilot sample period [s] (1 MHz; the RK4 step floor, integrate.MIN_STEP_S).
+MIN_SAMPLE_PERIOD_S = 1.0e-6
+#: Most vehicle hold steps per autopilot sample period (``flexvehicle ase --communication-step``).
+MAX_HOLD_SUBSTEPS = 1000
+#: Most candidate terms of a GANAM fit (an aerodynamic model holds at most 2000 terms) and the
+#: largest exponent of a term (the aerodynamic model format's; also the largest ``max_order``).
+MAX_CANDIDATES = 2000
+MAX_TERM_EXPONENT = 30
+#: Longest line of a fit database [characters] (a row of 10^5 cells of 10 characters).
+MAX_CSV_LINE_CHARS = 1024 * 1024
+#: Largest modelDescription.xml [bytes] and most variables of an FMU the master reads.
+MAX_MODEL_DESCRIPTION_BYTES = 16 * 1024 * 1024
+MAX_MODEL_VARIABLES = 50_000
+#: Most components of one system (each instance extracts its FMU).
+MAX_COMPONENTS = 64
 #: Most characters of a number shown in a message (longer ones are cut, ending in "...").
 MAX_SHOWN_NUMBER_CHARS = 24
 #: Largest magnitude of a Real value the co-simulation master sets (``--param``, a parameter
@@ -146,5 +161,6 @@ def check_step_count(span_s: float, step_s: float, span_name: str, step_name: st
         return  # the callers' own checks name these
     steps = span_s / step_s
     if not steps <= MAX_RUN_STEPS * (1.0 + 1e-9):
-        raise InputError(f"{span_name} {span_s:.9g} s in steps of {step_name} {step_s:.3g} s is "
-                         f"{steps:.3g} steps, more than the limit of {MAX_RUN_STEPS:.0e}")
+        count = f"{steps:.3g}" if math.isfinite(steps) else "more than 1e308"
+        raise InputError(f"{span_name} {span_s:.9g} s is {count} steps of {step_name} {step_s:.3g} s; "
+                         f"a run takes at most {MAX_RUN_STEPS:.0e} steps")

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from fractions import Fraction
 
 from .errors import InputError
+from .limits import check_step_count
 
 
 def _decimal(value: float) -> Fraction:
@@ -55,6 +56,7 @@ def whole_steps(span_s: float, step_s: float, span_name: str, step_name: str) ->
             raise InputError(f"{name} {value:g}: must be > 0")
     if step_s > span_s * (1.0 + 1e-12):
         raise InputError(f"{step_name} {_seconds(step_s)} is longer than {span_name} {_seconds(span_s)}")
+    check_step_count(span_s, step_s, span_name, step_name)  # before the exact count: 1e308 / 5e-324
     exact = _decimal(span_s) / _decimal(step_s)
     n = round(exact)
     if n < 1 or abs(exact - n) > 1e-9 * n:

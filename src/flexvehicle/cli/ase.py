@@ -200,6 +200,7 @@ def run(args) -> int:
         rate_gain_s=args.rate_gain, roll_gain_s=args.roll_gain, sample_period_s=args.sample_period,
         notch_frequency_hz=args.notch, notch_zero_damping=args.notch_zero_damping,
         notch_pole_damping=args.notch_pole_damping)
+    servo._hold_substeps(params, args.communication_step)  # noqa: SLF001 -- refused before the plant is built
     vehicle = load_vehicle(args.vehicle) if args.vehicle else vehicle_a()
     point = servo.reference_point(args.mach, args.altitude, args.thrust)
     options = analysis_options(ModelOptions(n_bending_modes=args.modes, n_torsion_modes=args.torsion_modes),

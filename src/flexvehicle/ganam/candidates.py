@@ -22,6 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..limits import MAX_CANDIDATES, MAX_TERM_EXPONENT, shown_name
 from .errors import GanamInputError
 
 Exponents = tuple[int, ...]
@@ -71,7 +72,12 @@ def parse_term(text: str, inputs: Sequence[str]) -> Exponents:
         name = match.group("name")
         if name not in inputs:
             raise GanamInputError(f"term {text!r}: unknown variable {name!r}{_suggestion(name, inputs)}")
-        exponents[list(inputs).index(name)] += int(match.group("power") or 1)
+        position = list(inputs).index(name)
+        power = match.group("power") or "1"
+        if len(power) > 3 or exponents[position] + int(power) > MAX_TERM_EXPONENT:
+            raise GanamInputError(f"term {shown_name(text)}: an exponent of {name} above the limit of "
+                                  f"{MAX_TERM_EXPONENT}")
+        exponents[position] += int(power)
     return tuple(exponents)
 
 
@@ -188,6 +194,9 @@ def _candidate_exponents(
         raise GanamInputError(f"max_order must be an integer >= 1, got {max_order!r}")
     if max_order < 1:
         raise GanamInputError(f"max_order must be >= 1, got {max_order}")
+    if max_order > MAX_TERM_EXPONENT:
+        raise GanamInputError(f"max_order must be at most {MAX_TERM_EXPONENT} (the largest exponent of "
+                              f"an aerodynamic model), got {max_order}")
     limits = [int(max_order)] * len(inputs)
     for name, limit in dict(max_degree or {}).items():
         if name not in inputs:
@@ -195,6 +204,13 @@ def _candidate_exponents(
         if isinstance(limit, bool) or not isinstance(limit, (int, np.integer)) or limit < 0:
             raise GanamInputError(f"max_degree[{name!r}] must be an integer >= 0, got {limit!r}")
         limits[list(inputs).index(name)] = int(limit)
+    # counted before anything is built: max_order 100000 would build 1.7e14 tuples
+    if _bounded_count(limits, int(max_order)) > MAX_CANDIDATES:
+        raise GanamInputError(f"max_order {max_order} with {len(inputs)} inputs gives more than "
+                              f"{MAX_CANDIDATES} candidate terms; lower max_order or max_degree")
+    include = tuple(include)
+    if len(include) > MAX_CANDIDATES:
+        raise GanamInputError(f"include: {len(include)} terms, more than the limit of {MAX_CANDIDATES}")
     candidates = [e for e in graded_exponents(len(inputs), int(max_order)) if all(p <= q for p, q in zip(e, limits))]
     present = set(candidates)
     for text in include:
@@ -211,6 +227,22 @@ def _candidate_exponents(
     if not candidates:
         raise GanamInputError("no candidate terms left after exclude")
     return candidates
+
+
+def _bounded_count(limits: Sequence[int], max_order: int) -> int:
+    """Number of exponent tuples with ``e_i <= limits[i]`` and total degree <= ``max_order``,
+    counted by degree (a table of at most ``MAX_CANDIDATES + 1`` per entry), not built."""
+    counts = [1] + [0] * max_order  # counts[d]: tuples of the variables so far with degree d
+    for limit in limits:
+        new = [0] * (max_order + 1)
+        running = 0
+        for degree in range(max_order + 1):
+            running += counts[degree]
+            if degree - limit - 1 >= 0:
+                running -= counts[degree - limit - 1]
+            new[degree] = running
+        counts = new
+    return sum(counts)
 
 
 def is_down_closed(candidates: Sequence[Exponents]) -> bool:

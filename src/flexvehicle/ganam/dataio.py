@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import files
 from ..errors import InputError
-from ..limits import shown, shown_name
+from ..limits import MAX_CSV_LINE_CHARS, shown, shown_name
 from .candidates import closest_name
 from .errors import GanamInputError
 
@@ -44,6 +44,15 @@ def check_memory(handle, size_bytes: int, where: str) -> None:
     if not sample or size_bytes <= len(sample):
         return
     cells_per_byte = (sample.count(",") + sample.count("\n") + 1) / len(sample)
+    raw = getattr(handle, "buffer", None)
+    if raw is not None and raw.seekable():  # 8 more samples spread over the file: the densest counts
+        for k in range(1, 9):
+            raw.seek(size_bytes * k // 9)
+            chunk = raw.read(_SAMPLE_BYTES)
+            if chunk:
+                cells_per_byte = max(cells_per_byte, (chunk.count(b",") + chunk.count(b"\n") + 1) / len(chunk))
+        raw.seek(0)
+        handle.seek(0)
     cells = cells_per_byte * size_bytes
     need = cells * BYTES_PER_CELL
     available = files.available_memory_bytes()
@@ -53,6 +62,21 @@ def check_memory(handle, size_bytes: int, where: str) -> None:
             f"{where}: {size_bytes / files.MIB:.0f} MiB of CSV ({cells:.3g} cells) needs about "
             f"{need / gib:.1f} GiB of memory to fit ({BYTES_PER_CELL} bytes per cell), "
             f"{available / gib:.1f} GiB available; fit a subset of the rows")
+
+
+def _bounded_lines(handle, path):
+    """The lines of ``handle``, each read with a bound (a 4 GB file without a newline is refused
+    after :data:`flexvehicle.limits.MAX_CSV_LINE_CHARS` characters, not read whole)."""
+    number = 0
+    while True:
+        line = handle.readline(MAX_CSV_LINE_CHARS + 1)
+        if not line:
+            return
+        number += 1
+        if len(line) > MAX_CSV_LINE_CHARS:
+            raise GanamInputError(f"{path}: line {number} is longer than the limit of "
+                                  f"{MAX_CSV_LINE_CHARS} characters")
+        yield line
 
 
 class CsvTable:
@@ -74,7 +98,8 @@ class CsvTable:
         try:
             with handle:
                 check_memory(handle, size, str(path))
-                lines = [(number, row) for number, row in enumerate(csv.reader(handle), start=1)]
+                lines = [(number, row) for number, row in enumerate(csv.reader(_bounded_lines(handle, path)),
+                                                                    start=1)]
         except MemoryError:
             raise GanamInputError(f"{path}: {size / files.MIB:.0f} MiB of CSV does not fit in memory "
                                   f"(reading it takes about {BYTES_PER_CELL} bytes per cell)") from None

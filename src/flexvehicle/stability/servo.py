@@ -74,6 +74,7 @@ import numpy as np
 
 from .. import autopilot
 from ..errors import InputError
+from ..limits import MAX_HOLD_SUBSTEPS
 from .linear import DEFAULT_RELATIVE_STEP, SpeedHeldSystem, checked_jacobian
 from .operating_point import OperatingPoint
 
@@ -313,6 +314,9 @@ def _hold_substeps(params: autopilot.AutopilotParameters, communication_step_s) 
     if communication_step_s == 0.0:
         return 0
     ratio = params.sample_period_s / communication_step_s
+    if not ratio <= MAX_HOLD_SUBSTEPS:  # 1e-300 s: 1e297 hold steps per sample ran forever
+        raise InputError(f"communication_step_s = {communication_step_s!r} is more than {MAX_HOLD_SUBSTEPS} "
+                         f"steps per sample period {params.sample_period_s!r} s")
     substeps = round(ratio)
     if substeps < 1 or abs(ratio - substeps) > 1e-9 * ratio:
         raise InputError(f"communication_step_s = {communication_step_s!r} must divide sample_period_s = "
