@@ -577,3 +577,79 @@ def test_candidate_counts_are_bounded_before_anything_is_built(options, message)
         candidate_exponents(("alpha", "beta", "mach"), options["max_order"], None,
                             tuple(options.get("include", ())))
     assert len(candidate_exponents(("alpha",), 30)) == 31
+
+
+# ============================================================================ 5. one line, never a traceback
+@pytest.mark.parametrize("out, message", [
+    ("/proc/x", "cannot write in /proc"),
+    ("/sys/kernel/x", "cannot write in /sys/kernel"),
+    ("/dev/null", "exists and is a character device, not a folder"),
+    ("a" * 300, "a folder name is longer than 200 bytes"),
+])
+def test_out_that_cannot_be_written_is_one_line(ssp, tmp_path, out, message):
+    if out.startswith("/sys") and not os.path.isdir("/sys/kernel"):
+        pytest.skip("no /sys")
+    completed = run(FLEXCOSIM, "run", ssp, "--rigid", "--stop", "0.01", "--out", out, cwd=tmp_path)
+    assert completed.returncode == 2, completed.stderr
+    assert message in error_line(completed) and "Traceback" not in completed.stderr
+
+
+def test_an_immutable_out_folder_is_one_line(tmp_path):
+    folder = tmp_path / "immutable"
+    folder.mkdir()
+    if subprocess.run(["chattr", "+i", str(folder)], capture_output=True).returncode != 0:
+        pytest.skip("chattr +i not permitted here")
+    try:
+        completed = run(FLEXVEHICLE, "modes", "--modes", "1", "--out", folder, cwd=tmp_path)
+    finally:
+        subprocess.run(["chattr", "-i", str(folder)], capture_output=True)
+    assert completed.returncode == 2, completed.stderr
+    assert "cannot be written" in error_line(completed)
+
+
+def test_a_10000_character_source_is_one_line(ssp, tmp_path):
+    crafted = craft(ssp, tmp_path / "long.ssp", edits=[('source="resources/FlexibleVehicle.fmu"',
+                                                         f'source="{"a" * 10000}.fmu"')])
+    completed = run(FLEXCOSIM, "run", crafted, "--stop", "0.01", "--out", tmp_path / "out", cwd=tmp_path)
+    assert completed.returncode == 2, completed.stderr
+    line = error_line(completed)
+    assert "10004 characters, more than the limit of 1024" in line and len(line) < 400
+
+
+def test_a_stop_before_the_start_time_names_the_given_value(ssp, tmp_path):
+    crafted = craft(ssp, tmp_path / "late.ssp", edits=[('startTime="0.0" stopTime="10.0"',
+                                                         'startTime="20.0" stopTime="30.0"')])
+    completed = run(FLEXCOSIM, "run", crafted, "--stop", "0.01", "--out", tmp_path / "out", cwd=tmp_path)
+    assert completed.returncode == 2
+    line = error_line(completed)
+    assert "--stop 0.01 s is not after the system's start time 20 s" in line and "-19.99" not in line
+
+
+@pytest.mark.parametrize("version", ["1.0", "3.0"])
+def test_fmi_1_and_3_fmus_are_named_as_such(fmu_provider, tmp_path, version):
+    from flexcosim.component import FmuModel
+
+    source = fmu_provider.path("FlexibleVehicle")
+    with zipfile.ZipFile(source) as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    members["modelDescription.xml"] = members["modelDescription.xml"].replace(
+        b'fmiVersion="2.0"', f'fmiVersion="{version}"'.encode())
+    fmu = _zip(tmp_path / "other.fmu", members)
+    with pytest.raises(InputError, match=f"is an FMI '{version}' FMU; flexcosim runs FMI 2.0"):
+        FmuModel(fmu)
+
+
+def test_a_system_with_two_vehicles_is_refused_before_the_run(ssp, tmp_path):
+    import re
+
+    with zipfile.ZipFile(ssp) as archive:
+        ssd = archive.read("SystemStructure.ssd").decode()
+    component = re.search(r'<ssd:Component name="FlexibleVehicle".*?</ssd:Component>', ssd, re.S).group(0)
+    second = re.sub(r"<ssd:ParameterBindings>.*?</ssd:ParameterBindings>", "",
+                    component.replace('name="FlexibleVehicle"', 'name="Second"', 1), flags=re.S)
+    crafted = craft(ssp, tmp_path / "two.ssp", edits=[(component, component + second)])
+    completed = run(FLEXCOSIM, "run", crafted, "--rigid", "--stop", "0.05", "--out", tmp_path / "out",
+                    cwd=tmp_path)
+    assert completed.returncode == 2, completed.stderr
+    assert "2 components have the flight outputs (FlexibleVehicle, Second)" in error_line(completed)
+    assert "rigid" not in completed.stderr.split("error:")[0]      # no progress bar: refused before the run

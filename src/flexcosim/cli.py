@@ -120,6 +120,7 @@ def check_overrides(system, overrides) -> None:
 
 def check_time_grid(system, args) -> None:
     """Refuse a stop time or output interval that is not a whole number of communication steps."""
+    from flexvehicle.errors import InputError
     from flexvehicle.timegrid import whole_steps
 
     from .runner import DEFAULT_STEP_S
@@ -132,7 +133,12 @@ def check_time_grid(system, args) -> None:
         step, step_name = DEFAULT_STEP_S, "the default communication step"
     stop, stop_name = (args.stop, "--stop") if args.stop is not None else (system.stop_time_s, "the system's stop time")
     if stop is not None:
-        whole_steps(stop - (system.start_time_s or 0.0), step, stop_name, step_name)
+        start = system.start_time_s or 0.0
+        if start:  # name what the user gave, not the derived span ("--stop -19.99" for --stop 0.01)
+            if not stop > start:
+                raise InputError(f"{stop_name} {stop:g} s is not after the system's start time {start:g} s")
+            stop_name = f"{stop_name} {stop:g} s - start time {start:g} s ="
+        whole_steps(stop - start, step, stop_name, step_name)
     whole_steps(args.output_interval, step, "--output-interval", step_name)
 
 
@@ -155,7 +161,7 @@ def run_command(args) -> int:
     from flexvehicle.signals import deferred_signals
     from flexvehicle.simulate import format_summary
 
-    from .runner import flight_component, run_system
+    from .runner import flight_component, flight_components, run_system
     from .ssp import read_system
 
     overrides = parse_parameters(args.param)
@@ -177,6 +183,10 @@ def run_command(args) -> int:
             runs = list(system.runs) or [None]
         for name in runs:  # every parameter checked before the first FMU runs
             system.parameters(name, overrides)
+        vehicles = flight_components(system)
+        if len(vehicles) > 1:  # the summary and the plots are of one vehicle: refused before the run
+            raise InputError(f"{system_path}: {len(vehicles)} components have the flight outputs "
+                             f"({', '.join(vehicles)}); flexcosim run summarizes one flight vehicle")
         flight = flight_component(system) is not None
         results = {}
         with atomic_output_dir(args.out, replace_all=True) as staging:

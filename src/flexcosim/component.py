@@ -38,6 +38,7 @@ from __future__ import annotations
 import atexit
 import math
 import os
+import re
 import weakref
 import zipfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -130,11 +131,15 @@ MAX_FMU_EXTRACTED_BYTES = 2048 * 1024 * 1024
 MAX_FMU_COMPRESSION_RATIO = 100.0
 
 
-def check_fmu_archive(path: str | os.PathLike) -> None:
+_FMI_VERSION = re.compile(rb"""fmiVersion\s*=\s*["']([^"']{0,20})["']""")
+
+
+def check_fmu_archive(path: str | os.PathLike) -> str | None:
     """Refuse an FMU whose members would extract beyond the limits above (``InputError``).
 
     The sizes come from the zip directory; Python's zipfile (which fmpy's extraction uses)
     never writes more than a member's declared size, so checking them bounds the extraction.
+    Returns the ``fmiVersion`` of its modelDescription.xml (None if it names none).
     """
     with zipfile.ZipFile(path) as archive:
         total = compressed = 0
@@ -154,15 +159,19 @@ def check_fmu_archive(path: str | os.PathLike) -> None:
         try:
             description = archive.getinfo("modelDescription.xml")
         except KeyError:
-            return  # fmpy's reader names it
+            return None  # fmpy's reader names it
         if description.file_size > MAX_MODEL_DESCRIPTION_BYTES:
             raise InputError(f"FMU {path}: modelDescription.xml is {description.file_size / 2**20:.0f} MiB, "
                              f"more than the limit of {MAX_MODEL_DESCRIPTION_BYTES / 2**20:.0f} MiB")
         count = 0
+        version = None
         with archive.open(description) as source:  # counted while read: the directory's size may lie
             tail = b""
             read = 0
             while chunk := source.read(1 << 20):
+                if version is None and not read:
+                    match = _FMI_VERSION.search(chunk[:65536])
+                    version = match.group(1).decode("ascii", "replace") if match else ""
                 read += len(chunk)
                 if read > MAX_MODEL_DESCRIPTION_BYTES:
                     raise InputError(f"FMU {path}: modelDescription.xml is larger than the limit of "
@@ -171,6 +180,7 @@ def check_fmu_archive(path: str | os.PathLike) -> None:
                 tail = chunk[-32:]
         if count > MAX_MODEL_VARIABLES:
             raise InputError(f"FMU {path}: {count} variables, more than the limit of {MAX_MODEL_VARIABLES}")
+    return version or None
 
 
 class FmuModel:
@@ -194,8 +204,13 @@ class FmuModel:
         if not self.path.is_file():
             raise InputError(f"FMU {self.path} does not exist")
         try:
-            check_fmu_archive(self.path)
+            version = check_fmu_archive(self.path)
+            if version is not None and version != "2.0":  # fmpy's reader failed on them with int(None)
+                raise InputError(f"FMU {self.path} is an FMI {shown_name(version, 10)} FMU; flexcosim runs "
+                                 "FMI 2.0 co-simulation FMUs only")
             description = read_model_description(str(self.path), validate=False)
+        except InputError:
+            raise
         except (zipfile.BadZipFile, KeyError, OSError) as error:
             raise InputError(f"FMU {self.path} is not a valid FMU: {one_line(error)}") from None
         except Exception as error:  # noqa: BLE001 -- fmpy raises bare Exceptions for bad XML

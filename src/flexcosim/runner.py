@@ -47,14 +47,21 @@ class CosimRun(SimulationRun):
     retries: list[StepRetry] = field(default_factory=list)
 
 
-def flight_component(system: SystemDescription) -> str | None:
-    """The first component with every output of :data:`FLIGHT_OUTPUTS` (None if there is none)."""
+def flight_components(system: SystemDescription) -> list[str]:
+    """The components with every output of :data:`FLIGHT_OUTPUTS`, in SSD order."""
+    names = []
     for name in system.components:
         model = system.model(name)
         if all(model.variables.get(output) is not None and model.variables[output].causality == "output"
                for output in FLIGHT_OUTPUTS):
-            return name
-    return None
+            names.append(name)
+    return names
+
+
+def flight_component(system: SystemDescription) -> str | None:
+    """The first component with every output of :data:`FLIGHT_OUTPUTS` (None if there is none)."""
+    names = flight_components(system)
+    return names[0] if names else None
 
 
 def default_recording(system: SystemDescription) -> list[str]:

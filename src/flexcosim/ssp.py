@@ -100,6 +100,8 @@ MAX_SSP_EXTRACTED_BYTES = 1024 * MIB
 #: about 10 times, FMUs are stored or compressed about 3 times; a zip bomb of zeros 1000 times).
 MAX_COMPRESSION_RATIO = 100.0
 _RATIO_FREE_BYTES = MIB
+#: Longest ``source`` reference [characters] (a path in the archive).
+MAX_SOURCE_CHARS = 1024
 
 
 @dataclass(frozen=True)
@@ -390,8 +392,11 @@ def _member_name(source: str) -> str:
     the master read files outside it; fmpy's reader looks members up by their literal name, so
     a ``..`` that would stay inside cannot be followed either).
     """
-    refusal = (f"source {source!r}: only files inside the system, relative to the SSD and without "
-               "'..', are supported")
+    refusal = (f"source {shown_name(source, 80)}: only files inside the system, relative to the SSD and "
+               "without '..', are supported")
+    if len(source) > MAX_SOURCE_CHARS:
+        raise InputError(f"source {shown_name(source, 80)}: {len(source)} characters, more than the limit of "
+                         f"{MAX_SOURCE_CHARS}")
     parsed = urllib.parse.urlparse(source)
     if parsed.scheme or parsed.netloc or parsed.query or parsed.fragment:
         raise InputError(refusal)
@@ -404,6 +409,8 @@ def _member_name(source: str) -> str:
             continue
         if part == "..":
             raise InputError(refusal)
+        elif len(part.encode("utf-8", "surrogatepass")) > 255:  # NAME_MAX: ENAMETOOLONG otherwise
+            raise InputError(f"source {shown_name(source, 80)}: a file name is longer than 255 bytes")
         else:
             parts.append(part)
     if not parts:
@@ -423,7 +430,8 @@ def _resolve(root: Path, source: str) -> Path:
     except OSError:
         inside = False
     if not inside:
-        raise InputError(f"source {source!r}: resolves to {path.resolve()}, outside the system folder {root}")
+        raise InputError(f"source {shown_name(source, 80)}: resolves to {path.resolve()}, outside the system "
+                         f"folder {root}")
     return path
 
 

@@ -34,7 +34,10 @@ import uuid
 from pathlib import Path
 
 from .errors import InputError
+from .files import _kind
 
+#: Longest folder name of ``--out`` [bytes]: the staging folder adds about 30 (NAME_MAX is 255).
+_MAX_NAME_BYTES = 200
 #: The file that marks a folder as written by a flexvehicle or flexcosim run.
 MARKER = ".flexvehicle-output"
 #: Inside an output folder replaced in place (``--out .``): the old entries while the new ones
@@ -65,14 +68,27 @@ def check_output_dir(destination: str | os.PathLike, option: str = "--out",
     if not text.strip():
         raise InputError(f"{option} is empty: give an output folder")
     destination = Path(text)
+    if any(len(part.encode("utf-8", "surrogateescape")) > _MAX_NAME_BYTES for part in destination.parts):
+        raise InputError(f"{option} {text[:60]}...: a folder name is longer than {_MAX_NAME_BYTES} bytes")
+    if len(os.fsencode(os.path.abspath(text))) > 3000:
+        raise InputError(f"{option}: the path is longer than 3000 bytes")
     if os.path.lexists(destination) and not destination.is_dir():
-        kind = "a broken link" if destination.is_symlink() else "a file, not a folder"
+        if destination.is_symlink() and not destination.exists():
+            kind = "a broken link"
+        else:
+            try:
+                mode = os.stat(destination).st_mode
+            except OSError:
+                mode = 0
+            kind = "a file, not a folder" if stat.S_ISREG(mode) else f"{_kind(mode)}, not a folder"
         raise InputError(f"{option} {text}: exists and is {kind}")
     if destination.is_dir():
         if replace_all and not (destination / MARKER).is_file() and not _is_real_dir(destination / ASIDE) \
                 and any(destination.iterdir()):
             raise InputError(f"{option} {text}: the folder holds files that no flexvehicle run "
                              "wrote; give a new or empty folder")
+        if replace_all and not os.access(destination, os.W_OK | os.X_OK):
+            raise InputError(f"{option} {text}: the folder cannot be written (permissions, or immutable)")
         parent = destination.resolve().parent
     else:
         parent = destination.parent
@@ -155,7 +171,10 @@ def atomic_output_dir(destination: str | os.PathLike, replace_all: bool = False)
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise InputError(f"--out {destination}: cannot create the folder: {error.strerror}") from None
-    staging = Path(tempfile.mkdtemp(prefix=f".{destination.name}.partial-", dir=parent))
+    try:
+        staging = Path(tempfile.mkdtemp(prefix=f".{destination.name}.partial-", dir=parent))
+    except OSError as error:  # /proc, /sys, a read-only file system
+        raise InputError(f"--out {destination}: cannot write in {parent}: {error.strerror}") from None
     if replace_all:  # the staging folder becomes the output folder: give it a folder's usual mode
         mask = os.umask(0o022)
         os.umask(mask)
@@ -169,7 +188,11 @@ def atomic_output_dir(destination: str | os.PathLike, replace_all: bool = False)
                 encoding="utf-8")
         with _folder_lock(parent, destination.name):
             if replace_all:
-                _swap_in(staging, destination)
+                try:
+                    _swap_in(staging, destination)
+                except OSError as error:  # an immutable folder, a full disk: nothing was replaced
+                    raise InputError(f"--out {destination}: cannot replace the folder: "
+                                     f"{error.strerror or error}") from None
             else:
                 destination.mkdir(parents=True, exist_ok=True)
                 for item in sorted(staging.iterdir()):
