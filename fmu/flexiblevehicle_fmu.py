@@ -382,8 +382,16 @@ class FlexibleVehicle(GuardedSlave):
         h = step_s / n_substeps
         state = self._state
         step = self._model.step
-        for k in range(n_substeps):
-            state = step(current_time_s + k * h, state, h, inputs)
+        zero_airspeed = (f"doStep at t = {current_time_s!r} s rejected: the airspeed is zero (the wind inputs "
+                         f"wind_north, wind_east, wind_down = {inputs.wind_north_m_s:g}, {inputs.wind_east_m_s:g}, "
+                         f"{inputs.wind_down_m_s:g} m/s equal the vehicle's velocity); the air data divide by it")
+        if not self._model.air_data(state, inputs).airspeed_m_s > 1e-6:  # m/s
+            return zero_airspeed
+        try:
+            for k in range(n_substeps):
+                state = step(current_time_s + k * h, state, h, inputs)
+        except ZeroDivisionError:  # the airspeed passed through zero inside the step
+            return zero_airspeed
         if not all(map(math.isfinite, state.tolist())):
             return (f"state became non-finite in the step from t = {current_time_s!r} s "
                     f"(h = {step_s!r} s); the state stays at the start of the step")

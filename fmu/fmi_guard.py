@@ -55,6 +55,13 @@ from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
 
+def _quiet_numpy():
+    """``numpy.errstate(all="ignore")`` (a context of this thread only; the results are checked)."""
+    import numpy
+
+    return numpy.errstate(all="ignore")
+
+
 def _raise_interrupt_in(host_frame) -> None:
     """Raise KeyboardInterrupt in ``host_frame`` at its next trace event (see ``_interrupted``)."""
     previous = sys.gettrace()
@@ -201,7 +208,8 @@ class GuardedSlave(Fmi2Slave):
                                f"communicationStepSize = {step_size!r} s) rejected: a time must "
                                "be finite and a step >= 0")
                 return False
-            refusal = self.advance(current, step)
+            with _quiet_numpy():  # its RuntimeWarnings must not reach the host's stderr
+                refusal = self.advance(current, step)
             if refusal:
                 self.log_discard(refusal)
                 return False
@@ -219,6 +227,12 @@ class GuardedSlave(Fmi2Slave):
 
     def _guarded_set(self, call, vrs, values):
         try:
+            for vr in vrs:  # an output (or any variable without a setter) cannot be set
+                variable = self.vars.get(vr)
+                if variable is not None and getattr(variable, "setter", None) is None:
+                    self.log_error(f"{variable.name} (value reference {vr}) cannot be set: its causality is "
+                                   f"{getattr(variable.causality, 'name', variable.causality)}")
+                    return
             call(vrs, values)
         except (Exception, KeyboardInterrupt) as error:  # noqa: BLE001
             self._guard(f"set of value references {list(vrs)}", error)

@@ -21,6 +21,11 @@
  *   conn R|B <from slot> <vr> <to slot> <vr>
  *   order <slot>...   reread <slot>   record <slot> R|B <vr>   limit <slot> <vr> <vr> <rad>
  *   run <start> <stop> <h> <record every n steps>
+ *   getstate|setstate|freestate|statesize <slot> <k>   (FMU state k of the slot, NULL at first;
+ *                                           "value <1 if state k is not NULL afterwards>")
+ *   copystate <slot> <from k> <to k>        (a host keeping a copy of the pointer)
+ *   sets <slot> <vr> <hex bytes>            (fmi2SetString of those bytes)
+ *   rss <slot>                              ("rss_kb <resident set size in kB>")
  *
  * "run" is a fixed-step Gauss-Seidel master like flexcosim's (flexcosim.master): parameters,
  * setupExperiment(start, stop), enterInitializationMode; the connections propagated once per
@@ -67,6 +72,7 @@ typedef struct {
     fmi2Status (*set_integer)(fmi2Component, const fmi2ValueReference *, size_t, const int *);
     fmi2Status (*set_boolean)(fmi2Component, const fmi2ValueReference *, size_t, const int *);
     fmi2Status (*do_step)(fmi2Component, double, double, int);
+    void *states[8];
 } Slot;
 
 #define MAX_SLOTS 16
@@ -345,6 +351,40 @@ int main(int argc, char **argv)
         else if (strcmp(command, "terminate") == 0) printf("terminate %d %d\n", slot, s->terminate(s->c));
         else if (strcmp(command, "reset") == 0) printf("reset %d %d\n", slot, s->reset(s->c));
         else if (strcmp(command, "free") == 0) { s->free_instance(s->c); s->c = NULL; printf("free %d 0\n", slot); }
+        else if (strcmp(command, "getstate") == 0 || strcmp(command, "setstate") == 0
+                 || strcmp(command, "freestate") == 0 || strcmp(command, "statesize") == 0
+                 || strcmp(command, "copystate") == 0) {
+            int k = atoi(rest), to = 0, status = 0;
+            size_t size = 0;
+            if (k < 0 || k >= 8) fail("bad state %s", rest);
+            if (command[0] == 'g') status = ((fmi2Status (*)(fmi2Component, void **))need(s->library, "fmi2GetFMUstate"))(s->c, &s->states[k]);
+            else if (command[0] == 's' && command[1] == 'e') status = ((fmi2Status (*)(fmi2Component, void *))need(s->library, "fmi2SetFMUstate"))(s->c, s->states[k]);
+            else if (command[0] == 'f') status = ((fmi2Status (*)(fmi2Component, void **))need(s->library, "fmi2FreeFMUstate"))(s->c, &s->states[k]);
+            else if (command[0] == 's') status = ((fmi2Status (*)(fmi2Component, void *, size_t *))need(s->library, "fmi2SerializedFMUstateSize"))(s->c, s->states[k], &size);
+            else { if (sscanf(rest, "%d %d", &k, &to) != 2 || to < 0 || to >= 8) fail("bad copystate"); s->states[to] = s->states[k]; k = to; }
+            printf("%s %d %d\nvalue %d\n", command, slot, status, s->states[k] != NULL);
+        } else if (strcmp(command, "sets") == 0) {
+            char bytes[4096], *hex;
+            size_t n = 0;
+            int status;
+            if (sscanf(rest, "%u", &vr) != 1 || (hex = strchr(rest, ' ')) == NULL) fail("bad sets");
+            for (hex++; hex[0] && hex[1] && n + 1 < sizeof bytes; hex += 2) { unsigned v; sscanf(hex, "%2x", &v); bytes[n++] = (char)v; }
+            bytes[n] = '\0';
+            {
+                const char *values[1] = {bytes};
+                status = ((fmi2Status (*)(fmi2Component, const fmi2ValueReference *, size_t, const char *const *))
+                          need(s->library, "fmi2SetString"))(s->c, &vr, 1, values);
+            }
+            printf("sets %d %d\n", slot, status);
+        } else if (strcmp(command, "rss") == 0) {
+            FILE *status_file = fopen("/proc/self/status", "r");
+            char text[256];
+            long kb = -1;
+            while (status_file && fgets(text, sizeof text, status_file))
+                if (strncmp(text, "VmRSS:", 6) == 0) kb = atol(text + 6);
+            if (status_file) fclose(status_file);
+            printf("rss_kb %ld\n", kb);
+        }
         else if (strcmp(command, "unload") == 0) { printf("unload %d %d\n", slot, dlclose(s->library)); s->library = NULL; }
         else if (strcmp(command, "step") == 0) {
             if (sscanf(rest, "%lf %lf", &a, &b) != 2) fail("bad step");

@@ -45,7 +45,10 @@
 #include <dlfcn.h>
 #include <errno.h>
 #include <fcntl.h>
+#include <langinfo.h>
 #include <limits.h>
+#include <locale.h>
+#include <math.h>            /* NAN only: the layer links no libm */
 #include <poll.h>
 #include <pthread.h>
 #include <signal.h>
@@ -55,6 +58,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 #include <sys/stat.h>
 #include <sys/types.h>
 #include <sys/wait.h>
@@ -180,7 +184,15 @@ struct Instance {
     char **categories;
     fmi2Status worst;         /* worst status logged during the current call */
     int fatal;                /* pythonfmu returned fmi2Fatal: it must not be called again */
+    int phase;                /* PHASE_*: the FMI 2.0 co-simulation state machine */
+    double start_time;        /* of fmi2SetupExperiment (0 by default) */
+    double next_time;         /* the currentCommunicationPoint the next doStep must give (NAN: any) */
+    fmi2FMUstate *states;     /* the FMU states this instance handed out and has not freed, */
+    double *state_times;      /* with the time each was taken at */
+    size_t n_states, capacity_states;
+    char *resources;          /* the resources folder pythonfmu added to sys.path */
 };
+enum { PHASE_INSTANTIATED, PHASE_INITIALIZATION, PHASE_INITIALIZED, PHASE_TERMINATED };
 
 static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;   /* instances, inner, py */
 static Instance *instances;
@@ -318,12 +330,12 @@ static char *resource_path(const char *location, char *why, size_t why_size)
         snprintf(why, why_size, "fmuResourceLocation is empty");
         return NULL;
     }
-    if (strncmp(p, "file:", 5) == 0) {
+    if (strncasecmp(p, "file:", 5) == 0) {          /* scheme and host are case-insensitive (RFC 3986) */
         p += 5;
         if (strncmp(p, "//", 2) == 0) {            /* an authority: empty or localhost */
             const char *host = p + 2, *slash = strchr(host, '/');
             size_t host_length = slash ? (size_t)(slash - host) : strlen(host);
-            if (!(host_length == 0 || (host_length == 9 && strncmp(host, "localhost", 9) == 0))) {
+            if (!(host_length == 0 || (host_length == 9 && strncasecmp(host, "localhost", 9) == 0))) {
                 snprintf(why, why_size, "fmuResourceLocation '%s' names the host '%.*s'; only local "
                          "file URIs are supported", location, (int)host_length, host);
                 return NULL;
@@ -445,7 +457,15 @@ static int run_probe(const char *python, Probe *probe, char *why, size_t why_siz
     char *line, *end;
 
     memset(probe, 0, sizeof *probe);
+    if (python[0] != '/') {
+        snprintf(why, why_size, "is not an absolute path (%s must name the interpreter by its full "
+                 "path, e.g. /usr/bin/python3)", SHIM_PYTHON_VARIABLE);
+        return -1;
+    }
     argv[argc++] = (char *)python;
+    argv[argc++] = "-I";          /* isolated: no PYTHON* variables, no user site, no working folder */
+    argv[argc++] = "-X";
+    argv[argc++] = "utf8";
     argv[argc++] = "-c";
     argv[argc++] = (char *)PROBE_SCRIPT;
     snprintf(modules, sizeof modules, "%s", SHIM_REQUIRED_MODULES);
@@ -585,6 +605,20 @@ static void *symbol(void *library, const char *name)
     return found ? found : dlsym(RTLD_DEFAULT, name);
 }
 
+/* 1 when the host's environment gives an ASCII locale (C, POSIX, LANG unset): Python then starts
+ * in UTF-8 mode, else a non-ASCII path of the FMU is a UnicodeEncodeError. */
+static int ascii_locale(void)
+{
+    locale_t environment = newlocale(LC_CTYPE_MASK, "", (locale_t)0);
+    const char *codeset;
+    int ascii;
+    if (environment == (locale_t)0) return 1;
+    codeset = nl_langinfo_l(CODESET, environment);
+    ascii = codeset == NULL || strcmp(codeset, "ANSI_X3.4-1968") == 0 || strcmp(codeset, "ASCII") == 0;
+    freelocale(environment);
+    return ascii;
+}
+
 /* Python >= 3.14 (PEP 741): initialize by configuration names, no struct layouts. 0 if done. */
 static int init_config_api(void *library, const char *program, const char *home)
 {
@@ -601,6 +635,7 @@ static int init_config_api(void *library, const char *program, const char *home)
     if (!create || !release || !set_int || !set_str || !initialize) return -1;
     config = create();
     if (config == NULL) return -1;
+    if (ascii_locale()) (void)set_int(config, "utf8_mode", 1);
     failed = set_str(config, "program_name", program) || set_str(config, "home", home)
              || set_int(config, "use_environment", 0) || set_int(config, "install_signal_handlers", 0)
              || initialize(config);
@@ -648,6 +683,10 @@ static int start_python(Probe *probe, char *why, size_t why_size)
         if (!py.Py_InitializeEx || !py.Py_DecodeLocale) {
             snprintf(why, why_size, "its libpython has neither PyInitConfig nor Py_InitializeEx");
             return -1;
+        }
+        if (ascii_locale()) {
+            int *utf8_mode = (int *)symbol(library, "Py_UTF8Mode");
+            if (utf8_mode) *utf8_mode = 1;    /* before Py_DecodeLocale, which honours it */
         }
         program = py.Py_DecodeLocale(probe->executable, NULL);
         home = py.Py_DecodeLocale(home_text, NULL);
@@ -746,19 +785,58 @@ static void at_exit(void)
     pthread_mutex_unlock(&lock);
 }
 
-/* pythonfmu's library, from the resources folder of the instance (checked by fmi2Instantiate). */
+/* The value of the first attribute `attribute` in the first 1 MiB of the modelDescription.xml next
+ * to the resources folder; 0, or -1 when there is none. */
+static int model_attribute(const char *resources, const char *attribute, char *out, size_t size)
+{
+    char path[PATH_MAX], pattern[64], *text, *p;
+    FILE *file;
+    size_t got, n = strlen(attribute);
+    int found = -1;
+    snprintf(path, sizeof path, "%s/../modelDescription.xml", resources);
+    file = fopen(path, "rb");
+    if (file == NULL) return -1;
+    text = malloc((1 << 20) + 1);
+    if (text == NULL) { fclose(file); return -1; }
+    got = fread(text, 1, 1 << 20, file);
+    fclose(file);
+    text[got] = '\0';
+    snprintf(pattern, sizeof pattern, "%s=\"", attribute);
+    for (p = strstr(text, pattern); p; p = strstr(p + 1, pattern)) {
+        if (p > text && (p[-1] == ' ' || p[-1] == '\t' || p[-1] == '\n' || p[-1] == '\r')) {
+            char *end = strchr(p + n + 2, '"');
+            if (end && (size_t)(end - (p + n + 2)) < size) {
+                snprintf(out, size, "%.*s", (int)(end - (p + n + 2)), p + n + 2);
+                found = 0;
+            }
+            break;
+        }
+    }
+    free(text);
+    return found;
+}
+
+/* pythonfmu's library, from the resources folder of the instance (checked by fmi2Instantiate):
+ * resources/linux64/<modelIdentifier>.pythonfmu, the identifier read from modelDescription.xml
+ * (a host may copy or rename binaries/linux64/<id>.so), else this library's file name. */
 static int load_inner(const char *resources, char *why, size_t why_size)
 {
-    char path[PATH_MAX], self[PATH_MAX];
+    char path[PATH_MAX], self[PATH_MAX], identifier[256];
     const char *name;
     void *library;
     size_t n;
     if (inner_loaded) return 0;
     if (own_path(self, sizeof self) != 0) { snprintf(why, why_size, "cannot find this library's path"); return -1; }
-    name = strrchr(self, '/');
-    name = name ? name + 1 : self;
-    n = strlen(name);
-    if (n > 3 && strcmp(name + n - 3, ".so") == 0) n -= 3;
+    if (model_attribute(resources, "modelIdentifier", identifier, sizeof identifier) == 0 && identifier[0]
+        && strchr(identifier, '/') == NULL) {
+        name = identifier;
+        n = strlen(name);
+    } else {
+        name = strrchr(self, '/');
+        name = name ? name + 1 : self;
+        n = strlen(name);
+        if (n > 3 && strcmp(name + n - 3, ".so") == 0) n -= 3;
+    }
     snprintf(path, sizeof path, "%s/" SHIM_INNER_DIRECTORY "/%.*s" SHIM_INNER_SUFFIX, resources, (int)n, name);
     library = dlopen(path, RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
     if (library == NULL) { snprintf(why, why_size, "cannot load pythonfmu's library: %s", dlerror()); return -1; }
@@ -803,6 +881,93 @@ static fmi2Status finish(Instance *inst, fmi2Status status, int is_step)
         return fmi2Fatal; \
     } } while (0)
 
+/* pythonfmu 0.7.0 puts the resources folder on sys.path at every fmi2Instantiate and never takes
+ * it off (7 -> 37 entries after 30 instances): take one entry off when the instance goes. */
+static void forget_path(const char *resources)
+{
+    int (*ensure)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
+    void (*release)(int) = (void (*)(int))dlsym(RTLD_DEFAULT, "PyGILState_Release");
+    int (*run)(const char *) = (int (*)(const char *))dlsym(RTLD_DEFAULT, "PyRun_SimpleString");
+    py_int_void is_initialized = (py_int_void)dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    Buffer script = {0};
+    int gil;
+    if (resources == NULL || !ensure || !release || !run || !is_initialized || !is_initialized()) return;
+    buffer_printf(&script, "import os, sys as _s\n_p = ");
+    add_path_literal(&script, resources);
+    buffer_printf(&script, "\nfor _i in range(len(_s.path) - 1, -1, -1):\n"
+                           "    if _s.path[_i] in (_p, _p + '/'):\n        del _s.path[_i]\n        break\n"
+                           "del _s, _p, _i\n");
+    if (script.data) {
+        gil = ensure();
+        run(script.data);
+        release(gil);
+    }
+    free(script.data);
+}
+
+/* The FMU states an instance handed out: only these may be set, serialized or freed. */
+static long state_index(const Instance *inst, fmi2FMUstate state)
+{
+    size_t i;
+    for (i = 0; i < inst->n_states; i++) if (inst->states[i] == state) return (long)i;
+    return -1;
+}
+
+static int remember_state(Instance *inst, fmi2FMUstate state, double time)
+{
+    if (inst->n_states == inst->capacity_states) {
+        size_t capacity = inst->capacity_states ? 2 * inst->capacity_states : 8;
+        fmi2FMUstate *states = realloc(inst->states, capacity * sizeof *states);
+        double *times;
+        if (states == NULL) return -1;
+        inst->states = states;
+        times = realloc(inst->state_times, capacity * sizeof *times);
+        if (times == NULL) return -1;
+        inst->state_times = times;
+        inst->capacity_states = capacity;
+    }
+    inst->states[inst->n_states] = state;
+    inst->state_times[inst->n_states++] = time;
+    return 0;
+}
+
+static void forget_state(Instance *inst, long index)
+{
+    inst->states[index] = inst->states[inst->n_states - 1];
+    inst->state_times[index] = inst->state_times[inst->n_states - 1];
+    inst->n_states--;
+}
+
+static int valid_utf8(const unsigned char *p)
+{
+    while (*p) {
+        int n = *p < 0x80 ? 0 : (*p & 0xE0) == 0xC0 ? 1 : (*p & 0xF0) == 0xE0 ? 2 : (*p & 0xF8) == 0xF0 ? 3 : -1;
+        if (n < 0 || (n == 1 && *p < 0xC2)) return 0;
+        p++;
+        while (n-- > 0) { if ((*p & 0xC0) != 0x80) return 0; p++; }
+    }
+    return 1;
+}
+
+static const char *phase_name(int phase)
+{
+    switch (phase) {
+    case PHASE_INSTANTIATED: return "instantiated (before fmi2EnterInitializationMode)";
+    case PHASE_INITIALIZATION: return "in initialization mode";
+    case PHASE_INITIALIZED: return "initialized";
+    default: return "terminated";
+    }
+}
+
+/* fmi2Error with a message unless the instance is in one of the phases of `allowed` (a bit set). */
+#define IN_PHASE(c, call, allowed) do { \
+    if (!(((allowed) >> ((Instance *)(c))->phase) & 1)) { \
+        shim_logf((Instance *)(c), fmi2Error, "%s refused: the instance is %s (FMI 2.0 co-simulation " \
+                  "state machine)", call, phase_name(((Instance *)(c))->phase)); \
+        return fmi2Error; \
+    } } while (0)
+#define BIT(phase) (1 << (phase))
+
 EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
 EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
 
@@ -835,6 +1000,18 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
         free(resources);
         return NULL;
     }
+    {   /* the GUID: this FMU's (the host read it from the same modelDescription.xml) */
+        char guid[256];
+        if (model_attribute(resources, "guid", guid, sizeof guid) == 0
+            && strcmp(guid, fmuGUID ? fmuGUID : "") != 0) {
+            snprintf(why, sizeof why, "fmuGUID '%.200s' is not the GUID '%s' of the FMU at fmuResourceLocation "
+                     "(its modelDescription.xml): another FMU's resources, or a stale GUID", fmuGUID ? fmuGUID : "",
+                     guid);
+            host_log(functions, name, fmi2Error, "logStatusError", why);
+            free(resources);
+            return NULL;
+        }
+    }
 
     pthread_mutex_lock(&lock);
     started_before = started_python;
@@ -863,6 +1040,9 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     }
     inst->host = *functions;
     inst->logging_on = loggingOn != fmi2False;
+    inst->phase = PHASE_INSTANTIATED;
+    inst->next_time = NAN;
+    inst->resources = strdup(resources);
     wrapped->callbacks = *functions;
     wrapped->callbacks.logger = wrapped_logger;
     wrapped->callbacks.componentEnvironment = wrapped;
@@ -881,6 +1061,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     component = inner.fmi2Instantiate(name, fmuType, fmuGUID, resources, &wrapped->callbacks, visible, fmi2True);
     current = NULL;
     free(resources);
+    resources = NULL;
     pthread_mutex_lock(&lock);
     if (component == NULL) {
         Instance **link;
@@ -888,6 +1069,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
             if (*link == inst) { *link = inst->next; break; }
         wrapped->owner = NULL;
         pthread_mutex_unlock(&lock);
+        free(inst->resources);
         free(inst->name);
         free(inst);
         return NULL;
@@ -909,8 +1091,10 @@ EXPORT void fmi2FreeInstance(fmi2Component c)
     if (inst == NULL) return;
     if (!inst->fatal) {        /* after fmi2Fatal pythonfmu's instance is broken: leak it */
         begin(inst);
+        for (i = 0; i < inst->n_states; i++) inner.fmi2FreeFMUstate(inst->component, &inst->states[i]);
         inner.fmi2FreeInstance(inst->component);
         current = NULL;
+        forget_path(inst->resources);
     }
     pthread_mutex_lock(&lock);
     for (link = &instances; *link; link = &(*link)->next)
@@ -920,6 +1104,9 @@ EXPORT void fmi2FreeInstance(fmi2Component c)
     pthread_mutex_unlock(&lock);
     for (i = 0; i < inst->n_categories; i++) free(inst->categories[i]);
     free(inst->categories);
+    free(inst->states);
+    free(inst->state_times);
+    free(inst->resources);
     free(inst->name);
     free(inst);
 }
@@ -952,13 +1139,65 @@ EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, si
     return finish((Instance *)c, status_, is_step); \
 } while (0)
 
+/* A forwarded call whose status decides the next phase. */
+#define FORWARD_STATUS(status, call, ...) do { \
+    begin(c); \
+    status = finish((Instance *)c, inner.call(((Instance *)c)->component, ##__VA_ARGS__), 0); \
+} while (0)
+
 EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                       fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
-{ FORWARD(fmi2SetupExperiment, 0, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime); }
-EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) { FORWARD(fmi2EnterInitializationMode, 0); }
-EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) { FORWARD(fmi2ExitInitializationMode, 0); }
-EXPORT fmi2Status fmi2Terminate(fmi2Component c) { FORWARD(fmi2Terminate, 0); }
-EXPORT fmi2Status fmi2Reset(fmi2Component c) { FORWARD(fmi2Reset, 0); }
+{
+    fmi2Status status;
+    CHECK(c, "fmi2SetupExperiment");
+    IN_PHASE(c, "fmi2SetupExperiment", BIT(PHASE_INSTANTIATED));
+    FORWARD_STATUS(status, fmi2SetupExperiment, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime);
+    if (status <= fmi2Warning) ((Instance *)c)->start_time = startTime;
+    return status;
+}
+EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    fmi2Status status;
+    CHECK(c, "fmi2EnterInitializationMode");
+    IN_PHASE(c, "fmi2EnterInitializationMode", BIT(PHASE_INSTANTIATED));
+    FORWARD_STATUS(status, fmi2EnterInitializationMode);
+    /* after fmi2Error too: the slave then reports its problem at every later call */
+    if (status <= fmi2Error) ((Instance *)c)->phase = PHASE_INITIALIZATION;
+    return status;
+}
+EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    fmi2Status status;
+    CHECK(c, "fmi2ExitInitializationMode");
+    IN_PHASE(c, "fmi2ExitInitializationMode", BIT(PHASE_INITIALIZATION));
+    FORWARD_STATUS(status, fmi2ExitInitializationMode);
+    if (status <= fmi2Error) {   /* an invalid parameter: every doStep is fmi2Error with its message */
+        ((Instance *)c)->phase = PHASE_INITIALIZED;
+        ((Instance *)c)->next_time = ((Instance *)c)->start_time;
+    }
+    return status;
+}
+EXPORT fmi2Status fmi2Terminate(fmi2Component c)
+{
+    fmi2Status status;
+    CHECK(c, "fmi2Terminate");
+    IN_PHASE(c, "fmi2Terminate", BIT(PHASE_INITIALIZED));
+    FORWARD_STATUS(status, fmi2Terminate);
+    if (status <= fmi2Warning) ((Instance *)c)->phase = PHASE_TERMINATED;
+    return status;
+}
+EXPORT fmi2Status fmi2Reset(fmi2Component c)
+{
+    fmi2Status status;
+    CHECK(c, "fmi2Reset");
+    FORWARD_STATUS(status, fmi2Reset);
+    if (status <= fmi2Warning) {
+        ((Instance *)c)->phase = PHASE_INSTANTIATED;
+        ((Instance *)c)->start_time = 0.0;
+        ((Instance *)c)->next_time = NAN;
+    }
+    return status;
+}
 EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 { FORWARD(fmi2GetReal, 0, vr, nvr, value); }
 EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
@@ -974,16 +1213,141 @@ EXPORT fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[],
 EXPORT fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
 { FORWARD(fmi2SetBoolean, 0, vr, nvr, value); }
 EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
-{ FORWARD(fmi2SetString, 0, vr, nvr, value); }
-EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) { FORWARD(fmi2GetFMUstate, 0, state); }
-EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) { FORWARD(fmi2SetFMUstate, 0, state); }
-EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) { FORWARD(fmi2FreeFMUstate, 0, state); }
+{
+    size_t i;
+    CHECK(c, "fmi2SetString");
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        shim_logf(c, fmi2Error, "fmi2SetString refused: NULL value reference or value array");
+        return fmi2Error;
+    }
+    for (i = 0; i < nvr; i++)   /* pythonfmu decodes UTF-8: anything else was fmi2Fatal */
+        if (value[i] != NULL && !valid_utf8((const unsigned char *)value[i])) {
+            shim_logf(c, fmi2Error, "fmi2SetString refused: the value of value reference %u is not UTF-8 text",
+                      vr[i]);
+            return fmi2Error;
+        }
+    FORWARD(fmi2SetString, 0, vr, nvr, value);
+}
+
+static double magnitude(double x) { return x < 0.0 ? -x : x; }   /* no libm: build.py links none */
+
+/* The time of the instance now, for the state it is about to hand out (NAN when unknown). */
+static double instance_time(const Instance *inst)
+{
+    return inst->phase == PHASE_INITIALIZED ? inst->next_time : NAN;
+}
+
+EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
+{
+    Instance *inst = c;
+    fmi2FMUstate fresh = NULL, old;
+    fmi2Status status;
+    long index;
+    CHECK(c, "fmi2GetFMUstate");
+    if (state == NULL) {
+        shim_logf(inst, fmi2Error, "fmi2GetFMUstate refused: FMUstate is NULL");
+        return fmi2Error;
+    }
+    old = *state;
+    index = old ? state_index(inst, old) : -1;   /* an unknown pointer (not NULL): a new state, as before */
+    begin(c);
+    status = finish(inst, inner.fmi2GetFMUstate(inst->component, &fresh), 0);
+    if (status > fmi2Warning || fresh == NULL) return status > fmi2Warning ? status : fmi2Error;
+    if (index >= 0) {          /* an existing state is updated: the old one is freed (it leaked) */
+        begin(c);
+        inner.fmi2FreeFMUstate(inst->component, &old);
+        current = NULL;
+        forget_state(inst, index);
+    }
+    if (remember_state(inst, fresh, instance_time(inst)) != 0) return fmi2Error;
+    *state = fresh;
+    return status;
+}
+
+EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
+{
+    Instance *inst = c;
+    fmi2Status status;
+    long index;
+    CHECK(c, "fmi2SetFMUstate");
+    index = state ? state_index(inst, state) : -1;
+    if (index < 0) {           /* NULL, freed, or another instance's: pythonfmu crashed or was fmi2Fatal */
+        shim_logf(inst, fmi2Error, "fmi2SetFMUstate refused: %s", state ? "not a state of this instance "
+                  "(freed, or another instance's)" : "FMUstate is NULL");
+        return fmi2Error;
+    }
+    begin(c);
+    status = finish(inst, inner.fmi2SetFMUstate(inst->component, state), 0);
+    if (status <= fmi2Warning && inst->phase == PHASE_INITIALIZED) inst->next_time = inst->state_times[index];
+    return status;
+}
+
+EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
+{
+    Instance *inst = c;
+    fmi2Status status;
+    long index;
+    CHECK(c, "fmi2FreeFMUstate");
+    if (state == NULL || *state == NULL) return fmi2OK;   /* FMI 2.0: nothing to free */
+    index = state_index(inst, *state);
+    if (index < 0) {
+        shim_logf(inst, fmi2Error, "fmi2FreeFMUstate refused: not a state of this instance (freed already?)");
+        return fmi2Error;
+    }
+    begin(c);
+    status = finish(inst, inner.fmi2FreeFMUstate(inst->component, state), 0);
+    forget_state(inst, index);
+    *state = NULL;
+    return status;
+}
+
 EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
-{ FORWARD(fmi2SerializedFMUstateSize, 0, state, size); }
+{
+    CHECK(c, "fmi2SerializedFMUstateSize");
+    if (size == NULL || state == NULL || state_index(c, state) < 0) {
+        shim_logf(c, fmi2Error, "fmi2SerializedFMUstateSize refused: %s", size == NULL ? "size is NULL" :
+                  state == NULL ? "FMUstate is NULL" : "not a state of this instance");
+        return fmi2Error;
+    }
+    FORWARD(fmi2SerializedFMUstateSize, 0, state, size);
+}
 EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
-{ FORWARD(fmi2SerializeFMUstate, 0, state, bytes, size); }
+{
+    CHECK(c, "fmi2SerializeFMUstate");
+    if (bytes == NULL || state == NULL || state_index(c, state) < 0) {
+        shim_logf(c, fmi2Error, "fmi2SerializeFMUstate refused: %s", bytes == NULL ? "the buffer is NULL" :
+                  state == NULL ? "FMUstate is NULL" : "not a state of this instance");
+        return fmi2Error;
+    }
+    FORWARD(fmi2SerializeFMUstate, 0, state, bytes, size);
+}
 EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state)
-{ FORWARD(fmi2DeSerializeFMUstate, 0, bytes, size, state); }
+{
+    Instance *inst = c;
+    fmi2FMUstate fresh = NULL, old;
+    fmi2Status status;
+    long index;
+    CHECK(c, "fmi2DeSerializeFMUstate");
+    if (state == NULL || (bytes == NULL && size > 0)) {
+        shim_logf(inst, fmi2Error, "fmi2DeSerializeFMUstate refused: %s", state == NULL ? "FMUstate is NULL" :
+                  "the buffer is NULL");
+        return fmi2Error;
+    }
+    old = *state;
+    index = old ? state_index(inst, old) : -1;
+    begin(c);
+    status = finish(inst, inner.fmi2DeSerializeFMUstate(inst->component, bytes, size, &fresh), 0);
+    if (status > fmi2Warning || fresh == NULL) return status > fmi2Warning ? status : fmi2Error;
+    if (index >= 0) {
+        begin(c);
+        inner.fmi2FreeFMUstate(inst->component, &old);
+        current = NULL;
+        forget_state(inst, index);
+    }
+    if (remember_state(inst, fresh, NAN) != 0) return fmi2Error;   /* its time is not known here */
+    *state = fresh;
+    return status;
+}
 EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown[], size_t nUnknown,
                                                const fmi2ValueReference vKnown[], size_t nKnown,
                                                const fmi2Real dvKnown[], fmi2Real dvUnknown[])
@@ -996,7 +1360,26 @@ EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueR
 { FORWARD(fmi2GetRealOutputDerivatives, 0, vr, nvr, order, value); }
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                              fmi2Boolean noSetFMUStatePriorToCurrentPoint)
-{ FORWARD(fmi2DoStep, 1, currentCommunicationPoint, communicationStepSize, noSetFMUStatePriorToCurrentPoint); }
+{
+    Instance *inst = c;
+    fmi2Status status;
+    double expected;
+    CHECK(c, "fmi2DoStep");
+    IN_PHASE(c, "fmi2DoStep", BIT(PHASE_INITIALIZED));   /* not fmi2Discard: nothing to retry */
+    expected = inst->next_time;
+    if (expected == expected && currentCommunicationPoint - currentCommunicationPoint == 0.0
+        && magnitude(currentCommunicationPoint - expected) > 1e-9 * (magnitude(expected) > 1.0 ? magnitude(expected) : 1.0)) {
+        shim_logf(inst, fmi2Error, "fmi2DoStep refused: currentCommunicationPoint %.17g s is not the time of "
+                  "the instance, %.17g s (a step %s)", currentCommunicationPoint, expected,
+                  currentCommunicationPoint > expected ? "skips ahead" : "goes back without fmi2SetFMUstate");
+        return fmi2Error;
+    }
+    begin(c);
+    status = finish(inst, inner.fmi2DoStep(inst->component, currentCommunicationPoint, communicationStepSize,
+                                            noSetFMUStatePriorToCurrentPoint), 1);
+    if (status <= fmi2Warning) inst->next_time = currentCommunicationPoint + communicationStepSize;
+    return status;
+}
 EXPORT fmi2Status fmi2CancelStep(fmi2Component c) { FORWARD(fmi2CancelStep, 0); }
 EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
 { FORWARD(fmi2GetStatus, 0, s, value); }

@@ -116,8 +116,18 @@ def run_host(host: Path, plan: list[str] | str, work_dir: Path, *, environment: 
     return run
 
 
-def load_lines(slot: int, library: Path, resources: str, instance: str, guid: str = "") -> list[str]:
-    """Plan lines that load a library and instantiate it (logging on) in ``slot``."""
+def load_lines(slot: int, library: Path, resources: str, instance: str, guid: str | None = None) -> list[str]:
+    """Plan lines that load a library and instantiate it (logging on) in ``slot``.
+
+    ``guid`` defaults to the GUID of the modelDescription.xml of the extracted FMU the library
+    belongs to (``<FMU>/binaries/linux64/<id>.so``), as a host reads it.
+    """
+    if guid is None:
+        description = Path(library).parent.parent.parent / "modelDescription.xml"
+        guid = ""
+        if description.is_file():
+            import xml.etree.ElementTree as ET
+            guid = ET.parse(description).getroot().get("guid", "")
     return [f"library {slot} {library}", f"guid {slot} {guid}", f"resources {slot} {resources}",
             f"instantiate {slot} {instance}"]
 

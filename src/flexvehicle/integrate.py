@@ -72,7 +72,9 @@ def check_step(step_s: float, name: str = "step") -> float:
 
 
 def substep_count(interval_s: float, step_s: float, name: str = "step") -> int:
-    """Number of equal RK4 steps, ``max(1, round(interval_s / step_s))``, for an interval [s].
+    """Number of equal RK4 steps, ``max(1, ceil(interval_s / step_s))``, for an interval [s]:
+    no sub-step is longer than ``step_s`` (a ratio within 1e-9 of a whole number counts as it;
+    rounding made a doStep of 1.4 internal steps one sub-step 1.4 times too long).
 
     Raises
     ------
@@ -85,7 +87,7 @@ def substep_count(interval_s: float, step_s: float, name: str = "step") -> int:
     if not (math.isfinite(ratio) and ratio <= MAX_SUBSTEPS + 0.5):
         raise InputError(f"an interval of {float(interval_s)!r} s would take more than {MAX_SUBSTEPS} "
                          f"RK4 steps of {name} = {step!r} s; use shorter intervals or a longer step")
-    return max(1, int(round(ratio)))
+    return max(1, int(math.ceil(ratio * (1.0 - 1e-9))))
 
 
 def rk4_step_across_breakpoints(fun: Callable[[float, np.ndarray, int], np.ndarray], t: float,
