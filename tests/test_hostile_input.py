@@ -653,3 +653,33 @@ def test_a_system_with_two_vehicles_is_refused_before_the_run(ssp, tmp_path):
     assert completed.returncode == 2, completed.stderr
     assert "2 components have the flight outputs (FlexibleVehicle, Second)" in error_line(completed)
     assert "rigid" not in completed.stderr.split("error:")[0]      # no progress bar: refused before the run
+
+
+def test_no_rk4_sub_step_is_longer_than_the_internal_step():
+    from flexvehicle.integrate import substep_count
+
+    assert substep_count(1e-3, 2.5e-4) == 4                      # scenario A: exact, unchanged
+    assert substep_count(1.4e-3, 1e-3) == 2                      # was 1 sub-step of 1.4 ms
+    assert substep_count(1e-3, 1e-2) == 1
+    assert substep_count(0.1, 0.1 / 3) == 3                      # a ratio of 3 up to round-off
+    for interval, step in ((1.4e-3, 1e-3), (7e-3, 2.5e-4), (1e-3, 3e-4)):
+        assert interval / substep_count(interval, step) <= step * (1 + 1e-9)
+
+
+@pytest.mark.skipif(not hasattr(os, "killpg"), reason="POSIX process groups")
+def test_ctrl_c_on_a_parallel_stability_sweep_is_one_line(tmp_path):
+    """Ctrl-C reaches the whole process group: the workers ignore it and are ended by the parent
+    (a KeyboardInterrupt in each worker sometimes added an "Exception ignored in
+    threading._shutdown" traceback)."""
+    import signal
+    import time
+
+    process = subprocess.Popen([*FLEXVEHICLE, "stability", "--workers", "2", "--out", str(tmp_path / "out")],
+                               cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               start_new_session=True)
+    time.sleep(8.0)                                   # the workers are busy with the sweep
+    os.killpg(process.pid, signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr
+    assert [line for line in stderr.splitlines() if line.strip()] == ["flexvehicle stability: interrupted"]
+    assert not (tmp_path / "out").exists()

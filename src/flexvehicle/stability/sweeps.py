@@ -187,6 +187,14 @@ def _local_context():
     return multiprocessing.get_context("fork" if "fork" in methods else None)
 
 
+def _worker_start() -> None:
+    """In each worker process: Ctrl-C is the parent's to handle (it ends the workers); a
+    KeyboardInterrupt in every worker made "Exception ignored in threading._shutdown" tracebacks."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def run_cases(cases: Sequence[StabilityCase], workers: int | None = None, client=None,
               progress: bool = True, label: str = "stability sweep") -> list[dict]:
     """Evaluate cases serially, on local processes or on a Dask cluster; results in case order.
@@ -234,11 +242,18 @@ def run_cases(cases: Sequence[StabilityCase], workers: int | None = None, client
                     # build the models once here: the forked workers inherit the cache
                     for key in dict.fromkeys((c.vehicle_file, c.aero_model_file, c.model_options()) for c in cases):
                         case_model(*key)
-                with ProcessPoolExecutor(max_workers=n_workers, mp_context=context) as pool:
+                pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=context, initializer=_worker_start)
+                try:
                     futures = {pool.submit(evaluate_case, case): position for position, case in enumerate(cases)}
                     for done, future in enumerate(as_completed(futures), start=1):
                         results[futures[future]] = future.result()
                         bar.update(done)
+                except BaseException:  # Ctrl-C, SIGTERM, an error: end the workers, do not wait for them
+                    for process in list((getattr(pool, "_processes", None) or {}).values()):
+                        process.terminate()
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    raise
+                pool.shutdown()
     finally:
         bar.close()
     return results
