@@ -683,3 +683,22 @@ def test_ctrl_c_on_a_parallel_stability_sweep_is_one_line(tmp_path):
     assert process.returncode == 130, stderr
     assert [line for line in stderr.splitlines() if line.strip()] == ["flexvehicle stability: interrupted"]
     assert not (tmp_path / "out").exists()
+
+
+def test_the_fmus_extracted_at_once_are_capped_in_all(fmu_provider, monkeypatch):
+    """Each component extracts its FMU: four components of one FMU extracted four times the limit."""
+    from flexcosim import component
+    from flexcosim.component import FmuComponent, FmuModel
+
+    model = FmuModel(fmu_provider.path("ThrustAtmosphere"))
+    size = component._archive_size(model.path)
+    monkeypatch.setattr(component, "MAX_FMU_EXTRACTED_BYTES", int(2.5 * size))
+    first, second = FmuComponent(model, "cap1"), FmuComponent(model, "cap2")
+    try:
+        with pytest.raises(InputError, match="more than .* MiB"):
+            FmuComponent(model, "cap3")
+    finally:
+        first.close()
+        second.close()
+    FmuComponent(model, "cap4").close()                  # the budget is given back on close
+    assert component._EXTRACTED_TOTAL == 0

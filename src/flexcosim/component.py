@@ -131,6 +131,20 @@ MAX_FMU_EXTRACTED_BYTES = 2048 * 1024 * 1024
 MAX_FMU_COMPRESSION_RATIO = 100.0
 
 
+#: Bytes the live components have extracted (their FMUs' declared sizes), capped at
+#: MAX_FMU_EXTRACTED_BYTES in all: four components of one FMU no longer extract four times the limit.
+_EXTRACTED_TOTAL = 0
+
+
+def _archive_size(path) -> int:
+    """The declared extracted size of an FMU [bytes] (its zip directory)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return sum(info.file_size for info in archive.infolist())
+    except (OSError, zipfile.BadZipFile):
+        return 0
+
+
 _FMI_VERSION = re.compile(rb"""fmiVersion\s*=\s*["']([^"']{0,20})["']""")
 
 
@@ -397,10 +411,20 @@ class FmuComponent:
         self._fmu = None
         self._closed = False
         self._owns_unzip_dir = unzip_dir is None
+        self._extracted_bytes = 0
+        if self._owns_unzip_dir:  # every instance extracts its FMU: the total of the live ones is capped
+            global _EXTRACTED_TOTAL
+            size = _archive_size(self.model.path)
+            if _EXTRACTED_TOTAL + size > MAX_FMU_EXTRACTED_BYTES:
+                raise InputError(f"{name}: extracting {self.model.path.name} ({size / 2**20:.0f} MiB) would bring "
+                                 f"the FMUs extracted at once to more than {MAX_FMU_EXTRACTED_BYTES / 2**20:.0f} MiB")
+            _EXTRACTED_TOTAL += size
+            self._extracted_bytes = size
         try:
             self.unzip_dir = str(unzip_dir) if unzip_dir is not None else extract(
                 str(self.model.path))
         except Exception as error:  # noqa: BLE001 -- zipfile/OS errors
+            self._remove_unzip_dir()   # gives the extraction budget back
             raise InputError(f"{name}: cannot extract {self.model.path}: {one_line(error)}") from None
         if self._owns_unzip_dir:
             temporary.register(self.unzip_dir)  # removed on SIGTERM too
@@ -547,6 +571,9 @@ class FmuComponent:
         return problems
 
     def _remove_unzip_dir(self) -> None:
+        global _EXTRACTED_TOTAL
+        _EXTRACTED_TOTAL -= getattr(self, "_extracted_bytes", 0)
+        self._extracted_bytes = 0
         if self._owns_unzip_dir and getattr(self, "unzip_dir", None):
             temporary.remove_temporary(self.unzip_dir)
 
