@@ -392,11 +392,11 @@ def _member_name(source: str) -> str:
     the master read files outside it; fmpy's reader looks members up by their literal name, so
     a ``..`` that would stay inside cannot be followed either).
     """
-    refusal = (f"source {shown_name(source, 80)}: only files inside the system, relative to the SSD and "
-               "without '..', are supported")
     if len(source) > MAX_SOURCE_CHARS:
         raise InputError(f"source {shown_name(source, 80)}: {len(source)} characters, more than the limit of "
                          f"{MAX_SOURCE_CHARS}")
+    refusal = (f"source {source!r}: only files inside the system, relative to the SSD and "
+               "without '..', are supported")
     parsed = urllib.parse.urlparse(source)
     if parsed.scheme or parsed.netloc or parsed.query or parsed.fragment:
         raise InputError(refusal)
