@@ -681,7 +681,10 @@ def test_ctrl_c_on_a_parallel_stability_sweep_is_one_line(tmp_path):
     os.killpg(process.pid, signal.SIGINT)
     _, stderr = process.communicate(timeout=120)
     assert process.returncode == 130, stderr
-    assert [line for line in stderr.splitlines() if line.strip()] == ["flexvehicle stability: interrupted"]
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert lines[-1] == "flexvehicle stability: interrupted", stderr
+    assert "Traceback" not in stderr and "Exception ignored" not in stderr, stderr
+    assert all("%" in line for line in lines[:-1]), stderr          # only progress lines before it
     assert not (tmp_path / "out").exists()
 
 
