@@ -38,12 +38,16 @@ from __future__ import annotations
 import atexit
 import math
 import os
+import re
 import weakref
 import zipfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 
 from fmpy.fmi1 import FMICallException
+
+from flexvehicle.limits import (INT32_RANGE, MAX_ABS_REAL, MAX_MODEL_DESCRIPTION_BYTES, MAX_MODEL_VARIABLES,
+                               check_text, shown, shown_name)
 
 from . import temporary
 from .errors import FmuError, InputError, one_line
@@ -127,22 +131,70 @@ MAX_FMU_EXTRACTED_BYTES = 2048 * 1024 * 1024
 MAX_FMU_COMPRESSION_RATIO = 100.0
 
 
-def check_fmu_archive(path: str | os.PathLike) -> None:
+#: Bytes the live components have extracted (their FMUs' declared sizes), capped at
+#: MAX_FMU_EXTRACTED_BYTES in all: four components of one FMU no longer extract four times the limit.
+_EXTRACTED_TOTAL = 0
+
+
+def _archive_size(path) -> int:
+    """The declared extracted size of an FMU [bytes] (its zip directory)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return sum(info.file_size for info in archive.infolist())
+    except (OSError, zipfile.BadZipFile):
+        return 0
+
+
+_FMI_VERSION = re.compile(rb"""fmiVersion\s*=\s*["']([^"']{0,20})["']""")
+
+
+def check_fmu_archive(path: str | os.PathLike) -> str | None:
     """Refuse an FMU whose members would extract beyond the limits above (``InputError``).
 
     The sizes come from the zip directory; Python's zipfile (which fmpy's extraction uses)
     never writes more than a member's declared size, so checking them bounds the extraction.
+    Returns the ``fmiVersion`` of its modelDescription.xml (None if it names none).
     """
     with zipfile.ZipFile(path) as archive:
-        total = 0
+        total = compressed = 0
         for info in archive.infolist():
             total += info.file_size
+            compressed += info.compress_size
             if info.file_size > 1024 * 1024 and info.file_size > MAX_FMU_COMPRESSION_RATIO * max(info.compress_size, 1):
                 raise InputError(f"FMU {path}: {info.filename} expands more than "
                                  f"{MAX_FMU_COMPRESSION_RATIO:g} times (a zip bomb?); refused")
         if total > MAX_FMU_EXTRACTED_BYTES:
             raise InputError(f"FMU {path}: extracts to {total / 2**20:.0f} MiB, more than the limit of "
                              f"{MAX_FMU_EXTRACTED_BYTES / 2**20:.0f} MiB")
+        if total > 1024 * 1024 and total > MAX_FMU_COMPRESSION_RATIO * max(compressed, 1):
+            # in all, too: many members of exactly 1 MiB of zeros each pass the check above
+            raise InputError(f"FMU {path}: its members expand more than {MAX_FMU_COMPRESSION_RATIO:g} "
+                             "times in all (a zip bomb?); refused")
+        try:
+            description = archive.getinfo("modelDescription.xml")
+        except KeyError:
+            return None  # fmpy's reader names it
+        if description.file_size > MAX_MODEL_DESCRIPTION_BYTES:
+            raise InputError(f"FMU {path}: modelDescription.xml is {description.file_size / 2**20:.0f} MiB, "
+                             f"more than the limit of {MAX_MODEL_DESCRIPTION_BYTES / 2**20:.0f} MiB")
+        count = 0
+        version = None
+        with archive.open(description) as source:  # counted while read: the directory's size may lie
+            tail = b""
+            read = 0
+            while chunk := source.read(1 << 20):
+                if version is None and not read:
+                    match = _FMI_VERSION.search(chunk[:65536])
+                    version = match.group(1).decode("ascii", "replace") if match else ""
+                read += len(chunk)
+                if read > MAX_MODEL_DESCRIPTION_BYTES:
+                    raise InputError(f"FMU {path}: modelDescription.xml is larger than the limit of "
+                                     f"{MAX_MODEL_DESCRIPTION_BYTES / 2**20:.0f} MiB")
+                count += (tail + chunk).count(b"<ScalarVariable") - tail.count(b"<ScalarVariable")
+                tail = chunk[-32:]
+        if count > MAX_MODEL_VARIABLES:
+            raise InputError(f"FMU {path}: {count} variables, more than the limit of {MAX_MODEL_VARIABLES}")
+    return version or None
 
 
 class FmuModel:
@@ -166,8 +218,13 @@ class FmuModel:
         if not self.path.is_file():
             raise InputError(f"FMU {self.path} does not exist")
         try:
-            check_fmu_archive(self.path)
+            version = check_fmu_archive(self.path)
+            if version is not None and version != "2.0":  # fmpy's reader failed on them with int(None)
+                raise InputError(f"FMU {self.path} is an FMI {shown_name(version, 10)} FMU; flexcosim runs "
+                                 "FMI 2.0 co-simulation FMUs only")
             description = read_model_description(str(self.path), validate=False)
+        except InputError:
+            raise
         except (zipfile.BadZipFile, KeyError, OSError) as error:
             raise InputError(f"FMU {self.path} is not a valid FMU: {one_line(error)}") from None
         except Exception as error:  # noqa: BLE001 -- fmpy raises bare Exceptions for bad XML
@@ -232,6 +289,20 @@ class FmuModel:
                 if v.causality == causality and v.type in wanted]
 
 
+def _shown(value) -> str:
+    """A value of a parameter set or ``--param`` in a message: its repr, cut to 40 characters."""
+    return shown_name(value) if isinstance(value, str) else shown(value)
+
+
+def _int32(number: int, where: str) -> int:
+    """``number`` if it is an FMI 2.0 Integer (32 bits); else :class:`InputError` (it would wrap)."""
+    low, high = INT32_RANGE
+    if not low <= number <= high:
+        raise InputError(f"{where} = {shown(number)} is outside the 32-bit range of an FMI Integer "
+                         f"[{low}, {high}]")
+    return number
+
+
 def coerce_value(variable, value, where: str):
     """``value`` converted to the Python type of an FMU variable; ``InputError`` if it does not fit.
 
@@ -252,24 +323,33 @@ def coerce_value(variable, value, where: str):
         try:
             number = float(value)
         except (TypeError, ValueError):
-            raise InputError(f"{where} = {value!r} is not a number") from None
+            raise InputError(f"{where} = {_shown(value)} is not a number") from None
+        except OverflowError:  # an int of 400 digits
+            number = math.inf
+        if not math.isfinite(number):
+            raise InputError(f"{where} = {_shown(value)}: must be a finite number")
+        if abs(number) > MAX_ABS_REAL:
+            raise InputError(f"{where} = {number:g} is beyond the limit of +-{MAX_ABS_REAL:g} "
+                             "the master sets")
         return number
     if kind in ("Integer", "Enumeration"):
         if isinstance(value, bool):
             raise InputError(f"{where} = {value!r}: an Integer needs a whole number")
         if isinstance(value, int):
-            return value
+            return _int32(value, where)
         text = str(value).strip()
+        if len(text) > 40:
+            raise InputError(f"{where} = {_shown(text)} is not a 32-bit integer")
         try:
-            return int(text)
+            return _int32(int(text), where)
         except ValueError:
             try:
                 number = float(text)
             except ValueError:
-                raise InputError(f"{where} = {value!r} is not an integer") from None
+                raise InputError(f"{where} = {_shown(value)} is not an integer") from None
             if not (math.isfinite(number) and number == int(number)):
-                raise InputError(f"{where} = {value!r} is not an integer") from None
-            return int(number)
+                raise InputError(f"{where} = {_shown(value)} is not an integer") from None
+            return _int32(int(number), where)
     if kind == "Boolean":
         if isinstance(value, bool):
             return value
@@ -280,9 +360,9 @@ def coerce_value(variable, value, where: str):
             return True
         if text in ("false", "0"):
             return False
-        raise InputError(f"{where} = {value!r} is not a Boolean (true, false, 1 or 0)")
+        raise InputError(f"{where} = {_shown(value)} is not a Boolean (true, false, 1 or 0)")
     if kind == "String":
-        return str(value)
+        return check_text(str(value), where)
     raise InputError(f"{where}: variables of type {kind} are not supported")
 
 
@@ -331,10 +411,20 @@ class FmuComponent:
         self._fmu = None
         self._closed = False
         self._owns_unzip_dir = unzip_dir is None
+        self._extracted_bytes = 0
+        if self._owns_unzip_dir:  # every instance extracts its FMU: the total of the live ones is capped
+            global _EXTRACTED_TOTAL
+            size = _archive_size(self.model.path)
+            if _EXTRACTED_TOTAL + size > MAX_FMU_EXTRACTED_BYTES:
+                raise InputError(f"{name}: extracting {self.model.path.name} ({size / 2**20:.0f} MiB) would bring "
+                                 f"the FMUs extracted at once to more than {MAX_FMU_EXTRACTED_BYTES / 2**20:.0f} MiB")
+            _EXTRACTED_TOTAL += size
+            self._extracted_bytes = size
         try:
             self.unzip_dir = str(unzip_dir) if unzip_dir is not None else extract(
                 str(self.model.path))
         except Exception as error:  # noqa: BLE001 -- zipfile/OS errors
+            self._remove_unzip_dir()   # gives the extraction budget back
             raise InputError(f"{name}: cannot extract {self.model.path}: {one_line(error)}") from None
         if self._owns_unzip_dir:
             temporary.register(self.unzip_dir)  # removed on SIGTERM too
@@ -481,6 +571,9 @@ class FmuComponent:
         return problems
 
     def _remove_unzip_dir(self) -> None:
+        global _EXTRACTED_TOTAL
+        _EXTRACTED_TOTAL -= getattr(self, "_extracted_bytes", 0)
+        self._extracted_bytes = 0
         if self._owns_unzip_dir and getattr(self, "unzip_dir", None):
             temporary.remove_temporary(self.unzip_dir)
 

@@ -63,7 +63,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from flexvehicle.limits import check_label, check_name, check_text, shown_name
+from flexvehicle.limits import MAX_COMPONENTS, check_label, check_name, check_text, shown_name
 
 from .component import FmuModel, coerce_value
 from .connection import Connection, check_connections, units_agree
@@ -100,6 +100,8 @@ MAX_SSP_EXTRACTED_BYTES = 1024 * MIB
 #: about 10 times, FMUs are stored or compressed about 3 times; a zip bomb of zeros 1000 times).
 MAX_COMPRESSION_RATIO = 100.0
 _RATIO_FREE_BYTES = MIB
+#: Longest ``source`` reference [characters] (a path in the archive).
+MAX_SOURCE_CHARS = 1024
 
 
 @dataclass(frozen=True)
@@ -353,14 +355,12 @@ def _validate(tree_root, schema: str, label: str) -> None:
 def _parse_xml(path: Path, label: str):
     from lxml import etree
 
-    from flexvehicle.files import regular_file_size
+    from flexvehicle.files import read_bytes
 
-    if path.exists() and regular_file_size(path, label) > MAX_SSP_XML_BYTES:
-        raise InputError(f"{label}: larger than the limit of {MAX_SSP_XML_BYTES / MIB:g} MiB")
+    # read as every file parameter is (regular, non-blocking, bounded: /proc/kmsg, a 2 GB link)
+    data = read_bytes(path, label, MAX_SSP_XML_BYTES, missing=" not found")
     try:
-        return etree.parse(str(path)).getroot()
-    except OSError:
-        raise InputError(f"{label} not found") from None
+        return etree.fromstring(data, base_url=str(path))
     except etree.XMLSyntaxError as error:
         raise InputError(f"{label} is not well-formed XML: {one_line(error)}") from None
 
@@ -392,8 +392,11 @@ def _member_name(source: str) -> str:
     the master read files outside it; fmpy's reader looks members up by their literal name, so
     a ``..`` that would stay inside cannot be followed either).
     """
-    refusal = (f"source {source!r}: only files inside the system, relative to the SSD and without "
-               "'..', are supported")
+    if len(source) > MAX_SOURCE_CHARS:
+        raise InputError(f"source {shown_name(source, 80)}: {len(source)} characters, more than the limit of "
+                         f"{MAX_SOURCE_CHARS}")
+    refusal = (f"source {source!r}: only files inside the system, relative to the SSD and "
+               "without '..', are supported")
     parsed = urllib.parse.urlparse(source)
     if parsed.scheme or parsed.netloc or parsed.query or parsed.fragment:
         raise InputError(refusal)
@@ -406,6 +409,8 @@ def _member_name(source: str) -> str:
             continue
         if part == "..":
             raise InputError(refusal)
+        elif len(part.encode("utf-8", "surrogatepass")) > 255:  # NAME_MAX: ENAMETOOLONG otherwise
+            raise InputError(f"source {shown_name(source, 80)}: a file name is longer than 255 bytes")
         else:
             parts.append(part)
     if not parts:
@@ -425,17 +430,32 @@ def _resolve(root: Path, source: str) -> Path:
     except OSError:
         inside = False
     if not inside:
-        raise InputError(f"source {source!r}: resolves to {path.resolve()}, outside the system folder {root}")
+        raise InputError(f"source {shown_name(source, 80)}: resolves to {path.resolve()}, outside the system "
+                         f"folder {root}")
     return path
 
 
-def _memory_archive(root: Path) -> io.BytesIO:
-    """The XML files of an SSD directory as an in-memory zip (what fmpy's read_ssd reads)."""
+def _memory_archive(root: Path, xml) -> io.BytesIO:
+    """The SSD and the parameter sets it binds as an in-memory zip (what fmpy's read_ssd reads).
+
+    Only the files the SSD references are read, each as a file parameter is (regular,
+    non-blocking, within :data:`MAX_SSP_XML_BYTES`): a folder may hold other files, links to
+    a 2 GB file or to ``/proc/kmsg``.
+    """
+    from flexvehicle.files import read_bytes
+
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w") as archive:
-        for path in sorted(root.rglob("*")):
-            if path.is_file() and path.suffix.lower() in _XML_SUFFIXES:
-                archive.write(path, path.relative_to(root).as_posix())
+        archive.writestr(SSD_FILE, read_bytes(root / SSD_FILE, SSD_FILE, MAX_SSP_XML_BYTES))
+        done = {SSD_FILE}
+        for binding in xml.iter(f"{{{NS['ssd']}}}ParameterBinding"):
+            source = binding.get("source")
+            if source:
+                name = _member_name(source)
+                path = _resolve(root, source)
+                if name not in done and path.is_file():
+                    done.add(name)
+                    archive.writestr(name, read_bytes(path, f"parameter binding {source}", MAX_SSP_XML_BYTES))
     buffer.seek(0)
     return buffer
 
@@ -462,6 +482,7 @@ def _extract_member(archive: zipfile.ZipFile, name: str, root: Path, limit: int,
     target.parent.mkdir(parents=True, exist_ok=True)
     written = 0
     compressed = max(info.compress_size, 1)
+    budget[2] += info.compress_size  # the ratio is checked on the total too: members of exactly 1 MiB
     with archive.open(info) as source, open(target, "wb") as sink:
         while True:
             chunk = source.read(MIB)
@@ -476,15 +497,20 @@ def _extract_member(archive: zipfile.ZipFile, name: str, root: Path, limit: int,
             if written > _RATIO_FREE_BYTES and written / compressed > MAX_COMPRESSION_RATIO:
                 raise InputError(f"{name} expands more than {MAX_COMPRESSION_RATIO:g} times "
                                  "(a zip bomb?); refused")
+            total = budget[1] + written
+            if total > _RATIO_FREE_BYTES and total / max(budget[2], 1) > MAX_COMPRESSION_RATIO:
+                raise InputError(f"the files the system needs expand more than {MAX_COMPRESSION_RATIO:g} "
+                                 "times in all (a zip bomb?); refused")
             sink.write(chunk)
     budget[0] -= written
+    budget[1] += written
 
 
 def _extract_system(given: Path, root: Path) -> None:
     """Extract the SSD, the parameter sets it binds and the FMUs it names from an ``.ssp``."""
     from lxml import etree
 
-    budget = [MAX_SSP_EXTRACTED_BYTES]
+    budget = [MAX_SSP_EXTRACTED_BYTES, 0, 0]  # bytes left; written and compressed in all
     try:
         with zipfile.ZipFile(given) as archive:
             _extract_member(archive, SSD_FILE, root, MAX_SSP_XML_BYTES, budget)
@@ -613,7 +639,7 @@ def _read(given: Path, root: Path, read_ssd) -> SystemDescription:
             raise InputError(f"{label}: connection transformations are not supported")
 
     try:
-        ssd = read_ssd(_memory_archive(root), validate=False)
+        ssd = read_ssd(_memory_archive(root, xml), validate=False)
     except KeyError as error:
         raise InputError(f"{label}: {one_line(error)}") from None
     except Exception as error:  # noqa: BLE001 -- fmpy raises bare Exceptions
@@ -629,6 +655,8 @@ def _read(given: Path, root: Path, read_ssd) -> SystemDescription:
         connector_nodes[node.get("name")] = connectors
 
     components: dict[str, ComponentSpec] = {}
+    if len(ssd.system.elements) > MAX_COMPONENTS:
+        raise InputError(f"{label}: {len(ssd.system.elements)} components, more than the limit of {MAX_COMPONENTS}")
     for element in ssd.system.elements:
         check_name(element.name or "", f"{label}: component name")
         if element.name in components:

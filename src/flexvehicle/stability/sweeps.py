@@ -194,15 +194,16 @@ def check_workers(workers) -> int | None:
     return None if workers is None else int(workers)
 
 
-def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is the parent's to handle (it lets running tasks finish)."""
+def _worker_start() -> None:
+    """In each worker process: Ctrl-C is the parent's to handle (it ends the workers); a
+    KeyboardInterrupt in every worker made "Exception ignored in threading._shutdown" tracebacks."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _install_in_worker(install, shared) -> None:
-    _ignore_sigint()
+    _worker_start()
     if install is not None:
         install(shared)
 
@@ -238,9 +239,9 @@ def map_tasks(function, items: Sequence, workers: int | None = None, client=None
 
     Notes
     -----
-    Local workers ignore SIGINT: on Ctrl-C (a KeyboardInterrupt in this process) the tasks not
-    started are cancelled, the ones running finish, and the generator is closed; the caller
-    keeps every result it has received.
+    Local workers ignore SIGINT: on Ctrl-C (a KeyboardInterrupt in this process), SIGTERM or an
+    error the workers are ended and the generator is closed; the caller keeps every result it
+    has received.
     """
     workers = check_workers(workers)
     if client is not None:
@@ -276,8 +277,12 @@ def map_tasks(function, items: Sequence, workers: int | None = None, client=None
         futures = {pool.submit(function, item): position for position, item in enumerate(items)}
         for future in as_completed(futures):
             yield futures[future], future.result()
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    except BaseException:  # Ctrl-C, SIGTERM, an error, a closed generator: end the workers, do not wait
+        for process in list((getattr(pool, "_processes", None) or {}).values()):
+            process.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
 
 
 def run_cases(cases: Sequence[StabilityCase], workers: int | None = None, client=None,
