@@ -510,6 +510,28 @@ class ModalModel:
         dphi = np.einsum("ka,nka->nk", slopes, element_dofs)
         return phi, dphi
 
+    def bending_curvature_at(self, s_m) -> np.ndarray:
+        """Bending mode curvatures d^2(phi_i)/ds^2 [1/m^2] at stations, shape (n, len(s)).
+
+        From the Hermite interpolation (piecewise linear between nodes; at a node the value of
+        the element to its right, of the last element at s = L). Used by the mode-displacement
+        bending moment ``-EI sum phi_i'' zeta_i`` (:mod:`flexvehicle.loads`).
+        """
+        s = self._stations(s_m)
+        element, xi = self._mesh.locate(s)
+        _, _, curvatures = _hermite(xi, self._mesh.h_m[element])
+        element_dofs = self._bending_dofs[:, _bending_dofs(self.n_elements)[element]]
+        return np.einsum("ka,nka->nk", curvatures, element_dofs)
+
+    def torsion_slope_at(self, s_m) -> np.ndarray:
+        """Torsion mode slopes d(theta_j)/ds [1/m] at stations, shape (nt, len(s)) (linear elements:
+        constant in an element; at a node the element to its right)."""
+        s = self._stations(s_m)
+        element, _ = self._mesh.locate(s)
+        left = self._torsion_dofs[:, element]
+        right = self._torsion_dofs[:, element + 1]
+        return (right - left) / self._mesh.h_m[element]
+
     def torsion_at(self, s_m) -> np.ndarray:
         """Torsion modes theta_j(s) [-] at stations [m] in [0, L], shape (nt, len(s))."""
         s = self._stations(s_m)
