@@ -406,3 +406,100 @@ def internal_loads(model, state, inputs, stations_m) -> InternalLoads:
     """Force-summation internal loads at ``stations_m`` for one state (see :class:`LoadModel`;
     build a :class:`LoadModel` once to evaluate many states)."""
     return LoadModel(model, stations_m).loads(state, inputs)
+
+
+def column_names(stations_m) -> list[str]:
+    """CSV column names of the loads at stations: ``force_x_at_2.5m``, ``shear_y_at_2.5m``, ...
+    (station with ``%g``), component-major per station."""
+    return [f"{name}_at_{station:g}m" for station in np.asarray(stations_m, dtype=float).tolist()
+            for name in LOAD_NAMES]
+
+
+#: Columns of the loads envelope table and their units.
+ENVELOPE_UNITS = {
+    "station": "m", "max_abs_force_x": "N", "max_abs_shear_y": "N", "max_abs_shear_z": "N", "max_shear": "N",
+    "max_abs_torque": "N.m", "max_abs_bending_y": "N.m", "max_abs_bending_z": "N.m", "max_bending": "N.m",
+    "time_max_shear": "s", "time_max_torque": "s", "time_max_bending": "s",
+}
+
+
+class LoadRecorder:
+    """Loads of a flight: columns at chosen stations and the envelope over the body.
+
+    Parameters
+    ----------
+    model : flexvehicle.dynamics.FlexibleVehicleModel
+    stations_m : sequence of float
+        Stations of the recorded columns [m] (distinct, within [0, L]).
+    envelope_stations : int
+        Stations of the envelope, evenly spread over [0, L] (>= 2).
+
+    The envelope holds, per envelope station, the largest ``|F_x|``, ``|V_y|``, ``|V_z|``,
+    ``|M_x|``, ``|M_y|``, ``|M_z|`` and the largest resultants ``sqrt(V_y^2 + V_z^2)`` and
+    ``sqrt(M_y^2 + M_z^2)`` (the axisymmetric body's design loads) over the recorded rows, and
+    the times of the largest resultants and torque.
+    """
+
+    def __init__(self, model, stations_m, envelope_stations: int = 51):
+        length = model.vehicle.length_m
+        self.stations_m = check_stations(stations_m, length)
+        if len(set(self.stations_m.tolist())) != self.stations_m.size:
+            raise InputError(f"load stations {self.stations_m.tolist()}: a station is given twice")
+        if isinstance(envelope_stations, bool) or int(envelope_stations) != envelope_stations or envelope_stations < 2:
+            raise InputError(f"envelope stations = {envelope_stations!r} must be an integer >= 2")
+        self.envelope_stations_m = np.linspace(0.0, length, int(envelope_stations))
+        self._model = LoadModel(model, np.concatenate([self.stations_m, self.envelope_stations_m]))
+        self.columns = column_names(self.stations_m)
+        self.units = {name: LOAD_UNITS[name.split("_at_")[0]] for name in self.columns}
+        n_env = self.envelope_stations_m.size
+        self._max = np.zeros((8, n_env))
+        self._time = np.zeros((3, n_env))
+
+    def record(self, t_s: float, state, inputs, row: dict | None = None) -> dict:
+        """Add the loads of one instant to ``row`` (a dict, the new columns) and the envelope."""
+        result = self._model.loads(state, inputs)
+        k = self.stations_m.size
+        row = {} if row is None else row
+        names = iter(self.columns)
+        for index in range(k):
+            for component in result:
+                row[next(names)] = float(component[index])
+        env = np.array([np.abs(component[k:]) for component in result])  # (6, E)
+        shear = np.hypot(result.shear_y[k:], result.shear_z[k:])
+        bending = np.hypot(result.bending_y[k:], result.bending_z[k:])
+        current = np.vstack([env[:3], shear, env[3:], bending])  # fx, vy, vz, V, mx, my, mz, M
+        for slot, line in ((0, 3), (1, 4), (2, 7)):  # shear, torque, bending: time of the maximum
+            larger = current[line] > self._max[line]
+            self._time[slot, larger] = t_s
+        np.maximum(self._max, current, out=self._max)
+        return row
+
+    def envelope(self) -> dict:
+        """``{"table": structured array (one row per envelope station), "units": ...}``."""
+        names = list(ENVELOPE_UNITS)
+        columns = [self.envelope_stations_m, *self._max, *self._time]
+        table = np.array(list(zip(*[c.tolist() for c in columns])), dtype=[(name, "f8") for name in names])
+        return {"table": table, "units": dict(ENVELOPE_UNITS)}
+
+
+def envelope_peaks(table) -> dict:
+    """The largest bending moment, shear and torque of an envelope table, with station and time
+    (JSON-ready): ``{"max_bending": {"value": .., "station": .., "time": ..}, ...}`` [SI]."""
+    peaks = {}
+    for column, time_column, unit in (("max_bending", "time_max_bending", "N.m"), ("max_shear", "time_max_shear", "N"),
+                                      ("max_abs_torque", "time_max_torque", "N.m")):
+        index = int(np.argmax(table[column]))
+        peaks[column] = {"value": float(table[column][index]), "unit": unit,
+                         "station_m": float(table["station"][index]), "time_s": float(table[time_column][index])}
+    return peaks
+
+
+def format_peaks(peaks_by_run: dict) -> str:
+    """Readable lines of :func:`envelope_peaks` results, one per run and quantity."""
+    lines = []
+    for label, peaks in peaks_by_run.items():
+        for name, text in (("max_bending", "max |M|"), ("max_shear", "max |V|"), ("max_abs_torque", "max |T|")):
+            peak = peaks[name]
+            lines.append(f"{label}: {text} = {peak['value']:.4g} {peak['unit']} at s = {peak['station_m']:.4g} m, "
+                         f"t = {peak['time_s']:.4g} s")
+    return "\n".join(lines)

@@ -80,6 +80,9 @@ class Scenario:
         Divergence criterion on |alpha| and |beta| [deg].
     wind_ned_m_s : tuple of 3 floats
         Constant wind in NED [m/s].
+    load_stations_m : tuple of floats
+        Stations [m] whose internal loads (SPEC section 12, :mod:`flexvehicle.loads`) the run
+        records as columns, with the loads envelope over the body; empty (default): none.
     """
 
     name: str = "A"
@@ -93,6 +96,7 @@ class Scenario:
     temperature_offset_k: float = 0.0
     alpha_limit_deg: float = 10.0
     wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    load_stations_m: tuple[float, ...] = ()
 
     def validated(self) -> "Scenario":
         """Return self after checking every value (:class:`InputError` names a bad one)."""
@@ -108,6 +112,9 @@ class Scenario:
                 raise InputError(f"scenario {name} = {getattr(self, name)} is not finite")
         if len(self.wind_ned_m_s) != 3 or not all(math.isfinite(v) for v in self.wind_ned_m_s):
             raise InputError(f"scenario wind_ned_m_s = {self.wind_ned_m_s} must be 3 finite numbers")
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0.0
+                   for v in self.load_stations_m):
+            raise InputError(f"scenario load_stations_m = {list(self.load_stations_m)} must be stations >= 0 [m]")
         return self
 
 
@@ -214,6 +221,12 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
             raise InputError(f"scenario file {path}: wind_ned_m_s = {shown(wind)} must be a list of "
                              "3 numbers [north, east, down] in m/s")
         data["wind_ned_m_s"] = tuple(_scenario_number(path, "wind_ned_m_s", v) for v in wind)
+    if "load_stations_m" in data:
+        stations = data["load_stations_m"]
+        if not isinstance(stations, list):
+            raise InputError(f"scenario file {path}: load_stations_m = {shown(stations)} must be a list of "
+                             "stations from the nose in m")
+        data["load_stations_m"] = tuple(_scenario_number(path, "load_stations_m", v) for v in stations)
     try:
         scenario = Scenario(initial=InitialConditions(**initial_kwargs), **data).validated()
     except InputError as error:
@@ -375,6 +388,10 @@ class SimulationRun:
         Why the run ended.
     settings : dict
         Step, output interval, input hold, model options.
+    loads_envelope : dict or None
+        With load stations: the envelope of the internal loads over the recorded rows
+        (:func:`flexvehicle.loads.envelope_table`): ``table`` (structured array, one row per
+        envelope station) and ``units``; None without.
     """
 
     label: str
@@ -384,6 +401,7 @@ class SimulationRun:
     t_end_s: float
     reason: str
     settings: dict
+    loads_envelope: dict | None = None
 
     def summary(self) -> dict:
         """Whether and when the run diverged, Mach and qbar then, and maxima; see :func:`flight_summary`."""
@@ -450,6 +468,8 @@ def simulate(
     model: FlexibleVehicleModel | None = None,
     progress=None,
     autopilot: "autopilot_module.AutopilotParameters | None" = None,
+    load_stations_m=None,
+    envelope_stations: int = 51,
 ) -> SimulationRun:
     """Simulate a scenario with fixed-step RK4.
 
@@ -481,6 +501,14 @@ def simulate(
     autopilot : flexvehicle.autopilot.AutopilotParameters, optional
         Close the loop with this autopilot (module docstring); ``input_hold_s`` defaults to its
         sample period.
+    load_stations_m : sequence of float, optional
+        Record the internal loads (SPEC section 12) at these stations [m] as columns
+        ``force_x_at_2.5m``, ``shear_y_at_2.5m``, ... (:func:`flexvehicle.loads.column_names`), and
+        their envelope over ``envelope_stations`` stations evenly spread over [0, L] at every
+        recorded row (:attr:`SimulationRun.loads_envelope`). The scenario's ``load_stations_m``
+        by default; none: the run is exactly the run without loads.
+    envelope_stations : int
+        Stations of the envelope (>= 2).
 
     Returns
     -------
@@ -521,9 +549,18 @@ def simulate(
 
     rows = []
     outputs_at = model.outputs
+    if load_stations_m is None:
+        load_stations_m = scenario.load_stations_m
+    recorder = None
+    if len(load_stations_m):
+        from . import loads as loads_module
+
+        recorder = loads_module.LoadRecorder(model, load_stations_m, envelope_stations)
 
     def record(t, y, inputs):
         row = outputs_at(y, inputs)
+        if recorder is not None:
+            recorder.record(t, y, inputs, row)
         row["time"] = t
         row["thrust"] = inputs.thrust_n
         row["motor_on"] = float(inputs.motor_on)
@@ -579,8 +616,9 @@ def simulate(
 
     names = ["time"] + [name for name in rows[0] if name != "time"]
     table = np.array([tuple(row[name] for name in names) for row in rows], dtype=[(name, "f8") for name in names])
-    units = {name: _EXTRA_COLUMNS.get(name) or ("rad" if name in autopilot_module.OUTPUT_NAMES else output_unit(name))
-             for name in names}
+    load_units = recorder.units if recorder is not None else {}
+    units = {name: _EXTRA_COLUMNS.get(name) or load_units.get(name)
+             or ("rad" if name in autopilot_module.OUTPUT_NAMES else output_unit(name)) for name in names}
     settings = {
         "step_s": step_s, "output_interval_s": time_at(record_every),
         "input_hold_s": input_hold_s, "stop_s": stop_s,
@@ -588,4 +626,8 @@ def simulate(
     }
     if autopilot is not None:
         settings["autopilot"] = asdict(autopilot)
-    return SimulationRun(label, table, units, diverged, t, reason, settings)
+    envelope = None
+    if recorder is not None:
+        settings["load_stations_m"] = recorder.stations_m.tolist()
+        envelope = recorder.envelope()
+    return SimulationRun(label, table, units, diverged, t, reason, settings, envelope)

@@ -32,6 +32,12 @@ def register(parser) -> None:
                         help="divergence limit on |alpha| and |beta| [deg] (default: the scenario's, 10)")
     parser.add_argument("--input-hold", type=float, default=None, metavar="S",
                         help="hold atmosphere and thrust over intervals of this length [s] (co-simulation mode)")
+    parser.add_argument("--load-stations", default=None, metavar="S1,S2,..",
+                        help="record the internal loads (shear, bending, torque) at these stations from the nose [m] "
+                             "as CSV columns, with the loads envelope over the body and its plot "
+                             "(default: the scenario's load_stations_m, none)")
+    parser.add_argument("--envelope-stations", type=int, default=51, metavar="N",
+                        help="stations of the loads envelope, evenly spread over the body (default 51)")
     loop = parser.add_argument_group("closed loop (SPEC section 10; the loop closes when --rate-gain is given)")
     loop.add_argument("--rate-gain", type=float, default=None, metavar="K",
                       help="autopilot pitch and yaw rate gain [s]: fly with the Autopilot of flexvehicle.autopilot")
@@ -44,6 +50,23 @@ def register(parser) -> None:
     parser.add_argument("--out", default="results/simulate", metavar="DIR", help="output folder (default results/simulate)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.set_defaults(handler=run)
+
+
+def _stations(text: str) -> tuple[float, ...]:
+    """``--load-stations 2.5,5,7.5`` as numbers (one-line error naming the flag otherwise)."""
+    from ..errors import InputError
+
+    values = []
+    for cell in text.split(","):
+        try:
+            value = float(cell)
+        except ValueError:
+            raise InputError(f"--load-stations {text!r}: {cell.strip()!r} is not a number (give stations "
+                             "from the nose in m, separated by commas)") from None
+        if not math.isfinite(value):
+            raise InputError(f"--load-stations {text!r}: {cell.strip()!r} is not finite")
+        values.append(value)
+    return tuple(values)
 
 
 def run(args) -> int:
@@ -67,6 +90,10 @@ def run(args) -> int:
     scenario = load_scenario(args.config) if args.config else scenario_a()
     if args.alpha_limit is not None:
         scenario = replace(scenario, alpha_limit_deg=args.alpha_limit)
+    if args.load_stations is not None:
+        scenario = replace(scenario, load_stations_m=_stations(args.load_stations))
+    if isinstance(args.envelope_stations, bool) or args.envelope_stations < 2:
+        raise InputError(f"--envelope-stations {args.envelope_stations}: must be >= 2")
     scenario = scenario.validated()
     stop_s = scenario.duration_s if args.stop is None else args.stop
     stop_name = "--stop" if args.stop is not None else "the scenario's duration_s"
@@ -99,8 +126,13 @@ def run(args) -> int:
             with ProgressBar(stop_s, label=f"{label:8s}") as progress:
                 result = simulate(scenario, options, step_s=args.step, output_interval_s=args.output_interval,
                                   input_hold_s=args.input_hold, stop_s=stop_s, label=label, progress=progress,
-                                  autopilot=autopilot)
+                                  autopilot=autopilot, envelope_stations=args.envelope_stations)
             result.write_csv(staging / f"{label}.csv")
+            if result.loads_envelope is not None:
+                from ..results import write_csv
+
+                write_csv(staging / f"{label}_loads_envelope.csv", result.loads_envelope["table"],
+                          result.loads_envelope["units"])
             runs[label] = result
         from ..plots.flight import plot_flight_comparison
 
@@ -108,6 +140,14 @@ def run(args) -> int:
                                title=f"scenario {scenario.name}: ")
         summary = {"runs": {label: r.summary() for label, r in runs.items()},
                    "settings": {label: r.settings for label, r in runs.items()}}
+        if scenario.load_stations_m:
+            from ..loads import envelope_peaks
+            from ..plots.loads import plot_loads_envelope
+
+            for label, r in runs.items():
+                summary["runs"][label]["loads"] = envelope_peaks(r.loads_envelope["table"])
+            plot_loads_envelope({label: r.loads_envelope["table"] for label, r in runs.items()}, staging,
+                                title=f"scenario {scenario.name}: ", stations_m=scenario.load_stations_m)
         if autopilot is not None:
             from ..closed_loop import bending_growth
             from ..plots.closed_loop import plot_closed_loop
@@ -123,6 +163,10 @@ def run(args) -> int:
         print(f"scenario {scenario.name}, RK4 step {args.step:g} s, {stop_s:g} s, recorded every "
               f"{args.output_interval:g} s")
         print(format_summary(summary["runs"]))
+        if scenario.load_stations_m:
+            from ..loads import format_peaks
+
+            print(format_peaks({label: run["loads"] for label, run in summary["runs"].items()}))
         if autopilot is not None:
             from ..closed_loop import format_growth
 
