@@ -440,7 +440,9 @@ class LoadRecorder:
     the times of the largest resultants and torque.
     """
 
-    def __init__(self, model, stations_m, envelope_stations: int = 51):
+    def __init__(self, model, stations_m, envelope_stations: int = 51, fractions=None):
+        models = list(model) if fractions is not None else [model]
+        model = models[0]
         length = model.vehicle.length_m
         self.stations_m = check_stations(stations_m, length)
         if len(set(self.stations_m.tolist())) != self.stations_m.size:
@@ -448,16 +450,36 @@ class LoadRecorder:
         if isinstance(envelope_stations, bool) or int(envelope_stations) != envelope_stations or envelope_stations < 2:
             raise InputError(f"envelope stations = {envelope_stations!r} must be an integer >= 2")
         self.envelope_stations_m = np.linspace(0.0, length, int(envelope_stations))
-        self._model = LoadModel(model, np.concatenate([self.stations_m, self.envelope_stations_m]))
+        all_stations = np.concatenate([self.stations_m, self.envelope_stations_m])
+        self._models = [LoadModel(m, all_stations) for m in models]
+        self._model = self._models[0]
+        self._fractions = None if fractions is None else [float(f) for f in fractions]
         self.columns = column_names(self.stations_m)
         self.units = {name: LOAD_UNITS[name.split("_at_")[0]] for name in self.columns}
         n_env = self.envelope_stations_m.size
         self._max = np.zeros((8, n_env))
         self._time = np.zeros((3, n_env))
 
-    def record(self, t_s: float, state, inputs, row: dict | None = None) -> dict:
+    def loads(self, state, inputs, burned_fraction: float | None = None) -> InternalLoads:
+        """Loads at the recorder's stations (columns first, then the envelope stations). With
+        burned fractions (a variable-mass run) the loads of the two quasi-steady models around
+        the fraction, interpolated linearly (each balanced, so their blend is)."""
+        if self._fractions is None:
+            return self._model.loads(state, inputs)
+        import bisect
+
+        fractions = self._fractions
+        f = min(1.0, max(0.0, float(burned_fraction)))
+        i = min(bisect.bisect_right(fractions, f) - 1, len(fractions) - 2)
+        w = (f - fractions[i]) / (fractions[i + 1] - fractions[i])
+        if w == 0.0:
+            return self._models[i].loads(state, inputs)
+        a, b = self._models[i].loads(state, inputs), self._models[i + 1].loads(state, inputs)
+        return InternalLoads(*[(1.0 - w) * x + w * y for x, y in zip(a, b)])
+
+    def record(self, t_s: float, state, inputs, row: dict | None = None, burned_fraction: float | None = None) -> dict:
         """Add the loads of one instant to ``row`` (a dict, the new columns) and the envelope."""
-        result = self._model.loads(state, inputs)
+        result = self.loads(state, inputs, burned_fraction)
         k = self.stations_m.size
         row = {} if row is None else row
         names = iter(self.columns)

@@ -83,6 +83,11 @@ class Scenario:
     load_stations_m : tuple of floats
         Stations [m] whose internal loads (SPEC section 12, :mod:`flexvehicle.loads`) the run
         records as columns, with the loads envelope over the body; empty (default): none.
+    variable_mass : bool
+        Burn the propellant (SPEC section 12, :mod:`flexvehicle.propellant`): mass, CG, inertias
+        and quasi-steady modes follow the burned fraction, with the variable-mass rigid terms.
+        The vehicle needs a ``propellant`` block; the embedded vehicle A becomes
+        :func:`flexvehicle.vehicle.vehicle_a_propellant`. False (default): constant mass, the paper.
     """
 
     name: str = "A"
@@ -97,6 +102,7 @@ class Scenario:
     alpha_limit_deg: float = 10.0
     wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     load_stations_m: tuple[float, ...] = ()
+    variable_mass: bool = False
 
     def validated(self) -> "Scenario":
         """Return self after checking every value (:class:`InputError` names a bad one)."""
@@ -112,6 +118,8 @@ class Scenario:
                 raise InputError(f"scenario {name} = {getattr(self, name)} is not finite")
         if len(self.wind_ned_m_s) != 3 or not all(math.isfinite(v) for v in self.wind_ned_m_s):
             raise InputError(f"scenario wind_ned_m_s = {self.wind_ned_m_s} must be 3 finite numbers")
+        if not isinstance(self.variable_mass, bool):
+            raise InputError(f"scenario variable_mass = {self.variable_mass!r} must be true or false")
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0.0
                    for v in self.load_stations_m):
             raise InputError(f"scenario load_stations_m = {list(self.load_stations_m)} must be stations >= 0 [m]")
@@ -221,6 +229,9 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
             raise InputError(f"scenario file {path}: wind_ned_m_s = {shown(wind)} must be a list of "
                              "3 numbers [north, east, down] in m/s")
         data["wind_ned_m_s"] = tuple(_scenario_number(path, "wind_ned_m_s", v) for v in wind)
+    if "variable_mass" in data and not isinstance(data["variable_mass"], bool):
+        raise InputError(f"scenario file {path}: variable_mass = {shown(data['variable_mass'])} must be true or "
+                         f"false, not {_json_type(data['variable_mass'])}")
     if "load_stations_m" in data:
         stations = data["load_stations_m"]
         if not isinstance(stations, list):
@@ -273,6 +284,26 @@ def scenario_environment(scenario: Scenario, vehicle) -> Environment:
         curve = ThrustCurve.from_spec(vehicle.motor, base_dir)
     curve = curve.with_options(thrust_scale=scenario.thrust_scale, ignition_time_s=scenario.ignition_time_s)
     return Environment(curve, scenario.temperature_offset_k, scenario.wind_ned_m_s)
+
+
+def variable_mass_model(scenario: Scenario, options: ModelOptions, n_fractions: int | None = None):
+    """The :class:`flexvehicle.propellant.VariableMassModel` of a scenario: its vehicle (the
+    embedded vehicle A with its propellant, :func:`flexvehicle.vehicle.vehicle_a_propellant`, when
+    the scenario names none), the mass flow from its motor as flown."""
+    from . import propellant
+
+    if scenario.vehicle_file:
+        vehicle = vehicle_module.load_vehicle(scenario.vehicle_file)
+        if vehicle.propellant is None:
+            raise InputError(f"variable mass: vehicle file {scenario.vehicle_file} has no propellant block "
+                             "(see docs/manual/loads-and-propellant.md)")
+    else:
+        vehicle = vehicle_module.vehicle_a_propellant()
+    aero = aero_module.AeroModel.from_json(scenario.aero_model_file) if scenario.aero_model_file else None
+    curve = scenario_environment(scenario, vehicle).thrust_curve
+    schedule = propellant.BurnSchedule(curve)
+    return propellant.VariableMassModel(vehicle, aero, options, total_impulse_ns=schedule.total_impulse_ns,
+                                        n_fractions=n_fractions or propellant.DEFAULT_FRACTIONS)
 
 
 def scenario_model(scenario: Scenario, options: ModelOptions) -> FlexibleVehicleModel:
@@ -470,6 +501,9 @@ def simulate(
     autopilot: "autopilot_module.AutopilotParameters | None" = None,
     load_stations_m=None,
     envelope_stations: int = 51,
+    variable_mass: bool | None = None,
+    burn_fractions: int | None = None,
+    variable_model=None,
 ) -> SimulationRun:
     """Simulate a scenario with fixed-step RK4.
 
@@ -509,6 +543,14 @@ def simulate(
         by default; none: the run is exactly the run without loads.
     envelope_stations : int
         Stations of the envelope (>= 2).
+    variable_mass : bool, optional
+        Burn the propellant (:attr:`Scenario.variable_mass`, whose value is the default); the
+        table gains ``burned_fraction``, ``mass``, ``cg_station``, ``inertia_pitch`` and
+        ``jet_damping``. Staged inputs only (no ``input_hold_s``, no autopilot).
+    burn_fractions : int, optional
+        Burned fractions of the quasi-steady modes (default 5).
+    variable_model : flexvehicle.propellant.VariableMassModel, optional
+        A prebuilt variable-mass model of the scenario.
 
     Returns
     -------
@@ -516,6 +558,15 @@ def simulate(
     """
     scenario = (scenario or scenario_a()).validated()
     options = options or ModelOptions()
+    variable_mass = scenario.variable_mass if variable_mass is None else bool(variable_mass)
+    if variable_mass:
+        if input_hold_s is not None or autopilot is not None:
+            raise InputError("variable mass runs with the inputs staged at every RK4 stage: not with an input "
+                             "hold or the closed loop (not yet)")
+        variable_model = variable_model or variable_mass_model(scenario, options, burn_fractions)
+        model = variable_model.models[0]
+    else:
+        variable_model = None
     model = model or scenario_model(scenario, options)
     label = label or ("elastic" if model.options.elastic else "rigid")
     stop_s = scenario.duration_s if stop_s is None else float(stop_s)
@@ -549,18 +600,39 @@ def simulate(
 
     rows = []
     outputs_at = model.outputs
+    burned = None
+    if variable_model is not None:
+        from . import propellant as propellant_module
+
+        schedule = propellant_module.BurnSchedule(environment.thrust_curve)
+        burned = schedule.fraction
+        variable_rhs = variable_model.rhs
+
+        def staged_rhs(t, y, side):  # noqa: F811 (the variable-mass right-hand side)
+            return variable_rhs(t, y, inputs_at(t, -y[2], side), burned(t))
+
     if load_stations_m is None:
         load_stations_m = scenario.load_stations_m
     recorder = None
     if len(load_stations_m):
         from . import loads as loads_module
 
-        recorder = loads_module.LoadRecorder(model, load_stations_m, envelope_stations)
+        if variable_model is None:
+            recorder = loads_module.LoadRecorder(model, load_stations_m, envelope_stations)
+        else:
+            recorder = loads_module.LoadRecorder(variable_model.models, load_stations_m, envelope_stations,
+                                                 fractions=variable_model.fractions)
 
     def record(t, y, inputs):
-        row = outputs_at(y, inputs)
-        if recorder is not None:
-            recorder.record(t, y, inputs, row)
+        if variable_model is None:
+            row = outputs_at(y, inputs)
+            if recorder is not None:
+                recorder.record(t, y, inputs, row)
+        else:
+            fraction = burned(t)
+            row = variable_model.outputs(y, inputs, fraction)
+            if recorder is not None:
+                recorder.record(t, y, inputs, row, burned_fraction=fraction)
         row["time"] = t
         row["thrust"] = inputs.thrust_n
         row["motor_on"] = float(inputs.motor_on)
@@ -616,7 +688,9 @@ def simulate(
 
     names = ["time"] + [name for name in rows[0] if name != "time"]
     table = np.array([tuple(row[name] for name in names) for row in rows], dtype=[(name, "f8") for name in names])
-    load_units = recorder.units if recorder is not None else {}
+    load_units = dict(recorder.units) if recorder is not None else {}
+    if variable_model is not None:
+        load_units.update(propellant_module.VARIABLE_MASS_UNITS)
     units = {name: _EXTRA_COLUMNS.get(name) or load_units.get(name)
              or ("rad" if name in autopilot_module.OUTPUT_NAMES else output_unit(name)) for name in names}
     settings = {
@@ -624,6 +698,10 @@ def simulate(
         "input_hold_s": input_hold_s, "stop_s": stop_s,
         "options": asdict(model.options), "scenario": scenario.name,
     }
+    if variable_model is not None:
+        settings["variable_mass"] = {"burn_fractions": len(variable_model.fractions),
+                                     "propellant_kg": variable_model.propellant_mass_kg,
+                                     "total_impulse_ns": variable_model.total_impulse_ns}
     if autopilot is not None:
         settings["autopilot"] = asdict(autopilot)
     envelope = None

@@ -54,7 +54,15 @@ Structural stations ``s`` are measured from the nose tip, positive aft, ``s`` in
       "torsion_damping_ratio": 0.02,             nu_j, in [0, 1)
       "motor": {"kind": "constant", "thrust_n": 90000.0, "burn_time_s": 4.0}
             or {"kind": "file", "path": "motor.eng"},   CSV time_s,thrust_N or RASP .eng
-      "aero_model_file": ""                      "" = embedded vehicle A model, or a path
+      "aero_model_file": "",                     "" = embedded vehicle A model, or a path
+      "propellant": {                            optional (SPEC section 12): the propellant
+        "start_m": 4.0, "end_m": 9.4,            stations the grain occupies, start < end
+        "mass_kg": 143.0,                        m_p0 > 0, included in m(s) above (loaded vehicle)
+        "regression": "uniform",                 "uniform" (default), "from_forward_end" or
+                                                 "from_aft_end": how the grain's mass per length
+                                                 falls as it burns
+        "radius_of_gyration_m": 0.177}           optional roll radius of gyration of the grain
+                                                 (default D / (2 sqrt 2), a solid cylinder)
     }
 
 Paths (motor file, aero model file) are relative to the folder of the vehicle file (or to
@@ -119,7 +127,10 @@ _TOP_LEVEL_REQUIRED = (
     "motor",
 )
 _TOP_LEVEL_OPTIONAL = ("description", "aero_model_file", "fin_cn_delta_per_rad", "fin_cy_delta_per_rad",
-                       "fin_cl_delta_per_rad", "imu_station_m")
+                       "fin_cl_delta_per_rad", "imu_station_m", "propellant")
+
+#: Grain regression models of the ``propellant`` block (SPEC section 12).
+PROPELLANT_REGRESSIONS = ("uniform", "from_forward_end", "from_aft_end")
 
 #: Defaults of the optional control and sensor fields: vehicle A's reconstruction (SPEC section 10).
 FIN_CONTROL_DEFAULTS = {"fin_cn_delta_per_rad": 2.0, "fin_cy_delta_per_rad": 2.0, "fin_cl_delta_per_rad": 0.5}
@@ -217,6 +228,67 @@ class LiftPart:
 
 
 @dataclass(frozen=True)
+class Propellant:
+    """The propellant of the motor (SPEC section 12), part of the loaded vehicle's m(s).
+
+    Attributes
+    ----------
+    start_m, end_m : float
+        Stations [m] of the grain's ends, start < end.
+    mass_kg : float
+        Propellant mass m_p0 [kg], spread evenly over [start, end] in the loaded vehicle.
+    regression : str
+        How the remaining mass per length follows the burned fraction f: ``"uniform"``
+        (``(1 - f) m_p0 / l`` over the grain), ``"from_forward_end"`` (the grain ahead of
+        ``start + f l`` is gone, the rest full) or ``"from_aft_end"`` (the grain aft of
+        ``end - f l`` is gone).
+    radius_of_gyration_m : float
+        Roll radius of gyration k of the grain: its roll inertia per length is ``k^2`` times its
+        mass per length.
+    """
+
+    start_m: float
+    end_m: float
+    mass_kg: float
+    regression: str = "uniform"
+    radius_of_gyration_m: float = 0.0
+
+    @property
+    def length_m(self) -> float:
+        return self.end_m - self.start_m
+
+    @property
+    def density_kg_per_m(self) -> float:
+        """Mass per length of the full grain m_p0 / l [kg/m]."""
+        return self.mass_kg / self.length_m
+
+    def burned_interval(self, burned_fraction: float) -> tuple[float, float, float]:
+        """(start, end, mass per length) of the burned propellant at a burned fraction: the
+        mass per length to take away over [start, end]."""
+        f = float(burned_fraction)
+        if self.regression == "uniform":
+            return self.start_m, self.end_m, f * self.density_kg_per_m
+        if self.regression == "from_forward_end":
+            return self.start_m, self.start_m + f * self.length_m, self.density_kg_per_m
+        return self.end_m - f * self.length_m, self.end_m, self.density_kg_per_m
+
+    def burned_density(self, s_m, burned_fraction: float) -> np.ndarray:
+        """Burned propellant mass per length [kg/m] at stations (zero outside the burned part;
+        at the burned part's ends the value aft of the point, like a segment table)."""
+        s = np.asarray(s_m, dtype=float)
+        start, end, density = self.burned_interval(burned_fraction)
+        if end <= start:
+            return np.zeros_like(s)
+        at_end = end >= self.end_m
+        inside = (s >= start) & ((s < end) | (at_end & (s <= end)))
+        return np.where(inside, density, 0.0)
+
+    def to_dict(self) -> dict:
+        return {"start_m": self.start_m, "end_m": self.end_m, "mass_kg": self.mass_kg,
+                "regression": self.regression, "radius_of_gyration_m": self.radius_of_gyration_m}
+
+
+@dataclass(frozen=True)
 class PropertyTable:
     """The distributed structural properties along the body.
 
@@ -303,6 +375,12 @@ class Vehicle:
         rad of ``fin_yaw``, Cl per rad of ``fin_roll``; the force acts at ``fin_station_m``.
     imu_station_m : float
         Station of the rate gyro and accelerometer [m] (SPEC section 10).
+    propellant : Propellant or None
+        The motor's propellant (SPEC section 12); None: a constant-mass vehicle.
+    burned_fraction : float
+        Burned fraction f of the propellant in [0, 1] that :meth:`mass_per_length` and
+        :meth:`torsional_inertia` describe (0: the loaded vehicle of the file); set it with
+        :meth:`at_burned_fraction`.
     """
 
     name: str
@@ -324,6 +402,19 @@ class Vehicle:
     fin_cy_delta_per_rad: float = FIN_CONTROL_DEFAULTS["fin_cy_delta_per_rad"]
     fin_cl_delta_per_rad: float = FIN_CONTROL_DEFAULTS["fin_cl_delta_per_rad"]
     imu_station_m: float = IMU_STATION_DEFAULT_M
+    propellant: Propellant | None = None
+    burned_fraction: float = 0.0
+
+    def at_burned_fraction(self, burned_fraction: float) -> "Vehicle":
+        """The vehicle with a burned fraction f of its propellant gone (f in [0, 1])."""
+        from dataclasses import replace
+
+        if self.propellant is None:
+            raise InputError(f"vehicle {self.name!r} has no propellant block: no burned fraction")
+        f = float(burned_fraction)
+        if not (math.isfinite(f) and 0.0 <= f <= 1.0):
+            raise InputError(f"burned fraction {burned_fraction!r} must be within [0, 1]")
+        return replace(self, burned_fraction=f)
 
     @property
     def reference_area_m2(self) -> float:
@@ -336,8 +427,11 @@ class Vehicle:
         return tuple(part for part in self.lift_parts if part.fixed_fraction is None)
 
     def mass_per_length(self, s_m) -> np.ndarray:
-        """m(s) [kg/m] at stations ``s_m`` [m] (vectorized)."""
-        return self.properties.evaluate("mass_per_length_kg_per_m", s_m)
+        """m(s) [kg/m] at stations ``s_m`` [m] (vectorized), less the burned propellant."""
+        values = self.properties.evaluate("mass_per_length_kg_per_m", s_m)
+        if self.propellant is None or self.burned_fraction == 0.0:
+            return values
+        return values - self.propellant.burned_density(s_m, self.burned_fraction)
 
     def bending_stiffness(self, s_m) -> np.ndarray:
         """EI(s) [N m^2], the same in both bending planes."""
@@ -348,8 +442,13 @@ class Vehicle:
         return self.properties.evaluate("torsional_stiffness_n_m2", s_m)
 
     def torsional_inertia(self, s_m) -> np.ndarray:
-        """i_x(s) [kg m]: roll moment of inertia per unit length (rho J of eq. 7)."""
-        return self.properties.evaluate("torsional_inertia_kg_m", s_m)
+        """i_x(s) [kg m]: roll moment of inertia per unit length (rho J of eq. 7), less the
+        burned propellant's (k^2 times its mass per length)."""
+        values = self.properties.evaluate("torsional_inertia_kg_m", s_m)
+        if self.propellant is None or self.burned_fraction == 0.0:
+            return values
+        k = self.propellant.radius_of_gyration_m
+        return values - k * k * self.propellant.burned_density(s_m, self.burned_fraction)
 
     def breakpoints(self) -> np.ndarray:
         """Stations [m] that must be finite-element nodes, sorted and unique.
@@ -363,6 +462,10 @@ class Vehicle:
         stations.extend(self.properties.stations_m)
         for part in self.lift_parts:
             stations.extend((part.start_m, part.end_m))
+        if self.propellant is not None:  # the grain's ends and the burn front
+            stations.extend((self.propellant.start_m, self.propellant.end_m))
+            if self.burned_fraction > 0.0:
+                stations.extend(self.propellant.burned_interval(self.burned_fraction)[:2])
         stations = np.sort(np.asarray(stations, dtype=float))
         tolerance = STATION_TOLERANCE * self.length_m
         unique = [stations[0]]
@@ -398,6 +501,8 @@ class Vehicle:
                 "imu_station_m": self.imu_station_m,
             }
         )
+        if self.propellant is not None:
+            data["propellant"] = self.propellant.to_dict()
         return data
 
 
@@ -465,6 +570,17 @@ def vehicle_from_dict(data: dict, base_dir=None) -> Vehicle:
 #: (inside an FMU) keeps working after its files are removed, e.g. when a host frees the
 #: instance that extracted them while another instance still runs.
 _VEHICLE_A_DATA = json.loads(VEHICLE_A_PATH.read_text(encoding="utf-8"))
+
+
+VEHICLE_A_PROPELLANT_PATH = _DATA_DIR / "vehicle_a_propellant.json"
+
+
+def vehicle_a_propellant() -> Vehicle:
+    """Vehicle A with its propellant (SPEC section 12): the printed vehicle A, loaded, with a
+    143 kg grain (13.0 % of 1099 kg) over the motor section [4.0, 9.4] m, burning uniformly.
+    At burned fraction 0 its mass distribution is vehicle A's."""
+    path = VEHICLE_A_PROPELLANT_PATH
+    return load_vehicle(path)
 
 
 @functools.lru_cache(maxsize=1)
@@ -590,8 +706,46 @@ def _build_vehicle(data, base_dir: Path, source: str, source_path: str | None) -
         source_path=source_path,
         description=description,
         imu_station_m=imu_station_m,
+        propellant=_build_propellant(ctx, data["propellant"], length_m, diameter_m, properties)
+        if "propellant" in data else None,
         **control,
     )
+
+
+def _build_propellant(ctx: _Context, value, length_m: float, diameter_m: float, properties) -> Propellant:
+    """The ``propellant`` block: stations, mass, regression; the dry vehicle must keep m > 0."""
+    ctx.object(value, "propellant", ("start_m", "end_m", "mass_kg"), ("regression", "radius_of_gyration_m"))
+    start = ctx.station(value["start_m"], "propellant.start_m", length_m)
+    end = ctx.station(value["end_m"], "propellant.end_m", length_m)
+    if not end > start:
+        ctx.fail("propellant.end_m", value["end_m"], f"must be greater than propellant.start_m = {start:g}")
+    mass = ctx.positive(value["mass_kg"], "propellant.mass_kg")
+    regression = value.get("regression", "uniform")
+    if regression not in PROPELLANT_REGRESSIONS:
+        ctx.fail("propellant.regression", regression, f"must be one of {', '.join(PROPELLANT_REGRESSIONS)}")
+    if "radius_of_gyration_m" in value:
+        k = ctx.number(value["radius_of_gyration_m"], "propellant.radius_of_gyration_m")
+        if not 0.0 <= k <= diameter_m / 2.0:
+            ctx.fail("propellant.radius_of_gyration_m", value["radius_of_gyration_m"],
+                     f"must be within [0, D/2 = {diameter_m / 2.0:g}] m")
+    else:
+        k = diameter_m / (2.0 * math.sqrt(2.0))
+    propellant = Propellant(start, end, mass, regression, k)
+    # the dry vehicle (everything burned) must keep a positive mass and roll inertia per length
+    nodes = np.unique(np.concatenate([[start, end], [t for t in properties.stations_m if start < t < end]]))
+    probe = np.concatenate([nodes, 0.5 * (nodes[1:] + nodes[:-1])])
+    dry_mass = properties.evaluate("mass_per_length_kg_per_m", probe) - propellant.density_kg_per_m
+    inside = (probe >= start) & (probe < end) if end < length_m else (probe >= start)
+    if np.any(dry_mass[inside] <= 0.0):
+        where = float(probe[inside][np.argmin(dry_mass[inside])])
+        ctx.fail("propellant.mass_kg", value["mass_kg"],
+                 f"the grain's {propellant.density_kg_per_m:.6g} kg/m exceeds the vehicle's mass per length "
+                 f"at s = {where:g} m (the burned-out vehicle would have m <= 0)")
+    dry_inertia = properties.evaluate("torsional_inertia_kg_m", probe) - k * k * propellant.density_kg_per_m
+    if np.any(dry_inertia[inside] <= 0.0):
+        ctx.fail("propellant.radius_of_gyration_m", value.get("radius_of_gyration_m", k),
+                 "the grain's roll inertia exceeds the vehicle's i_x (the burned-out vehicle would have i_x <= 0)")
+    return propellant
 
 
 def _build_properties(ctx: _Context, value, length_m: float) -> PropertyTable:

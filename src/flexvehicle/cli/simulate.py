@@ -38,6 +38,12 @@ def register(parser) -> None:
                              "(default: the scenario's load_stations_m, none)")
     parser.add_argument("--envelope-stations", type=int, default=51, metavar="N",
                         help="stations of the loads envelope, evenly spread over the body (default 51)")
+    parser.add_argument("--variable-mass", action="store_true", default=None,
+                        help="burn the propellant: mass, CG, inertias and quasi-steady modes follow the burned "
+                             "fraction, with jet damping (vehicle A: its propellant variant; default: the "
+                             "scenario's variable_mass, false = constant mass, the paper)")
+    parser.add_argument("--burn-fractions", type=int, default=5, metavar="N",
+                        help="burned fractions of the quasi-steady modes with --variable-mass (default 5)")
     loop = parser.add_argument_group("closed loop (SPEC section 10; the loop closes when --rate-gain is given)")
     loop.add_argument("--rate-gain", type=float, default=None, metavar="K",
                       help="autopilot pitch and yaw rate gain [s]: fly with the Autopilot of flexvehicle.autopilot")
@@ -92,6 +98,13 @@ def run(args) -> int:
         scenario = replace(scenario, alpha_limit_deg=args.alpha_limit)
     if args.load_stations is not None:
         scenario = replace(scenario, load_stations_m=_stations(args.load_stations))
+    if args.variable_mass:
+        scenario = replace(scenario, variable_mass=True)
+    if not 2 <= args.burn_fractions <= 101:
+        raise InputError(f"--burn-fractions {args.burn_fractions}: must be within 2..101")
+    if scenario.variable_mass and (args.input_hold is not None or args.rate_gain is not None):
+        raise InputError("--variable-mass runs with the inputs staged at every RK4 stage: not with --input-hold "
+                         "or --rate-gain (not yet)")
     if isinstance(args.envelope_stations, bool) or args.envelope_stations < 2:
         raise InputError(f"--envelope-stations {args.envelope_stations}: must be >= 2")
     scenario = scenario.validated()
@@ -126,7 +139,8 @@ def run(args) -> int:
             with ProgressBar(stop_s, label=f"{label:8s}") as progress:
                 result = simulate(scenario, options, step_s=args.step, output_interval_s=args.output_interval,
                                   input_hold_s=args.input_hold, stop_s=stop_s, label=label, progress=progress,
-                                  autopilot=autopilot, envelope_stations=args.envelope_stations)
+                                  autopilot=autopilot, envelope_stations=args.envelope_stations,
+                                  burn_fractions=args.burn_fractions)
             result.write_csv(staging / f"{label}.csv")
             if result.loads_envelope is not None:
                 from ..results import write_csv
@@ -160,7 +174,9 @@ def run(args) -> int:
     if args.json:
         print(json.dumps({"runs": summary["runs"]}, indent=2))
     else:
-        print(f"scenario {scenario.name}, RK4 step {args.step:g} s, {stop_s:g} s, recorded every "
+        mass = (f"variable mass ({args.burn_fractions} burned fractions)" if scenario.variable_mass
+                else "constant mass")
+        print(f"scenario {scenario.name}, {mass}, RK4 step {args.step:g} s, {stop_s:g} s, recorded every "
               f"{args.output_interval:g} s")
         print(format_summary(summary["runs"]))
         if scenario.load_stations_m:
