@@ -160,6 +160,18 @@ class VariableMassModel:
         self._prop_slopes = (np.diff(self._props, axis=0) / np.diff(self.fractions)[:, None]).tolist()
         self._props_list = self._props.tolist()
         self._cache = {}
+        # interpolated models: a pool of objects (with their own buffers) reused in turn
+        self._vary_index = np.flatnonzero(np.any(self._flat != self._flat[0], axis=0))
+        self._vary_base = self._flat[:, self._vary_index]
+        self._vary_diff = np.diff(self._vary_base, axis=0)
+        self._pool = []
+        for _ in range(4):
+            buffer = self._flat[0].copy()
+            views = {name: buffer[start:start + size].reshape(shape) for name, start, size, shape in self._slices
+                     if shape}
+            scalars = [(name, start) for name, start, size, shape in self._slices if not shape]
+            self._pool.append((copy.copy(base), buffer, views, scalars))
+        self._next_slot = 0
 
     # -- interpolation ------------------------------------------------------------------------
     def segment(self, burned_fraction: float) -> tuple[int, float]:
@@ -172,22 +184,43 @@ class VariableMassModel:
     def model_at(self, burned_fraction: float) -> FlexibleVehicleModel:
         """The quasi-steady model at a burned fraction, every mass-dependent parameter
         interpolated linearly between the two neighbouring fractions (exactly the neighbour's
-        model at a grid fraction)."""
+        model at a grid fraction). The object returned may be reused by later calls."""
+        return self._entry(burned_fraction)[0]
+
+    def _entry(self, burned_fraction: float):
+        """(model, mass properties and their slopes) at a fraction, from a small cache: an RK4
+        step evaluates three distinct fractions, one shared with the next step."""
         f = float(burned_fraction)
         cached = self._cache.get(f)
         if cached is not None:
             return cached
         i, w = self.segment(f)
-        model = copy.copy(self.models[i])
-        flat = (1.0 - w) * self._flat[i] + w * self._flat[i + 1]
-        attributes = model.__dict__
-        for name, start, size, shape in self._slices:
-            attributes[name] = flat[start:start + size].reshape(shape) if shape else float(flat[start])
-        model._theta_fin_list = model.theta_fin.tolist()
-        if len(self._cache) >= 4:
+        a, b, slopes = self._props_list[i], self._props_list[i + 1], self._prop_slopes[i]
+        props = tuple((1.0 - w) * a[k] + w * b[k] for k in range(4)) + tuple(slopes)
+        if w == 0.0 or w == 1.0:  # a grid fraction: that model itself
+            model = self.models[i if w == 0.0 else i + 1]
+        else:
+            slot = self._next_slot
+            self._next_slot = (slot + 1) % len(self._pool)
+            model, buffer, views, scalars = self._pool[slot]
+            # only the entries that differ between fractions (474 of 7738 for vehicle A, 3 + 1
+            # modes); the others hold the value common to all fractions since the pool was made
+            varying = self._vary_diff[i] * w
+            varying += self._vary_base[i]
+            buffer[self._vary_index] = varying
+            attributes = model.__dict__
+            attributes.update(self.models[i].__dict__)
+            attributes.update(views)  # views into the buffer, filled in place above
+            for name, start in scalars:
+                attributes[name] = float(buffer[start])
+            model._theta_fin_list = views["theta_fin"].tolist()
+        for key in [key for key, value in self._cache.items() if value[0] is model]:
+            del self._cache[key]  # the pooled object now holds another fraction
+        if len(self._cache) >= 8:
             self._cache.pop(next(iter(self._cache)))
-        self._cache[f] = model
-        return model
+        entry = (model, props)
+        self._cache[f] = entry
+        return entry
 
     def mass_properties(self, burned_fraction: float) -> dict:
         """Mass [kg], CG station [m], pitch and roll inertia [kg m^2] at a burned fraction and
@@ -202,21 +235,21 @@ class VariableMassModel:
 
     # -- evaluation ---------------------------------------------------------------------------
     def _terms(self, x, state, inputs: FlightInputs, burned_fraction: float):
-        model = self.model_at(burned_fraction)
+        model, props = self._entry(burned_fraction)
         air, forces, moments, p_dot, out, y, fx_aero = model._loads(x, state, inputs)
         rate = inputs.thrust_n / self.total_impulse_ns  # df/dt [1/s]
         if rate != 0.0:
-            props = self.mass_properties(burned_fraction)
+            _, cg_station, _, inertia_roll, _, d_cg_df, d_inertia_df, d_roll_df = props
             m_dot = -self.propellant_mass_kg * rate
             p, q, r = x[10], x[11], x[12]
-            l_n = self.nozzle_station_m - props["cg_station_m"]
+            l_n = self.nozzle_station_m - cg_station
             x_n = -l_n
-            jet = m_dot * l_n * l_n - props["d_inertia_pitch_kg_m2_df"] * rate
-            cg_rate = props["d_cg_station_m_df"] * rate
+            jet = m_dot * l_n * l_n - d_inertia_df * rate
+            cg_rate = d_cg_df * rate
             forces = (forces[0] + 2.0 * m_dot * cg_rate, forces[1] + 2.0 * m_dot * r * x_n,
                       forces[2] - 2.0 * m_dot * q * x_n)
             moments = (moments[0], moments[1] + jet * q, moments[2] + jet * r)
-            delta_p_dot = -props["d_inertia_roll_kg_m2_df"] * rate * p / model.inertia_roll_kg_m2
+            delta_p_dot = -d_roll_df * rate * p / inertia_roll
             if delta_p_dot != 0.0:
                 n = self.layout.n_bending
                 layout = self.layout
