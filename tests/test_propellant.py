@@ -175,8 +175,25 @@ def test_a_variable_mass_flight_burns_the_propellant_and_keeps_the_loads_balance
     assert 15.0 < gain < 23.4, gain
 
 
+def test_variable_mass_with_an_input_hold_converges_to_the_staged_run():
+    """Held inputs (the co-simulation's way) burn the propellant by the held thrust: the mass at
+    2 s is the staged run's (constant thrust: exact), and the flights agree closer as H shrinks."""
+    from flexvehicle.simulate import scenario_a, simulate, variable_mass_model
+
+    options = ModelOptions(elastic=False, n_elements=60)
+    model = variable_mass_model(scenario_a(), options, 3)
+    settings = dict(step_s=5e-4, output_interval_s=0.5, stop_s=4.5, variable_mass=True, variable_model=model)
+    staged = simulate(scenario_a(), options, **settings).table
+    differences = []
+    for hold in (4e-3, 1e-3):
+        held = simulate(scenario_a(), options, input_hold_s=hold, **settings).table
+        assert held["mass"][4] == pytest.approx(1099.0 - 71.5, rel=1e-12)  # t = 2 s
+        assert held["mass"][-1] == pytest.approx(956.0, rel=1e-12)
+        differences.append(np.max(np.abs(held["airspeed"] - staged["airspeed"])))
+    assert differences[1] < 0.5 * differences[0], differences
+
+
 @pytest.mark.parametrize("arguments, message", [
-    (["--variable-mass", "--input-hold", "1e-3"], "not with --input-hold or --rate-gain"),
     (["--variable-mass", "--burn-fractions", "1"], "--burn-fractions 1: must be within 2..101"),
 ])
 def test_variable_mass_cli_errors(tmp_path, capsys, arguments, message):

@@ -234,10 +234,10 @@ class VariableMassModel:
         return result
 
     # -- evaluation ---------------------------------------------------------------------------
-    def _terms(self, x, state, inputs: FlightInputs, burned_fraction: float):
+    def _terms(self, x, state, inputs: FlightInputs, burned_fraction: float, burn_rate_per_s=None):
         model, props = self._entry(burned_fraction)
         air, forces, moments, p_dot, out, y, fx_aero = model._loads(x, state, inputs)
-        rate = inputs.thrust_n / self.total_impulse_ns  # df/dt [1/s]
+        rate = inputs.thrust_n / self.total_impulse_ns if burn_rate_per_s is None else burn_rate_per_s  # df/dt
         if rate != 0.0:
             _, cg_station, _, inertia_roll, _, d_cg_df, d_inertia_df, d_roll_df = props
             m_dot = -self.propellant_mass_kg * rate
@@ -260,12 +260,28 @@ class VariableMassModel:
                 p_dot += delta_p_dot
         return model, air, forces, moments, p_dot, out
 
-    def rhs(self, t: float, state: np.ndarray, inputs: FlightInputs, burned_fraction: float) -> np.ndarray:
+    def rhs(self, t: float, state: np.ndarray, inputs: FlightInputs, burned_fraction: float,
+            burn_rate_per_s: float | None = None) -> np.ndarray:
         """Time derivative of the state (the layout of the constant-mass model) at a burned
-        fraction; the mass flow from ``inputs.thrust_n`` (module docstring)."""
+        fraction; the mass flow from ``inputs.thrust_n`` (module docstring), or from
+        ``burn_rate_per_s`` = df/dt when given (0 once the propellant is gone)."""
         x = state[:13].tolist()
-        model, _, forces, moments, p_dot, out = self._terms(x, state, inputs, burned_fraction)
+        model, _, forces, moments, p_dot, out = self._terms(x, state, inputs, burned_fraction, burn_rate_per_s)
         return model._derivative(x, state, forces, moments, p_dot, out)
+
+    def step(self, t: float, state: np.ndarray, h: float, inputs: FlightInputs, burned_fraction: float,
+             burn_rate_per_s: float) -> np.ndarray:
+        """One RK4 step with the inputs held (the input-hold mode): the burned fraction grows
+        linearly, ``f(t + tau) = min(1, f + rate tau)``; quaternion renormalized."""
+        from .integrate import renormalize_quaternion, rk4_step
+
+        rhs = self.rhs
+
+        def derivative(time, y):
+            fraction = min(1.0, burned_fraction + burn_rate_per_s * (time - t))
+            return rhs(time, y, inputs, fraction, burn_rate_per_s if fraction < 1.0 else 0.0)
+
+        return renormalize_quaternion(rk4_step(derivative, t, state, h), self.layout.QUATERNION)
 
     def outputs(self, state, inputs: FlightInputs, burned_fraction: float) -> dict:
         """The constant-mass outputs of the quasi-steady model at the fraction, plus

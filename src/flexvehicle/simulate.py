@@ -546,9 +546,11 @@ def simulate(
     variable_mass : bool, optional
         Burn the propellant (:attr:`Scenario.variable_mass`, whose value is the default); the
         table gains ``burned_fraction``, ``mass``, ``cg_station``, ``inertia_pitch`` and
-        ``jet_damping``. Staged inputs only (no ``input_hold_s``, no autopilot).
+        ``jet_damping``.
     burn_fractions : int, optional
         Burned fractions of the quasi-steady modes (default 5).
+        In the input-hold mode (and the closed loop) the held thrust burns the propellant:
+        ``f`` grows by ``T_n H / I_total`` over each hold, linearly inside it.
     variable_model : flexvehicle.propellant.VariableMassModel, optional
         A prebuilt variable-mass model of the scenario.
 
@@ -560,9 +562,6 @@ def simulate(
     options = options or ModelOptions()
     variable_mass = scenario.variable_mass if variable_mass is None else bool(variable_mass)
     if variable_mass:
-        if input_hold_s is not None or autopilot is not None:
-            raise InputError("variable mass runs with the inputs staged at every RK4 stage: not with an input "
-                             "hold or the closed loop (not yet)")
         variable_model = variable_model or variable_mass_model(scenario, options, burn_fractions)
         model = variable_model.models[0]
     else:
@@ -611,6 +610,12 @@ def simulate(
         def staged_rhs(t, y, side):  # noqa: F811 (the variable-mass right-hand side)
             return variable_rhs(t, y, inputs_at(t, -y[2], side), burned(t))
 
+        if input_hold_s is not None:  # the held thrust burns the propellant: f grows by T_n H / I_total
+            held_fraction = [0.0]
+
+            def burned(t):  # noqa: F811 (the fraction the held thrusts have burned by the current time)
+                return held_fraction[0]
+
     if load_stations_m is None:
         load_stations_m = scenario.load_stations_m
     recorder = None
@@ -657,11 +662,21 @@ def simulate(
             else:
                 held = with_fins(inputs_at(t_start, -state[2]))
                 if autopilot is not None:
-                    autopilot_state, _ = autopilot_module.step(autopilot_state, model.imu_rates(state), autopilot,
-                                                               t_next - t_start)
+                    rates = (model.imu_rates(state) if variable_model is None
+                             else variable_model.model_at(held_fraction[0]).imu_rates(state))
+                    autopilot_state, _ = autopilot_module.step(autopilot_state, rates, autopilot, t_next - t_start)
                 sub_h = (t_next - t_start) / substeps
-                for k in range(substeps):
-                    state = model.step(t_start + k * sub_h, state, sub_h, held)
+                if variable_model is None:
+                    for k in range(substeps):
+                        state = model.step(t_start + k * sub_h, state, sub_h, held)
+                else:
+                    start_fraction = held_fraction[0]
+                    # burnt out (f = 1): no mass flow, whatever thrust is held
+                    rate = held.thrust_n / variable_model.total_impulse_ns if start_fraction < 1.0 else 0.0
+                    for k in range(substeps):
+                        state = variable_model.step(t_start + k * sub_h, state, sub_h, held,
+                                                    start_fraction + rate * (k * sub_h), rate)
+                    held_fraction[0] = min(1.0, start_fraction + rate * (t_next - t_start))
         except InputError as error:  # e.g. the altitude left the atmosphere model
             diverged, reason = True, f"t = {t_start:.6g} s: {error}"
             t = t_start

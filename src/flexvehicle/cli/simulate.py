@@ -102,9 +102,6 @@ def run(args) -> int:
         scenario = replace(scenario, variable_mass=True)
     if not 2 <= args.burn_fractions <= 101:
         raise InputError(f"--burn-fractions {args.burn_fractions}: must be within 2..101")
-    if scenario.variable_mass and (args.input_hold is not None or args.rate_gain is not None):
-        raise InputError("--variable-mass runs with the inputs staged at every RK4 stage: not with --input-hold "
-                         "or --rate-gain (not yet)")
     if isinstance(args.envelope_stations, bool) or args.envelope_stations < 2:
         raise InputError(f"--envelope-stations {args.envelope_stations}: must be >= 2")
     scenario = scenario.validated()
