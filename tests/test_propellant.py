@@ -233,3 +233,19 @@ def test_bad_propellant_blocks_are_refused_in_one_line(change, message):
     with pytest.raises(InputError) as error:
         vehicle_from_dict(data)
     assert message in str(error.value) and "\n" not in str(error.value), str(error.value)
+
+
+def test_propellant_mass_from_the_rasp_header(tmp_path):
+    """``"mass_kg": "motor"`` takes the propellant mass of the .eng header (fifth field), and the
+    burn then consumes it; without a .eng motor it is refused in one line."""
+    (tmp_path / "motor.eng").write_text("; a motor\nM90 500 6000 0 120.5 300.0 test\n0.0 90000\n4.0 90000\n4.01 0\n",
+                                        encoding="utf-8")
+    data = vehicle_a_propellant().to_dict()
+    data["motor"] = {"kind": "file", "path": "motor.eng"}
+    data["propellant"]["mass_kg"] = "motor"
+    vehicle = vehicle_from_dict(data, base_dir=tmp_path)
+    assert vehicle.propellant.mass_kg == 120.5
+    assert modal_analysis(vehicle.at_burned_fraction(1.0), 1, 1, 60).mass_kg == pytest.approx(1099.0 - 120.5, rel=1e-13)
+    data["motor"] = {"kind": "constant", "thrust_n": 9e4, "burn_time_s": 4.0}
+    with pytest.raises(InputError, match="needs a RASP .eng motor file"):
+        vehicle_from_dict(data, base_dir=tmp_path)

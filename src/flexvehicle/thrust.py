@@ -399,6 +399,32 @@ def _read_csv_points(path: Path) -> tuple[list[float], list[float]]:
     return times, thrusts
 
 
+def eng_propellant_kg(path) -> float:
+    """The propellant mass [kg] of a RASP ``.eng`` file's header (its fifth field).
+
+    The header is the first line with fields (after ``;`` comments); the data points are not
+    read. :class:`InputError` for a header without 7 fields or with a non-numeric, non-positive
+    mass.
+    """
+    path = Path(path)
+    for line_number, line in enumerate(_read_text(path), start=1):
+        fields = line.split(";", 1)[0].split()
+        if not fields:
+            continue
+        if len(fields) != 7:
+            raise InputError(f"{path}: line {line_number}: RASP header has {len(fields)} fields, expected 7 "
+                             "(name diameter_mm length_mm delays propellant_kg total_kg manufacturer)")
+        try:
+            mass = float(fields[4])
+        except ValueError:
+            raise InputError(f"{path}: line {line_number}: header propellant_kg = {shown(fields[4])} "
+                             "is not a number") from None
+        if not (math.isfinite(mass) and mass > 0.0):
+            raise InputError(f"{path}: line {line_number}: header propellant_kg = {fields[4]} must be > 0")
+        return mass
+    raise InputError(f"{path}: no RASP header line (empty file)")
+
+
 def _read_eng_points(path: Path) -> tuple[list[float], list[float]]:
     lines = _read_text(path)
     times: list[float] = []

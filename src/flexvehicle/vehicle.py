@@ -57,7 +57,9 @@ Structural stations ``s`` are measured from the nose tip, positive aft, ``s`` in
       "aero_model_file": "",                     "" = embedded vehicle A model, or a path
       "propellant": {                            optional (SPEC section 12): the propellant
         "start_m": 4.0, "end_m": 9.4,            stations the grain occupies, start < end
-        "mass_kg": 143.0,                        m_p0 > 0, included in m(s) above (loaded vehicle)
+        "mass_kg": 143.0,                        m_p0 > 0, included in m(s) above (loaded vehicle);
+                                                 or "motor": the propellant mass of the RASP .eng
+                                                 header of the motor file
         "regression": "uniform",                 "uniform" (default), "from_forward_end" or
                                                  "from_aft_end": how the grain's mass per length
                                                  falls as it burns
@@ -706,20 +708,29 @@ def _build_vehicle(data, base_dir: Path, source: str, source_path: str | None) -
         source_path=source_path,
         description=description,
         imu_station_m=imu_station_m,
-        propellant=_build_propellant(ctx, data["propellant"], length_m, diameter_m, properties)
+        propellant=_build_propellant(ctx, data["propellant"], length_m, diameter_m, properties, motor)
         if "propellant" in data else None,
         **control,
     )
 
 
-def _build_propellant(ctx: _Context, value, length_m: float, diameter_m: float, properties) -> Propellant:
+def _build_propellant(ctx: _Context, value, length_m: float, diameter_m: float, properties,
+                      motor: dict) -> Propellant:
     """The ``propellant`` block: stations, mass, regression; the dry vehicle must keep m > 0."""
     ctx.object(value, "propellant", ("start_m", "end_m", "mass_kg"), ("regression", "radius_of_gyration_m"))
     start = ctx.station(value["start_m"], "propellant.start_m", length_m)
     end = ctx.station(value["end_m"], "propellant.end_m", length_m)
     if not end > start:
         ctx.fail("propellant.end_m", value["end_m"], f"must be greater than propellant.start_m = {start:g}")
-    mass = ctx.positive(value["mass_kg"], "propellant.mass_kg")
+    if value["mass_kg"] == "motor":
+        if motor.get("kind") != "file" or not str(motor.get("path", "")).lower().endswith(".eng"):
+            ctx.fail("propellant.mass_kg", "motor", "\"motor\" needs a RASP .eng motor file (its header gives "
+                     "the propellant mass)")
+        from .thrust import eng_propellant_kg
+
+        mass = eng_propellant_kg(motor["path"])
+    else:
+        mass = ctx.positive(value["mass_kg"], "propellant.mass_kg")
     regression = value.get("regression", "uniform")
     if regression not in PROPELLANT_REGRESSIONS:
         ctx.fail("propellant.regression", regression, f"must be one of {', '.join(PROPELLANT_REGRESSIONS)}")
