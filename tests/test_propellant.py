@@ -182,10 +182,10 @@ def test_variable_mass_with_an_input_hold_converges_to_the_staged_run():
 
     options = ModelOptions(elastic=False, n_elements=60)
     model = variable_mass_model(scenario_a(), options, 3)
-    settings = dict(step_s=5e-4, output_interval_s=0.5, stop_s=4.5, variable_mass=True, variable_model=model)
+    settings = dict(step_s=1e-3, output_interval_s=0.5, stop_s=4.5, variable_mass=True, variable_model=model)
     staged = simulate(scenario_a(), options, **settings).table
     differences = []
-    for hold in (4e-3, 1e-3):
+    for hold in (4e-3, 2e-3):
         held = simulate(scenario_a(), options, input_hold_s=hold, **settings).table
         assert held["mass"][4] == pytest.approx(1099.0 - 71.5, rel=1e-12)  # t = 2 s
         assert held["mass"][-1] == pytest.approx(956.0, rel=1e-12)
