@@ -249,3 +249,29 @@ def test_propellant_mass_from_the_rasp_header(tmp_path):
     data["motor"] = {"kind": "constant", "thrust_n": 9e4, "burn_time_s": 4.0}
     with pytest.raises(InputError, match="needs a RASP .eng motor file"):
         vehicle_from_dict(data, base_dir=tmp_path)
+
+
+def test_stability_at_a_burned_fraction(tmp_path, capsys):
+    """``flexvehicle stability --burned-fraction`` and ``StabilityCase.burned_fraction`` analyse the
+    vehicle with that fraction of its propellant gone; f = 0 is vehicle A exactly."""
+    from flexvehicle.stability import StabilityCase, analysis_options, sweep
+    from flexvehicle.stability.quasi_static import quasi_static_divergence
+
+    result = sweep(StabilityCase(methods=("quasi_static",)), {"burned_fraction": [0.0, 1.0]}, workers=1,
+                   progress=False)
+    q0, q1 = result.column("q_div_quasi_static").tolist()
+    plain = sweep(StabilityCase(methods=("quasi_static",)), {"mach": [3.3]}, workers=1, progress=False)
+    assert q0 == plain.column("q_div_quasi_static")[0]
+    options = analysis_options(ModelOptions(n_bending_modes=3, n_torsion_modes=1), 0.0)
+    burned = build_model(vehicle_a_propellant().at_burned_fraction(1.0), None, options)
+    assert q1 == quasi_static_divergence(burned, 3.3, 0.0, coupled=True).dynamic_pressure_pa
+    assert q1 > 1.01 * q0  # the burned-out vehicle: CG forward, frequencies up
+    out = tmp_path / "stab"
+    assert main(["stability", "--burned-fraction", "1", "--methods", "quasi-static", "--mach-points", "3",
+                 "--no-flight-path", "--workers", "1", "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["burned_fraction"] == 1.0 and summary["q_div"]["quasi_static"] == pytest.approx(q1, rel=1e-12)
+    assert main(["stability", "--burned-fraction", "1.5", "--out", str(tmp_path / "never")]) == 2
+    assert "--burned-fraction = 1.5: must be within 0..1" in capsys.readouterr().err
+    with pytest.raises(InputError, match="burned_fraction = 2 must be within"):
+        StabilityCase(burned_fraction=2).validated()

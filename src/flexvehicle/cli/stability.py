@@ -54,6 +54,9 @@ def register(parser) -> None:
                         help="local processes for the boundary sweep (default: one per core; 1 = serial)")
     parser.add_argument("--no-flight-path", action="store_true",
                         help="do not simulate scenario A's rigid flight path for the boundary plot")
+    parser.add_argument("--burned-fraction", type=float, default=None, metavar="F",
+                        help="analyse the vehicle with this fraction of its propellant burned, 0..1 (vehicle A: "
+                             "its propellant variant; default: the vehicle as given, constant mass)")
     parser.add_argument("--out", default="results/stability", metavar="DIR",
                         help="output folder (default results/stability)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON only")
@@ -105,6 +108,8 @@ def _check_arguments(args) -> None:
         ("--thrust", math.isfinite(args.thrust) and args.thrust >= 0.0, "must be >= 0"),
         ("--stiffness-scale", math.isfinite(args.stiffness_scale) and args.stiffness_scale > 0.0, "must be > 0"),
         ("--workers", args.workers is None or args.workers >= 1, "must be >= 1"),
+        ("--burned-fraction", args.burned_fraction is None
+         or (math.isfinite(args.burned_fraction) and 0.0 <= args.burned_fraction <= 1.0), "must be within 0..1"),
     ]
     for flag, ok, reason in checks:
         if not ok:
@@ -159,6 +164,10 @@ def run(args) -> int:
     methods = parse_methods(args.methods)
     machs = parse_mach_range(args.mach_range, args.mach_points)
     vehicle = load_vehicle(args.vehicle) if args.vehicle else vehicle_a()
+    if args.burned_fraction is not None:
+        from ..vehicle import vehicle_a_propellant
+
+        vehicle = (vehicle if args.vehicle else vehicle_a_propellant()).at_burned_fraction(args.burned_fraction)
     base_options = ModelOptions(n_bending_modes=args.modes, n_torsion_modes=args.torsion_modes,
                                 stiffness_scale=args.stiffness_scale)
     options = analysis_options(base_options, args.thrust)
@@ -182,7 +191,7 @@ def run(args) -> int:
     boundary_methods = tuple(m for m in ("quasi_static", "eigen") if m in methods) or ("quasi_static",)
     case = StabilityCase(altitude_m=args.altitude, thrust_n=args.thrust, n_bending_modes=args.modes,
                          n_torsion_modes=args.torsion_modes, stiffness_scale=args.stiffness_scale,
-                         vehicle_file=args.vehicle, methods=boundary_methods)
+                         vehicle_file=args.vehicle, methods=boundary_methods, burned_fraction=args.burned_fraction)
     boundary = sweep(case, {"mach": machs}, workers=args.workers, progress=True, label="divergence boundary")
     flight, flight_note = (None, "flight path skipped (--no-flight-path)") if args.no_flight_path \
         else _flight_path(args.vehicle)
@@ -198,6 +207,7 @@ def run(args) -> int:
         eigenvalues = eigenvalues_along(model, OperatingPoint(args.mach, 1.0, args.thrust, args.altitude), eigen_q)
 
     summary = result.to_dict()
+    summary["burned_fraction"] = args.burned_fraction
     summary["divergence_boundary"] = {
         "mach": machs,
         **{f"q_div_{m}": [v if math.isfinite(v) else None for v in boundary.column(f"q_div_{m}").tolist()]

@@ -74,6 +74,11 @@ class StabilityCase:
         Subset of :data:`METHODS`.
     time_tolerance : float
         Relative bracket of the time-domain bisection.
+    burned_fraction : float or None
+        Analyse the vehicle with this fraction of its propellant burned (SPEC section 12): the
+        vehicle file's ``propellant`` block, or vehicle A with its propellant
+        (:func:`flexvehicle.vehicle.vehicle_a_propellant`) when ``vehicle_file`` is None. None
+        (default): the vehicle as given, vehicle A the printed constant-mass one.
     """
 
     mach: float = 3.3
@@ -90,6 +95,7 @@ class StabilityCase:
     aero_model_file: str | None = None
     methods: tuple = ("quasi_static", "eigen")
     time_tolerance: float = 0.01
+    burned_fraction: float | None = None
 
     def validated(self) -> "StabilityCase":
         """Return self after checking the values (:class:`InputError` names a bad one)."""
@@ -100,6 +106,10 @@ class StabilityCase:
         if unknown or not self.methods:
             raise InputError(f"methods = {list(self.methods)!r}: each must be one of {', '.join(METHODS)}")
         self.model_options().validated()
+        if self.burned_fraction is not None and not (isinstance(self.burned_fraction, (int, float))
+                                                     and not isinstance(self.burned_fraction, bool)
+                                                     and 0.0 <= self.burned_fraction <= 1.0):
+            raise InputError(f"burned_fraction = {self.burned_fraction!r} must be within [0, 1]")
         return self
 
     def model_options(self) -> ModelOptions:
@@ -122,9 +132,15 @@ def _vehicle_and_aero(vehicle_file, aero_model_file):
 
 
 @functools.lru_cache(maxsize=32)
-def case_model(vehicle_file, aero_model_file, options: ModelOptions):
-    """The model of a case (cached per process)."""
+def case_model(vehicle_file, aero_model_file, options: ModelOptions, burned_fraction: float | None = None):
+    """The model of a case (cached per process); with a burned fraction, the vehicle with that
+    fraction of its propellant gone (vehicle A: its propellant variant)."""
     vehicle, aero = _vehicle_and_aero(vehicle_file, aero_model_file)
+    if burned_fraction is not None:
+        from ..vehicle import vehicle_a_propellant
+
+        loaded = vehicle if vehicle_file else vehicle_a_propellant()
+        vehicle = loaded.at_burned_fraction(float(burned_fraction))
     return build_model(vehicle, aero, options)
 
 
@@ -144,7 +160,7 @@ def evaluate_case(case: StabilityCase) -> dict:
 
     case = case.validated()
     start = time.perf_counter()
-    model = case_model(case.vehicle_file, case.aero_model_file, case.model_options())
+    model = case_model(case.vehicle_file, case.aero_model_file, case.model_options(), case.burned_fraction)
     result = {f.name: getattr(case, f.name) for f in fields(case)}
     result["methods"] = list(case.methods)
     result["rigid_static_margin"] = float(model.aero.lift_slope_and_margin(case.mach)[1])
