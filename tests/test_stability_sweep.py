@@ -90,3 +90,19 @@ def test_a_sweep_on_a_dask_cluster_gives_the_serial_numbers(serial):
     # rounding in the modal eigensolver differs from the multi-threaded one in the 9th digit.
     for name in ("q_div_quasi_static", "q_div_eigen"):
         np.testing.assert_allclose(result.column(name), serial.column(name), rtol=1e-7)
+
+
+def test_the_models_built_before_forking_serve_the_cases():
+    """run_cases builds each model once before it forks the workers; evaluate_case must find it
+    in the cache (the same key, burned fraction included), or every worker builds it again."""
+    from flexvehicle.stability import sweeps
+
+    cases = [StabilityCase(mach=mach, methods=("quasi_static",), n_elements=60) for mach in (3.0, 3.3)]
+    sweeps.case_model.cache_clear()
+    run_cases(cases, workers=2, progress=False)
+    if sweeps._local_context().get_start_method() != "fork":
+        pytest.skip("no fork here: the models are not prepared in the parent")
+    assert sweeps.case_model.cache_info().misses == 1
+    sweeps.evaluate_case(cases[0])
+    info = sweeps.case_model.cache_info()
+    assert (info.misses, info.hits) == (1, 1)

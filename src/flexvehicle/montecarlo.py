@@ -22,14 +22,17 @@ limit, or a non-finite state; a run that ends because the altitude left the atmo
 below ground or above 86 km, is ``left_atmosphere`` instead), the time, Mach number and dynamic pressure of divergence, the
 maxima of |alpha|, |beta|, Mach number and nose deflection, and for closed-loop runs whether a
 bending coordinate grew (:func:`flexvehicle.closed_loop.bending_growth`). The maximum bending
-moment joins them when the internal loads (SPEC section 12) land in the simulator.
+moment will join them once the runs record internal loads (SPEC section 12; a scenario with load
+stations is refused until then).
 
 Runtime. ``"runtime": "python"`` flies :func:`flexvehicle.simulate.simulate`; ``"c"`` flies the
 same function on the in-process C runtime (``flexvehicle simulate --runtime c``, SPEC section 11:
 the vehicle's right-hand side, RK4, atmosphere and thrust in C, about 40x faster), exported from
 the same drawn model (aerodynamic scale factors and stiffness scale included). The C runtime
 steps no turbulence or gust yet: a configuration that asks for them with ``"c"`` is refused when
-it is read.
+it is read, and so is a scenario with ``variable_mass`` or ``load_stations_m`` (SPEC section 12:
+the C runtime carries neither yet). With ``"python"`` those two are refused as well: the drawn
+dispersions apply to the constant-mass model, and no outcome reports loads yet.
 
 Not dispersed yet (they need new inputs of :mod:`flexvehicle.dynamics`): thrust misalignment
 (the nozzle's angle to the body axis in the follower-thrust terms) and a CG offset (the CG is
@@ -208,7 +211,11 @@ class MonteCarloConfig:
 
     def digest(self) -> str:
         """SHA-256 of everything that decides the runs (names the configuration in the output folder)."""
-        data = {"scenario": asdict(self.scenario), "model": asdict(self.model_options),
+        scenario = asdict(self.scenario)
+        for key, default in (("load_stations_m", ()), ("variable_mass", False)):  # refused (config_from_data):
+            if scenario.get(key) == default:  # left out, so the digests of earlier configurations stand
+                scenario.pop(key)
+        data = {"scenario": scenario, "model": asdict(self.model_options),
                 "autopilot": None if self.autopilot is None else asdict(self.autopilot),
                 "dispersions": [[d.quantity, d.distribution, [list(x) if isinstance(x, tuple) else x
                                                              for x in d.parameters]] for d in self.dispersions],
@@ -395,6 +402,18 @@ def config_from_data(data, where: str, base_dir) -> MonteCarloConfig:
             raise InputError(f"{where}: simulation.runtime \"c\" steps no turbulence or gust yet "
                              f"({'dispersions.' + wind[0] if wind else 'the scenario asks for them'}): "
                              "use \"runtime\": \"python\"")
+    # the internal loads and the propellant burn (SPEC section 12): neither on the C runtime yet,
+    # and no Monte Carlo outcome of either yet (the runs fly the drawn constant-mass model)
+    for key, c_what, python_what, it in (
+            ("variable_mass", "carries no variable mass", "fly constant mass only (the dispersions apply to the "
+             "constant-mass model)", "it"),
+            ("load_stations_m", "records no internal loads", "record no internal loads yet (no outcome reports "
+             "loads)", "them")):
+        if getattr(scenario, key):
+            if simulation["runtime"] == "c":
+                raise InputError(f"{where}: simulation.runtime \"c\" {c_what} yet (the scenario's {key}), nor "
+                                 f"does a Monte Carlo run on \"python\": remove {it}")
+            raise InputError(f"{where}: the Monte Carlo runs {python_what}; the scenario has {key}: remove {it}")
     description = data.get("description", "")
     if not isinstance(description, str):
         raise InputError(f"{where}: description must be a string")

@@ -32,6 +32,18 @@ def register(parser) -> None:
                         help="divergence limit on |alpha| and |beta| [deg] (default: the scenario's, 10)")
     parser.add_argument("--input-hold", type=float, default=None, metavar="S",
                         help="hold atmosphere and thrust over intervals of this length [s] (co-simulation mode)")
+    parser.add_argument("--load-stations", default=None, metavar="S1,S2,..",
+                        help="record the internal loads (shear, bending, torque) at these stations from the nose [m] "
+                             "as CSV columns, with the loads envelope over the body and its plot "
+                             "(default: the scenario's load_stations_m, none)")
+    parser.add_argument("--envelope-stations", type=int, default=51, metavar="N",
+                        help="stations of the loads envelope, evenly spread over the body (default 51)")
+    parser.add_argument("--variable-mass", action="store_true", default=None,
+                        help="burn the propellant: mass, CG, inertias and quasi-steady modes follow the burned "
+                             "fraction, with jet damping (vehicle A: its propellant variant; default: the "
+                             "scenario's variable_mass, false = constant mass, the paper)")
+    parser.add_argument("--burn-fractions", type=int, default=5, metavar="N",
+                        help="burned fractions of the quasi-steady modes with --variable-mass (default 5)")
     loop = parser.add_argument_group("closed loop (SPEC section 10; the loop closes when --rate-gain is given)")
     loop.add_argument("--rate-gain", type=float, default=None, metavar="K",
                       help="autopilot pitch and yaw rate gain [s]: fly with the Autopilot of flexvehicle.autopilot")
@@ -47,6 +59,23 @@ def register(parser) -> None:
     parser.add_argument("--out", default="results/simulate", metavar="DIR", help="output folder (default results/simulate)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.set_defaults(handler=run)
+
+
+def _stations(text: str) -> tuple[float, ...]:
+    """``--load-stations 2.5,5,7.5`` as numbers (one-line error naming the flag otherwise)."""
+    from ..errors import InputError
+
+    values = []
+    for cell in text.split(","):
+        try:
+            value = float(cell)
+        except ValueError:
+            raise InputError(f"--load-stations {text!r}: {cell.strip()!r} is not a number (give stations "
+                             "from the nose in m, separated by commas)") from None
+        if not math.isfinite(value):
+            raise InputError(f"--load-stations {text!r}: {cell.strip()!r} is not finite")
+        values.append(value)
+    return tuple(values)
 
 
 def run(args) -> int:
@@ -70,7 +99,22 @@ def run(args) -> int:
     scenario = load_scenario(args.config) if args.config else scenario_a()
     if args.alpha_limit is not None:
         scenario = replace(scenario, alpha_limit_deg=args.alpha_limit)
+    if args.load_stations is not None:
+        scenario = replace(scenario, load_stations_m=_stations(args.load_stations))
+    if args.variable_mass:
+        scenario = replace(scenario, variable_mass=True)
+    if not 2 <= args.burn_fractions <= 101:
+        raise InputError(f"--burn-fractions {args.burn_fractions}: must be within 2..101")
+    if isinstance(args.envelope_stations, bool) or args.envelope_stations < 2:
+        raise InputError(f"--envelope-stations {args.envelope_stations}: must be >= 2")
     scenario = scenario.validated()
+    if args.runtime == "c":  # the C runtime carries neither yet (docs/manual/standalone-runtime.md)
+        if scenario.variable_mass:
+            source = "--variable-mass" if args.variable_mass else "the scenario's variable_mass"
+            raise InputError(f"--runtime c carries no variable mass yet ({source}): use --runtime python")
+        if scenario.load_stations_m:
+            source = "--load-stations" if args.load_stations is not None else "the scenario's load_stations_m"
+            raise InputError(f"--runtime c records no internal loads yet ({source}): use --runtime python")
     stop_s = scenario.duration_s if args.stop is None else args.stop
     stop_name = "--stop" if args.stop is not None else "the scenario's duration_s"
     hold_s, hold_name = args.input_hold, "--input-hold"
@@ -102,8 +146,14 @@ def run(args) -> int:
             with ProgressBar(stop_s, label=f"{label:8s}") as progress:
                 result = simulate(scenario, options, step_s=args.step, output_interval_s=args.output_interval,
                                   input_hold_s=args.input_hold, stop_s=stop_s, label=label, progress=progress,
-                                  autopilot=autopilot, runtime=args.runtime)
+                                  autopilot=autopilot, runtime=args.runtime,
+                                  envelope_stations=args.envelope_stations, burn_fractions=args.burn_fractions)
             result.write_csv(staging / f"{label}.csv")
+            if result.loads_envelope is not None:
+                from ..results import write_csv
+
+                write_csv(staging / f"{label}_loads_envelope.csv", result.loads_envelope["table"],
+                          result.loads_envelope["units"])
             runs[label] = result
         from ..plots.flight import plot_flight_comparison
 
@@ -111,6 +161,14 @@ def run(args) -> int:
                                title=f"scenario {scenario.name}: ")
         summary = {"runs": {label: r.summary() for label, r in runs.items()},
                    "settings": {label: r.settings for label, r in runs.items()}}
+        if scenario.load_stations_m:
+            from ..loads import envelope_peaks
+            from ..plots.loads import plot_loads_envelope
+
+            for label, r in runs.items():
+                summary["runs"][label]["loads"] = envelope_peaks(r.loads_envelope["table"])
+            plot_loads_envelope({label: r.loads_envelope["table"] for label, r in runs.items()}, staging,
+                                title=f"scenario {scenario.name}: ", stations_m=scenario.load_stations_m)
         if autopilot is not None:
             from ..closed_loop import bending_growth
             from ..plots.closed_loop import plot_closed_loop
@@ -123,9 +181,15 @@ def run(args) -> int:
     if args.json:
         print(json.dumps({"runs": summary["runs"]}, indent=2))
     else:
-        print(f"scenario {scenario.name}, RK4 step {args.step:g} s, {stop_s:g} s, recorded every "
+        mass = (f"variable mass ({args.burn_fractions} burned fractions)" if scenario.variable_mass
+                else "constant mass")
+        print(f"scenario {scenario.name}, {mass}, RK4 step {args.step:g} s, {stop_s:g} s, recorded every "
               f"{args.output_interval:g} s")
         print(format_summary(summary["runs"]))
+        if scenario.load_stations_m:
+            from ..loads import format_peaks
+
+            print(format_peaks({label: run["loads"] for label, run in summary["runs"].items()}))
         if autopilot is not None:
             from ..closed_loop import format_growth
 

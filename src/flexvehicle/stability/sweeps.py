@@ -74,6 +74,11 @@ class StabilityCase:
         Subset of :data:`METHODS`.
     time_tolerance : float
         Relative bracket of the time-domain bisection.
+    burned_fraction : float or None
+        Analyse the vehicle with this fraction of its propellant burned (SPEC section 12): the
+        vehicle file's ``propellant`` block, or vehicle A with its propellant
+        (:func:`flexvehicle.vehicle.vehicle_a_propellant`) when ``vehicle_file`` is None. None
+        (default): the vehicle as given, vehicle A the printed constant-mass one.
     """
 
     mach: float = 3.3
@@ -90,6 +95,7 @@ class StabilityCase:
     aero_model_file: str | None = None
     methods: tuple = ("quasi_static", "eigen")
     time_tolerance: float = 0.01
+    burned_fraction: float | None = None
 
     def validated(self) -> "StabilityCase":
         """Return self after checking the values (:class:`InputError` names a bad one)."""
@@ -100,6 +106,10 @@ class StabilityCase:
         if unknown or not self.methods:
             raise InputError(f"methods = {list(self.methods)!r}: each must be one of {', '.join(METHODS)}")
         self.model_options().validated()
+        if self.burned_fraction is not None and not (isinstance(self.burned_fraction, (int, float))
+                                                     and not isinstance(self.burned_fraction, bool)
+                                                     and 0.0 <= self.burned_fraction <= 1.0):
+            raise InputError(f"burned_fraction = {self.burned_fraction!r} must be within [0, 1]")
         return self
 
     def model_options(self) -> ModelOptions:
@@ -122,10 +132,23 @@ def _vehicle_and_aero(vehicle_file, aero_model_file):
 
 
 @functools.lru_cache(maxsize=32)
-def case_model(vehicle_file, aero_model_file, options: ModelOptions):
-    """The model of a case (cached per process)."""
+def case_model(vehicle_file, aero_model_file, options: ModelOptions, burned_fraction: float | None = None):
+    """The model of a case (cached per process); with a burned fraction, the vehicle with that
+    fraction of its propellant gone (vehicle A: its propellant variant)."""
     vehicle, aero = _vehicle_and_aero(vehicle_file, aero_model_file)
+    if burned_fraction is not None:
+        from ..vehicle import vehicle_a_propellant
+
+        loaded = vehicle if vehicle_file else vehicle_a_propellant()
+        vehicle = loaded.at_burned_fraction(float(burned_fraction))
     return build_model(vehicle, aero, options)
+
+
+def case_model_key(case: StabilityCase) -> tuple:
+    """The arguments of :func:`case_model` for a case, the burned fraction included (None too:
+    ``lru_cache`` keys a call by its arguments as written, so the models that :func:`run_cases`
+    builds before forking serve its workers only when both call it with this same tuple)."""
+    return (case.vehicle_file, case.aero_model_file, case.model_options(), case.burned_fraction)
 
 
 def evaluate_case(case: StabilityCase) -> dict:
@@ -144,7 +167,7 @@ def evaluate_case(case: StabilityCase) -> dict:
 
     case = case.validated()
     start = time.perf_counter()
-    model = case_model(case.vehicle_file, case.aero_model_file, case.model_options())
+    model = case_model(*case_model_key(case))
     result = {f.name: getattr(case, f.name) for f in fields(case)}
     result["methods"] = list(case.methods)
     result["rigid_static_margin"] = float(model.aero.lift_slope_and_margin(case.mach)[1])
@@ -302,7 +325,7 @@ def run_cases(cases: Sequence[StabilityCase], workers: int | None = None, client
     check_workers(workers)
 
     def prepare():  # build the models once here: the forked workers inherit the cache
-        for key in dict.fromkeys((c.vehicle_file, c.aero_model_file, c.model_options()) for c in cases):
+        for key in dict.fromkeys(case_model_key(c) for c in cases):  # evaluate_case's keys exactly
             case_model(*key)
 
     bar = ProgressBar(len(cases), label, enabled=progress)
