@@ -108,6 +108,14 @@ class Scenario:
         [m of flown distance].
     gust_direction : int
         Path-frame component of the gust: 1 u, 2 v, 3 w.
+    load_stations_m : tuple of floats
+        Stations [m] whose internal loads (SPEC section 12, :mod:`flexvehicle.loads`) the run
+        records as columns, with the loads envelope over the body; empty (default): none.
+    variable_mass : bool
+        Burn the propellant (SPEC section 12, :mod:`flexvehicle.propellant`): mass, CG, inertias
+        and quasi-steady modes follow the burned fraction, with the variable-mass rigid terms.
+        The vehicle needs a ``propellant`` block; the embedded vehicle A becomes
+        :func:`flexvehicle.vehicle.vehicle_a_propellant`. False (default): constant mass, the paper.
     """
 
     name: str = "A"
@@ -129,6 +137,8 @@ class Scenario:
     gust_length_m: float = 0.0
     gust_start_m: float = 0.0
     gust_direction: int = 3
+    load_stations_m: tuple[float, ...] = ()
+    variable_mass: bool = False
 
     def wind_settings(self) -> WindSettings:
         """The scenario's wind: mean wind, turbulence and gust (:class:`WindSettings`)."""
@@ -153,6 +163,11 @@ class Scenario:
         if len(self.wind_ned_m_s) != 3 or not all(math.isfinite(v) for v in self.wind_ned_m_s):
             raise InputError(f"scenario wind_ned_m_s = {self.wind_ned_m_s} must be 3 finite numbers")
         self.wind_settings().validated(_WIND_NAMES)
+        if not isinstance(self.variable_mass, bool):
+            raise InputError(f"scenario variable_mass = {self.variable_mass!r} must be true or false")
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0.0
+                   for v in self.load_stations_m):
+            raise InputError(f"scenario load_stations_m = {list(self.load_stations_m)} must be stations >= 0 [m]")
         return self
 
 
@@ -296,6 +311,15 @@ def scenario_from_data(data, where: str, base_dir) -> Scenario:
             data["turbulence"] = check_severity(value, "turbulence")
         except InputError as error:
             raise InputError(f"{where}: {error}") from None
+    if "variable_mass" in data and not isinstance(data["variable_mass"], bool):
+        raise InputError(f"{where}: variable_mass = {shown(data['variable_mass'])} must be true or "
+                         f"false, not {_json_type(data['variable_mass'])}")
+    if "load_stations_m" in data:
+        stations = data["load_stations_m"]
+        if not isinstance(stations, list):
+            raise InputError(f"{where}: load_stations_m = {shown(stations)} must be a list of "
+                             "stations from the nose in m")
+        data["load_stations_m"] = tuple(_scenario_number(where, "load_stations_m", v) for v in stations)
     try:
         scenario = Scenario(initial=InitialConditions(**initial_kwargs), **data).validated()
     except InputError as error:
@@ -354,6 +378,26 @@ def scenario_vehicle_and_aero(scenario: Scenario):
     else:
         aero = aero_module.vehicle_a_model()
     return vehicle, aero
+
+
+def variable_mass_model(scenario: Scenario, options: ModelOptions, n_fractions: int | None = None):
+    """The :class:`flexvehicle.propellant.VariableMassModel` of a scenario: its vehicle (the
+    embedded vehicle A with its propellant, :func:`flexvehicle.vehicle.vehicle_a_propellant`, when
+    the scenario names none), the mass flow from its motor as flown."""
+    from . import propellant
+
+    if scenario.vehicle_file:
+        vehicle = vehicle_module.load_vehicle(scenario.vehicle_file)
+        if vehicle.propellant is None:
+            raise InputError(f"variable mass: vehicle file {scenario.vehicle_file} has no propellant block "
+                             "(see docs/manual/loads-and-propellant.md)")
+    else:
+        vehicle = vehicle_module.vehicle_a_propellant()
+    aero = aero_module.AeroModel.from_json(scenario.aero_model_file) if scenario.aero_model_file else None
+    curve = scenario_environment(scenario, vehicle).thrust_curve
+    schedule = propellant.BurnSchedule(curve)
+    return propellant.VariableMassModel(vehicle, aero, options, total_impulse_ns=schedule.total_impulse_ns,
+                                        n_fractions=n_fractions or propellant.DEFAULT_FRACTIONS)
 
 
 def scenario_model(scenario: Scenario, options: ModelOptions) -> FlexibleVehicleModel:
@@ -471,6 +515,10 @@ class SimulationRun:
         Why the run ended.
     settings : dict
         Step, output interval, input hold, model options.
+    loads_envelope : dict or None
+        With load stations: the envelope of the internal loads over the recorded rows
+        (:func:`flexvehicle.loads.envelope_table`): ``table`` (structured array, one row per
+        envelope station) and ``units``; None without.
     """
 
     label: str
@@ -480,6 +528,7 @@ class SimulationRun:
     t_end_s: float
     reason: str
     settings: dict
+    loads_envelope: dict | None = None
 
     def summary(self) -> dict:
         """Whether and when the run diverged, Mach and qbar then, and maxima; see :func:`flight_summary`."""
@@ -547,6 +596,11 @@ def simulate(
     progress=None,
     autopilot: "autopilot_module.AutopilotParameters | None" = None,
     runtime: str = "python",
+    load_stations_m=None,
+    envelope_stations: int = 51,
+    variable_mass: bool | None = None,
+    burn_fractions: int | None = None,
+    variable_model=None,
 ) -> SimulationRun:
     """Simulate a scenario with fixed-step RK4.
 
@@ -583,7 +637,28 @@ def simulate(
         SPEC section 11): the same equations on the data exported from this model, the default
         mode's staged environment (US 1976 and the thrust curve at every RK4 stage, steps split
         at the thrust breakpoints) in C as well; the results agree with ``"python"`` to about
-        1e-12 and the table, its columns and the summary are the same.
+        1e-12 and the table, its columns and the summary are the same. It carries neither
+        variable mass nor internal loads yet: with ``"c"``, ``variable_mass`` and load stations
+        (given here or by the scenario) raise :class:`InputError`, as turbulence and gusts do.
+    load_stations_m : sequence of float, optional
+        Record the internal loads (SPEC section 12) at these stations [m] as columns
+        ``force_x_at_2.5m``, ``shear_y_at_2.5m``, ... (:func:`flexvehicle.loads.column_names`), and
+        their envelope over ``envelope_stations`` stations evenly spread over [0, L] at every
+        recorded row (:attr:`SimulationRun.loads_envelope`). The scenario's ``load_stations_m``
+        by default; none: the run is exactly the run without loads.
+    envelope_stations : int
+        Stations of the envelope (>= 2).
+    variable_mass : bool, optional
+        Burn the propellant (:attr:`Scenario.variable_mass`, whose value is the default); the
+        table gains ``burned_fraction``, ``mass``, ``cg_station``, ``inertia_pitch`` and
+        ``jet_damping``.
+    burn_fractions : int, optional
+        Burned fractions of the quasi-steady modes (default 5).
+        In the input-hold mode (and the closed loop) the held thrust burns the propellant:
+        ``f`` grows by ``T_n H / I_total`` over each hold, linearly inside it.
+    variable_model : flexvehicle.propellant.VariableMassModel, optional
+        A prebuilt variable-mass model of the scenario (``model`` must then be None: the
+        variable-mass run flies the quasi-steady models of this one).
 
     Returns
     -------
@@ -593,9 +668,26 @@ def simulate(
     options = options or ModelOptions()
     if runtime not in ("python", "c"):
         raise InputError(f"runtime = {runtime!r} must be 'python' or 'c'")
+    variable_mass = scenario.variable_mass if variable_mass is None else bool(variable_mass)
+    if load_stations_m is None:
+        load_stations_m = scenario.load_stations_m
     if runtime == "c" and scenario.wind_settings().active:
         raise InputError("runtime = 'c' steps no turbulence or gust yet (the wind field of SPEC section 13 "
                          "is Python only): use runtime = 'python'")
+    if runtime == "c" and variable_mass:
+        raise InputError("runtime = 'c' carries no variable mass yet (the propellant burn of SPEC section 12 "
+                         "is Python only): use runtime = 'python'")
+    if runtime == "c" and len(load_stations_m):
+        raise InputError("runtime = 'c' records no internal loads yet (the load stations of SPEC section 12 "
+                         "are Python only): use runtime = 'python'")
+    if variable_mass and model is not None:
+        raise InputError("variable mass flies the quasi-steady models of its own VariableMassModel: pass "
+                         "variable_model=, not model= (a prebuilt constant-mass model would be ignored)")
+    if variable_mass:
+        variable_model = variable_model or variable_mass_model(scenario, options, burn_fractions)
+        model = variable_model.models[0]
+    else:
+        variable_model = None
     c_model = None
     if runtime == "c":
         from .dynamics import MAX_BENDING_MODES, MAX_TORSION_MODES
@@ -656,9 +748,43 @@ def simulate(
 
     rows = []
     outputs_at = model.outputs if c_model is None else c_model.outputs
+    burned = None
+    if variable_model is not None:
+        from . import propellant as propellant_module
+
+        schedule = propellant_module.BurnSchedule(environment.thrust_curve)
+        burned = schedule.fraction
+        variable_rhs = variable_model.rhs
+
+        def staged_rhs(t, y, side):  # noqa: F811 (the variable-mass right-hand side)
+            return variable_rhs(t, y, inputs_at(t, -y[2], side), burned(t))
+
+        if input_hold_s is not None:  # the held thrust burns the propellant: f grows by T_n H / I_total
+            held_fraction = [0.0]
+
+            def burned(t):  # noqa: F811 (the fraction the held thrusts have burned by the current time)
+                return held_fraction[0]
+
+    recorder = None
+    if len(load_stations_m):
+        from . import loads as loads_module
+
+        if variable_model is None:
+            recorder = loads_module.LoadRecorder(model, load_stations_m, envelope_stations)
+        else:
+            recorder = loads_module.LoadRecorder(variable_model.models, load_stations_m, envelope_stations,
+                                                 fractions=variable_model.fractions)
 
     def record(t, y, inputs):
-        row = outputs_at(y, inputs)
+        if variable_model is None:
+            row = outputs_at(y, inputs)
+            if recorder is not None:
+                recorder.record(t, y, inputs, row)
+        else:
+            fraction = burned(t)
+            row = variable_model.outputs(y, inputs, fraction)
+            if recorder is not None:
+                recorder.record(t, y, inputs, row, burned_fraction=fraction)
         row["time"] = t
         row["thrust"] = inputs.thrust_n
         row["motor_on"] = float(inputs.motor_on)
@@ -728,11 +854,21 @@ def simulate(
             else:
                 held = with_fins(inputs_at(t_start, -state[2]))
                 if autopilot is not None:
-                    autopilot_state, _ = autopilot_module.step(autopilot_state, model.imu_rates(state), autopilot,
-                                                               t_next - t_start)
+                    rates = (model.imu_rates(state) if variable_model is None
+                             else variable_model.model_at(held_fraction[0]).imu_rates(state))
+                    autopilot_state, _ = autopilot_module.step(autopilot_state, rates, autopilot, t_next - t_start)
                 sub_h = (t_next - t_start) / substeps
-                for k in range(substeps):
-                    state = model.step(t_start + k * sub_h, state, sub_h, held)
+                if variable_model is None:
+                    for k in range(substeps):
+                        state = model.step(t_start + k * sub_h, state, sub_h, held)
+                else:
+                    start_fraction = held_fraction[0]
+                    # burnt out (f = 1): no mass flow, whatever thrust is held
+                    rate = held.thrust_n / variable_model.total_impulse_ns if start_fraction < 1.0 else 0.0
+                    for k in range(substeps):
+                        state = variable_model.step(t_start + k * sub_h, state, sub_h, held,
+                                                    start_fraction + rate * (k * sub_h), rate)
+                    held_fraction[0] = min(1.0, start_fraction + rate * (t_next - t_start))
         except InputError as error:  # e.g. the altitude left the atmosphere model
             diverged, reason = True, f"t = {t_start:.6g} s: {error}"
             t = t_start
@@ -764,15 +900,26 @@ def simulate(
 
     names = ["time"] + [name for name in rows[0] if name != "time"]
     table = np.array([tuple(row[name] for name in names) for row in rows], dtype=[(name, "f8") for name in names])
-    units = {name: _EXTRA_COLUMNS.get(name) or ("rad" if name in autopilot_module.OUTPUT_NAMES else output_unit(name))
-             for name in names}
+    load_units = dict(recorder.units) if recorder is not None else {}
+    if variable_model is not None:
+        load_units.update(propellant_module.VARIABLE_MASS_UNITS)
+    units = {name: _EXTRA_COLUMNS.get(name) or load_units.get(name)
+             or ("rad" if name in autopilot_module.OUTPUT_NAMES else output_unit(name)) for name in names}
     settings = {
         "step_s": step_s, "output_interval_s": time_at(record_every),
         "input_hold_s": input_hold_s, "stop_s": stop_s,
         "options": asdict(model.options), "scenario": scenario.name,
     }
+    if variable_model is not None:
+        settings["variable_mass"] = {"burn_fractions": len(variable_model.fractions),
+                                     "propellant_kg": variable_model.propellant_mass_kg,
+                                     "total_impulse_ns": variable_model.total_impulse_ns}
     if autopilot is not None:
         settings["autopilot"] = asdict(autopilot)
     if runtime != "python":
         settings["runtime"] = runtime
-    return SimulationRun(label, table, units, diverged, t, reason, settings)
+    envelope = None
+    if recorder is not None:
+        settings["load_stations_m"] = recorder.stations_m.tolist()
+        envelope = recorder.envelope()
+    return SimulationRun(label, table, units, diverged, t, reason, settings, envelope)
