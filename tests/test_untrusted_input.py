@@ -385,7 +385,7 @@ def _temporaries() -> set[str]:
 def test_only_the_files_the_system_names_are_extracted(ssp, tmp_path):
     crafted = craft_ssp(ssp, tmp_path / "extra.ssp", members={
         "junk/zeros.bin": zeros(64), "notes.txt": b"x" * 1000, "unused.ssv": b"<x/>"})
-    assert crafted.stat().st_size < 1_000_000    # 64 MiB of zeros compress to 64 kB
+    assert crafted.stat().st_size < ssp.stat().st_size + 200_000    # 64 MiB of zeros compress to 64 kB
     with read_system(crafted) as system:
         extracted = sorted(p.relative_to(system.root).as_posix() for p in system.root.rglob("*") if p.is_file())
     assert extracted == ["SystemStructure.ssd", "VehicleA_elastic.ssv", "VehicleA_rigid.ssv",
