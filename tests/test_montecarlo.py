@@ -7,8 +7,10 @@ steps): the tests check the machinery, the physics has its own tests.
 
 import json
 import math
+import os
 import subprocess
 import sys
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -17,6 +19,8 @@ from flexvehicle import montecarlo
 from flexvehicle.errors import InputError
 from flexvehicle.montecarlo import (QUANTITIES, clopper_pearson, config_from_data, draw_inputs, load_config,
                                     run_montecarlo, run_seed_sequence, scaled_aero, scaled_modal, summarize)
+
+OMP_BEFORE = os.environ.get("OMP_NUM_THREADS")
 
 TINY = {
     "description": "tiny",
@@ -276,9 +280,13 @@ def test_a_local_dask_cluster_gives_the_same_bytes(tmp_path):
     config = tiny_config(tmp_path, scenario={"duration_s": 0.1, "turbulence": "severe"},
                          model={"elastic": True, "n_bending_modes": 2, "n_torsion_modes": 1, "n_elements": 200})
     run_montecarlo(config, 3, tmp_path / "serial", seed=5, workers=1, progress=False, plots=False)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                  silence_logs=40) as cluster, distributed.Client(cluster) as client:
+    # the cluster leaves OMP/MKL/OPENBLAS_NUM_THREADS=1 in this process's environment, which would
+    # give later subprocesses (FMU tests) single-threaded BLAS: restore it afterwards
+    with mock.patch.dict(os.environ), \
+            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                     silence_logs=40) as cluster, distributed.Client(cluster) as client:
         run_montecarlo(config, 3, tmp_path / "dask", seed=5, client=client, progress=False, plots=False)
+    assert "OMP_NUM_THREADS" not in os.environ or os.environ["OMP_NUM_THREADS"] != "1" or OMP_BEFORE == "1"
     assert _without_timing(tmp_path / "dask") == _without_timing(tmp_path / "serial")
 
 
