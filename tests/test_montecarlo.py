@@ -286,7 +286,7 @@ def test_a_local_dask_cluster_gives_the_same_bytes(tmp_path):
             distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                      silence_logs=40) as cluster, distributed.Client(cluster) as client:
         run_montecarlo(config, 3, tmp_path / "dask", seed=5, client=client, progress=False, plots=False)
-    assert "OMP_NUM_THREADS" not in os.environ or os.environ["OMP_NUM_THREADS"] != "1" or OMP_BEFORE == "1"
+    assert os.environ.get("OMP_NUM_THREADS") == OMP_BEFORE
     assert _without_timing(tmp_path / "dask") == _without_timing(tmp_path / "serial")
 
 
