@@ -221,6 +221,9 @@ fv_status fv_entry_check_access(fv_entry *entry, const char *function, const uns
                 fv_entry_log(entry, FV_ERROR, "%s: %s is a fixed parameter: it can be set before "
                              "exitInitializationMode only (now in %s)", function, v->name,
                              fv_entry_phase_name(entry->phase));
+            else if (v->causality == FV_OUTPUT) /* the Python FMUs' words (fmu/fmi_guard.py _guarded_set) */
+                fv_entry_log(entry, FV_ERROR, "%s (value reference %u) cannot be set: its causality is output",
+                             v->name, vr[i]);
             else
                 fv_entry_log(entry, FV_ERROR, "%s: %s is %s and cannot be set", function, v->name,
                              causality_name(v->causality));

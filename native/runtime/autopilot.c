@@ -108,8 +108,15 @@ int fv_autopilot_validate(const fv_autopilot_parameters *p, const char *const *n
         names = fv_autopilot_field_names;
     }
     if (check_number(names[0], p->rate_gain_s, 0, message, size) || check_number(names[1], p->roll_gain_s, 0, message, size)
-        || check_number(names[2], p->sample_period_s, 1, message, size)
-        || check_number(names[3], p->notch_frequency_hz, 0, message, size)) {
+        || check_number(names[2], p->sample_period_s, 1, message, size)) {
+        return -1;
+    }
+    if (!(p->sample_period_s >= 1.0e-6)) { /* flexvehicle.limits.MIN_SAMPLE_PERIOD_S: 1e-300 s gave a 3e290 Hz autopilot */
+        fv_repr_double(p->sample_period_s, text, sizeof text);
+        say(message, size, "%s = %s s must be at least 1e-06 s", names[2], text);
+        return -1;
+    }
+    if (check_number(names[3], p->notch_frequency_hz, 0, message, size)) {
         return -1;
     }
     if (p->notch_frequency_hz > 0.0 && !(p->notch_frequency_hz < 0.5 / p->sample_period_s)) {

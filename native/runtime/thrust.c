@@ -254,7 +254,11 @@ static int read_bounded(const char *path, const char *what, char **data, size_t 
             if (errno == EINTR) {
                 continue;
             }
-            say(message, size, "%s: cannot be read: %s", what, strerror(errno));
+            if (errno == EAGAIN || errno == EWOULDBLOCK) { /* files.read_bytes: BlockingIOError */
+                say(message, size, "%s: cannot be read without waiting (not a plain file)", what);
+            } else {
+                say(message, size, "%s: cannot be read: %s", what, strerror(errno));
+            }
             goto finish;
         }
         if (got == 0) {

@@ -32,7 +32,7 @@ typedef struct {
     double *thrust_n;        /* table thrusts [N], >= 0 (malloc; NULL if constant) */
     double constant_thrust_n;
     double start_s, end_s;   /* first and last curve time [s] */
-    double thrust_scale;     /* >= 0 */
+    double thrust_scale;     /* 0 .. 100 */
     double ignition_time_s;  /* flight time of the curve's t' = 0 [s] */
 } fv_thrust_curve;
 

@@ -580,9 +580,9 @@ static int apply_parameters(ta_instance *m, char *problem, size_t size)
     fv_thrust_curve curve;
     const double scale = s->thrust_scale, ignition = s->ignition_time_s, offset = s->temperature_offset_k;
 
-    if (!(isfinite(scale) && scale >= 0.0)) {
+    if (!(isfinite(scale) && scale >= 0.0 && scale <= 100.0)) { /* flexvehicle.limits.MAX_THRUST_SCALE */
         fv_repr_double(scale, text, sizeof text);
-        format_text(problem, size, "invalid parameter: thrust_scale = %s must be finite and >= 0", text);
+        format_text(problem, size, "invalid parameter: thrust_scale = %s must be finite and within [0, 100]", text);
         return -1;
     }
     if (!isfinite(ignition)) {

@@ -3,7 +3,7 @@
  * (fmu/flexiblevehicle_fmu.py: names, value references, types, causalities; pythonfmu numbers the
  * variables in registration order), its parameter checks and messages (build_vehicle_model,
  * fmu/fmi_guard.py GuardedSlave) and its doStep: the inputs held over [t, t + H] and
- * round(H / internal_step) equal RK4 steps (FlexibleVehicleModel.step).
+ * ceil(H / internal_step) equal RK4 steps (FlexibleVehicleModel.step; integrate.substep_count).
  *
  * Build-time parameters: vehicle_file, aero_model_file and n_elements are those of the exported data
  * (resources/vehicle.fvd); setting another value is FV_ERROR with a message. Every other parameter is
@@ -40,6 +40,8 @@
 #define N_VARIABLES 105
 #define MAX_SUBSTEPS 1000000.0
 #define MIN_STEP_S 1.0e-6
+#define MAX_THRUST_N 1e9            /* flexvehicle.limits.MAX_THRUST_N */
+#define MIN_AIRSPEED_M_S 1e-6       /* below it doStep is refused (the air data divide by it) */
 
 enum { P_BENDING_DAMPING, P_TORSION_DAMPING, P_STIFFNESS_SCALE, P_INTERNAL_STEP, P_ALTITUDE0, P_MACH0,
        P_FLIGHT_PATH_ANGLE0, P_HEADING0, P_ALPHA0, P_BETA0, P_ROLL0, P_P0, P_Q0, P_R0, P_IMU_STATION };
@@ -569,6 +571,11 @@ static int check_inputs(const fv_vehicle_inputs *in, char *message, size_t size)
             return -1;
         }
     }
+    if (!(in->thrust >= 0.0 && in->thrust <= MAX_THRUST_N)) { /* a motor file refuses negative thrust too */
+        fv_format_g(in->thrust, a, sizeof a);
+        (void)snprintf(message, size, "input thrust = %s N must be within [0, 1e+09] N", a);
+        return -1;
+    }
     if (!(in->air_density > 0.0)) {
         repr(a, sizeof a, in->air_density);
         (void)snprintf(message, size, "input air_density = %s must be > 0", a);
@@ -759,11 +766,28 @@ static fv_status vehicle_do_step(void *instance, double current_time, double ste
                "internal_step = %s s; use shorter intervals or a longer step", t_text, h_text, step_text);
         return FV_DISCARD;
     }
-    n_substeps = (long)rint(ratio); /* Python round(): half to even, as rint in the default mode */
+    /* ceil: no sub-step longer than internal_step; a ratio within 1e-9 of a whole number counts as it */
+    n_substeps = (long)ceil(ratio * (1.0 - 1e-9));
     if (n_substeps < 1) {
         n_substeps = 1;
     }
     h = step_size / (double)n_substeps;
+    {
+        double air[8];
+        fv_vehicle_air_data(s->state, &in, air);
+        if (!(air[3] > MIN_AIRSPEED_M_S)) {
+            char north[64], east[64], down[64];
+            repr(t_text, sizeof t_text, current_time);
+            fv_format_g(in.wind_north, north, sizeof north);
+            fv_format_g(in.wind_east, east, sizeof east);
+            fv_format_g(in.wind_down, down, sizeof down);
+            fv_log(&inst->sink, FV_DISCARD, FV_LOG_DISCARD,
+                   "doStep at t = %s s rejected: the airspeed is zero (the wind inputs wind_north, wind_east, "
+                   "wind_down = %s, %s, %s m/s equal the vehicle's velocity); the air data divide by it", t_text,
+                   north, east, down);
+            return FV_DISCARD;
+        }
+    }
     memcpy(trial, s->state, sizeof trial);
     for (k = 0; k < n_substeps; ++k) {
         fv_vehicle_step(&inst->model, trial, h, &in);
