@@ -376,10 +376,11 @@ def test_bad_inputs_discard_naming_the_input_and_state_stays(resources):
     assert instance.do_step(0.0, -1.0) == 3 and instance.do_step(math.nan, 1e-3) == 3
     instance.restore_state(before)
     # a state that turns non-finite: discard, the state stays at the start of the step
-    instance.set("thrust", 1e300)
+    # (a thrust of 1e300 N did it before the thrust input was bounded to 1e9 N; a fin deflection does)
+    instance.set("fin_pitch", 1e300)
     assert instance.do_step(0.0, 1e-3) == 2
     assert instance.last_message().startswith("state became non-finite in the step from t = 0.0 s (h = 0.001 s)")
-    instance.set("thrust", 0.0)
+    instance.set("fin_pitch", 0.0)
     assert instance.save_state() == before  # state, time and everything else as before the step
     assert instance.set("mach0", 2.0) == 1  # fixed after initialization: warning, ignored
     assert instance.get("mach0") == 3.0
@@ -405,6 +406,140 @@ def test_state_save_and_restore_is_bit_exact(resources):
     damaged = bytearray(saved)
     damaged[0] ^= 0xFF
     assert instance.restore_state(bytes(damaged)) == 3
+
+
+# --------------------------------------------------------------------------- hostile-input parity
+@pytest.fixture(scope="module")
+def python_vehicle():
+    """The Python FlexibleVehicle FMU slave in process (defaults, initialized), and a reset."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fmu"))
+    try:
+        import flexiblevehicle_fmu
+    finally:
+        sys.path.pop(0)
+    slave = flexiblevehicle_fmu.FlexibleVehicle(instance_name="reference", resources=None)
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    assert slave.problem is None
+    start = slave.state_dict()
+    by_name = {variable.name: variable for variable in slave.vars.values()}
+
+    def get(name):
+        variable = by_name[name]
+        with np.errstate(all="ignore"):  # outputs of a non-finite thrust: NaN, as the FMU returns them
+            return variable.getter() if variable.getter is not None else getattr(slave, name)
+
+    def reset():
+        slave.load_state_dict(start)
+        slave.log_queue.clear()
+        slave.refresh_outputs()
+
+    return slave, get, reset
+
+
+def python_output_names():
+    return [name for name, (_, kind, causality) in make_instance(vehicle_resources()).variables.items()
+            if causality == 3]
+
+
+@pytest.mark.parametrize("thrust", [-1.0, -1e-300, 1e9 * (1 + 1e-15), 1.5e9, 1e300, -math.inf])
+def test_thrust_input_outside_0_to_1e9_n_is_discarded_as_python_does(resources, python_vehicle, thrust):
+    """dynamics.check_inputs: thrust within [0, MAX_THRUST_N]; doStep discards naming it, the outputs
+    read what the Python FMU's read (the air data that need the air inputs NaN)."""
+    slave, get, reset = python_vehicle
+    reset()
+    slave.thrust = thrust
+    instance = initialized(resources)
+    before = instance.save_state()
+    assert instance.set("thrust", thrust) == 0
+    for name in python_output_names():
+        expected, actual = get(name), instance.get(name)
+        assert (math.isnan(actual) and math.isnan(expected)) or actual == pytest.approx(expected, rel=1e-12,
+                                                                                        abs=1e-300), name
+    assert slave.do_step(0.0, 1e-3) is False
+    assert instance.do_step(0.0, 1e-3) == 2  # FV_DISCARD
+    assert instance.messages[-1] == ("Discard", "logStatusDiscard", slave.log_queue[-1].msg)
+    if math.isfinite(thrust):
+        assert f"input thrust = {thrust:g} N must be within [0, 1e+09] N" in instance.last_message()
+    instance.set("thrust", 0.0)
+    assert instance.save_state() == before
+
+
+@pytest.mark.parametrize("thrust", [0.0, -0.0, 1e9])
+def test_thrust_input_at_the_bounds_is_flown(resources, thrust):
+    instance = initialized(resources)
+    instance.set("thrust", thrust)
+    assert instance.do_step(0.0, 1e-3) == 0, instance.messages
+
+
+@pytest.mark.parametrize("offset", [0.0, 1e-7, -4e-7])
+def test_zero_airspeed_is_discarded_naming_the_wind_inputs_as_python_does(resources, python_vehicle, offset):
+    """A wind equal to the vehicle's inertial velocity (within 1e-6 m/s) is refused before the step."""
+    slave, get, reset = python_vehicle
+    reset()
+    instance = initialized(resources)
+    before = instance.save_state()
+    wind = [instance.get(name) for name in ("v_north", "v_east", "v_down")]
+    wind[0] += offset
+    for name, value in zip(("wind_north", "wind_east", "wind_down"), wind):
+        instance.set(name, value)
+        setattr(slave, name, value)
+    assert slave.do_step(0.0, 1e-3) is False
+    assert instance.do_step(0.0, 1e-3) == 2
+    assert instance.messages[-1] == ("Discard", "logStatusDiscard", slave.log_queue[-1].msg)
+    assert instance.last_message().startswith("doStep at t = 0.0 s rejected: the airspeed is zero (the wind inputs "
+                                              "wind_north, wind_east, wind_down = 1009.3, 0, 0 m/s")
+    for name in ("wind_north", "wind_east", "wind_down"):
+        instance.set(name, 0.0)
+    assert instance.save_state() == before
+    instance.set("wind_north", wind[0] - 2e-6)  # just beyond the threshold: flown in both
+    slave.wind_north = wind[0] - 2e-6
+    assert slave.do_step(0.0, 1e-3) is not False
+    assert instance.do_step(0.0, 1e-3) == 0
+
+
+STATE_OUTPUTS = ("north", "east", "altitude", "v_north", "v_east", "v_down", "p", "q", "r", "zeta_1", "zeta_dot_1",
+                 "eta_1", "eta_dot_3", "gamma_1", "gamma_dot_1")
+
+
+@pytest.mark.parametrize("ratio", [1.4, 0.3, 1.0, 2.0 * (1 + 5e-10), 3.0 * (1 - 5e-10), 2.5, 3.5, 7.0 * (1 + 2e-9),
+                                   2.0 + 1e-6])
+def test_substep_count_is_python_ceil_with_its_tolerance(resources, ratio):
+    """integrate.substep_count: ceil(H / internal_step) sub-steps (a ratio within 1e-9 of a whole
+    number counts as it): one doStep of H equals n doSteps of H / n (one sub-step each) bit for bit."""
+    from flexvehicle import integrate
+
+    internal = 2.5e-4
+    step_s = ratio * internal
+    n = integrate.substep_count(step_s, internal, "internal_step")
+    assert n == max(1, math.ceil(ratio * (1 - 1e-9)))
+    whole = initialized(resources)
+    pieces = initialized(resources)
+    for instance in (whole, pieces):
+        instance.set("thrust", 9e4)
+        instance.set("motor_on", True)
+    assert whole.do_step(0.0, step_s) == 0
+    for k in range(n):
+        assert pieces.do_step(k * (step_s / n), step_s / n) == 0
+    assert [whole.get(name) for name in STATE_OUTPUTS] == [pieces.get(name) for name in STATE_OUTPUTS]
+
+
+def test_a_step_of_1_4_internal_steps_equals_the_python_fmu(resources, python_vehicle):
+    """H = 1.4 internal_step: two sub-steps of 0.7 (round() took one of 1.4); the C model class and
+    the Python FMU agree far closer than the one- and two-sub-step results differ."""
+    slave, get, reset = python_vehicle
+    reset()
+    slave.thrust, slave.motor_on = 9e4, True
+    instance = initialized(resources)
+    instance.set("thrust", 9e4)
+    instance.set("motor_on", True)
+    assert slave.do_step(0.0, 3.5e-4) is not False and instance.do_step(0.0, 3.5e-4) == 0
+    for name in STATE_OUTPUTS:
+        assert instance.get(name) == pytest.approx(get(name), rel=1e-11, abs=1e-16), name
 
 
 PATH_OUTPUTS = ("flight_path_angle", "heading")
