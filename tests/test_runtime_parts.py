@@ -320,6 +320,7 @@ def test_bad_thrust_files_give_the_python_messages(tmp_path, kind):
 
 @pytest.mark.parametrize("parameter, value", [
     ("thrust_scale", -1.0), ("thrust_scale", math.nan), ("thrust_scale", math.inf),
+    ("thrust_scale", 100.00000000000001), ("thrust_scale", 1e300),  # limits.MAX_THRUST_SCALE = 100
     ("ignition_time", math.inf), ("ignition_time", -math.inf), ("ignition_time", math.nan),
 ])
 def test_bad_thrust_options_are_named_as_python_names_them(parameter, value):
@@ -328,6 +329,15 @@ def test_bad_thrust_options_are_named_as_python_names_them(parameter, value):
         assert model.exit_status == 3
         assert model.last_message() == python_messages(reference)[-1]
         assert model.last_message().startswith(f"invalid parameter: {parameter} = {value!r}")
+
+
+def test_thrust_scale_100_is_accepted_as_python_accepts_it():
+    reference = python_slave(PythonThrustAtmosphere, {"thrust_scale": 100.0})
+    assert reference.problem is None
+    with c_model(TA_CLASS, {"thrust_scale": 100.0}) as model:
+        assert model.exit_status == 0 and model.do_step(0.0, 1e-3) == 0
+        reference.do_step(0.0, 1e-3)
+        assert model.get("thrust") == get_python(reference, "thrust") == 100.0 * 90e3
 
 
 # ============================================================================ autopilot
@@ -473,6 +483,7 @@ def test_autopilot_samples_at_multiples_of_the_period_and_holds():
 
 @pytest.mark.parametrize("name, value", [
     ("rate_gain", -0.1), ("roll_gain", math.nan), ("sample_period", 0.0), ("sample_period", -1e-3),
+    ("sample_period", 9.99e-07), ("sample_period", 1e-300),  # limits.MIN_SAMPLE_PERIOD_S = 1e-6
     ("notch_frequency", 500.0), ("notch_frequency", 812.5), ("notch_frequency", -1.0),
     ("notch_zero_damping", -0.1), ("notch_pole_damping", 0.0), ("actuator_frequency", math.inf),
     ("actuator_damping", 0.0), ("fin_limit", -0.2), ("fin_rate_limit", 0.0),
@@ -857,7 +868,7 @@ def test_c_scheduled_attitude_gain_equals_python():
             [autopilot.scheduled_attitude_gain(params, q) for q in qbars]
 
 
-@pytest.mark.parametrize("field, value", [("rate_gain_s", -1.0), ("sample_period_s", 0.0),
+@pytest.mark.parametrize("field, value", [("rate_gain_s", -1.0), ("sample_period_s", 0.0), ("sample_period_s", 5e-7),
                                           ("notch_frequency_hz", 700.0), ("notch_pole_damping", -0.5),
                                           ("fin_rate_limit_rad_s", math.inf), ("actuator_damping", math.nan),
                                           ("schedule_pressure_pa", (0.0, -1.0, 0.0, 0.0)),
@@ -880,9 +891,9 @@ def test_c_autopilot_validation_messages_equal_python(field, value):
 
 @pytest.mark.skipif(not os.path.exists("/proc/kmsg"), reason="no /proc/kmsg here")
 def test_a_link_to_proc_kmsg_named_like_a_curve_file_is_refused_without_blocking(tmp_path):
-    """/proc/kmsg is a 'regular' file of size 0 whose reads wait for kernel messages. The C keeps
-    the descriptor non-blocking while it reads, so it answers at once (EAGAIN, or EACCES when not
-    root). (flexvehicle.files switches the descriptor back to blocking and would wait here.)"""
+    """/proc/kmsg is a 'regular' file of size 0 whose reads wait for kernel messages. The C and
+    flexvehicle.files keep the descriptor non-blocking while they read, so both answer at once,
+    in the same words (EAGAIN: 'cannot be read without waiting', or EACCES when not root)."""
     import threading
 
     link = tmp_path / "motor.csv"
@@ -890,6 +901,8 @@ def test_a_link_to_proc_kmsg_named_like_a_curve_file_is_refused_without_blocking
     result = {}
 
     def initialize():
+        reference = python_slave(PythonThrustAtmosphere, {"thrust_curve_file": str(link)})
+        result["python"] = python_messages(reference)[-1]
         with c_model(TA_CLASS, {"thrust_curve_file": str(link)}) as model:
             result["status"], result["message"] = model.exit_status, model.last_message()
 
@@ -900,6 +913,9 @@ def test_a_link_to_proc_kmsg_named_like_a_curve_file_is_refused_without_blocking
     assert result["status"] == 3
     assert result["message"].startswith(f"invalid parameter: thrust_curve_file = {str(link)!r}: "
                                         f"thrust curve file {str(link)!r}: ")
+    assert result["message"] == result["python"]
+    if os.geteuid() == 0:  # root may open it: the read would wait
+        assert result["message"].endswith(": cannot be read without waiting (not a plain file)")
 
 
 # ============================================================================ Python's text rules in C
