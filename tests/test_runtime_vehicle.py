@@ -502,6 +502,51 @@ def test_zero_airspeed_is_discarded_naming_the_wind_inputs_as_python_does(resour
     assert instance.do_step(0.0, 1e-3) == 0
 
 
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_setting_an_output_of_the_standalone_fmu_is_an_error_in_the_python_fmus_words(standalone_provider,
+                                                                                      python_vehicle, version):
+    """fmu/fmi_guard.py: setting an output is fmi2Error "<name> (value reference <vr>) cannot be
+    set: its causality is output"; the standalone FMU's entry layer says the same."""
+    from fmpy import read_model_description
+
+    slave, get, reset = python_vehicle
+    reset()
+    alpha = next(vr for vr, variable in slave.vars.items() if variable.name == "alpha")
+    slave.set_real([alpha], [0.1])
+    expected = slave.log_queue[-1].msg
+    assert expected == f"alpha (value reference {alpha}) cannot be set: its causality is output"
+    path = standalone_provider.path("FlexibleVehicle", version)
+    description = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in description.modelVariables}["alpha"]
+    expected = expected.replace(f"value reference {alpha})", f"value reference {vr})")  # FMI 3.0: its own
+    if version == "2.0":
+        from fmu_support import FmuDriver
+
+        assert vr == alpha
+        driver = FmuDriver(str(path), instance_name="standalone")
+        try:
+            assert driver.set("alpha", 0.1) == 3  # fmi2Error
+            assert driver.messages[-1][2] == expected
+        finally:
+            driver.close()
+        return
+    from fmpy import extract
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi3 import FMU3Slave
+
+    messages = []
+    fmu = FMU3Slave(guid=description.guid, unzipDirectory=extract(str(path)),
+                    modelIdentifier=description.coSimulation.modelIdentifier, instanceName="standalone")
+    fmu.instantiate(loggingOn=True,
+                    logMessage=lambda environment, status, category, message: messages.append(message.decode()))
+    try:
+        with pytest.raises(FMICallException):
+            fmu.setFloat64([vr], [0.1])
+        assert messages[-1] == expected
+    finally:
+        fmu.freeInstance()
+
+
 STATE_OUTPUTS = ("north", "east", "altitude", "v_north", "v_east", "v_down", "p", "q", "r", "zeta_1", "zeta_dot_1",
                  "eta_1", "eta_dot_3", "gamma_1", "gamma_dot_1")
 
