@@ -39,6 +39,9 @@ equal to the sample period a master that feeds the fin positions of t_k to the v
 output, about half a sample of lag, SPEC section 10); the linear analysis (``flexvehicle ase``)
 contains the same hold.
 
+A doStep that would take more than ``flexvehicle.limits.MAX_SAMPLES_PER_STEP`` (1e6) samples is
+fmi2Discard (the state stays), like the vehicle's sub-step limit.
+
 Errors (see :mod:`fmi_guard`): an invalid parameter (negative gain, non-positive period,
 actuator frequency, damping or limits, a notch at or above the Nyquist frequency) is logged
 with status error at exit_initialization_mode, naming it and its value, and every doStep then
@@ -58,6 +61,7 @@ try:  # the renamed copies bundled in the FMU (build.py)
     from flexvehicle_autopilot import __version__ as _PACKAGE_VERSION
     from flexvehicle_autopilot import autopilot
     from flexvehicle_autopilot.errors import InputError
+    from flexvehicle_autopilot.limits import MAX_SAMPLES_PER_STEP
     from flexvehicle_autopilot_guard import GuardedSlave
 except ModuleNotFoundError as _error:  # run from the source tree (build.py, tests)
     if _error.name not in ("flexvehicle_autopilot", "flexvehicle_autopilot_guard"):
@@ -66,6 +70,7 @@ except ModuleNotFoundError as _error:  # run from the source tree (build.py, tes
     from flexvehicle import __version__ as _PACKAGE_VERSION
     from flexvehicle import autopilot
     from flexvehicle.errors import InputError
+    from flexvehicle.limits import MAX_SAMPLES_PER_STEP
 
 _DEFAULTS = autopilot.AutopilotParameters()
 
@@ -225,6 +230,11 @@ class Autopilot(GuardedSlave):
         for (name, _), value in zip(INPUTS, gyro):
             if isinstance(value, bool) or not math.isfinite(float(value)):
                 return f"doStep at t = {current_time_s!r} s rejected: input {name} = {value!r} is not finite"
+        period = self._params.sample_period_s
+        if not step_s / period <= MAX_SAMPLES_PER_STEP + 0.5:  # (a doStep of 1e300 s ran for ever)
+            return (f"doStep at t = {current_time_s!r} s rejected: an interval of {step_s!r} s would take more "
+                    f"than {MAX_SAMPLES_PER_STEP} samples of sample_period = {period!r} s; use shorter intervals "
+                    "or a longer sample period")
         try:
             state, _ = autopilot.step(self._state, gyro, self._params, step_s)
         except InputError as error:

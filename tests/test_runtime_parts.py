@@ -536,6 +536,24 @@ def test_autopilot_non_finite_input_is_discarded_and_changes_nothing(gyro, value
         assert model.do_step(5e-3, 1e-3) == 0
 
 
+@pytest.mark.parametrize("period, step", [(1e-3, 1000.0006), (1e-3, 1e300), (1e-6, 1.1), (2e-3, 5e6)])
+def test_autopilot_do_step_of_more_than_1e6_samples_is_discarded_as_python_does(period, step):
+    """limits.MAX_SAMPLES_PER_STEP: a doStep that would take more than 1e6 samples is refused at
+    once (it ran for ever at 1e300 s) in the Python and the C Autopilot alike; the state stays."""
+    reference = python_slave(PythonAutopilot, {"sample_period": period})
+    with c_model(AP_CLASS, {"sample_period": period}) as model:
+        assert model.exit_status == 0
+        before = model.save_state()
+        assert reference.do_step(0.0, step) is False
+        assert model.do_step(0.0, step) == 2
+        assert model.messages[-1] == ("Discard", "logStatusDiscard", python_messages(reference)[-1])
+        assert model.last_message() == (f"doStep at t = 0.0 s rejected: an interval of {step!r} s would take "
+                                        f"more than 1000000 samples of sample_period = {period!r} s; use shorter "
+                                        "intervals or a longer sample period")
+        assert model.save_state() == before
+        assert model.do_step(0.0, 1e5 * period) == 0  # 1e5 samples: flown
+
+
 def test_fixed_parameters_set_after_initialization_are_ignored_with_a_warning():
     for symbol, cls, name, value in ((AP_CLASS, PythonAutopilot, "rate_gain", 0.3),
                                      (TA_CLASS, PythonThrustAtmosphere, "thrust_scale", 2.0),

@@ -365,6 +365,15 @@ static fv_status ap_do_step(void *instance, double current_time, double step_siz
             return report(m, FV_DISCARD, message);
         }
     }
+    if (!(step_size / s->applied.sample_period_s <= 1000000.0 + 0.5)) { /* limits.MAX_SAMPLES_PER_STEP */
+        char period[FV_REPR_SIZE];
+        fv_repr_double(step_size, h, sizeof h);
+        fv_repr_double(s->applied.sample_period_s, period, sizeof period);
+        format_text(message, sizeof message,
+                    "doStep at t = %s s rejected: an interval of %s s would take more than 1000000 samples of "
+                    "sample_period = %s s; use shorter intervals or a longer sample period", t, h, period);
+        return report(m, FV_DISCARD, message);
+    }
     memcpy(next, s->state, sizeof next);
     if (fv_autopilot_step(next, s->inputs, FV_AUTOPILOT_N_INPUTS, &s->applied, step_size, &m->cache, reason, sizeof reason) != 0) {
         format_text(message, sizeof message, "doStep at t = %s s rejected: %s", t, reason);

@@ -34,6 +34,9 @@ MAX_TEXT_CHARS = 4096
 MAX_RUN_STEPS = 10_000_000
 #: Shortest autopilot sample period [s] (1 MHz; the RK4 step floor, integrate.MIN_STEP_S).
 MIN_SAMPLE_PERIOD_S = 1.0e-6
+#: Most autopilot samples one FMU doStep may take (like the vehicle's integrate.MAX_SUBSTEPS: a
+#: doStep of 1e300 s ran for ever).
+MAX_SAMPLES_PER_STEP = 1_000_000
 #: Most vehicle hold steps per autopilot sample period (``flexvehicle ase --communication-step``).
 MAX_HOLD_SUBSTEPS = 1000
 #: Most candidate terms of a GANAM fit (an aerodynamic model holds at most 2000 terms) and the
