@@ -138,6 +138,49 @@ def test_corrupt_or_short_data_is_a_clean_error(data, tmp_path):
         ModelInstance("fv_flexible_vehicle_class", tmp_path / "no_such_folder")
 
 
+def test_vehicle_data_that_is_not_a_plain_file_is_refused_without_waiting(data, tmp_path):
+    """The resources' vehicle data is opened non-blocking and checked by its descriptor: a FIFO,
+    a folder, a link to /proc/kmsg (a 'regular' file whose reads wait, as root) or a file over
+    64 MiB is refused at once (issue 22: regular files only, bounded sizes)."""
+    import os
+    import threading
+
+    cases = {}
+    fifo = tmp_path / "fifo"
+    fifo.mkdir()
+    os.mkfifo(fifo / runtime_data.DATA_FILE_NAME)
+    cases["fifo"] = (fifo, "is not a regular file")
+    folder = tmp_path / "folder"
+    (folder / runtime_data.DATA_FILE_NAME).mkdir(parents=True)
+    cases["folder"] = (folder, "is not a regular file")
+    big = tmp_path / "big"
+    big.mkdir()
+    with open(big / runtime_data.DATA_FILE_NAME, "wb") as handle:
+        handle.truncate(64 * 1024 * 1024 + 1)  # sparse
+    cases["big"] = (big, "67108865 bytes, more than the 67108864 accepted")
+    if os.path.exists("/proc/kmsg") and os.geteuid() == 0:
+        kmsg = tmp_path / "kmsg"
+        kmsg.mkdir()
+        (kmsg / runtime_data.DATA_FILE_NAME).symlink_to("/proc/kmsg")
+        cases["kmsg"] = (kmsg, "cannot be read without waiting (not a plain file)")
+    results = {}
+
+    def instantiate():
+        for label, (where, _) in cases.items():
+            try:
+                ModelInstance("fv_flexible_vehicle_class", where)
+            except Exception as error:  # noqa: BLE001 -- the message is compared below
+                results[label] = str(error)
+
+    worker = threading.Thread(target=instantiate, daemon=True)
+    worker.start()
+    worker.join(timeout=30.0)
+    assert not worker.is_alive(), f"instantiation blocked after {sorted(results)}"
+    for label, (where, text) in cases.items():
+        assert f"vehicle data {where / runtime_data.DATA_FILE_NAME}" in results[label], (label, results[label])
+        assert text in results[label], (label, results[label])
+
+
 # --------------------------------------------------------------------------- matrices, rhs, outputs
 @pytest.mark.parametrize("options", [
     {}, {"n_bending_modes": 6, "n_torsion_modes": 3}, {"n_bending_modes": 1, "n_torsion_modes": 0},

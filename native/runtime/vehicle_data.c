@@ -9,6 +9,9 @@
  * count, and every number must be finite and in range: a short, corrupt or foreign file is an
  * error with a message, never a crash. The parsed data lives in one allocation.
  */
+#if !defined(_WIN32) && !defined(_POSIX_C_SOURCE)
+#define _POSIX_C_SOURCE 200809L /* open, fstat, read, O_NONBLOCK */
+#endif
 #include "vehicle.h"
 
 #include <errno.h>
@@ -17,6 +20,10 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#if !defined(_WIN32)
+#include <fcntl.h>
+#include <unistd.h>
+#endif
 
 #if !defined(S_ISREG) && defined(S_IFMT) && defined(S_IFREG)
 #define S_ISREG(mode) (((mode) & S_IFMT) == S_IFREG)
@@ -484,7 +491,9 @@ fv_vehicle_data *fv_vehicle_data_read(const char *resource_dir, char *error, siz
 {
     char path[FV_MAX_STRING + 64];
     struct stat info;
+#if defined(_WIN32)
     FILE *file;
+#endif
     unsigned char *bytes;
     size_t size, got;
     fv_vehicle_data *data;
@@ -497,6 +506,64 @@ fv_vehicle_data *fv_vehicle_data_read(const char *resource_dir, char *error, siz
         return NULL;
     }
     (void)snprintf(path, sizeof path, "%s/%s", resource_dir, FV_VEHICLE_DATA_FILE);
+#if !defined(_WIN32)
+    /* Opened first, then checked by its descriptor (no file swapped in between), non-blocking: a
+       FIFO or a "regular" file that would wait (/proc/kmsg) is refused at once, as
+       flexvehicle.files and the thrust curve reader do (issue 22). */
+    {
+        int flags = O_RDONLY | O_NONBLOCK, descriptor;
+#if defined(O_CLOEXEC)
+        flags |= O_CLOEXEC;
+#endif
+        descriptor = open(path, flags);
+        if (descriptor < 0) {
+            (void)snprintf(error, error_size, "vehicle data %s: %s", path, strerror(errno));
+            return NULL;
+        }
+        if (fstat(descriptor, &info) != 0 || !S_ISREG(info.st_mode)) {
+            (void)close(descriptor);
+            (void)snprintf(error, error_size, "vehicle data %s is not a regular file", path);
+            return NULL;
+        }
+        if (info.st_size < 0 || (long long)info.st_size > (long long)FV_VEHICLE_MAX_DATA_BYTES) {
+            (void)close(descriptor);
+            (void)snprintf(error, error_size, "vehicle data %s: %lld bytes, more than the %ld accepted", path,
+                           (long long)info.st_size, FV_VEHICLE_MAX_DATA_BYTES);
+            return NULL;
+        }
+        size = (size_t)info.st_size;
+        bytes = (unsigned char *)malloc(size + 1u);
+        if (bytes == NULL) {
+            (void)close(descriptor);
+            (void)snprintf(error, error_size, "vehicle data %s: out of memory", path);
+            return NULL;
+        }
+        got = 0;
+        for (;;) { /* up to one byte more than the size: a file that grew is refused */
+            ssize_t n = read(descriptor, bytes + got, size + 1u - got);
+            if (n < 0 && errno == EINTR) {
+                continue;
+            }
+            if (n < 0) {
+                const int reason = errno;
+                (void)close(descriptor);
+                free(bytes);
+                if (reason == EAGAIN || reason == EWOULDBLOCK) {
+                    (void)snprintf(error, error_size, "vehicle data %s: cannot be read without waiting (not a plain file)",
+                                   path);
+                } else {
+                    (void)snprintf(error, error_size, "vehicle data %s: %s", path, strerror(reason));
+                }
+                return NULL;
+            }
+            got += (size_t)n;
+            if (n == 0 || got == size + 1u) {
+                break;
+            }
+        }
+        (void)close(descriptor);
+    }
+#else
     if (stat(path, &info) != 0) {
         (void)snprintf(error, error_size, "vehicle data %s: %s", path, strerror(errno));
         return NULL;
@@ -524,6 +591,7 @@ fv_vehicle_data *fv_vehicle_data_read(const char *resource_dir, char *error, siz
     }
     got = fread(bytes, 1, size + 1u, file);
     fclose(file);
+#endif
     if (got != size) {
         free(bytes);
         (void)snprintf(error, error_size, "vehicle data %s changed while it was read", path);
