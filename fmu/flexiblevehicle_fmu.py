@@ -32,7 +32,7 @@ outputs (valid from initialization mode on, for the parameters set so far; ``fli
     accelerometer ``imu_ax``, ``imu_ay``, ``imu_az`` (m/s2, specific force in body axes with the
     elastic accelerations) (:meth:`flexvehicle.dynamics.FlexibleVehicleModel.outputs`).
 
-Timing: doStep(t, H) holds the inputs over [t, t + H] and takes ``round(H / internal_step)``
+Timing: doStep(t, H) holds the inputs over [t, t + H] and takes ``ceil(H / internal_step)``
 equal RK4 steps (:meth:`FlexibleVehicleModel.step`), exactly as the monolithic simulation does
 in its input-hold mode. The outputs are functions of the state and of the current inputs, as
 the monolithic simulation records them: the state outputs (position, velocities, attitude,

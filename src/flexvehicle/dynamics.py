@@ -892,7 +892,7 @@ class FlexibleVehicleModel:
     def step(self, t: float, state: np.ndarray, h: float, inputs: FlightInputs) -> np.ndarray:
         """One RK4 step of length ``h`` [s] with the inputs held, quaternion renormalized.
 
-        This is the step the FlexibleVehicle FMU takes ``round(H / internal_step)`` times per
+        This is the step the FlexibleVehicle FMU takes ``ceil(H / internal_step)`` times per
         communication step ``H``, and the monolithic simulation in its input-hold mode.
         """
         rhs = self.rhs

@@ -22,7 +22,7 @@ from .errors import InputError
 #: Vehicle A's highest carried mode (6 bending modes per plane, 3 torsion modes) is below 1 kHz,
 #: so RK4 is stable and accurate far above 1e-6 s; smaller steps only multiply the work.
 MIN_STEP_S = 1.0e-6
-#: Most RK4 steps one call may take (one FMU doStep: ``round(H / internal_step)``); at about
+#: Most RK4 steps one call may take (one FMU doStep: ``ceil(H / internal_step)``); at about
 #: 60 us per step (four right-hand sides) a call stays under about a minute.
 MAX_SUBSTEPS = 1_000_000
 

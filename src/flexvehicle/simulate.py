@@ -12,7 +12,7 @@ outputs. Two ways to feed the environment:
   motor off would lose ``T h / 6``, an error of first order in h);
 * input hold (``input_hold_s = H``): they are evaluated at ``t_n = n H`` from the state at
   ``t_n`` and held over ``[t_n, t_n + H]``, exactly as a co-simulation master feeds the
-  FlexibleVehicle FMU, which sub-steps ``H`` with ``round(H / step_s)`` RK4 steps. Runs in
+  FlexibleVehicle FMU, which sub-steps ``H`` with ``ceil(H / step_s)`` RK4 steps. Runs in
   this mode reproduce the FMU bit for bit.
 
 Turbulence and gusts (SPEC section 13, :mod:`flexvehicle.turbulence`; scenario keys
