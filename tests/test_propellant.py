@@ -272,6 +272,6 @@ def test_stability_at_a_burned_fraction(tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out)
     assert summary["burned_fraction"] == 1.0 and summary["q_div"]["quasi_static"] == pytest.approx(q1, rel=1e-12)
     assert main(["stability", "--burned-fraction", "1.5", "--out", str(tmp_path / "never")]) == 2
-    assert "--burned-fraction = 1.5: must be within 0..1" in capsys.readouterr().err
+    assert "--burned-fraction 1.5: must be within 0..1" in capsys.readouterr().err
     with pytest.raises(InputError, match="burned_fraction = 2 must be within"):
         StabilityCase(burned_fraction=2).validated()

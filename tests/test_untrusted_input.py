@@ -416,8 +416,11 @@ def test_an_fmu_holding_a_zip_bomb_is_refused_before_fmpy_extracts_it(vehicle_fm
 
 def test_the_extraction_limits_hold(ssp, tmp_path, monkeypatch):
     before = _temporaries()
-    monkeypatch.setattr(ssp_module, "MAX_SSP_EXTRACTED_BYTES", 500_000)   # the FMUs: 2 x 0.36 MB
-    with pytest.raises(InputError, match="exceed the extraction limit of 0.476837 MiB"):
+    with zipfile.ZipFile(ssp) as archive:  # a limit above each FMU but below the two together
+        sizes = sorted(info.file_size for info in archive.infolist() if info.filename.endswith(".fmu"))
+    limit = sizes[-1] + sizes[0] // 2
+    monkeypatch.setattr(ssp_module, "MAX_SSP_EXTRACTED_BYTES", limit)
+    with pytest.raises(InputError, match=f"exceed the extraction limit of {limit / 2**20:g} MiB"):
         read_system(ssp)
     monkeypatch.setattr(ssp_module, "MAX_SSP_EXTRACTED_BYTES", 1 << 30)
     monkeypatch.setattr(ssp_module, "MAX_SSP_XML_BYTES", 2000)             # the SSD is 6 kB
