@@ -688,20 +688,34 @@ def test_ctrl_c_on_a_parallel_stability_sweep_is_one_line(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def test_the_fmus_extracted_at_once_are_capped_in_all(fmu_provider, monkeypatch):
-    """Each component extracts its FMU: four components of one FMU extracted four times the limit."""
+def test_each_fmu_is_extracted_once_and_the_extractions_are_capped_in_all(fmu_provider, monkeypatch):
+    """Each component extracted its FMU: four components of one FMU extracted four times the
+    limit. Now the components of one FMU share one extraction while any is open, and the FMUs
+    extracted at once are capped in all."""
     from flexcosim import component
     from flexcosim.component import FmuComponent, FmuModel
 
-    model = FmuModel(fmu_provider.path("ThrustAtmosphere"))
-    size = component._archive_size(model.path)
-    monkeypatch.setattr(component, "MAX_FMU_EXTRACTED_BYTES", int(2.5 * size))
-    first, second = FmuComponent(model, "cap1"), FmuComponent(model, "cap2")
+    atmosphere = FmuModel(fmu_provider.path("ThrustAtmosphere"))
+    autopilot = FmuModel(fmu_provider.path("Autopilot"))
+    size = component._archive_size(atmosphere.path)
+    four = [FmuComponent(atmosphere, f"once{k}") for k in range(4)]
     try:
+        assert len({c.unzip_dir for c in four}) == 1            # one folder for the four
+        assert component._EXTRACTED_TOTAL == size
+        four[0].close()
+        assert Path(four[1].unzip_dir).is_dir()                 # the others still use it
+        assert four[1].get_value("thrust") == four[2].get_value("thrust")
+    finally:
+        for c in four:
+            c.close()
+    assert not Path(four[0].unzip_dir).exists() and component._EXTRACTED_TOTAL == 0
+    monkeypatch.setattr(component, "MAX_FMU_EXTRACTED_BYTES", size + component._archive_size(autopilot.path) // 2)
+    first = FmuComponent(atmosphere, "cap1")
+    try:
+        FmuComponent(atmosphere, "cap2").close()               # the same FMU: no new extraction
         with pytest.raises(InputError, match="more than .* MiB"):
-            FmuComponent(model, "cap3")
+            FmuComponent(autopilot, "cap3")
     finally:
         first.close()
-        second.close()
-    FmuComponent(model, "cap4").close()                  # the budget is given back on close
+    FmuComponent(autopilot, "cap4").close()                   # the budget is given back on close
     assert component._EXTRACTED_TOTAL == 0

@@ -132,8 +132,22 @@ MAX_FMU_COMPRESSION_RATIO = 100.0
 
 
 #: Bytes the live components have extracted (their FMUs' declared sizes), capped at
-#: MAX_FMU_EXTRACTED_BYTES in all: four components of one FMU no longer extract four times the limit.
+#: MAX_FMU_EXTRACTED_BYTES in all.
 _EXTRACTED_TOTAL = 0
+#: One extraction per FMU file while any component of it is open: (resolved path, size, mtime)
+#: -> [folder, number of open components, declared size]. Components of one FMU share the
+#: folder (fmpy loads its binary once per path, as a master instantiating an FMU twice does), so
+#: four components of one FMU no longer extract it four times.
+_SHARED_EXTRACTIONS: dict[tuple, list] = {}
+
+
+def _extraction_key(path) -> tuple:
+    resolved = Path(path).resolve()
+    try:
+        status = resolved.stat()
+        return (str(resolved), status.st_size, status.st_mtime_ns)
+    except OSError:
+        return (str(resolved), None, None)
 
 
 def _archive_size(path) -> int:
@@ -411,23 +425,34 @@ class FmuComponent:
         self._fmu = None
         self._closed = False
         self._owns_unzip_dir = unzip_dir is None
-        self._extracted_bytes = 0
-        if self._owns_unzip_dir:  # every instance extracts its FMU: the total of the live ones is capped
+        self._extraction_key = None
+        if unzip_dir is not None:
+            self.unzip_dir = str(unzip_dir)
+        else:  # one extraction per FMU file (shared while open); the total of the live ones is capped
             global _EXTRACTED_TOTAL
-            size = _archive_size(self.model.path)
-            if _EXTRACTED_TOTAL + size > MAX_FMU_EXTRACTED_BYTES:
-                raise InputError(f"{name}: extracting {self.model.path.name} ({size / 2**20:.0f} MiB) would bring "
-                                 f"the FMUs extracted at once to more than {MAX_FMU_EXTRACTED_BYTES / 2**20:.0f} MiB")
-            _EXTRACTED_TOTAL += size
-            self._extracted_bytes = size
-        try:
-            self.unzip_dir = str(unzip_dir) if unzip_dir is not None else extract(
-                str(self.model.path))
-        except Exception as error:  # noqa: BLE001 -- zipfile/OS errors
-            self._remove_unzip_dir()   # gives the extraction budget back
-            raise InputError(f"{name}: cannot extract {self.model.path}: {one_line(error)}") from None
-        if self._owns_unzip_dir:
-            temporary.register(self.unzip_dir)  # removed on SIGTERM too
+            key = _extraction_key(self.model.path)
+            shared = _SHARED_EXTRACTIONS.get(key)
+            if shared is not None and not os.path.isdir(shared[0]):  # removed under us: extract anew
+                _EXTRACTED_TOTAL -= shared[2]
+                del _SHARED_EXTRACTIONS[key]
+                shared = None
+            if shared is not None:
+                shared[1] += 1
+            else:
+                size = _archive_size(self.model.path)
+                if _EXTRACTED_TOTAL + size > MAX_FMU_EXTRACTED_BYTES:
+                    raise InputError(f"{name}: extracting {self.model.path.name} ({size / 2**20:.0f} MiB) would "
+                                     f"bring the FMUs extracted at once to more than "
+                                     f"{MAX_FMU_EXTRACTED_BYTES / 2**20:.0f} MiB")
+                try:
+                    folder = extract(str(self.model.path))
+                except Exception as error:  # noqa: BLE001 -- zipfile/OS errors
+                    raise InputError(f"{name}: cannot extract {self.model.path}: {one_line(error)}") from None
+                temporary.register(folder)  # removed on SIGTERM too
+                _EXTRACTED_TOTAL += size
+                shared = _SHARED_EXTRACTIONS[key] = [folder, 1, size]
+            self._extraction_key = key
+            self.unzip_dir = shared[0]
 
         def logger(component, instance, status, category, message):
             # pythonfmu 0.7.0 logs every instance of a process through the callbacks of the
@@ -571,11 +596,17 @@ class FmuComponent:
         return problems
 
     def _remove_unzip_dir(self) -> None:
+        """Give this component's share of its FMU's extraction back; the last one removes it."""
         global _EXTRACTED_TOTAL
-        _EXTRACTED_TOTAL -= getattr(self, "_extracted_bytes", 0)
-        self._extracted_bytes = 0
-        if self._owns_unzip_dir and getattr(self, "unzip_dir", None):
-            temporary.remove_temporary(self.unzip_dir)
+        key, self._extraction_key = getattr(self, "_extraction_key", None), None
+        shared = _SHARED_EXTRACTIONS.get(key) if key is not None else None
+        if shared is None:
+            return
+        shared[1] -= 1
+        if shared[1] <= 0:
+            del _SHARED_EXTRACTIONS[key]
+            _EXTRACTED_TOTAL -= shared[2]
+            temporary.remove_temporary(shared[0])
 
     def __enter__(self) -> "FmuComponent":
         return self
