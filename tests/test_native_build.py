@@ -99,7 +99,7 @@ def test_without_a_compiler_the_build_keeps_pythonfmus_binary_and_says_so(tmp_pa
 
 
 def _python3_wrapper(bin_dir: Path, *options: str) -> Path:
-    """``bin_dir/python3``: a shell script that runs this test's interpreter (with ``options``).
+    r"""``bin_dir/python3``: a shell script that runs this test's interpreter (with ``options``).
 
     A symlink to a virtual environment's ``python3`` is not that environment any more (Python
     looks for ``pyvenv.cfg`` beside the link, finds none and falls back to the base
