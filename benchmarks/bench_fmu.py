@@ -31,6 +31,7 @@ import json
 import os
 import shutil
 import subprocess
+import xml.etree.ElementTree as ET
 import sys
 import sysconfig
 import tempfile
@@ -79,10 +80,12 @@ def run_fmu(path: str, environment, stop_s: float, step_s: float) -> tuple[float
 LOOP_INPUTS = {"thrust": 90e3, "air_density": 1.1116596736996904, "speed_of_sound": 336.4345625017908}
 
 
-def loop_plan(library: Path, resources: str, references: dict, n_steps: int, step_s: float) -> str:
-    """A plan for the C host: instantiate, initialize, constant inputs, a timed doStep loop."""
-    lines = [f"library 0 {library}", f"resources 0 {resources}", "quiet 0", "instantiate 0 vehicle",
-             "setup 0 0", "enter 0", "exit 0"]
+def loop_plan(library: Path, resources: str, references: dict, n_steps: int, step_s: float,
+              guid: str = "") -> str:
+    """A plan for the C host: instantiate (with the FMU's GUID, which the layer checks),
+    initialize, constant inputs, a timed doStep loop."""
+    lines = [f"library 0 {library}", f"guid 0 {guid}", f"resources 0 {resources}", "quiet 0",
+             "instantiate 0 vehicle", "setup 0 0", "enter 0", "exit 0"]
     lines += [f"setr 0 {references[name]} {value!r}" for name, value in LOOP_INPUTS.items()]
     lines += [f"setb 0 {references['motor_on']} 1", f"loop 0 {n_steps} {step_s!r}", "free 0"]
     return "\n".join(lines) + "\n"
@@ -102,7 +105,8 @@ def run_c_host(host: Path, unzip_dir: Path, references: dict, n_steps: int, step
     else:
         library = binaries / "FlexibleVehicle.so"
     plan = unzip_dir.parent / ("plan-direct.txt" if direct else "plan-layer.txt")
-    plan.write_text(loop_plan(library, resources, references, n_steps, step_s), encoding="utf-8")
+    guid = ET.parse(unzip_dir / "modelDescription.xml").getroot().get("guid", "")
+    plan.write_text(loop_plan(library, resources, references, n_steps, step_s, guid), encoding="utf-8")
     completed = subprocess.run([str(host), str(plan)], capture_output=True, text=True,
                                env=environment, timeout=3600)
     found = {line.split()[0]: float(line.split()[1]) for line in completed.stdout.splitlines()

@@ -108,10 +108,10 @@ def python_do_step_us(host: Path, fmu: Path, work: Path, n_steps: int) -> float:
     unzipped = work / "python-vehicle"
     with zipfile.ZipFile(fmu) as archive:
         archive.extractall(unzipped)
-    _, refs = references(fmu)
+    guid, refs = references(fmu)
     plan = work / "plan-python.txt"
     plan.write_text(loop_plan(unzipped / "binaries" / "linux64" / "FlexibleVehicle.so", (unzipped / "resources").as_uri(),
-                              refs, n_steps, 1e-3), encoding="utf-8")
+                              refs, n_steps, 1e-3, guid), encoding="utf-8")
     completed = subprocess.run([str(host), str(plan)], capture_output=True, text=True, env=CLEAN, timeout=3600)
     found = {line.split()[0]: float(line.split()[1]) for line in completed.stdout.splitlines()
              if line.startswith("loop_s")}
