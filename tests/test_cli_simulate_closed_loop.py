@@ -65,3 +65,29 @@ def test_growth_rate_is_an_exponential_fit_to_the_envelope_before_saturation(sig
         assert result["growth_rate"] == pytest.approx(sigma, rel=0.06)
     else:
         assert abs(result["growth_rate"]) < 0.1
+
+
+def test_the_monolithic_closed_loop_feeds_the_gain_schedule_its_dynamic_pressure():
+    """The outer loop's gain is scheduled over dynamic pressure (SPEC 10, issue 18): scenario A
+    flies at qbar > 6e5 Pa, so a schedule whose first breakpoint (0 Pa) has another gain but which
+    reaches 2.0 by 1e5 Pa must fly exactly as the constant schedule 2.0, on both runtimes.
+    (Fed no dynamic pressure, the schedule read 0 Pa and flew the first breakpoint's gain.)"""
+    import numpy as np
+
+    from flexvehicle.autopilot import AutopilotParameters
+    from flexvehicle.simulate import scenario_a, simulate
+
+    def autopilot(first_gain):
+        return AutopilotParameters(rate_gain_s=0.05, sample_period_s=1e-3,
+                                   schedule_pressure_pa=(0.0, 1e5, 2e5, 3e5),
+                                   attitude_gain=(first_gain, 2.0, 2.0, 2.0))
+
+    for runtime in ("python", "c"):
+        constant = simulate(scenario_a(), stop_s=0.3, autopilot=autopilot(2.0), runtime=runtime).table
+        scheduled = simulate(scenario_a(), stop_s=0.3, autopilot=autopilot(0.0), runtime=runtime).table
+        assert float(np.min(constant["dynamic_pressure"])) > 3e5
+        for name in constant.dtype.names:
+            assert np.array_equal(constant[name], scheduled[name], equal_nan=True), (runtime, name)
+        no_outer = simulate(scenario_a(), stop_s=0.3, runtime=runtime,
+                            autopilot=AutopilotParameters(rate_gain_s=0.05, sample_period_s=1e-3)).table
+        assert not np.array_equal(constant["fin_pitch"], no_outer["fin_pitch"])  # the outer loop acts

@@ -836,6 +836,11 @@ def simulate(
             record(t, state, with_fins(inputs_at(t, -state[2])))
         if progress is not None:
             progress.update(t)
+    def autopilot_inputs(rates, state, held):
+        """The autopilot's inputs at t_start: the gyro rates and the dynamic pressure its gain
+        schedule reads (as the co-simulation connects the vehicle's dynamic_pressure), no injection."""
+        return (*rates, model.air_data(state, held).dynamic_pressure_pa, 0.0)
+
     for n in range(1, 0 if c_staged else n_intervals + 1):
         t_start, t_next = time_at(n - 1), time_at(n)
         if field is not None:  # the field moves with the airspeed, altitude and path angles at t_start
@@ -845,8 +850,8 @@ def simulate(
             if c_model is not None:
                 held = with_fins(inputs_at(t_start, -state[2]))
                 if autopilot is not None:
-                    autopilot_state, _ = autopilot_module.step(autopilot_state, imu_rates(state), autopilot,
-                                                               t_next - t_start)
+                    autopilot_state, _ = autopilot_module.step(
+                        autopilot_state, autopilot_inputs(imu_rates(state), state, held), autopilot, t_next - t_start)
                 state = c_model.step(t_start, state, (t_next - t_start) / substeps, held, n_steps=substeps)
             elif input_hold_s is None:
                 state = renormalize_quaternion(rk4_step_across_breakpoints(
@@ -856,7 +861,8 @@ def simulate(
                 if autopilot is not None:
                     rates = (model.imu_rates(state) if variable_model is None
                              else variable_model.model_at(held_fraction[0]).imu_rates(state))
-                    autopilot_state, _ = autopilot_module.step(autopilot_state, rates, autopilot, t_next - t_start)
+                    autopilot_state, _ = autopilot_module.step(autopilot_state, autopilot_inputs(rates, state, held),
+                                                               autopilot, t_next - t_start)
                 sub_h = (t_next - t_start) / substeps
                 if variable_model is None:
                     for k in range(substeps):
