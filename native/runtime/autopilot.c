@@ -7,10 +7,10 @@
  * units in the last place.
  */
 #include "autopilot.h"
+#include "fv_model.h"
 #include "pyrepr.h"
 
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -47,23 +47,6 @@ double *fv_autopilot_parameter_slot(fv_autopilot_parameters *p, unsigned int slo
     return &p->attitude_washout_s;
 }
 
-static void say(char *message, size_t size, const char *format, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 3, 4)))
-#endif
-    ;
-
-static void say(char *message, size_t size, const char *format, ...)
-{
-    va_list args;
-    if (message == NULL || size == 0) {
-        return;
-    }
-    va_start(args, format);
-    (void)vsnprintf(message, size, format, args);
-    va_end(args);
-}
-
 void fv_autopilot_defaults(fv_autopilot_parameters *p)
 {
     p->rate_gain_s = 0.05;
@@ -87,15 +70,15 @@ static int check_number(const char *name, double value, int strict, char *messag
     char text[FV_REPR_SIZE];
     fv_repr_double(value, text, sizeof text);
     if (!isfinite(value)) {
-        say(message, size, "%s = %s must be finite", name, text);
+        fv_format(message, size, "%s = %s must be finite", name, text);
         return -1;
     }
     if (strict && !(value > 0.0)) {
-        say(message, size, "%s = %s must be > 0", name, text);
+        fv_format(message, size, "%s = %s must be > 0", name, text);
         return -1;
     }
     if (!strict && !(value >= 0.0)) {
-        say(message, size, "%s = %s must be >= 0", name, text);
+        fv_format(message, size, "%s = %s must be >= 0", name, text);
         return -1;
     }
     return 0;
@@ -113,7 +96,7 @@ int fv_autopilot_validate(const fv_autopilot_parameters *p, const char *const *n
     }
     if (!(p->sample_period_s >= 1.0e-6)) { /* flexvehicle.limits.MIN_SAMPLE_PERIOD_S: 1e-300 s gave a 3e290 Hz autopilot */
         fv_repr_double(p->sample_period_s, text, sizeof text);
-        say(message, size, "%s = %s s must be at least 1e-06 s", names[2], text);
+        fv_format(message, size, "%s = %s s must be at least 1e-06 s", names[2], text);
         return -1;
     }
     if (check_number(names[3], p->notch_frequency_hz, 0, message, size)) {
@@ -122,7 +105,7 @@ int fv_autopilot_validate(const fv_autopilot_parameters *p, const char *const *n
     if (p->notch_frequency_hz > 0.0 && !(p->notch_frequency_hz < 0.5 / p->sample_period_s)) {
         fv_repr_double(p->notch_frequency_hz, text, sizeof text);
         fv_format_g(0.5 / p->sample_period_s, nyquist, sizeof nyquist);
-        say(message, size, "%s = %s must be below the Nyquist frequency 1 / (2 %s) = %s Hz", names[3], text, names[2],
+        fv_format(message, size, "%s = %s must be below the Nyquist frequency 1 / (2 %s) = %s Hz", names[3], text, names[2],
             nyquist);
         return -1;
     }
@@ -158,7 +141,7 @@ int fv_autopilot_validate(const fv_autopilot_parameters *p, const char *const *n
                     used += (size_t)snprintf(tuple + used, sizeof tuple - used, "%s%s", j ? ", " : "", text);
                 }
                 (void)snprintf(tuple + used, sizeof tuple - used, ")");
-                say(message, size, "%s = %s must be non-decreasing", names[FV_AUTOPILOT_N_NAMES - 1], tuple);
+                fv_format(message, size, "%s = %s must be non-decreasing", names[FV_AUTOPILOT_N_NAMES - 1], tuple);
                 return -1;
             }
         }
@@ -491,7 +474,7 @@ int fv_autopilot_step(double state[FV_AUTOPILOT_STATE_SIZE], const double *input
             used += (size_t)snprintf(list + used, sizeof list - used, "%s%s", k ? ", " : "", text);
         }
         (void)snprintf(list + used, sizeof list - used, "]");
-        say(message, size,
+        fv_format(message, size,
             "autopilot inputs ('imu_p', 'imu_q', 'imu_r', 'dynamic_pressure', 'fin_pitch_injection') = %s must be 3 "
             "or %d finite numbers",
             list, FV_AUTOPILOT_N_INPUTS);

@@ -30,7 +30,6 @@
 #include "pyrepr.h"
 
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -108,23 +107,6 @@ typedef struct {
     fv_autopilot_cache cache;
 } ap_instance;
 
-static void format_text(char *out, size_t size, const char *format, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 3, 4)))
-#endif
-    ;
-
-static void format_text(char *out, size_t size, const char *format, ...)
-{
-    va_list args;
-    if (size == 0) {
-        return;
-    }
-    va_start(args, format);
-    (void)vsnprintf(out, size, format, args);
-    va_end(args);
-}
-
 static fv_status report(ap_instance *m, fv_status status, const char *message)
 {
     const char *category = status == FV_ERROR || status == FV_FATAL ? FV_LOG_ERROR
@@ -197,7 +179,7 @@ static fv_status ap_reset(void *instance)
 static fv_status unknown(ap_instance *m, const char *call, unsigned int vr)
 {
     char message[AP_MESSAGE_SIZE];
-    format_text(message, sizeof message, "Autopilot: %s of value reference %u (%s) is not possible", call, vr,
+    fv_format(message, sizeof message, "Autopilot: %s of value reference %u (%s) is not possible", call, vr,
                 vr < N_VARIABLES ? VARIABLES[vr].name : "(unknown)");
     return report(m, FV_ERROR, message);
 }
@@ -211,7 +193,7 @@ static fv_status ap_set_real(void *instance, unsigned int vr, double value)
     if (parameter >= 0) {
         if (s->initialized) {
             fv_repr_double(value, text, sizeof text);
-            format_text(message, sizeof message,
+            fv_format(message, sizeof message,
                         "%s = %s ignored: %s is a fixed parameter and cannot change after initialization",
                         PARAMETER_NAMES[parameter], text, PARAMETER_NAMES[parameter]);
             return report(m, FV_WARNING, message);
@@ -223,7 +205,7 @@ static fv_status ap_set_real(void *instance, unsigned int vr, double value)
         s->inputs[input] = value;
         if (!isfinite(value)) {
             fv_repr_double(value, text, sizeof text);
-            format_text(message, sizeof message,
+            fv_format(message, sizeof message,
                         "input %s = %s %s is not finite: doSteps are refused until it is set to a finite value",
                         INPUT_NAMES[input], text, INPUT_UNITS[input]);
             return report(m, FV_DISCARD, message);
@@ -301,7 +283,7 @@ static fv_status ap_enter_initialization(void *instance, double start_time)
     {
         char message[AP_MESSAGE_SIZE], text[FV_REPR_SIZE];
         fv_repr_double(start_time, text, sizeof text);
-        format_text(message, sizeof message, "startTime = %s s is not finite; using 0 s", text);
+        fv_format(message, sizeof message, "startTime = %s s is not finite; using 0 s", text);
         return report(m, FV_ERROR, message);
     }
 }
@@ -319,14 +301,14 @@ static fv_status ap_exit_initialization(void *instance)
         const double value = *fv_autopilot_parameter_slot(&s->parameters, k);
         if (!isfinite(value)) {
             fv_repr_double(value, text, sizeof text);
-            format_text(s->problem, sizeof s->problem, "invalid parameter: %s = %s must be a finite number",
+            fv_format(s->problem, sizeof s->problem, "invalid parameter: %s = %s must be a finite number",
                         PARAMETER_NAMES[k], text);
             s->has_problem = 1;
             break;
         }
     }
     if (!s->has_problem && fv_autopilot_validate(&s->parameters, PARAMETER_NAMES, reason, sizeof reason) != 0) {
-        format_text(s->problem, sizeof s->problem, "invalid parameter: %s", reason);
+        fv_format(s->problem, sizeof s->problem, "invalid parameter: %s", reason);
         s->has_problem = 1;
     }
     if (!s->has_problem) {
@@ -350,7 +332,7 @@ static fv_status ap_do_step(void *instance, double current_time, double step_siz
     fv_repr_double(current_time, t, sizeof t);
     if (!(isfinite(current_time) && isfinite(step_size) && step_size >= 0.0)) {
         fv_repr_double(step_size, h, sizeof h);
-        format_text(message, sizeof message,
+        fv_format(message, sizeof message,
                     "doStep(currentCommunicationPoint = %s s, communicationStepSize = %s s) rejected: a time must be "
                     "finite and a step >= 0",
                     t, h);
@@ -360,7 +342,7 @@ static fv_status ap_do_step(void *instance, double current_time, double step_siz
         if (!isfinite(s->inputs[k])) {
             char value[FV_REPR_SIZE];
             fv_repr_double(s->inputs[k], value, sizeof value);
-            format_text(message, sizeof message, "doStep at t = %s s rejected: input %s = %s is not finite", t,
+            fv_format(message, sizeof message, "doStep at t = %s s rejected: input %s = %s is not finite", t,
                         INPUT_NAMES[k], value);
             return report(m, FV_DISCARD, message);
         }
@@ -369,19 +351,19 @@ static fv_status ap_do_step(void *instance, double current_time, double step_siz
         char period[FV_REPR_SIZE];
         fv_repr_double(step_size, h, sizeof h);
         fv_repr_double(s->applied.sample_period_s, period, sizeof period);
-        format_text(message, sizeof message,
+        fv_format(message, sizeof message,
                     "doStep at t = %s s rejected: an interval of %s s would take more than 1000000 samples of "
                     "sample_period = %s s; use shorter intervals or a longer sample period", t, h, period);
         return report(m, FV_DISCARD, message);
     }
     memcpy(next, s->state, sizeof next);
     if (fv_autopilot_step(next, s->inputs, FV_AUTOPILOT_N_INPUTS, &s->applied, step_size, &m->cache, reason, sizeof reason) != 0) {
-        format_text(message, sizeof message, "doStep at t = %s s rejected: %s", t, reason);
+        fv_format(message, sizeof message, "doStep at t = %s s rejected: %s", t, reason);
         return report(m, FV_DISCARD, message);
     }
     for (k = 0; k < FV_AUTOPILOT_STATE_SIZE; ++k) {
         if (!isfinite(next[k])) {
-            format_text(message, sizeof message,
+            fv_format(message, sizeof message,
                         "autopilot state became non-finite in the step from t = %s s; the state stays at the start of "
                         "the step",
                         t);

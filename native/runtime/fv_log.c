@@ -16,3 +16,14 @@ void fv_log(const fv_log_sink *sink, fv_status status, const char *category, con
     va_end(args);
     sink->log(sink->env, status, category, message);
 }
+
+void fv_format(char *out, size_t size, const char *format, ...)
+{
+    va_list args;
+    if (out == NULL || size == 0) {
+        return;
+    }
+    va_start(args, format);
+    (void)vsnprintf(out, size, format, args);
+    va_end(args);
+}

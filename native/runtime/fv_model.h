@@ -92,6 +92,14 @@ void fv_log(const fv_log_sink *sink, fv_status status, const char *category, con
 #endif
     ;
 
+/* vsnprintf into out[size] (nothing when out is NULL or size is 0): the one bounded formatter
+   of the models' messages (fv_log.c). */
+void fv_format(char *out, size_t size, const char *format, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 3, 4)))
+#endif
+    ;
+
 typedef struct {
     unsigned int vr;           /* value reference, equal to the Python FMU's */
     const char *name;          /* exact SPEC name */

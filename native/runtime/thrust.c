@@ -13,10 +13,10 @@
 #endif
 
 #include "thrust.h"
+#include "fv_model.h"
 #include "pyrepr.h"
 
 #include <errno.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -136,23 +136,6 @@ uint64_t fv_thrust_curve_checksum(const fv_thrust_curve *curve)
 }
 
 /* ------------------------------------------------------------------------------ messages */
-static void say(char *message, size_t size, const char *format, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 3, 4)))
-#endif
-    ;
-
-static void say(char *message, size_t size, const char *format, ...)
-{
-    va_list args;
-    if (message == NULL || size == 0) {
-        return;
-    }
-    va_start(args, format);
-    (void)vsnprintf(message, size, format, args);
-    va_end(args);
-}
-
 /* ------------------------------------------------------------------------------ reading */
 #if !defined(_WIN32)
 /* flexvehicle.files._kind */
@@ -204,33 +187,33 @@ static int read_bounded(const char *path, const char *what, char **data, size_t 
     descriptor = open(path, flags);
     if (descriptor < 0) {
         if (errno == ENOENT) {
-            say(message, size, "%s does not exist", what);
+            fv_format(message, size, "%s does not exist", what);
         } else if (errno == EISDIR) {
-            say(message, size, "%s: is a folder; only regular files are read", what);
+            fv_format(message, size, "%s: is a folder; only regular files are read", what);
         } else {
-            say(message, size, "%s: cannot be read: %s", what, strerror(errno));
+            fv_format(message, size, "%s: cannot be read: %s", what, strerror(errno));
         }
         return -1;
     }
     if (fstat(descriptor, &info) != 0) {
-        say(message, size, "%s: cannot be read: %s", what, strerror(errno));
+        fv_format(message, size, "%s: cannot be read: %s", what, strerror(errno));
         goto finish;
     }
     if (!S_ISREG(info.st_mode)) {
-        say(message, size, "%s: is %s; only regular files are read", what, file_kind(info.st_mode));
+        fv_format(message, size, "%s: is %s; only regular files are read", what, file_kind(info.st_mode));
         goto finish;
     }
     /* The descriptor stays non-blocking (flexvehicle.files switches it back to blocking): reads of
        a regular file never wait anyway, and a "regular" file that would (/proc/kmsg through a
        link named motor.csv) gives EAGAIN here, a message instead of a host that hangs. */
     if ((double)info.st_size > (double)limit) {
-        say(message, size, "%s: %.1f MiB is larger than the limit of 16 MiB", what, (double)info.st_size / MIB);
+        fv_format(message, size, "%s: %.1f MiB is larger than the limit of 16 MiB", what, (double)info.st_size / MIB);
         goto finish;
     }
     capacity = (size_t)info.st_size + 1;
     buffer = (char *)malloc(capacity + 1);
     if (buffer == NULL) {
-        say(message, size, "%s: cannot be read: out of memory", what);
+        fv_format(message, size, "%s: cannot be read: out of memory", what);
         goto finish;
     }
     while (total <= (size_t)limit) {
@@ -243,7 +226,7 @@ static int read_bounded(const char *path, const char *what, char **data, size_t 
             size_t grown = total + want;
             char *bigger = (char *)realloc(buffer, grown + 1);
             if (bigger == NULL) {
-                say(message, size, "%s: cannot be read: out of memory", what);
+                fv_format(message, size, "%s: cannot be read: out of memory", what);
                 goto finish;
             }
             buffer = bigger;
@@ -255,9 +238,9 @@ static int read_bounded(const char *path, const char *what, char **data, size_t 
                 continue;
             }
             if (errno == EAGAIN || errno == EWOULDBLOCK) { /* files.read_bytes: BlockingIOError */
-                say(message, size, "%s: cannot be read without waiting (not a plain file)", what);
+                fv_format(message, size, "%s: cannot be read without waiting (not a plain file)", what);
             } else {
-                say(message, size, "%s: cannot be read: %s", what, strerror(errno));
+                fv_format(message, size, "%s: cannot be read: %s", what, strerror(errno));
             }
             goto finish;
         }
@@ -267,7 +250,7 @@ static int read_bounded(const char *path, const char *what, char **data, size_t 
         total += (size_t)got;
     }
     if (total > (size_t)limit) {
-        say(message, size, "%s: grew beyond the limit of 16 MiB while read", what);
+        fv_format(message, size, "%s: grew beyond the limit of 16 MiB while read", what);
         goto finish;
     }
     ok = 1;
@@ -277,36 +260,36 @@ finish:
     FILE *file;
     if (stat(path, &info) != 0) {
         if (errno == ENOENT) {
-            say(message, size, "%s does not exist", what);
+            fv_format(message, size, "%s does not exist", what);
         } else {
-            say(message, size, "%s: cannot be read: %s", what, strerror(errno));
+            fv_format(message, size, "%s: cannot be read: %s", what, strerror(errno));
         }
         return -1;
     }
     if ((info.st_mode & S_IFMT) != S_IFREG) {
-        say(message, size, "%s: is %s; only regular files are read", what,
+        fv_format(message, size, "%s: is %s; only regular files are read", what,
             (info.st_mode & S_IFMT) == S_IFDIR ? "a folder" : "not a regular file");
         return -1;
     }
     if ((double)info.st_size > (double)limit) {
-        say(message, size, "%s: %.1f MiB is larger than the limit of 16 MiB", what, (double)info.st_size / MIB);
+        fv_format(message, size, "%s: %.1f MiB is larger than the limit of 16 MiB", what, (double)info.st_size / MIB);
         return -1;
     }
     file = fopen(path, "rb");
     if (file == NULL) {
-        say(message, size, "%s: cannot be read: %s", what, strerror(errno));
+        fv_format(message, size, "%s: cannot be read: %s", what, strerror(errno));
         return -1;
     }
     capacity = (size_t)limit + 1;
     buffer = (char *)malloc(capacity + 1);
     if (buffer == NULL) {
-        say(message, size, "%s: cannot be read: out of memory", what);
+        fv_format(message, size, "%s: cannot be read: out of memory", what);
     } else {
         total = fread(buffer, 1, capacity, file);
         if (ferror(file)) {
-            say(message, size, "%s: cannot be read: %s", what, strerror(errno));
+            fv_format(message, size, "%s: cannot be read: %s", what, strerror(errno));
         } else if (total > (size_t)limit) {
-            say(message, size, "%s: grew beyond the limit of 16 MiB while read", what);
+            fv_format(message, size, "%s: grew beyond the limit of 16 MiB while read", what);
         } else {
             ok = 1;
         }
@@ -469,13 +452,13 @@ static int parse_point(const char *path, size_t line_number, span time_text, spa
         span stripped = strip(texts[k]);
         if (fv_parse_float(stripped.text, stripped.length, &values[k]) != 0) {
             shown_span(stripped, text, sizeof text);
-            say(message, size, "%s: line %lu: %s %s is not a number", path, (unsigned long)line_number,
+            fv_format(message, size, "%s: line %lu: %s %s is not a number", path, (unsigned long)line_number,
                 names[k], text);
             return -1;
         }
         if (!(values[k] - values[k] == 0.0) || values[k] < 0.0) { /* NaN, inf or negative */
             fv_repr_double(values[k], repr, sizeof repr);
-            say(message, size, "%s: line %lu: %s = %s %s must be finite and >= 0", path,
+            fv_format(message, size, "%s: line %lu: %s = %s %s must be finite and >= 0", path,
                 (unsigned long)line_number, names[k], repr, units[k]);
             return -1;
         }
@@ -483,7 +466,7 @@ static int parse_point(const char *path, size_t line_number, span time_text, spa
     if (p->n > 0 && values[0] <= p->times[p->n - 1]) {
         fv_repr_double(values[0], repr, sizeof repr);
         fv_repr_double(p->times[p->n - 1], previous, sizeof previous);
-        say(message, size, "%s: line %lu: time = %s s does not increase (previous %s s)", path,
+        fv_format(message, size, "%s: line %lu: time = %s s does not increase (previous %s s)", path,
             (unsigned long)line_number, repr, previous);
         return -1;
     }
@@ -653,7 +636,7 @@ static int csv_row_done(const char *path, size_t row_number, const csv_row *row,
     }
     if (!*header_seen) {
         if (!csv_header_ok(row)) {
-            say(message, size, "%s: line %lu: the header must be 'time_s,thrust_N' (it has %lu cells)", path,
+            fv_format(message, size, "%s: line %lu: the header must be 'time_s,thrust_N' (it has %lu cells)", path,
                 (unsigned long)row_number, (unsigned long)row->n_cells);
             return -1;
         }
@@ -661,7 +644,7 @@ static int csv_row_done(const char *path, size_t row_number, const csv_row *row,
         return 0;
     }
     if (row->n_cells != 2) {
-        say(message, size, "%s: line %lu: %lu cells, expected 2 (time_s,thrust_N)", path,
+        fv_format(message, size, "%s: line %lu: %lu cells, expected 2 (time_s,thrust_N)", path,
             (unsigned long)row_number, (unsigned long)row->n_cells);
         return -1;
     }
@@ -672,7 +655,7 @@ static int csv_row_done(const char *path, size_t row_number, const csv_row *row,
             return -1;
         }
         if (points_add(p, time, thrust) != 0) {
-            say(message, size, "%s: out of memory", path);
+            fv_format(message, size, "%s: out of memory", path);
             return -1;
         }
     }
@@ -720,15 +703,15 @@ static int read_csv_points(const char *path, const char *text, size_t length, po
         }
     }
     if (status == 0 && !header_seen) {
-        say(message, size, "%s: no header 'time_s,thrust_N' (empty file)", path);
+        fv_format(message, size, "%s: no header 'time_s,thrust_N' (empty file)", path);
         status = -1;
     } else if (status == 0 && p->n < 2) {
-        say(message, size, "%s: a thrust curve needs at least 2 points, got %lu", path, (unsigned long)p->n);
+        fv_format(message, size, "%s: a thrust curve needs at least 2 points, got %lu", path, (unsigned long)p->n);
         status = -1;
     }
     goto done;
 memory:
-    say(message, size, "%s: out of memory", path);
+    fv_format(message, size, "%s: out of memory", path);
     status = -1;
 done:
     free(row.text);
@@ -785,7 +768,7 @@ static int read_eng_points(const char *path, const char *text, size_t length, po
         }
         if (!header_seen) {
             if (count != 7) {
-                say(message, size,
+                fv_format(message, size,
                     "%s: line %lu: RASP header has %lu fields, expected 7 (name diameter_mm length_mm delays "
                     "propellant_kg total_kg manufacturer)",
                     path, (unsigned long)line_number, (unsigned long)count);
@@ -796,7 +779,7 @@ static int read_eng_points(const char *path, const char *text, size_t length, po
                 span field = fields[numbers[k].index];
                 if (fv_parse_float(field.text, field.length, &ignored) != 0) {
                     size_t n_chars = char_count(field.text, field.length);
-                    say(message, size, "%s: line %lu: header %s = a string of %lu character%s is not a number",
+                    fv_format(message, size, "%s: line %lu: header %s = a string of %lu character%s is not a number",
                         path, (unsigned long)line_number, numbers[k].name, (unsigned long)n_chars,
                         n_chars == 1 ? "" : "s");
                     return -1;
@@ -806,7 +789,7 @@ static int read_eng_points(const char *path, const char *text, size_t length, po
             continue;
         }
         if (count != 2) {
-            say(message, size, "%s: line %lu: %lu fields, expected 2 (time thrust)", path,
+            fv_format(message, size, "%s: line %lu: %lu fields, expected 2 (time thrust)", path,
                 (unsigned long)line_number, (unsigned long)count);
             return -1;
         }
@@ -816,22 +799,22 @@ static int read_eng_points(const char *path, const char *text, size_t length, po
                 return -1;
             }
             if (points_add(p, time, thrust) != 0) {
-                say(message, size, "%s: out of memory", path);
+                fv_format(message, size, "%s: out of memory", path);
                 return -1;
             }
         }
     }
     if (!header_seen) {
-        say(message, size, "%s: no RASP header line (empty file)", path);
+        fv_format(message, size, "%s: no RASP header line (empty file)", path);
         return -1;
     }
     if (p->n == 0) {
-        say(message, size, "%s: no data points after the header", path);
+        fv_format(message, size, "%s: no data points after the header", path);
         return -1;
     }
     if (p->times[0] > 0.0) { /* the implicit ignition point (0 s, 0 N) */
         if (points_add(p, 0.0, 0.0) != 0) {
-            say(message, size, "%s: out of memory", path);
+            fv_format(message, size, "%s: out of memory", path);
             return -1;
         }
         memmove(p->times + 1, p->times, (p->n - 1) * sizeof(double));
@@ -840,7 +823,7 @@ static int read_eng_points(const char *path, const char *text, size_t length, po
         p->thrusts[0] = 0.0;
     }
     if (p->n < 2) {
-        say(message, size, "%s: a thrust curve needs at least 2 points, got %lu", path, (unsigned long)p->n);
+        fv_format(message, size, "%s: a thrust curve needs at least 2 points, got %lu", path, (unsigned long)p->n);
         return -1;
     }
     return 0;
@@ -863,7 +846,7 @@ int fv_thrust_curve_read_file(const char *path, fv_thrust_curve *curve, char *me
     dot = strrchr(name, '.');
     what = (char *)malloc(path_length * 4 + 64);
     if (what == NULL) {
-        say(message, message_size, "thrust curve file: out of memory");
+        fv_format(message, message_size, "thrust curve file: out of memory");
         return -1;
     }
     memcpy(what, "thrust curve file ", 18);
@@ -880,7 +863,7 @@ int fv_thrust_curve_read_file(const char *path, fv_thrust_curve *curve, char *me
         if (!is_csv && !ascii_lower_equal(suffix, ".eng")) {
             char repr[256];
             fv_repr_string(suffix.text, suffix.length, repr, sizeof repr);
-            say(message, message_size, "%s: unknown suffix %s (expected .csv or .eng)", what, repr);
+            fv_format(message, message_size, "%s: unknown suffix %s (expected .csv or .eng)", what, repr);
             free(what);
             return -1;
         }
@@ -897,7 +880,7 @@ int fv_thrust_curve_read_file(const char *path, fv_thrust_curve *curve, char *me
     }
     invalid = fv_utf8_invalid_at(text, length);
     if (invalid != length) {
-        say(message, message_size, "%s: cannot be read as utf-8-sig text (byte %lu)", what, (unsigned long)invalid);
+        fv_format(message, message_size, "%s: cannot be read as utf-8-sig text (byte %lu)", what, (unsigned long)invalid);
         free(what);
         free(data);
         return -1;

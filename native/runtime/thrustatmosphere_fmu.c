@@ -39,7 +39,6 @@
 #include "thrust.h"
 
 #include <math.h>
-#include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -125,23 +124,6 @@ typedef struct {
 
 /* ------------------------------------------------------------------------------ helpers */
 /* snprintf that cuts long messages silently (a message is one line of at most its buffer) */
-static void format_text(char *out, size_t size, const char *format, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 3, 4)))
-#endif
-    ;
-
-static void format_text(char *out, size_t size, const char *format, ...)
-{
-    va_list args;
-    if (size == 0) {
-        return;
-    }
-    va_start(args, format);
-    (void)vsnprintf(out, size, format, args);
-    va_end(args);
-}
-
 static void ta_defaults(ta_state *s)
 {
     memset(s, 0, sizeof *s);
@@ -183,7 +165,7 @@ static void refresh_outputs(ta_instance *m)
     s->motor_on = fv_thrust_n(&curve, s->time_s, 0) > 0.0;
     if (fv_us1976(s->altitude_m, s->applied_offset_k, &air, reason, sizeof reason) != 0) {
         fv_repr_double(s->altitude_m, value, sizeof value);
-        format_text(s->input_problem, sizeof s->input_problem, "input altitude = %s m rejected: %s", value,
+        fv_format(s->input_problem, sizeof s->input_problem, "input altitude = %s m rejected: %s", value,
                        reason);
         s->has_input_problem = 1;
         s->air_density = s->speed_of_sound = s->air_pressure = s->air_temperature = NAN;
@@ -307,12 +289,12 @@ static int resolve_file(const ta_instance *m, const char *name, char *out, size_
             return -1;
         }
         memcpy(path, home, home_length);
-        format_text(path + home_length, sizeof path - home_length, "%s", name + 1);
+        fv_format(path + home_length, sizeof path - home_length, "%s", name + 1);
         if (path[0] == '\0') {
-            format_text(path, sizeof path, "/");
+            fv_format(path, sizeof path, "/");
         }
     } else {
-        format_text(path, sizeof path, "%s", name);
+        fv_format(path, sizeof path, "%s", name);
     }
     if (path[0] == '/' || path_exists(path) || m->resource_dir == NULL || m->resource_dir[0] == '\0') {
         return normalize_path(path, out, size);
@@ -426,7 +408,7 @@ static const char *variable_name(unsigned int vr)
 static fv_status unknown(ta_instance *m, const char *call, unsigned int vr)
 {
     char message[TA_MESSAGE_SIZE];
-    format_text(message, sizeof message, "ThrustAtmosphere: %s of value reference %u (%s) is not possible",
+    fv_format(message, sizeof message, "ThrustAtmosphere: %s of value reference %u (%s) is not possible",
                    call, vr, variable_name(vr));
     return report(m, FV_ERROR, message);
 }
@@ -435,7 +417,7 @@ static fv_status fixed_after_initialization(ta_instance *m, unsigned int vr, con
 {
     char message[TA_MESSAGE_SIZE];
     const char *name = variable_name(vr);
-    format_text(message, sizeof message,
+    fv_format(message, sizeof message,
                    "%s = %s ignored: %s is a fixed parameter and cannot change after initialization", name,
                    value_repr, name);
     return report(m, FV_WARNING, message);
@@ -536,7 +518,7 @@ static fv_status ta_set_string(void *instance, unsigned int vr, const char *valu
         return fixed_after_initialization(m, vr, text);
     }
     if (length >= FV_MAX_STRING) {
-        format_text(message, sizeof message,
+        fv_format(message, sizeof message,
                        "thrust_curve_file: a name of %lu bytes is longer than the limit of %d bytes",
                        (unsigned long)length, FV_MAX_STRING - 1);
         return report(m, FV_ERROR, message);
@@ -564,7 +546,7 @@ static fv_status ta_enter_initialization(void *instance, double start_time)
     } else {
         char message[TA_MESSAGE_SIZE], text[FV_REPR_SIZE];
         fv_repr_double(start_time, text, sizeof text);
-        format_text(message, sizeof message, "startTime = %s s is not finite; using 0 s", text);
+        fv_format(message, sizeof message, "startTime = %s s is not finite; using 0 s", text);
         status = report(m, FV_ERROR, message);
     }
     refresh_outputs(m);
@@ -582,17 +564,17 @@ static int apply_parameters(ta_instance *m, char *problem, size_t size)
 
     if (!(isfinite(scale) && scale >= 0.0 && scale <= 100.0)) { /* flexvehicle.limits.MAX_THRUST_SCALE */
         fv_repr_double(scale, text, sizeof text);
-        format_text(problem, size, "invalid parameter: thrust_scale = %s must be finite and within [0, 100]", text);
+        fv_format(problem, size, "invalid parameter: thrust_scale = %s must be finite and within [0, 100]", text);
         return -1;
     }
     if (!isfinite(ignition)) {
         fv_repr_double(ignition, text, sizeof text);
-        format_text(problem, size, "invalid parameter: ignition_time = %s s must be finite", text);
+        fv_format(problem, size, "invalid parameter: ignition_time = %s s must be finite", text);
         return -1;
     }
     if (fv_us1976(0.0, offset, &air, reason, sizeof reason) != 0) {
         fv_repr_double(offset, text, sizeof text);
-        format_text(problem, size, "invalid parameter: temperature_offset = %s K: %s", text, reason);
+        fv_format(problem, size, "invalid parameter: temperature_offset = %s K: %s", text, reason);
         return -1;
     }
     strip_text(s->thrust_curve_file, name, sizeof name);
@@ -600,21 +582,21 @@ static int apply_parameters(ta_instance *m, char *problem, size_t size)
         char path[TA_PATH_SIZE];
         fv_repr_string(name, strlen(name), name_repr, sizeof name_repr);
         if (resolve_file(m, name, path, sizeof path) != 0) {
-            format_text(problem, size, "invalid parameter: thrust_curve_file = %s: the file's path is longer than %d bytes",
+            fv_format(problem, size, "invalid parameter: thrust_curve_file = %s: the file's path is longer than %d bytes",
                         name_repr, TA_PATH_SIZE - 1);
             return -1;
         }
         if (fv_thrust_curve_read_file(path, &curve, reason, sizeof reason) != 0) {
-            format_text(problem, size, "invalid parameter: thrust_curve_file = %s: %s", name_repr, reason);
+            fv_format(problem, size, "invalid parameter: thrust_curve_file = %s: %s", name_repr, reason);
             return -1;
         }
         fv_thrust_curve_free(&m->curve);
         m->curve = curve;
         m->table_loaded = 1;
-        format_text(m->loaded_path, sizeof m->loaded_path, "%s", path);
+        fv_format(m->loaded_path, sizeof m->loaded_path, "%s", path);
         m->loaded_checksum = fv_thrust_curve_checksum(&curve);
         s->has_curve_file = 1;
-        format_text(s->curve_path, sizeof s->curve_path, "%s", path);
+        fv_format(s->curve_path, sizeof s->curve_path, "%s", path);
         s->curve_checksum = m->loaded_checksum;
     } else {
         use_vehicle_a(m);
@@ -659,7 +641,7 @@ static fv_status ta_do_step(void *instance, double current_time, double step_siz
         char message[TA_MESSAGE_SIZE], t[FV_REPR_SIZE], h[FV_REPR_SIZE];
         fv_repr_double(current_time, t, sizeof t);
         fv_repr_double(step_size, h, sizeof h);
-        format_text(message, sizeof message,
+        fv_format(message, sizeof message,
                        "doStep(currentCommunicationPoint = %s s, communicationStepSize = %s s) rejected: a time "
                        "must be finite and a step >= 0",
                        t, h);
@@ -695,7 +677,7 @@ static fv_status ta_state_restored(void *instance)
             char name[512];
             fv_repr_string(s->curve_path, strlen(s->curve_path), name, sizeof name);
             if (fv_thrust_curve_read_file(s->curve_path, &curve, reason, sizeof reason) != 0) {
-                format_text(s->problem, sizeof s->problem,
+                fv_format(s->problem, sizeof s->problem,
                                "FMU state refused: its thrust curve file %s cannot be read again: %s", name, reason);
                 s->has_problem = 1;
                 refresh_outputs(m);
@@ -703,7 +685,7 @@ static fv_status ta_state_restored(void *instance)
             }
             if (fv_thrust_curve_checksum(&curve) != s->curve_checksum) {
                 fv_thrust_curve_free(&curve);
-                format_text(s->problem, sizeof s->problem,
+                fv_format(s->problem, sizeof s->problem,
                                "FMU state refused: its thrust curve file %s has changed since the state was saved",
                                name);
                 s->has_problem = 1;
@@ -713,7 +695,7 @@ static fv_status ta_state_restored(void *instance)
             fv_thrust_curve_free(&m->curve);
             m->curve = curve;
             m->table_loaded = 1;
-            format_text(m->loaded_path, sizeof m->loaded_path, "%s", s->curve_path);
+            fv_format(m->loaded_path, sizeof m->loaded_path, "%s", s->curve_path);
             m->loaded_checksum = s->curve_checksum;
         }
     } else if (m->table_loaded) {
