@@ -72,6 +72,12 @@ typedef struct {
     const int *cn_alpha_exponents, *cm_alpha_exponents;
     int max_lift_exponent;
     const char *vehicle_file, *aero_model_file;   /* NUL-terminated copies */
+    /* internal loads (runtime_data.load_records; has_loads 0: an older data file without them) */
+    int has_loads;
+    const double *load_gauss;                          /* 4 points in [0, 1], 4 weights */
+    const double *element_mass, *element_roll_inertia; /* [element][left, right] */
+    const int *part_shape;                             /* 0 uniform, 1 ramp_up, 2 ramp_down, 3 point */
+    const double *part_start, *part_end;
     void *storage;                /* one allocation holding everything above */
 } fv_vehicle_data;
 
@@ -198,6 +204,42 @@ int fv_vehicle_staged_step(const fv_vehicle_model *model, const fv_vehicle_envir
    |alpha|, |beta| limit (3); reason 0: all steps done. Returns the steps completed. */
 int fv_vehicle_run(const fv_vehicle_model *model, const fv_vehicle_environment *environment, double *state,
                    const double *times, int n_steps, double limit_rad, int *reason);
+
+/* ------------------------------------------------------------------ internal loads (vehicle_loads.c, SPEC section 12) */
+/* flexvehicle.loads.LoadModel at one station: every integral over [0, s) (4-point Gauss on every
+   piece between mesh nodes and the cut, the Hermite modes), for the model's mode counts */
+typedef struct {
+    double station;
+    double m[2], m_lev[2];             /* int m, int m x; int m lever, int m x lever */
+    double m_phi[FV_VEHICLE_MAX_BENDING], m_x_phi[FV_VEHICLE_MAX_BENDING], m_phi_lev[FV_VEHICLE_MAX_BENDING];
+    double ix, ix_theta[FV_VEHICLE_MAX_TORSION];
+    double g[FV_VEHICLE_MAX_PARTS][2], g_lev[FV_VEHICLE_MAX_PARTS][2];
+    double g_phi[FV_VEHICLE_MAX_PARTS][FV_VEHICLE_MAX_BENDING], g_dphi[FV_VEHICLE_MAX_PARTS][FV_VEHICLE_MAX_BENDING];
+    double g_phi_lev[FV_VEHICLE_MAX_PARTS][FV_VEHICLE_MAX_BENDING];
+    double g_dphi_lev[FV_VEHICLE_MAX_PARTS][FV_VEHICLE_MAX_BENDING];
+    double phi_cut[FV_VEHICLE_MAX_BENDING];
+} fv_vehicle_load_station;
+
+/* Number of load components and their order (flexvehicle.loads.LOAD_NAMES): force_x, shear_y,
+   shear_z [N], torque, bending_y, bending_z [N m] (resultants on the part ahead of the cut). */
+#define FV_VEHICLE_N_LOADS 6
+
+/* Precompute the integrals of a station in [0, L]; 0, or -1 with a message (outside the body,
+   not finite, or a data file without the load records). */
+int fv_vehicle_load_station_setup(const fv_vehicle_model *model, double station, fv_vehicle_load_station *out,
+                                  char *error, size_t error_size);
+size_t fv_vehicle_load_station_size(void);
+/* The loads at n stations for one state and input set: out[6 k + c] (LoadModel.loads). */
+void fv_vehicle_loads(const fv_vehicle_model *model, const fv_vehicle_load_station *stations, int n,
+                      const double *state, const fv_vehicle_inputs *inputs, double *out);
+/* What the loads need from the model (vehicle_model.c): the derivative, the forces and moments
+   (every non-gravitational force, body axes; moments about the CG), the air data and the axial
+   aerodynamic force, as fv_vehicle_rhs computes them. */
+void fv_vehicle_load_quantities(const fv_vehicle_model *model, const double *state, const fv_vehicle_inputs *inputs,
+                                double *derivative, double *forces, double *moments, double *air, double *fx_aero);
+/* the bending and torsion modes at a station (the Hermite and linear shape functions) */
+void fv_vehicle_station_modes(const fv_vehicle_data *data, double s, int n, int nt, double *phi, double *dphi,
+                              double *theta);
 
 #ifdef __cplusplus
 }

@@ -480,6 +480,19 @@ fv_vehicle_data *fv_vehicle_data_parse(const unsigned char *bytes, size_t size, 
     if (take_string(&ps, "vehicle_file", &data->vehicle_file) || take_string(&ps, "aero_model_file", &data->aero_model_file)) {
         goto error;
     }
+    /* the internal loads (SPEC section 12; runtime_data.load_records): optional, a data file
+       without them serves everything but the loads */
+    if (find(&ps, "load_gauss") != NULL) {
+        if (take_finite(&ps, "load_gauss", 8, &data->load_gauss, 0) ||
+            take_finite(&ps, "element_mass", 2L * ne, &data->element_mass, 0) ||
+            take_finite(&ps, "element_roll_inertia", 2L * ne, &data->element_roll_inertia, 0) ||
+            take_ints(&ps, "part_shape", np, &data->part_shape, 0, 3) ||
+            take_finite(&ps, "part_start", np, &data->part_start, 0) ||
+            take_finite(&ps, "part_end", np, &data->part_end, 0)) {
+            goto error;
+        }
+        data->has_loads = 1;
+    }
     return data;
 
 error:

@@ -848,3 +848,27 @@ void fv_vehicle_model_term_matrices(const fv_vehicle_model *model, double *out)
 {
     memcpy(out, model->term_matrices, sizeof(double) * (size_t)model->n_terms * model->n_out * model->n_y);
 }
+
+/* ------------------------------------------------------------------ for the internal loads (vehicle_loads.c) */
+void fv_vehicle_load_quantities(const fv_vehicle_model *model, const double *state, const fv_vehicle_inputs *inputs,
+                                double *derivative, double *forces, double *moments, double *air, double *fx_aero)
+{
+    loads L;
+    int k;
+    compute_loads(model, state, inputs, &L);
+    derivative_of(model, state, &L, derivative);
+    for (k = 0; k < 3; ++k) {
+        forces[k] = L.forces[k];
+        moments[k] = L.moments[k];
+    }
+    for (k = 0; k < 8; ++k) {
+        air[k] = L.air[k];
+    }
+    *fx_aero = L.fx_aero;
+}
+
+void fv_vehicle_station_modes(const fv_vehicle_data *data, double s, int n, int nt, double *phi, double *dphi,
+                              double *theta)
+{
+    station_modes(data, s, n, nt, phi, dphi, theta);
+}

@@ -207,7 +207,51 @@ def vehicle_records(model: dynamics.FlexibleVehicleModel, vehicle_file: str = ""
         ("vehicle_file", TYPE_BYTES, vehicle_file.encode("utf-8")),
         ("aero_model_file", TYPE_BYTES, aero_model_file.encode("utf-8")),
     ]
+    records += load_records(model)
     return records
+
+
+#: Codes of the lift-part shapes in the ``part_shape`` record (vehicle.LIFT_SHAPES).
+PART_SHAPE_CODES = {"uniform": 0, "ramp_up": 1, "ramp_down": 2, "point": 3}
+
+
+def _element_linear(function, nodes) -> np.ndarray:
+    """(ne, 2): the values at the left and right end, from inside, of a function that is linear on
+    every element (the mass and roll inertia per length: the mesh has a node at every property
+    break, Vehicle.breakpoints), from its values at xi = 1/4 and 3/4."""
+    h = np.diff(nodes)
+    quarter = function(nodes[:-1] + 0.25 * h)
+    three_quarters = function(nodes[:-1] + 0.75 * h)
+    slope = 2.0 * (three_quarters - quarter)  # per unit xi
+    left = quarter - 0.25 * slope
+    return np.stack([left, left + slope], axis=1)
+
+
+def load_records(model: dynamics.FlexibleVehicleModel) -> list[tuple[str, int, object]]:
+    """The records the C internal loads need (SPEC section 12, :mod:`flexvehicle.loads`).
+
+    ``load_gauss`` (the 4 points in [0, 1] and 4 weights of :data:`flexvehicle.loads._GAUSS_X`,
+    ``_GAUSS_W`` bit for bit), ``element_mass`` and ``element_roll_inertia`` (per element the
+    values of m(s) [kg/m] and i_x(s) [kg m] at its left and right end from inside: both are linear
+    on every element, so C interpolates them to round-off), and the lift-part shapes
+    ``part_shape`` (:data:`PART_SHAPE_CODES`), ``part_start``, ``part_end`` [m], from which C
+    evaluates g_p(s) as :meth:`flexvehicle.vehicle.LiftPart.density` does.
+    """
+    from . import loads as loads_module
+
+    vehicle = model.vehicle
+    nodes = np.asarray(model.modal.nodes_m, dtype=float)
+    mass = _element_linear(vehicle.mass_per_length, nodes)
+    inertia = _element_linear(vehicle.torsional_inertia, nodes)
+    parts = model.lift_parts
+    return [
+        ("load_gauss", TYPE_FLOAT64, np.concatenate([loads_module._GAUSS_X, loads_module._GAUSS_W]).astype("<f8")),
+        ("element_mass", TYPE_FLOAT64, np.ascontiguousarray(mass, dtype="<f8").ravel()),
+        ("element_roll_inertia", TYPE_FLOAT64, np.ascontiguousarray(inertia, dtype="<f8").ravel()),
+        ("part_shape", TYPE_INT32, np.array([PART_SHAPE_CODES[part.shape] for part in parts], dtype="<i4")),
+        ("part_start", TYPE_FLOAT64, np.array([float(part.start_m) for part in parts], dtype="<f8")),
+        ("part_end", TYPE_FLOAT64, np.array([float(part.end_m) for part in parts], dtype="<f8")),
+    ]
 
 
 def encode_records(records) -> bytes:

@@ -106,6 +106,9 @@ def _functions() -> ctypes.CDLL:
         "fv_vehicle_us1976": (_I, [_D, _D, _DP, _DP]),
         "fv_vehicle_repr": (None, [ctypes.c_char_p, ctypes.c_size_t, _D]),
         "fv_vehicle_run": (_I, [_P, ctypes.POINTER(_Environment), _DP, _DP, _I, _D, ctypes.POINTER(_I)]),
+        "fv_vehicle_load_station_size": (ctypes.c_size_t, []),
+        "fv_vehicle_load_station_setup": (_I, [_P, _D, _P, ctypes.c_char_p, ctypes.c_size_t]),
+        "fv_vehicle_loads": (None, [_P, _P, _I, _DP, ctypes.POINTER(_Inputs), _DP]),
     }
     for name, (result, arguments) in signatures.items():
         function = getattr(lib, name)
@@ -284,6 +287,10 @@ class CVehicleModel:
         self._lib.fv_vehicle_model_term_matrices(self._handle, _pointer(out))
         return out
 
+    def load_model(self, stations_m) -> "CLoadModel":
+        """The internal loads at fixed stations on the C runtime (:class:`flexvehicle.loads.LoadModel`)."""
+        return CLoadModel(self, stations_m)
+
     def initial_state(self, conditions: dynamics.InitialConditions, speed_of_sound_m_s: float) -> np.ndarray:
         """:meth:`FlexibleVehicleModel.initial_state` without wind."""
         c = conditions.validated()
@@ -293,6 +300,47 @@ class CVehicleModel:
         self._lib.fv_vehicle_initial_state(self._handle, ctypes.byref(c_conditions), float(speed_of_sound_m_s),
                                            _pointer(state))
         return state[:self.size].copy()
+
+
+class CLoadModel:
+    """Force-summation internal loads at fixed stations, computed by ``native/runtime/vehicle_loads.c``
+    (SPEC section 12): the counterpart of :class:`flexvehicle.loads.LoadModel` with the same
+    :meth:`loads` (an :class:`flexvehicle.loads.InternalLoads` of arrays over the stations).
+
+    Parameters
+    ----------
+    model : CVehicleModel
+    stations_m : array_like
+        Cut stations [m] in [0, L] (checked as :func:`flexvehicle.loads.check_stations` does).
+    """
+
+    def __init__(self, model: CVehicleModel, stations_m):
+        from ..loads import check_stations
+
+        records = runtime_data.decode_records(model._data)
+        self.model = model
+        self.stations_m = check_stations(stations_m, float(records["reference"][2]))
+        lib = model._lib
+        size = int(lib.fv_vehicle_load_station_size())
+        self._buffer = ctypes.create_string_buffer(size * self.stations_m.size)
+        base = ctypes.addressof(self._buffer)
+        error = ctypes.create_string_buffer(512)
+        for k, station in enumerate(self.stations_m.tolist()):
+            if lib.fv_vehicle_load_station_setup(model._handle, station, base + k * size, error, len(error)) != 0:
+                raise InputError(f"C internal loads at {station:g} m: {error.value.decode('utf-8', 'replace')}")
+        self._out = np.zeros(6 * self.stations_m.size)
+
+    def loads(self, state, inputs: dynamics.FlightInputs):
+        """Internal loads at the stations (:meth:`flexvehicle.loads.LoadModel.loads`)."""
+        from ..loads import InternalLoads
+
+        model = self.model
+        x = model._load(state)
+        c_inputs = _inputs(inputs)
+        model._lib.fv_vehicle_loads(model._handle, ctypes.addressof(self._buffer), self.stations_m.size, _pointer(x),
+                                    ctypes.byref(c_inputs), _pointer(self._out))
+        table = self._out.reshape(self.stations_m.size, 6)
+        return InternalLoads(*(table[:, c].copy() for c in range(6)))
 
 
 def us1976(altitude_m: float, temperature_offset_k: float = 0.0) -> tuple[float, float]:
