@@ -328,3 +328,37 @@ def test_stiffness_and_aero_factors_are_exact():
         np.testing.assert_allclose(after, before * [0.9, 1.1, 1.1, 1.2, 0.95, 0.95], rtol=1e-12)
     cn_alpha, margin = aero.lift_slope_and_margin(3.3)
     assert dispersed.lift_slope_and_margin(3.3) == pytest.approx((1.1 * cn_alpha, margin * 0.95 / 1.1), rel=1e-12)
+
+
+def test_max_bending_moment_is_the_largest_of_a_separately_simulated_run(tmp_path):
+    """The outcome max_bending_moment (SPEC section 12) of run 0 against the same drawn run flown
+    again with flexvehicle.simulate and the loads recorded at 11 stations over the body: the
+    largest sqrt(M_y^2 + M_z^2) over its rows and stations, and its station. With the scenario's
+    load stations they join the outcome's stations; a station off the body is refused at load."""
+    from flexvehicle.simulate import simulate
+
+    dispersions = {name: TINY["dispersions"][name] for name in TINY["dispersions"] if not name.startswith("turbulence")}
+    config = tiny_config(tmp_path, dispersions=dispersions, scenario={"duration_s": 0.2})
+    row = run_montecarlo(config, 1, tmp_path / "mc", seed=2, workers=1, progress=False, plots=False).rows[0]
+    scenario, options, autopilot, aero_scales = montecarlo.apply_inputs(config, draw_inputs(config, 2, 0))
+    model = montecarlo._model(scenario.vehicle_file, scenario.aero_model_file, options, aero_scales)
+    stations = np.linspace(0.0, model.vehicle.length_m, montecarlo.BENDING_STATIONS)
+    run = simulate(scenario, options, model=model, step_s=config.step_s, output_interval_s=config.output_interval_s,
+                   stop_s=config.stop_s, load_stations_m=stations)
+    moments = np.array([np.hypot(run.table[f"bending_y_at_{s:g}m"], run.table[f"bending_z_at_{s:g}m"]).max()
+                        for s in stations])
+    assert row["max_bending_moment"] == pytest.approx(moments.max(), rel=1e-12)
+    assert row["max_bending_moment_station"] == stations[int(np.argmax(moments))]
+    assert row["max_bending_moment"] > 1e3  # N m: a real load, not a zero column
+    summary = json.loads((tmp_path / "mc" / "summary.json").read_text())
+    assert summary["max_bending_moment_n_m"]["max"] == pytest.approx(row["max_bending_moment"], rel=1e-12)
+    with_stations = tiny_config(tmp_path, dispersions=dispersions, scenario={"duration_s": 0.2,
+                                                                              "load_stations_m": [3.37]})
+    extra = run_montecarlo(with_stations, 1, tmp_path / "mc2", seed=2, workers=1, progress=False, plots=False).rows[0]
+    at_337 = np.hypot(*(simulate(scenario, options, model=model, step_s=config.step_s,
+                                 output_interval_s=config.output_interval_s, stop_s=config.stop_s,
+                                 load_stations_m=[3.37]).table[f"bending_{a}_at_3.37m"] for a in "yz")).max()
+    assert extra["max_bending_moment"] == pytest.approx(max(moments.max(), at_337), rel=1e-12)
+    with pytest.raises(InputError, match=r"load_stations_m: load station 12\.0 m must be within") as error:
+        tiny_config(tmp_path, dispersions=dispersions, scenario={"duration_s": 0.2, "load_stations_m": [12.0]})
+    assert "\n" not in str(error.value)

@@ -166,3 +166,38 @@ def test_data_without_the_load_records_refuses_the_loads_only():
     assert c_model.size == 13 + 4 * 3 + 2  # the model itself works
     with pytest.raises(InputError, match="no internal-load records"):
         c_model.load_model([5.0])
+
+
+# --------------------------------------------------------------------------- simulate --runtime c
+def test_simulate_runtime_c_records_the_loads_of_the_python_run():
+    """flexvehicle simulate on the C runtime with load stations: the loads columns and the envelope
+    are Python's to 1e-10 (measured 2e-15 on this 0.3 s flight)."""
+    from flexvehicle.simulate import scenario_a, simulate
+
+    settings = dict(stop_s=0.3, step_s=1e-3, output_interval_s=0.01, load_stations_m=[2.5, 5.0, 7.3],
+                    envelope_stations=11)
+    options = dynamics.ModelOptions(n_bending_modes=2, n_torsion_modes=1, n_elements=40)
+    python_run = simulate(scenario_a(), options, **settings)
+    c_run = simulate(scenario_a(), options, runtime="c", **settings)
+    assert c_run.table.dtype.names == python_run.table.dtype.names
+    assert c_run.units == python_run.units
+    for name in python_run.table.dtype.names:
+        if "_at_" in name:
+            a, b = python_run.table[name], c_run.table[name]
+            np.testing.assert_allclose(b, a, rtol=1e-10, atol=1e-10 * max(np.max(np.abs(a)), 1.0), err_msg=name)
+    for name in python_run.loads_envelope["table"].dtype.names:
+        if not name.startswith("time_"):
+            a, b = python_run.loads_envelope["table"][name], c_run.loads_envelope["table"][name]
+            np.testing.assert_allclose(b, a, rtol=1e-10, atol=1e-10 * max(np.max(np.abs(a)), 1.0), err_msg=name)
+    assert np.max(c_run.table["bending_y_at_5m"] ** 2) > 0.0
+
+
+def test_cli_simulate_runtime_c_writes_the_loads(tmp_path, capsys):
+    from flexvehicle.cli import main
+
+    out = tmp_path / "run"
+    assert main(["simulate", "--rigid", "--stop", "0.05", "--step", "1e-3", "--runtime", "c", "--out", str(out),
+                 "--load-stations", "2.5,5"]) == 0
+    header = next(path for path in out.rglob("*.csv") if "envelope" not in path.name).read_text().splitlines()[0]
+    assert "bending_y_at_5m" in header and "shear_z_at_2.5m" in header
+    assert any("envelope" in path.name for path in out.rglob("*.csv"))

@@ -433,6 +433,11 @@ class LoadRecorder:
         Stations of the recorded columns [m] (distinct, within [0, L]).
     envelope_stations : int
         Stations of the envelope, evenly spread over [0, L] (>= 2).
+    fractions : sequence of float, optional
+        Burned fractions of the quasi-steady models ``model`` (a sequence) of a variable-mass run.
+    c_model : flexvehicle.runtime.vehicle.CVehicleModel, optional
+        Compute the loads on the C runtime (``native/runtime/vehicle_loads.c``, equal to
+        :class:`LoadModel` to ~1e-14) instead of Python; constant mass only.
 
     The envelope holds, per envelope station, the largest ``|F_x|``, ``|V_y|``, ``|V_z|``,
     ``|M_x|``, ``|M_y|``, ``|M_z|`` and the largest resultants ``sqrt(V_y^2 + V_z^2)`` and
@@ -440,7 +445,7 @@ class LoadRecorder:
     the times of the largest resultants and torque.
     """
 
-    def __init__(self, model, stations_m, envelope_stations: int = 51, fractions=None):
+    def __init__(self, model, stations_m, envelope_stations: int = 51, fractions=None, c_model=None):
         models = list(model) if fractions is not None else [model]
         model = models[0]
         length = model.vehicle.length_m
@@ -451,7 +456,12 @@ class LoadRecorder:
             raise InputError(f"envelope stations = {envelope_stations!r} must be an integer >= 2")
         self.envelope_stations_m = np.linspace(0.0, length, int(envelope_stations))
         all_stations = np.concatenate([self.stations_m, self.envelope_stations_m])
-        self._models = [LoadModel(m, all_stations) for m in models]
+        if c_model is not None:  # the C runtime's loads (flexvehicle.runtime.vehicle.CLoadModel)
+            if fractions is not None:
+                raise InputError("the C runtime's internal loads carry no variable mass yet")
+            self._models = [c_model.load_model(all_stations)]
+        else:
+            self._models = [LoadModel(m, all_stations) for m in models]
         self._model = self._models[0]
         self._fractions = None if fractions is None else [float(f) for f in fractions]
         self.columns = column_names(self.stations_m)

@@ -21,18 +21,23 @@ Outcomes per run (:data:`OUTCOME_UNITS`): whether it diverged (the scenario's |a
 limit, or a non-finite state; a run that ends because the altitude left the atmosphere model,
 below ground or above 86 km, is ``left_atmosphere`` instead), the time, Mach number and dynamic pressure of divergence, the
 maxima of |alpha|, |beta|, Mach number and nose deflection, and for closed-loop runs whether a
-bending coordinate grew (:func:`flexvehicle.closed_loop.bending_growth`). The maximum bending
-moment will join them once the runs record internal loads (SPEC section 12; a scenario with load
-stations is refused until then).
+bending coordinate grew (:func:`flexvehicle.closed_loop.bending_growth`), and the maximum
+bending moment ``max_bending_moment`` [N m] with its station ``max_bending_moment_station``: the
+largest resultant ``sqrt(M_y^2 + M_z^2)`` of the force-summation internal loads (SPEC section 12,
+:mod:`flexvehicle.loads`) over every recorded row, at :data:`BENDING_STATIONS` stations evenly
+spread over the body (every tenth of L, the ends included) and at the scenario's
+``load_stations_m`` when it gives any (the runs record the loads as ``flexvehicle simulate
+--load-stations`` does, on the runtime of the configuration).
 
 Runtime. ``"runtime": "python"`` flies :func:`flexvehicle.simulate.simulate`; ``"c"`` flies the
 same function on the in-process C runtime (``flexvehicle simulate --runtime c``, SPEC section 11:
 the vehicle's right-hand side, RK4, atmosphere and thrust in C, about 40x faster), exported from
 the same drawn model (aerodynamic scale factors and stiffness scale included). The C runtime
 steps no turbulence or gust yet: a configuration that asks for them with ``"c"`` is refused when
-it is read, and so is a scenario with ``variable_mass`` or ``load_stations_m`` (SPEC section 12:
-the C runtime carries neither yet). With ``"python"`` those two are refused as well: the drawn
-dispersions apply to the constant-mass model, and no outcome reports loads yet.
+it is read, and so is a scenario with ``variable_mass`` (SPEC section 12: the C runtime carries no
+variable mass yet). With ``"python"`` it is refused as well: the drawn dispersions apply to the
+constant-mass model. The internal loads of the bending-moment outcome are computed in C on the
+``"c"`` runtime (``native/runtime/vehicle_loads.c``, equal to Python's to ~1e-14).
 
 Not dispersed yet (they need new inputs of :mod:`flexvehicle.dynamics`): thrust misalignment
 (the nozzle's angle to the body axis in the follower-thrust terms) and a CG offset (the CG is
@@ -138,7 +143,11 @@ OUTCOME_UNITS = {
     "diverged": "1", "t_divergence": "s", "mach_at_divergence": "1", "dynamic_pressure_at_divergence": "Pa",
     "t_end": "s", "max_abs_alpha": "deg", "max_abs_beta": "deg", "max_mach": "1",
     "max_nose_deflection": "m", "bending_grew": "1", "left_atmosphere": "1",
+    "max_bending_moment": "N.m", "max_bending_moment_station": "m",
 }
+#: Stations of the bending-moment outcome, evenly spread over [0, L] (with the scenario's
+#: load_stations_m): every tenth of the body.
+BENDING_STATIONS = 11
 #: Keys of the configuration file.
 CONFIG_KEYS = ("description", "scenario", "model", "autopilot", "simulation", "turbulence_seed", "dispersions")
 _MODEL_KEYS = ("elastic", "n_bending_modes", "n_torsion_modes", "n_elements", "imu_station_m",
@@ -212,7 +221,7 @@ class MonteCarloConfig:
     def digest(self) -> str:
         """SHA-256 of everything that decides the runs (names the configuration in the output folder)."""
         scenario = asdict(self.scenario)
-        for key, default in (("load_stations_m", ()), ("variable_mass", False)):  # refused (config_from_data):
+        for key, default in (("load_stations_m", ()), ("variable_mass", False)):  # added later (SPEC 12):
             if scenario.get(key) == default:  # left out, so the digests of earlier configurations stand
                 scenario.pop(key)
         data = {"scenario": scenario, "model": asdict(self.model_options),
@@ -402,18 +411,28 @@ def config_from_data(data, where: str, base_dir) -> MonteCarloConfig:
             raise InputError(f"{where}: simulation.runtime \"c\" steps no turbulence or gust yet "
                              f"({'dispersions.' + wind[0] if wind else 'the scenario asks for them'}): "
                              "use \"runtime\": \"python\"")
-    # the internal loads and the propellant burn (SPEC section 12): neither on the C runtime yet,
-    # and no Monte Carlo outcome of either yet (the runs fly the drawn constant-mass model)
+    # the propellant burn (SPEC section 12): not on the C runtime yet, and the runs fly the drawn
+    # constant-mass model (the internal loads are an outcome on both runtimes)
     for key, c_what, python_what, it in (
             ("variable_mass", "carries no variable mass", "fly constant mass only (the dispersions apply to the "
-             "constant-mass model)", "it"),
-            ("load_stations_m", "records no internal loads", "record no internal loads yet (no outcome reports "
-             "loads)", "them")):
+             "constant-mass model)", "it"),):
         if getattr(scenario, key):
             if simulation["runtime"] == "c":
                 raise InputError(f"{where}: simulation.runtime \"c\" {c_what} yet (the scenario's {key}), nor "
                                  f"does a Monte Carlo run on \"python\": remove {it}")
             raise InputError(f"{where}: the Monte Carlo runs {python_what}; the scenario has {key}: remove {it}")
+    if scenario.load_stations_m:  # on the body, distinct: refused now, not in every run
+        from . import vehicle as vehicle_module
+        from .loads import check_stations
+
+        length_m = (vehicle_module.load_vehicle(scenario.vehicle_file) if scenario.vehicle_file
+                    else vehicle_module.vehicle_a()).length_m
+        try:
+            stations = check_stations(scenario.load_stations_m, length_m)
+        except InputError as error:
+            raise InputError(f"{where}: scenario.load_stations_m: {error}") from None
+        if len(set(stations.tolist())) != stations.size:
+            raise InputError(f"{where}: scenario.load_stations_m = {stations.tolist()}: a station is given twice")
     description = data.get("description", "")
     if not isinstance(description, str):
         raise InputError(f"{where}: description must be a string")
@@ -643,7 +662,13 @@ def evaluate_run(task, shared=None) -> dict:
     kwargs = dict(step_s=config.step_s, output_interval_s=config.output_interval_s, input_hold_s=config.input_hold_s,
                   stop_s=config.stop_s, autopilot=autopilot, label=f"run {index}")
     kwargs["model"] = _model(scenario.vehicle_file, scenario.aero_model_file, options, aero_scales)
+    # the bending-moment outcome: the loads at the scenario's stations (the body's middle if none)
+    # and their envelope over BENDING_STATIONS stations covering the body
+    length_m = kwargs["model"].vehicle.length_m
+    kwargs["load_stations_m"] = tuple(scenario.load_stations_m) or (0.5 * length_m,)
+    kwargs["envelope_stations"] = BENDING_STATIONS
     run = simulator(scenario, options, **kwargs)
+    bending_moment, bending_station = max_bending_moment(run)
     summary = run.summary()
     table = run.table
     names = table.dtype.names
@@ -671,8 +696,25 @@ def evaluate_run(task, shared=None) -> dict:
               "t_end": summary["t_end"], "max_abs_alpha": summary["max_abs_alpha"],
               "max_abs_beta": summary["max_abs_beta"], "max_mach": summary["max_mach"],
               "max_nose_deflection": deflection, "bending_grew": bending_grew,
-              "left_atmosphere": float(left_atmosphere), "reason": summary["reason"], "elapsed_s": time.perf_counter() - start}
+              "left_atmosphere": float(left_atmosphere), "max_bending_moment": bending_moment,
+              "max_bending_moment_station": bending_station,
+              "reason": summary["reason"], "elapsed_s": time.perf_counter() - start}
     return result
+
+
+def max_bending_moment(run) -> tuple[float, float]:
+    """(largest resultant bending moment [N m], its station [m]) of a run that recorded loads: over
+    its recorded rows, at its load stations (the ``bending_y_at_..``, ``bending_z_at_..`` columns)
+    and its envelope stations (:attr:`flexvehicle.simulate.SimulationRun.loads_envelope`)."""
+    table = run.table
+    envelope = run.loads_envelope["table"]
+    index = int(np.argmax(envelope["max_bending"]))
+    best, station = float(envelope["max_bending"][index]), float(envelope["station"][index])
+    for value in run.settings["load_stations_m"]:
+        moment = float(np.max(np.hypot(table[f"bending_y_at_{value:g}m"], table[f"bending_z_at_{value:g}m"])))
+        if moment > best:
+            best, station = moment, float(value)
+    return best, station
 
 
 # ---------------------------------------------------------------------------------------------
@@ -783,6 +825,8 @@ def summarize(rows: list[dict], config: MonteCarloConfig, master_seed: int) -> d
         "t_divergence_s": stats(times), "mach_at_divergence": stats(machs),
         "max_abs_alpha_deg": stats(max_alpha),
         "max_nose_deflection_m": stats(np.array([row["max_nose_deflection"] for row in rows], dtype=float)),
+        "max_bending_moment_n_m": stats(np.array([row.get("max_bending_moment", math.nan) for row in rows],
+                                                 dtype=float)),
         "influence": influence,
         # |rank correlation| below this is not distinguishable from zero (5 % level, large-N)
         "rank_correlation_noise_level": 1.96 / math.sqrt(n - 1) if n > 1 else math.nan,
@@ -812,7 +856,8 @@ def format_summary(summary: dict, description: str = "") -> str:
                  f"95 % Clopper-Pearson interval [{low:.4f}, {high:.4f}]")
     for key, label, unit in (("t_divergence_s", "time of divergence", "s"), ("mach_at_divergence", "Mach at divergence", ""),
                              ("max_abs_alpha_deg", "max |alpha|", "deg"),
-                             ("max_nose_deflection_m", "max nose deflection", "m")):
+                             ("max_nose_deflection_m", "max nose deflection", "m"),
+                             ("max_bending_moment_n_m", "max bending moment", "N m")):
         s = summary.get(key)
         if s:
             lines.append(f"{label}: median {s['median']:.4g} {unit} (5-95 %: {s['p05']:.4g} - {s['p95']:.4g})".replace("  ", " "))

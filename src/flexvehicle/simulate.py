@@ -637,9 +637,11 @@ def simulate(
         SPEC section 11): the same equations on the data exported from this model, the default
         mode's staged environment (US 1976 and the thrust curve at every RK4 stage, steps split
         at the thrust breakpoints) in C as well; the results agree with ``"python"`` to about
-        1e-12 and the table, its columns and the summary are the same. It carries neither
-        variable mass nor internal loads yet: with ``"c"``, ``variable_mass`` and load stations
-        (given here or by the scenario) raise :class:`InputError`, as turbulence and gusts do.
+        1e-12 and the table, its columns and the summary are the same. The internal loads at
+        ``load_stations_m`` and their envelope are computed in C as well
+        (``native/runtime/vehicle_loads.c``, equal to :class:`flexvehicle.loads.LoadModel`). It
+        carries no variable mass yet: with ``"c"``, ``variable_mass`` raises :class:`InputError`,
+        as turbulence and gusts do.
     load_stations_m : sequence of float, optional
         Record the internal loads (SPEC section 12) at these stations [m] as columns
         ``force_x_at_2.5m``, ``shear_y_at_2.5m``, ... (:func:`flexvehicle.loads.column_names`), and
@@ -677,9 +679,6 @@ def simulate(
     if runtime == "c" and variable_mass:
         raise InputError("runtime = 'c' carries no variable mass yet (the propellant burn of SPEC section 12 "
                          "is Python only): use runtime = 'python'")
-    if runtime == "c" and len(load_stations_m):
-        raise InputError("runtime = 'c' records no internal loads yet (the load stations of SPEC section 12 "
-                         "are Python only): use runtime = 'python'")
     if variable_mass and model is not None:
         raise InputError("variable mass flies the quasi-steady models of its own VariableMassModel: pass "
                          "variable_model=, not model= (a prebuilt constant-mass model would be ignored)")
@@ -769,8 +768,8 @@ def simulate(
     if len(load_stations_m):
         from . import loads as loads_module
 
-        if variable_model is None:
-            recorder = loads_module.LoadRecorder(model, load_stations_m, envelope_stations)
+        if variable_model is None:  # on the C runtime the loads are C's too (vehicle_loads.c)
+            recorder = loads_module.LoadRecorder(model, load_stations_m, envelope_stations, c_model=c_model)
         else:
             recorder = loads_module.LoadRecorder(variable_model.models, load_stations_m, envelope_stations,
                                                  fractions=variable_model.fractions)

@@ -138,13 +138,10 @@ def run(args) -> int:
     if isinstance(args.envelope_stations, bool) or args.envelope_stations < 2:
         raise InputError(f"--envelope-stations {args.envelope_stations}: must be >= 2")
     scenario = scenario.validated()
-    if args.runtime == "c":  # the C runtime carries neither yet (docs/manual/standalone-runtime.md)
+    if args.runtime == "c":  # no variable mass in C yet (docs/manual/standalone-runtime.md); loads: in C
         if scenario.variable_mass:
             source = "--variable-mass" if args.variable_mass else "the scenario's variable_mass"
             raise InputError(f"--runtime c carries no variable mass yet ({source}): use --runtime python")
-        if scenario.load_stations_m:
-            source = "--load-stations" if args.load_stations is not None else "the scenario's load_stations_m"
-            raise InputError(f"--runtime c records no internal loads yet ({source}): use --runtime python")
     stop_s = scenario.duration_s if args.stop is None else args.stop
     stop_name = "--stop" if args.stop is not None else "the scenario's duration_s"
     hold_s, hold_name = args.input_hold, "--input-hold"
