@@ -31,6 +31,16 @@ outputs (valid from initialization mode on, for the parameters set so far; ``fli
     ``imu_p``, ``imu_q``, ``imu_r`` (rad/s, rotation rate of the local cross-section) and
     accelerometer ``imu_ax``, ``imu_ay``, ``imu_az`` (m/s2, specific force in body axes with the
     elastic accelerations) (:meth:`flexvehicle.dynamics.FlexibleVehicleModel.outputs`).
+internal loads (SPEC section 12; appended last, after every earlier variable)
+    the fixed parameter ``load_station`` (m from the nose, 5.0: the middle of vehicle A; refused
+    outside [0, L] or non-finite, like ``imu_station``), then the outputs ``shear_y``, ``shear_z``
+    (N), ``bending_moment_y``, ``bending_moment_z``, ``torque`` (N.m) and ``axial_force`` (N,
+    tension positive) at that station: the force-summation loads of
+    :class:`flexvehicle.loads.LoadModel` (resultants in body axes of every load on the part of the
+    body ahead of the cut), of the state and the current inputs like the other outputs, so they
+    depend on every input. ``load_station`` is fixed after initialization (its integrals over
+    [0, s) are precomputed with the model); loads at several stations: several instances, or
+    ``flexvehicle simulate --load-stations``.
 
 Timing: doStep(t, H) holds the inputs over [t, t + H] and takes ``ceil(H / internal_step)``
 equal RK4 steps (:meth:`FlexibleVehicleModel.step`), exactly as the monolithic simulation does
@@ -66,7 +76,7 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real, St
 
 try:  # the renamed copies bundled in the FMU (build.py)
     from flexvehicle_flexiblevehicle import __version__ as _PACKAGE_VERSION
-    from flexvehicle_flexiblevehicle import aero, dynamics, integrate, vehicle
+    from flexvehicle_flexiblevehicle import aero, dynamics, integrate, loads, vehicle
     from flexvehicle_flexiblevehicle.atmosphere import us1976_scalar
     from flexvehicle_flexiblevehicle.errors import InputError
     from flexvehicle_flexiblevehicle.turbulence import velocity_angles
@@ -76,7 +86,7 @@ except ModuleNotFoundError as _error:  # run from the source tree (build.py, tes
         raise
     from fmi_guard import GuardedSlave
     from flexvehicle import __version__ as _PACKAGE_VERSION
-    from flexvehicle import aero, dynamics, integrate, vehicle
+    from flexvehicle import aero, dynamics, integrate, loads, vehicle
     from flexvehicle.atmosphere import us1976_scalar
     from flexvehicle.errors import InputError
     from flexvehicle.turbulence import velocity_angles
@@ -154,13 +164,36 @@ _GYRO_OUTPUTS = {"imu_p": 0, "imu_q": 1, "imu_r": 2}
 #: references of the earlier ones stay unchanged: the flight path angle and heading of the
 #: inertial velocity (state only), which orient the Wind FMU's path frame.
 PATH_OUTPUTS = ("flight_path_angle", "heading")
-#: Every output, in modelDescription order.
-OUTPUTS = tuple(dynamics.OUTPUT_UNITS) + _MODAL_OUTPUTS + PATH_OUTPUTS
+#: The internal-load station (SPEC section 12), appended after every earlier variable: (name,
+#: start, unit, description). Fixed like imu_station; 5 m is the middle of vehicle A (L = 10 m,
+#: 0.37 m ahead of its CG), where its bending moment is near its largest.
+LOAD_STATION_PARAMETER = ("load_station", 5.0, "m",
+                          "Station of the internal-load outputs, from the nose (0 <= load_station <= L)")
+#: The internal loads at load_station (flexvehicle.loads.LoadModel, force summation), appended
+#: after load_station: FMU name -> (InternalLoads field, unit, description). Resultants, in body
+#: axes, of every load on the part of the body ahead of the cut (the forward part).
+LOAD_OUTPUTS = {
+    "shear_y": ("shear_y", "N", "Internal shear force along body y at load_station (resultant on the forward part)"),
+    "shear_z": ("shear_z", "N", "Internal shear force along body z at load_station (resultant on the forward part)"),
+    "bending_moment_y": ("bending_y", "N.m",
+                         "Internal bending moment about body y (pitch plane) at load_station (on the forward part)"),
+    "bending_moment_z": ("bending_z", "N.m",
+                         "Internal bending moment about body z (yaw plane) at load_station (on the forward part)"),
+    "torque": ("torque", "N.m", "Internal torque about body x at load_station (on the forward part)"),
+    "axial_force": ("force_x", "N",
+                    "Internal axial force at load_station: resultant along body x on the forward part "
+                    "(positive: tension, negative: compression)"),
+}
+#: Every output, in modelDescription order (LOAD_OUTPUTS last, after the load_station parameter).
+OUTPUTS = tuple(dynamics.OUTPUT_UNITS) + _MODAL_OUTPUTS + PATH_OUTPUTS + tuple(LOAD_OUTPUTS)
 
 UNITS = {name: unit for name, _, unit, _ in REAL_PARAMETERS}
 UNITS.update({name: unit for name, _, unit, _ in REAL_INPUTS})
-UNITS.update({name: dynamics.output_unit(name) for name in OUTPUTS if name not in PATH_OUTPUTS})
+UNITS.update({name: dynamics.output_unit(name) for name in OUTPUTS if name not in PATH_OUTPUTS
+              and name not in LOAD_OUTPUTS})
 UNITS.update({name: "rad" for name in PATH_OUTPUTS})
+UNITS[LOAD_STATION_PARAMETER[0]] = LOAD_STATION_PARAMETER[2]
+UNITS.update({name: unit for name, (_, unit, _) in LOAD_OUTPUTS.items()})
 
 _WIND = ["wind_north", "wind_east", "wind_down"]
 #: Inputs each output depends on within a communication point (state outputs: none).
@@ -177,13 +210,16 @@ for _name, _fin in (("aero_force_y", "fin_yaw"), ("aero_force_z", "fin_pitch"), 
     OUTPUT_DEPENDENCIES[_name] = OUTPUT_DEPENDENCIES[_name] + [_fin]
 OUTPUT_DEPENDENCIES.update({name: [input_name for input_name in INPUT_NAMES]
                             for name in ("imu_ax", "imu_ay", "imu_az")})
+#: The internal loads hold the aerodynamic, thrust, fin and inertial loads: every input.
+OUTPUT_DEPENDENCIES.update({name: list(INPUT_NAMES) for name in LOAD_OUTPUTS})
 
 #: Scenario A: 10 s with 1 ms communication steps.
 DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 10.0, "stepSize": 1.0e-3}
 
 _STATE_FORMAT = "FlexibleVehicle/2"
 _PARAMETERS = (tuple(p[0] for p in REAL_PARAMETERS) + tuple(p[0] for p in INTEGER_PARAMETERS)
-               + tuple(p[0] for p in BOOLEAN_PARAMETERS) + tuple(p[0] for p in STRING_PARAMETERS))
+               + tuple(p[0] for p in BOOLEAN_PARAMETERS) + tuple(p[0] for p in STRING_PARAMETERS)
+               + (LOAD_STATION_PARAMETER[0],))
 
 
 def build_vehicle_model(parameters: dict):
@@ -237,6 +273,7 @@ def build_vehicle_model(parameters: dict):
         raise InputError(f"aero_model_file = {aero_file!r}: {error}") from None
     if not 0.0 <= imu_station <= vehicle_data.length_m:
         raise InputError(f"imu_station = {imu_station!r} m must be within [0, {vehicle_data.length_m:g}] m (the body)")
+    load_station = check_load_station(parameters, vehicle_data.length_m)
     model = dynamics.build_model(vehicle_data, aero_model, options)
     conditions = dynamics.InitialConditions(
         altitude_m=float(parameters["altitude0"]), mach=float(parameters["mach0"]),
@@ -248,7 +285,20 @@ def build_vehicle_model(parameters: dict):
         speed_of_sound = us1976_scalar(conditions.altitude_m).speed_of_sound
     except InputError as error:
         raise InputError(f"altitude0 = {conditions.altitude_m!r} m: {error}") from None
+    del load_station  # checked here with the others; the FMU builds its LoadModel from the model
     return model, model.initial_state(conditions, speed_of_sound)
+
+
+def check_load_station(parameters: dict, length_m: float) -> float:
+    """The ``load_station`` parameter [m], finite and within [0, L]; ``InputError`` names it."""
+    name = LOAD_STATION_PARAMETER[0]
+    value = parameters.get(name, LOAD_STATION_PARAMETER[1])
+    if isinstance(value, bool) or not math.isfinite(float(value)):
+        raise InputError(f"{name} = {value!r} must be a finite number")
+    value = float(value)
+    if not 0.0 <= value <= length_m:
+        raise InputError(f"{name} = {value!r} m must be within [0, {length_m:g}] m (the body)")
+    return value
 
 
 class FlexibleVehicle(GuardedSlave):
@@ -284,9 +334,18 @@ class FlexibleVehicle(GuardedSlave):
         self.motor_on = False
         self.register_variable(Boolean("motor_on", causality=Fmi2Causality.input,
                                        description="Motor burning: selects the motor-on axial-force model"))
-        for name in OUTPUTS:  # PATH_OUTPUTS last: appended after every earlier variable
+        for name in OUTPUTS[:len(OUTPUTS) - len(LOAD_OUTPUTS)]:  # PATH_OUTPUTS after every earlier variable
             self.register_variable(Real(name, causality=Fmi2Causality.output,
                                         getter=self._output_getter(name), description=_describe(name)))
+        # appended after every earlier variable: the load station, then the loads at it
+        name, start, _, text = LOAD_STATION_PARAMETER
+        setattr(self, name, start)
+        self.register_variable(Real(name, **fixed, setter=self.fixed_parameter_setter(name), description=text))
+        for name, (_, _, text) in LOAD_OUTPUTS.items():
+            self.register_variable(Real(name, causality=Fmi2Causality.output,
+                                        getter=self._output_getter(name), description=text))
+        self._load_model = None
+        self._loads = None
         self._model = None
         self._model_parameters = None
         self._state_index: dict[str, int] = {}
@@ -327,6 +386,12 @@ class FlexibleVehicle(GuardedSlave):
                 return getattr(self._air_data(), _AIR_DATA_OUTPUTS[name])
             if name in _GYRO_OUTPUTS and self._state is not None:  # linear in the state
                 return self._model.imu_rates(self._state)[_GYRO_OUTPUTS[name]]
+            if name in LOAD_OUTPUTS:  # the internal loads at load_station (one LoadModel evaluation)
+                if self._state is None or self._load_model is None:
+                    return 0.0
+                if self._loads is None:
+                    self._loads = self._load_model.loads(self._state, self._output_inputs())
+                return float(getattr(self._loads, LOAD_OUTPUTS[name][0])[0])
             if self._outputs is None:
                 self._outputs = self._compute_outputs()
             return self._outputs.get(name, 0.0)
@@ -355,6 +420,7 @@ class FlexibleVehicle(GuardedSlave):
     def refresh_outputs(self) -> None:
         self._outputs = None
         self._air = None
+        self._loads = None
         self._outputs_inputs = self._current_inputs()
 
     # ------------------------------------------------------------------ hooks
@@ -371,9 +437,16 @@ class FlexibleVehicle(GuardedSlave):
             return
         self._model, self._state = build_vehicle_model(parameters)
         self._model_parameters = parameters
+        self._build_load_model()
         self._held_inputs = None
         self.refresh_outputs()
         self._index_state()
+
+    def _build_load_model(self) -> None:
+        """The internal loads at the model parameters' load_station (its integrals precomputed)."""
+        station = float(self._model_parameters[LOAD_STATION_PARAMETER[0]])
+        self._load_model = loads.LoadModel(self._model, [station])
+        self._loads = None
 
     def _index_state(self) -> None:
         """Outputs that are state elements, by position in the state vector."""
@@ -443,6 +516,8 @@ class FlexibleVehicle(GuardedSlave):
         self._state, self._held_inputs = vector, held
         if model is not None:
             self._index_state()
+            self._build_load_model()
+        self.refresh_outputs()
         for name, value in zip(INPUT_NAMES, inputs):
             setattr(self, name, value)
 

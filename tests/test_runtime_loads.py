@@ -10,6 +10,9 @@ a bad station or a data file without the load records is a one-line error.
 
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
 import pytest
 
@@ -35,12 +38,19 @@ EQUALITY_TOLERANCE = 1e-12
 END_TOLERANCE = 1e-10
 
 
+@functools.lru_cache(maxsize=4)
+def exported(vehicle, n_elements):
+    """The export model (6 + 3 modes) of a vehicle and its data file (one modal analysis each)."""
+    export = runtime_data.build_export_model(vehicle, vehicle_a_model() if vehicle else None, n_elements)
+    return export, runtime_data.export_vehicle_data(export)
+
+
 def pair(vehicle=None, n_elements=200, **options):
     """A Python model and its C counterpart on one modal analysis (the export's)."""
-    export = runtime_data.build_export_model(vehicle, vehicle_a_model() if vehicle else None, n_elements)
+    export, data = exported(vehicle, n_elements)
     options = dynamics.ModelOptions(n_elements=n_elements, **options)
     model = dynamics.build_model(export.vehicle, export.aero, options, modal=export.modal)
-    return model, CVehicleModel(model.options, runtime_data.export_vehicle_data(export))
+    return model, CVehicleModel(model.options, data)
 
 
 @pytest.fixture(scope="module")
@@ -135,8 +145,8 @@ def test_c_loads_vanish_at_both_ends_but_the_thrust_at_the_nozzle(vehicle_a_pair
 
 def test_exported_mass_and_roll_inertia_are_the_vehicles_on_every_element():
     """element_mass / element_roll_inertia interpolated linearly give m(s), i_x(s) at the Gauss points."""
-    export = runtime_data.build_export_model(n_elements=200)
-    records = runtime_data.decode_records(runtime_data.export_vehicle_data(export))
+    export, data = exported(None, 200)
+    records = runtime_data.decode_records(data)
     nodes = np.asarray(export.modal.nodes_m)
     xi = records["load_gauss"][:4]
     np.testing.assert_array_equal(records["load_gauss"], np.concatenate([loads._GAUSS_X, loads._GAUSS_W]))
@@ -196,8 +206,127 @@ def test_cli_simulate_runtime_c_writes_the_loads(tmp_path, capsys):
     from flexvehicle.cli import main
 
     out = tmp_path / "run"
-    assert main(["simulate", "--rigid", "--stop", "0.05", "--step", "1e-3", "--runtime", "c", "--out", str(out),
-                 "--load-stations", "2.5,5"]) == 0
+    assert main(["simulate", "--rigid", "--elements", "40", "--stop", "0.05", "--step", "1e-3", "--runtime", "c",
+                 "--out", str(out), "--load-stations", "2.5,5"]) == 0
     header = next(path for path in out.rglob("*.csv") if "envelope" not in path.name).read_text().splitlines()[0]
     assert "bending_y_at_5m" in header and "shear_z_at_2.5m" in header
     assert any("envelope" in path.name for path in out.rglob("*.csv"))
+
+
+# --------------------------------------------------------------------------- the FMU outputs
+from test_runtime_vehicle import make_instance, python_fmu_message, python_vehicle, resources  # noqa: E402,F401
+
+LOAD_OUTPUTS = {"shear_y": "shear_y", "shear_z": "shear_z", "bending_moment_y": "bending_y",
+                "bending_moment_z": "bending_z", "torque": "torque", "axial_force": "force_x"}
+FMU_INPUTS = ("thrust", "motor_on", "air_density", "speed_of_sound", "wind_north", "wind_east", "wind_down",
+              "fin_pitch", "fin_yaw", "fin_roll")
+
+
+def state_of(get, layout):
+    """The state vector an FMU reports (the altitude output is -down)."""
+    names = list(layout.names)
+    names[2] = "altitude"
+    state = np.array([get(name) for name in names], dtype=float)
+    state[2] = -state[2]
+    return state
+
+
+@functools.lru_cache(maxsize=1)
+def fmu_default_model():
+    """The Python FMU's model of its default parameters (its own modal analysis, 3 + 1 modes)."""
+    return dynamics.build_model(None, None, dynamics.ModelOptions())
+
+
+def flown_instance(resources, station, inputs, steps=20, **parameters):
+    instance = make_instance(resources, load_station=station, **parameters)
+    instance.enter_initialization(0.0)
+    assert instance.exit_initialization() == 0, instance.messages
+    for name, value in zip(FMU_INPUTS, inputs):
+        instance.set(name, value)
+    for k in range(steps):
+        assert instance.do_step(k * 1e-3, 1e-3) == 0
+    return instance
+
+
+@pytest.mark.parametrize("station", [0.0, 1.37, 5.0, 9.4, 10.0])
+def test_fmu_load_outputs_are_the_loads_of_its_state_and_inputs(resources, station):
+    """The standalone FMU's load outputs at a communication point equal flexvehicle.loads.LoadModel
+    on the state it reports and its current inputs (the inputs changed after the last step:
+    the outputs follow them, like the other outputs); zero at the nose."""
+    inputs = dynamics.FlightInputs(9e4, True, 1.05, 336.0, 3.0, -2.0, 1.0, 0.02, -0.01, 0.005)
+    instance = flown_instance(resources, station, inputs)
+    instance.set("fin_pitch", -0.03)  # after the step: the loads of the new input
+    inputs = inputs._replace(fin_pitch_rad=-0.03)
+    model = fmu_default_model()
+    expected = loads.LoadModel(model, [station]).loads(state_of(instance.get, model.layout), inputs)
+    scale = max(abs(float(getattr(expected, field)[0])) for field in ("shear_z", "bending_y", "force_x"))
+    for name, field in LOAD_OUTPUTS.items():
+        value = float(getattr(expected, field)[0])
+        assert instance.get(name) == pytest.approx(value, rel=1e-9, abs=1e-12 * scale), name
+        if station == 0.0:
+            assert instance.get(name) == 0.0
+    if station == 5.0:
+        assert abs(instance.get("bending_moment_y")) > 1e3 and instance.get("axial_force") < 0.0  # compression
+    assert instance.get("load_station") == station
+
+
+def test_python_fmu_load_outputs_equal_the_standalone_fmus(resources, python_vehicle):
+    """The Python FMU slave and the C model class, same parameters and steps: the same loads."""
+    slave, get, reset = python_vehicle
+    reset()
+    inputs = (9e4, True, 1.05, 336.0, 3.0, -2.0, 1.0, 0.02, -0.01, 0.005)
+    for name, value in zip(FMU_INPUTS, inputs):
+        setattr(slave, name, value)
+    for k in range(20):
+        assert slave.do_step(k * 1e-3, 1e-3) is not False
+    slave.refresh_outputs()
+    instance = flown_instance(resources, 5.0, inputs)
+    for name in LOAD_OUTPUTS:
+        assert instance.get(name) == pytest.approx(get(name), rel=1e-9, abs=1e-6), name
+    assert get("load_station") == 5.0
+    model_state = slave._state
+    expected = slave._load_model.loads(model_state, slave._current_inputs())
+    assert get("bending_moment_y") == float(expected.bending_y[0])
+
+
+@pytest.mark.parametrize("value, message", [
+    (10.5, "load_station = 10.5 m must be within [0, 10] m (the body)"),
+    (-0.5, "load_station = -0.5 m must be within [0, 10] m (the body)"),
+    (math.nan, "load_station = nan must be a finite number"),
+    (math.inf, "load_station = inf must be a finite number"),
+])
+def test_bad_load_station_gives_the_python_fmus_message(resources, value, message):
+    assert python_fmu_message(load_station=value) == f"invalid parameter: {message}"
+    instance = make_instance(resources, load_station=value)
+    assert instance.enter_initialization(0.0) == 0
+    assert instance.exit_initialization() == 3  # FV_ERROR
+    assert instance.messages[-1] == ("Error", "logStatusError", f"invalid parameter: {message}")
+    assert math.isnan(instance.get("shear_z"))
+
+
+def test_load_station_is_fixed_after_initialization(resources):
+    instance = flown_instance(resources, 2.5, dynamics.FlightInputs(9e4, True, 1.05, 336.0), steps=2)
+    before = instance.get("bending_moment_y")
+    assert instance.set("load_station", 7.0) == 1  # FV_WARNING
+    assert "load_station = 7.0 ignored: load_station is a fixed parameter" in instance.last_message()
+    assert instance.get("load_station") == 2.5 and instance.get("bending_moment_y") == before
+    saved = instance.save_state()  # the station is part of the FMU state
+    other = flown_instance(resources, 8.0, dynamics.FlightInputs(9e4, True, 1.05, 336.0), steps=1)
+    assert other.restore_state(saved) == 0
+    assert other.get("load_station") == 2.5 and other.get("bending_moment_y") == before
+
+
+def test_model_description_declares_the_loads_with_units(fmu_provider):
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    root = ET.fromstring(zipfile.ZipFile(fmu_provider.path("FlexibleVehicle")).read("modelDescription.xml"))
+    variables = {v.get("name"): v for v in root.iter("ScalarVariable")}
+    last = sorted(variables.values(), key=lambda v: int(v.get("valueReference")))[-7:]
+    assert [v.get("name") for v in last] == ["load_station", *LOAD_OUTPUTS]
+    assert variables["load_station"].get("causality") == "parameter"
+    assert variables["load_station"].get("variability") == "fixed"
+    assert list(variables["load_station"])[0].get("start") == "5"
+    for name, unit in {"load_station": "m", "shear_y": "N", "shear_z": "N", "bending_moment_y": "N.m",
+                       "bending_moment_z": "N.m", "torque": "N.m", "axial_force": "N"}.items():
+        assert list(variables[name])[0].get("unit") == unit, name

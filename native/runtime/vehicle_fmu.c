@@ -23,7 +23,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define STATE_FORMAT 0x46560201u /* "FV", vehicle, layout 1 */
+#define STATE_FORMAT 0x46560202u /* "FV", vehicle, layout 2 (load_station) */
 #define N_REAL_PARAMETERS 15
 #define N_INTEGER_PARAMETERS 3
 #define N_BOOLEAN_PARAMETERS 3
@@ -37,7 +37,12 @@
 #define VR_FIRST_MODAL (VR_FIRST_OUTPUT + FV_VEHICLE_N_OUTPUTS)
 /* flight_path_angle, heading: appended after every earlier variable (SPEC section 13) */
 #define VR_FIRST_PATH 103
-#define N_VARIABLES 105
+/* load_station, then the internal loads at it: appended after every earlier variable (SPEC 12) */
+#define VR_LOAD_STATION 105
+#define VR_FIRST_LOAD 106
+#define N_LOAD_OUTPUTS 6
+#define N_VARIABLES 112
+#define LOAD_STATION_DEFAULT_M 5.0  /* the middle of vehicle A (fmu/flexiblevehicle_fmu.py) */
 #define MAX_SUBSTEPS 1000000.0
 #define MIN_STEP_S 1.0e-6
 #define MAX_THRUST_N 1e9            /* flexvehicle.limits.MAX_THRUST_N */
@@ -156,13 +161,24 @@ static const fv_variable variables[N_VARIABLES] = {
     {102, "gamma_dot_3", FV_REAL, FV_OUTPUT},
     {103, "flight_path_angle", FV_REAL, FV_OUTPUT},
     {104, "heading", FV_REAL, FV_OUTPUT},
+    {105, "load_station", FV_REAL, FV_PARAMETER},
+    {106, "shear_y", FV_REAL, FV_OUTPUT},
+    {107, "shear_z", FV_REAL, FV_OUTPUT},
+    {108, "bending_moment_y", FV_REAL, FV_OUTPUT},
+    {109, "bending_moment_z", FV_REAL, FV_OUTPUT},
+    {110, "torque", FV_REAL, FV_OUTPUT},
+    {111, "axial_force", FV_REAL, FV_OUTPUT},
 };
+/* the component of fv_vehicle_loads (force_x, shear_y, shear_z, torque, bending_y, bending_z) of
+   each load output, in the table's order */
+static const int load_component[N_LOAD_OUTPUTS] = {1, 2, 4, 5, 3, 0};
 
 /* The parameters a model and its initial state are built from (FlexibleVehicle._parameters). */
 typedef struct {
     double reals[N_REAL_PARAMETERS];
     int integers[N_INTEGER_PARAMETERS];
     int booleans[N_BOOLEAN_PARAMETERS];
+    double load_station;  /* VR_LOAD_STATION (fixed) */
 } vehicle_parameters;
 
 typedef struct {
@@ -189,6 +205,9 @@ typedef struct {
     vehicle_parameters assembled_for;
     int outputs_valid;
     double outputs[FV_VEHICLE_N_OUTPUTS];
+    double loads[FV_VEHICLE_N_LOADS];    /* at load_station, valid with outputs_valid */
+    int has_load_station;                /* load_station_integrals hold the assembled load_station */
+    fv_vehicle_load_station load_station_integrals;
     fv_vehicle_model model;
 } vehicle_instance;
 
@@ -222,6 +241,7 @@ static void set_defaults(vehicle_instance *inst)
     s->parameters.reals[P_ALPHA0] = 1.0 * deg;
     s->parameters.reals[P_BETA0] = 0.5 * deg;
     s->parameters.reals[P_IMU_STATION] = 2.5;
+    s->parameters.load_station = LOAD_STATION_DEFAULT_M;
     s->parameters.integers[I_N_BENDING] = 3;
     s->parameters.integers[I_N_TORSION] = 1;
     s->parameters.integers[I_N_ELEMENTS] = inst->data->n_elements;
@@ -328,6 +348,19 @@ static int check_parameters(const vehicle_instance *inst, const vehicle_paramete
         (void)snprintf(message, size, "imu_station = %s m must be within [0, %s] m (the body)", a, length);
         return -1;
     }
+    value = p->load_station;
+    if (!isfinite(value)) {
+        repr(a, sizeof a, value);
+        (void)snprintf(message, size, "load_station = %s must be a finite number", a);
+        return -1;
+    }
+    if (!(value >= 0.0 && value <= inst->data->length)) {
+        char length[FV_REPR_SIZE];
+        repr(a, sizeof a, value);
+        fv_format_g(inst->data->length, length, sizeof length);
+        (void)snprintf(message, size, "load_station = %s m must be within [0, %s] m (the body)", a, length);
+        return -1;
+    }
     value = p->reals[P_ALTITUDE0];
     if (fv_vehicle_us1976(value, 0.0, &density, speed_of_sound) != 0) {
         repr(a, sizeof a, value);
@@ -351,6 +384,11 @@ static int assemble(vehicle_instance *inst, const vehicle_parameters *p, char *m
     if (fv_vehicle_model_setup(&inst->model, inst->data, &options, message, size) != 0) {
         return -1;
     }
+    /* the internal loads' integrals at load_station (a data file without the load records: the
+       load outputs read NaN) */
+    inst->has_load_station = fv_vehicle_load_station_setup(&inst->model, p->load_station,
+                                                          &inst->load_station_integrals, message, size) == 0;
+    message[0] = '\0';
     inst->assembled_for = *p;
     inst->assembled = 1;
     return 0;
@@ -457,6 +495,13 @@ static fv_status vehicle_set_real(void *instance, unsigned int vr, double value)
             return fixed_after_initialization(inst, vr, text);
         }
         inst->pod.parameters.reals[vr] = value;
+    } else if (vr == VR_LOAD_STATION) {
+        if (inst->pod.phase == 2) {
+            char text[64];
+            repr(text, sizeof text, value);
+            return fixed_after_initialization(inst, vr, text);
+        }
+        inst->pod.parameters.load_station = value;
     } else if (vr >= VR_FIRST_INPUT && vr < VR_FIRST_INPUT + N_REAL_INPUTS) {
         inst->pod.inputs[vr - VR_FIRST_INPUT] = value;
     } else {
@@ -601,6 +646,12 @@ static void compute_outputs(vehicle_instance *inst)
         in.speed_of_sound = NAN;
     }
     fv_vehicle_outputs(&inst->model, inst->pod.state, &in, inst->outputs);
+    if (inst->has_load_station) {
+        fv_vehicle_loads(&inst->model, &inst->load_station_integrals, 1, inst->pod.state, &in, inst->loads);
+    } else {
+        int k;
+        for (k = 0; k < FV_VEHICLE_N_LOADS; ++k) inst->loads[k] = NAN;
+    }
     inst->outputs_valid = 1;
 }
 
@@ -614,6 +665,10 @@ static fv_status vehicle_get_real(void *instance, unsigned int vr, double *value
     }
     if (vr >= VR_FIRST_INPUT && vr < VR_FIRST_INPUT + N_REAL_INPUTS) {
         *value = s->inputs[vr - VR_FIRST_INPUT];
+        return FV_OK;
+    }
+    if (vr == VR_LOAD_STATION) {
+        *value = s->parameters.load_station;
         return FV_OK;
     }
     if (vr < VR_FIRST_OUTPUT || vr >= N_VARIABLES) {
@@ -632,6 +687,11 @@ static fv_status vehicle_get_real(void *instance, unsigned int vr, double *value
         }
     } else if (!s->has_model) {
         *value = NAN;
+        return FV_OK;
+    }
+    if (vr >= VR_FIRST_LOAD && vr < VR_FIRST_LOAD + N_LOAD_OUTPUTS) { /* the internal loads at load_station */
+        compute_outputs(inst);
+        *value = inst->loads[load_component[vr - VR_FIRST_LOAD]];
         return FV_OK;
     }
     if (vr >= VR_FIRST_PATH) { /* of the inertial velocity: state only */
