@@ -40,7 +40,11 @@ What is exported (per build)
   CN_alpha(M), Cm_alpha(M) at zero angles (the terms of d/d(alpha) without alpha or beta left,
   coefficient times exponent) that set the part weights (SPEC section 6);
 * what the build fixed: ``vehicle_file``, ``aero_model_file`` and ``n_elements``, so the FMU can
-  refuse a different value with a message.
+  refuse a different value with a message;
+* for the internal loads (SPEC section 12, ``native/runtime/vehicle_loads.c``,
+  :func:`load_records`): the Gauss rule, m(s) and i_x(s) at both ends of every element and the
+  lift-part shapes, so that C cuts the body at any station as :class:`flexvehicle.loads.LoadModel`
+  does (optional records: a file without them serves everything but the loads).
 
 File format (little-endian)
 ---------------------------
