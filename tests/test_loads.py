@@ -58,6 +58,9 @@ def vehicle_a_with(**changes):
     dict(n_bending_modes=6, n_torsion_modes=3, paper_diagonal=True),
     dict(n_bending_modes=2, n_torsion_modes=2, axial_force_follower=False, geometric_stiffness=False),
     dict(elastic=False),
+    dict(n_bending_modes=3, n_torsion_modes=1, thrust_misalignment_pitch_rad=0.05, thrust_misalignment_yaw_rad=-0.03,
+         cg_offset_y_m=0.004, cg_offset_z_m=-0.007),
+    dict(elastic=False, thrust_misalignment_pitch_rad=-0.02, cg_offset_z_m=0.01),
 ])
 def test_loads_vanish_at_both_ends_but_the_thrust_at_the_nozzle(modal8, options):
     """At s = 0 nothing lies ahead: exactly zero. At s = L every load but the thrust at the nozzle
@@ -74,8 +77,11 @@ def test_loads_vanish_at_both_ends_but_the_thrust_at_the_nozzle(modal8, options)
         result = load_model.loads(state, inputs)
         slope_z = float(nozzle.dphi[:n] @ state[model.layout.zeta]) if n else 0.0
         slope_y = float(nozzle.dphi[:n] @ state[model.layout.eta]) if n else 0.0
-        thrust_at_end = {"force_x": inputs.thrust_n, "shear_y": -inputs.thrust_n * slope_y,
-                         "shear_z": -inputs.thrust_n * slope_z, "torque": 0.0, "bending_y": 0.0, "bending_z": 0.0}
+        dx, dy, dz = model.thrust_direction  # a misaligned thrust: its lateral components too
+        thrust = inputs.thrust_n
+        thrust_at_end = {"force_x": thrust * dx, "shear_y": thrust * dy - thrust * dx * slope_y,
+                         "shear_z": thrust * dz - thrust * dx * slope_z, "torque": 0.0, "bending_y": 0.0,
+                         "bending_z": 0.0}
         for name in loads.LOAD_NAMES:
             values = getattr(result, name)
             assert values[0] == 0.0, name
@@ -84,10 +90,14 @@ def test_loads_vanish_at_both_ends_but_the_thrust_at_the_nozzle(modal8, options)
         assert scale_of(result.bending_y) > 1e3  # the loads are not trivially zero
 
 
-def test_loads_vanish_at_the_aft_end_when_the_nozzle_is_inside_the_body():
-    """With the nozzle at 9.5 m every load lies ahead of the cut at L: all six vanish."""
+@pytest.mark.parametrize("extra", [{}, dict(thrust_misalignment_pitch_rad=0.04, thrust_misalignment_yaw_rad=0.06,
+                                           cg_offset_y_m=-0.008, cg_offset_z_m=0.005)])
+def test_loads_vanish_at_the_aft_end_when_the_nozzle_is_inside_the_body(extra):
+    """With the nozzle at 9.5 m every load lies ahead of the cut at L: all six vanish (also with
+    a misaligned thrust and an offset CG: their point load and the offset mass line's arm)."""
     vehicle = vehicle_a_with(nozzle_station_m=9.5)
-    model = build_model(vehicle, vehicle_a_model(), ModelOptions(n_bending_modes=4, n_torsion_modes=2, n_elements=120))
+    model = build_model(vehicle, vehicle_a_model(), ModelOptions(n_bending_modes=4, n_torsion_modes=2, n_elements=120,
+                                                                 **extra))
     load_model = loads.LoadModel(model, STATIONS)
     rng = np.random.default_rng(5)
     for _ in range(6):

@@ -182,8 +182,13 @@ def test_vehicle_data_that_is_not_a_plain_file_is_refused_without_waiting(data, 
 
 
 # --------------------------------------------------------------------------- matrices, rhs, outputs
+#: Thrust misalignment and CG offset (dynamics module docstring): C and Python evaluate them alike.
+MISALIGNED = {"thrust_misalignment_pitch_rad": 0.012, "thrust_misalignment_yaw_rad": -0.18, "cg_offset_y_m": 0.004,
+              "cg_offset_z_m": -0.011}
+
+
 @pytest.mark.parametrize("options", [
-    {}, {"n_bending_modes": 6, "n_torsion_modes": 3}, {"n_bending_modes": 1, "n_torsion_modes": 0},
+    {}, {"n_bending_modes": 6, "n_torsion_modes": 3}, {"n_bending_modes": 1, "n_torsion_modes": 0}, MISALIGNED,
     {"elastic": False}, {"axial_force_follower": False}, {"geometric_stiffness": False},
     {"bending_damping_ratio": 0.05, "torsion_damping_ratio": 0.1, "imu_station_m": 5.2},
 ])
@@ -226,6 +231,7 @@ def test_rhs_on_1000_random_states_agrees_with_dynamics():
 @pytest.mark.parametrize("options", [
     {"n_bending_modes": 6, "n_torsion_modes": 3}, {"elastic": False}, {"n_bending_modes": 2, "n_torsion_modes": 2},
     {"axial_force_follower": False, "geometric_stiffness": False, "imu_station_m": 9.0},
+    MISALIGNED, {"elastic": False, **MISALIGNED}, {"n_bending_modes": 6, "n_torsion_modes": 3, "cg_offset_z_m": -0.02},
 ])
 def test_rhs_agrees_for_the_runtime_options(options):
     python = python_model(**options)
@@ -247,11 +253,12 @@ OUTPUT_GROUPS = {"aero_force": ("aero_force_x", "aero_force_y", "aero_force_z"),
                  "imu_a": ("imu_ax", "imu_ay", "imu_az"), "imu_rates": ("imu_p", "imu_q", "imu_r", "p", "q", "r")}
 
 
-def test_outputs_agree_with_dynamics():
+@pytest.mark.parametrize("options", [{}, MISALIGNED])
+def test_outputs_agree_with_dynamics(options):
     """Every output within 1e-12 of itself, or of its group (loads and accelerometer components
     are sums of terms of both signs, compared on the scale of the largest component)."""
-    python = python_model()
-    c_model = CVehicleModel()
+    python = python_model(**options)
+    c_model = CVehicleModel(dynamics.ModelOptions(**options))
     rng = np.random.default_rng(5)
     worst = 0.0
     for _ in range(200):

@@ -86,6 +86,8 @@ typedef struct {
     int n, nt;                     /* modes carried (0, 0 for the rigid vehicle) */
     double bending_damping, torsion_damping, stiffness_scale, imu_station;
     int axial_force_follower, geometric_stiffness;
+    /* thrust misalignment [rad] and lateral CG offset [m] (ModelOptions; 0 = none) */
+    double thrust_misalignment_pitch, thrust_misalignment_yaw, cg_offset_y, cg_offset_z;
 } fv_vehicle_options;
 
 /* Sparse row of one term: out[row] += c_term * sum(values[k] * y[cols[k]]) */
@@ -117,6 +119,9 @@ typedef struct {
     double phi_imu[FV_VEHICLE_MAX_BENDING], dphi_imu[FV_VEHICLE_MAX_BENDING];
     double theta_imu[FV_VEHICLE_MAX_TORSION];
     double fin_arm, imu_arm;
+    /* thrust misalignment and CG offset (FlexibleVehicleModel._init_misalignment) */
+    double thrust_direction[3], nozzle_arm, nozzle_modal_gain[FV_VEHICLE_MAX_BENDING], cg_offset[2];
+    int thrust_misaligned, has_cg_offset;
 } fv_vehicle_model;
 
 /* Inputs in FlightInputs order: thrust, motor_on, air_density, speed_of_sound, wind_north,

@@ -430,6 +430,31 @@ int fv_vehicle_model_setup(fv_vehicle_model *model, const fv_vehicle_data *data,
     model->fin_arm = data->cg - data->fin_station;
     model->imu_arm = data->cg - options->imu_station;
     station_modes(data, options->imu_station, n, nt, model->phi_imu, model->dphi_imu, model->theta_imu);
+    /* thrust misalignment and CG offset (_init_misalignment) */
+    {
+        const double tan_pitch = tan(options->thrust_misalignment_pitch), tan_yaw = tan(options->thrust_misalignment_yaw);
+        const double norm = sqrt(1.0 + tan_pitch * tan_pitch + tan_yaw * tan_yaw);
+        const double radius = 0.5 * data->diameter;
+        model->thrust_direction[0] = 1.0 / norm;
+        model->thrust_direction[1] = tan_yaw / norm;
+        model->thrust_direction[2] = tan_pitch / norm;
+        model->thrust_misaligned = tan_pitch != 0.0 || tan_yaw != 0.0;
+        model->nozzle_arm = data->cg - data->nozzle_station;
+        for (i = 0; i < n; ++i) {
+            model->nozzle_modal_gain[i] = data->nozzle_phi[i] / data->bending_mass[i];
+        }
+        if (!(fabs(options->cg_offset_y) <= radius && fabs(options->cg_offset_z) <= radius)) {
+            (void)snprintf(error, error_size, "cg offset outside the body");
+            return -1;
+        }
+        if (!(fabs(options->thrust_misalignment_pitch) <= 0.2 && fabs(options->thrust_misalignment_yaw) <= 0.2)) {
+            (void)snprintf(error, error_size, "thrust misalignment beyond 0.2 rad");
+            return -1;
+        }
+        model->cg_offset[0] = options->cg_offset_y;
+        model->cg_offset[1] = options->cg_offset_z;
+        model->has_cg_offset = options->cg_offset_y != 0.0 || options->cg_offset_z != 0.0;
+    }
     return 0;
 }
 
@@ -466,7 +491,7 @@ static void compute_loads(const fv_vehicle_model *model, const double *x, const 
     const int n = model->n, nt = model->nt, n_el = model->n_el, np = data->n_parts;
     double coefficients[6], c[FV_VEHICLE_MAX_TERMS], weights[FV_VEHICLE_MAX_PARTS];
     double alpha, beta, speed, mach, qbar, qs, qsd, twist_rate_fin = 0.0, inv_speed, roll_damping, mx, qr;
-    double d_fy, d_fz, d_my, d_mz, fin_fy = 0.0, fin_fz = 0.0, fin_mx = 0.0;
+    double d_fy, d_fz, d_my, d_mz, fin_fy = 0.0, fin_fz = 0.0, fin_mx = 0.0, thrust_axial, fx;
     const double p = x[10], q = x[11], r = x[12];
     int fins, k, i;
 
@@ -503,7 +528,8 @@ static void compute_loads(const fv_vehicle_model *model, const double *x, const 
         c[1 + np + k] = qs * weights[k] * inv_speed;
     }
     k = 1 + 2 * np;
-    c[k++] = inputs->thrust;
+    thrust_axial = inputs->thrust * model->thrust_direction[0];
+    c[k++] = thrust_axial;
     c[k++] = L->fx_aero;
     c[k++] = p;
     c[k++] = p * p + q * q;
@@ -550,7 +576,24 @@ static void compute_loads(const fv_vehicle_model *model, const double *x, const 
             L->out[3 * n + i] += fin_fy * model->fin_modal_gain[i];
         }
     }
-    L->forces[0] = inputs->thrust + L->fx_aero;
+    if (model->thrust_misaligned) { /* the thrust's lateral components at the nozzle: rigid body and modes */
+        const double thrust_fy = inputs->thrust * model->thrust_direction[1];
+        const double thrust_fz = inputs->thrust * model->thrust_direction[2];
+        d_fy += thrust_fy;
+        d_fz += thrust_fz;
+        d_my -= model->nozzle_arm * thrust_fz;
+        d_mz += model->nozzle_arm * thrust_fy;
+        for (i = 0; i < n; ++i) {
+            L->out[n + i] += thrust_fz * model->nozzle_modal_gain[i];
+            L->out[3 * n + i] += thrust_fy * model->nozzle_modal_gain[i];
+        }
+    }
+    fx = thrust_axial + L->fx_aero;
+    if (model->has_cg_offset) { /* the axial loads act on the body axis, (-y_cg, -z_cg) from the CG */
+        d_my -= model->cg_offset[1] * fx;
+        d_mz += model->cg_offset[0] * fx;
+    }
+    L->forces[0] = fx;
     L->forces[1] = qs * coefficients[1] + d_fy;
     L->forces[2] = -qs * coefficients[2] + d_fz;
     L->moments[0] = mx;
@@ -714,8 +757,23 @@ void fv_vehicle_outputs(const fv_vehicle_model *model, const double *x, const fv
     o[26] = nt ? dot(model->theta_nose, x + 13 + 4 * n, nt) : 0.0;
     fv_vehicle_lift_slope_and_margin(model->data, L.air[6], &cn_alpha, &margin);
     o[27] = margin;
-    for (i = 0; i < 4; ++i) {
-        thrust_inc[i] = inputs->thrust * dot(model->thrust_rows[i], L.y, model->n_y);
+    { /* FlexibleVehicleModel.thrust_loads */
+        const double axial = inputs->thrust * model->thrust_direction[0];
+        for (i = 0; i < 4; ++i) {
+            thrust_inc[i] = axial * dot(model->thrust_rows[i], L.y, model->n_y);
+        }
+        if (model->thrust_misaligned) {
+            const double lateral_y = inputs->thrust * model->thrust_direction[1];
+            const double lateral_z = inputs->thrust * model->thrust_direction[2];
+            thrust_inc[0] += lateral_y;
+            thrust_inc[1] += lateral_z;
+            thrust_inc[2] -= model->nozzle_arm * lateral_z;
+            thrust_inc[3] += model->nozzle_arm * lateral_y;
+        }
+        if (model->has_cg_offset) {
+            thrust_inc[2] -= model->cg_offset[1] * axial;
+            thrust_inc[3] += model->cg_offset[0] * axial;
+        }
     }
     o[28] = L.fx_aero;
     o[29] = L.forces[1] - thrust_inc[0];

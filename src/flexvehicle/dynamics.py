@@ -37,6 +37,51 @@ Loads (SPEC section 4)
   none of this is evaluated: every result is bit for bit that of the model without fins.
 * Gravity along +z of the NED frame.
 
+Thrust misalignment and CG offset (options ``thrust_misalignment_pitch_rad`` = delta_p,
+``thrust_misalignment_yaw_rad`` = delta_y, ``cg_offset_y_m`` = y_c, ``cg_offset_z_m`` = z_c;
+beyond the paper, for the dispersions of SPEC section 13). The thrust line is tilted from the
+nozzle's axis by two angles, those of its projections on the nozzle frame's x-z and x-y planes,
+so that its unit direction in the nozzle frame is::
+
+    d = (1, tan delta_y, tan delta_p) / sqrt(1 + tan^2 delta_p + tan^2 delta_y)
+
+(one angle alone gives exactly ``(cos delta, sin delta)``: axial ``T cos delta``, lateral
+``T sin delta``). The nozzle frame turns with the deflected tangent, so the force at the
+nozzle is, to first order in the slopes as SPEC section 4's follower term::
+
+    F_T = T (d_x, d_y - d_x d(delta_y)/ds(s_T), d_z - d_x d(delta_z)/ds(s_T))
+
+(neglected: the axial change ``T (d_y delta_y' + d_z delta_z')``, a product of the small
+misalignment and the small slope, as the follower term neglects ``T (1 - cos slope)``). Hence
+the follower terms of SPEC section 4 take the coefficient ``T d_x`` instead of ``T`` (rigid
+lateral force, moment with the nozzle deflection, generalized forces
+``-T d_x phi_i'(s_T) zeta`` and the geometric stiffness of the axial load ``T d_x``), and the
+lateral components act at the nozzle like the fin force (``x_n = s_cg - s_T`` < 0)::
+
+    F_y += T d_y,  F_z += T d_z,  M_y -= x_n T d_z,  M_z += x_n T d_y,
+    Q_zeta_i += phi_i(s_T) T d_z,  Q_eta_i += phi_i(s_T) T d_y
+
+so a pitch misalignment alone gives ``F_z = T sin delta_p`` and the nose-up moment
+``M_y = T l_n sin delta_p`` with the arm ``l_n = s_T - s_cg``; a yaw misalignment is its mirror
+(``F_y = T sin delta_y``, ``M_z = -T l_n sin delta_y``). The roll moment of the lateral
+components about the deflected nozzle (deflection times misalignment) is neglected.
+
+A lateral CG offset puts the CG (and the mass line: every mass element moves by the same
+(y_c, z_c), so the inertias about the CG, the modes and the mean axes are unchanged) beside the
+body axis on which the aerodynamic, thrust and fin loads act. The axial force along the axis,
+``F_x = T d_x + Fx_aero`` (thrust and axial aerodynamic force), then has the arm
+``(-y_c, -z_c)`` about the CG: ``M_y -= z_c F_x``, ``M_z += y_c F_x`` (a CG below the axis,
+z_c > 0, and a forward thrust pitch the nose down: ``-T z_c``). Neglected, and said so in the
+manual: the roll moment of the lateral loads about the offset CG (``-y_c F_z + z_c F_y``: the
+offset times the small lateral forces; it would also need the torque distribution on the
+structure), the change of the air data by ``omega x r_c`` (1e-5 rad), and the products of
+inertia of an offset mass line (its inertias about the CG are those of the axisymmetric line).
+Gravity acts at the CG (no moment); the GANAM moments are about the CG station on the axis and
+the normal and side forces' arms about the offset CG differ only by the neglected roll part. An
+axial CG shift is not an option: it changes the mass distribution, hence the modes; give it
+through the vehicle data (the mass distribution of the vehicle file). With all four values
+zero none of this is evaluated and every result is bit for bit that of the model without them.
+
 Rigid body: ``m dV_I/dt = C_B^I F_B + m g`` (eqs. 26, 60-66) and
 ``I domega/dt + omega x (I omega) = M_B`` with ``I = diag(I_x, I, I)`` about the CG. The paper's
 second-order elastic inertia terms of eqs. (23)-(25) (products of modal coordinates with the
@@ -73,6 +118,9 @@ from .constants import STANDARD_GRAVITY_M_S2
 from .errors import InputError
 from .limits import MAX_THRUST_N
 from .integrate import renormalize_quaternion, rk4_step
+
+#: Largest thrust misalignment angle accepted [rad] (11.5 deg: a misalignment, not thrust vectoring).
+MAX_THRUST_MISALIGNMENT_RAD = 0.2
 
 #: Largest mode counts the FMU interface carries (SPEC section 8).
 MAX_BENDING_MODES = 6
@@ -291,6 +339,14 @@ class ModelOptions:
         Gravity on (off in the stability analysis).
     imu_station_m : float or None
         Station of the inertial sensors [m] (SPEC section 10); None takes the vehicle data's.
+    thrust_misalignment_pitch_rad, thrust_misalignment_yaw_rad : float
+        Angles [rad] of the thrust line to the nozzle's (deflected) axis, projected on the
+        body's x-z and x-y planes: positive pitch tilts the thrust toward +z (a nose-up moment
+        for a nozzle aft of the CG), positive yaw toward +y (nose left). Within
+        [-0.2, 0.2] rad (see the module docstring, "Thrust misalignment and CG offset").
+    cg_offset_y_m, cg_offset_z_m : float
+        Lateral offset [m] of the CG (and the mass line) from the body axis on which the
+        aerodynamic, thrust and fin loads act, along body y and z; within the body radius.
     """
 
     elastic: bool = True
@@ -305,6 +361,10 @@ class ModelOptions:
     geometric_stiffness: bool = True
     gravity: bool = True
     imu_station_m: float | None = None
+    thrust_misalignment_pitch_rad: float = 0.0
+    thrust_misalignment_yaw_rad: float = 0.0
+    cg_offset_y_m: float = 0.0
+    cg_offset_z_m: float = 0.0
 
     def validated(self) -> "ModelOptions":
         """Return self after checking every value; :class:`InputError` names a bad one."""
@@ -328,6 +388,16 @@ class ModelOptions:
         structure.check_stiffness_scale(self.stiffness_scale)
         if self.imu_station_m is not None and not math.isfinite(self.imu_station_m):
             raise InputError(f"imu_station_m = {self.imu_station_m} must be finite")
+        for name in ("thrust_misalignment_pitch_rad", "thrust_misalignment_yaw_rad"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+                    math.isfinite(value) and abs(value) <= MAX_THRUST_MISALIGNMENT_RAD):
+                raise InputError(f"{name} = {value!r} must be within [-{MAX_THRUST_MISALIGNMENT_RAD:g}, "
+                                 f"{MAX_THRUST_MISALIGNMENT_RAD:g}] rad (a misalignment, not thrust vectoring)")
+        for name in ("cg_offset_y_m", "cg_offset_z_m"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise InputError(f"{name} = {value!r} must be a finite number [m]")
         return self
 
     @property
@@ -428,6 +498,7 @@ class FlexibleVehicleModel:
         self._init_lift_parts()
         self._init_term_matrices()
         self._init_fins_and_sensors()
+        self._init_misalignment()
 
     # -- lift-slope distribution ---------------------------------------------------------------
     def _init_lift_parts(self):
@@ -647,6 +718,47 @@ class FlexibleVehicleModel:
         gen_mass = np.asarray(modal.bending_generalized_mass_kg[:n], dtype=float)
         self._fin_modal_gain = self.phi_fin / gen_mass if n else np.zeros(0)
 
+    def _init_misalignment(self):
+        """Thrust direction in the nozzle frame and the CG offset (module docstring)."""
+        options, vehicle, modal = self.options, self.vehicle, self.modal
+        n = self.layout.n_bending
+        tan_pitch = math.tan(float(options.thrust_misalignment_pitch_rad))
+        tan_yaw = math.tan(float(options.thrust_misalignment_yaw_rad))
+        norm = math.sqrt(1.0 + tan_pitch * tan_pitch + tan_yaw * tan_yaw)
+        #: (d_x, d_y, d_z): unit thrust direction in the nozzle frame; (1, 0, 0) when aligned
+        self.thrust_direction = (1.0 / norm, tan_yaw / norm, tan_pitch / norm)
+        self.thrust_misaligned = tan_pitch != 0.0 or tan_yaw != 0.0
+        self.nozzle_arm_m = self.cg_station_m - float(vehicle.nozzle_station_m)
+        at_nozzle = modal.station_modes(float(vehicle.nozzle_station_m))
+        gen_mass = np.asarray(modal.bending_generalized_mass_kg[:n], dtype=float)
+        self._nozzle_modal_gain = (np.array(at_nozzle.phi[:n], dtype=float) / gen_mass) if n else np.zeros(0)
+        radius = 0.5 * float(vehicle.diameter_m)
+        for name in ("cg_offset_y_m", "cg_offset_z_m"):
+            value = float(getattr(options, name))
+            if not abs(value) <= radius:
+                raise InputError(f"{name} = {value!r} m lies outside the body (radius {radius:g} m)")
+        self.cg_offset_m = (float(options.cg_offset_y_m), float(options.cg_offset_z_m))
+        self.cg_offset = self.cg_offset_m != (0.0, 0.0)
+
+    def thrust_loads(self, thrust_n: float, y) -> tuple[float, float, float, float]:
+        """Lateral force and moment of the thrust in body axes about the CG ``(F_y, F_z, M_y, M_z)``
+        [N, N m]: the follower terms along the deflected tangent (scaled by ``d_x``), the
+        misalignment's lateral components at the nozzle and the axial thrust's arm about an
+        offset CG (module docstring); ``y`` is the term matrices' vector."""
+        dx, dy, dz = self.thrust_direction
+        axial = thrust_n * dx
+        fy, fz, my, mz = (axial * (self.term_matrices[self._thrust_term, -4:] @ y)).tolist()
+        if self.thrust_misaligned:
+            lateral_y, lateral_z = thrust_n * dy, thrust_n * dz
+            fy += lateral_y
+            fz += lateral_z
+            my -= self.nozzle_arm_m * lateral_z
+            mz += self.nozzle_arm_m * lateral_y
+        if self.cg_offset:
+            my -= self.cg_offset_m[1] * axial
+            mz += self.cg_offset_m[0] * axial
+        return fy, fz, my, mz
+
     def fin_loads(self, qbar_pa: float, inputs: "FlightInputs") -> tuple[float, float, float]:
         """Fin control loads ``(F_y, F_z, M_x)`` [N, N, N m] at a dynamic pressure (SPEC section 10).
 
@@ -725,7 +837,8 @@ class FlexibleVehicleModel:
         coefficients = [1.0]
         coefficients += [qs * weight for weight in weights]
         coefficients += [qs * weight * inv_speed for weight in weights]
-        coefficients += [inputs.thrust_n, fx_aero, p, p * p + q * q, p * p + r * r, qr + p_dot, qr - p_dot,
+        thrust_axial = inputs.thrust_n * self.thrust_direction[0]
+        coefficients += [thrust_axial, fx_aero, p, p * p + q * q, p * p + r * r, qr + p_dot, qr - p_dot,
                          p * p + 0.5 * (q * q + r * r), mx]
         n_el = layout.size - 13
         y = np.empty(self.n_y)
@@ -742,7 +855,22 @@ class FlexibleVehicleModel:
             if n:
                 out[n:2 * n] += fin_fz * self._fin_modal_gain
                 out[3 * n:4 * n] += fin_fy * self._fin_modal_gain
-        forces = (inputs.thrust_n + fx_aero, qs * cy + d_fy, -qs * cn + d_fz)
+        if self.thrust_misaligned:  # the thrust's lateral components at the nozzle: rigid body and modes
+            _, dy, dz = self.thrust_direction
+            thrust_fy, thrust_fz = inputs.thrust_n * dy, inputs.thrust_n * dz
+            d_fy += thrust_fy
+            d_fz += thrust_fz
+            d_my -= self.nozzle_arm_m * thrust_fz
+            d_mz += self.nozzle_arm_m * thrust_fy
+            n = layout.n_bending
+            if n:
+                out[n:2 * n] += thrust_fz * self._nozzle_modal_gain
+                out[3 * n:4 * n] += thrust_fy * self._nozzle_modal_gain
+        fx = thrust_axial + fx_aero
+        if self.cg_offset:  # the axial loads act on the body axis, (-y_cg, -z_cg) from the CG
+            d_my -= self.cg_offset_m[1] * fx
+            d_mz += self.cg_offset_m[0] * fx
+        forces = (fx, qs * cy + d_fy, -qs * cn + d_fz)
         moments = (mx, qsd * cm + d_my, qsd * cnn + d_mz)
         return air, forces, moments, p_dot, out, y, fx_aero
 
@@ -838,9 +966,8 @@ class FlexibleVehicleModel:
         result["nose_deflection_y"] = float(self.phi_nose @ state[layout.eta]) if n else 0.0
         result["nose_twist"] = float(self.theta_nose @ state[layout.gamma]) if layout.n_torsion else 0.0
         result["static_margin"] = self.aero.lift_slope_and_margin(air.mach)[1]
-        # the loads without the follower thrust's lateral force and moments
-        thrust_increments = inputs.thrust_n * (self.term_matrices[self._thrust_term, -4:] @ y)
-        thrust_fy, thrust_fz, thrust_my, thrust_mz = thrust_increments.tolist()
+        # the loads without the thrust's lateral force and moments
+        thrust_fy, thrust_fz, thrust_my, thrust_mz = self.thrust_loads(inputs.thrust_n, y)
         result["aero_force_x"] = fx_aero
         result["aero_force_y"] = forces[1] - thrust_fy
         result["aero_force_z"] = forces[2] - thrust_fz

@@ -36,7 +36,15 @@ equations of motion of :mod:`flexvehicle.dynamics` use, so that the loads of the
 
 Axial forces act at the lateral deflection of their point, so the moment about the cut of an
 axial force ``F_x'`` at ``s'`` is ``(w(s') - w(s)) F_x'`` (the geometric-stiffness part the
-modes carry). Outputs (each an array over stations): ``force_x`` [N] (axial resultant; minus
+modes carry).
+
+A misaligned thrust (the model's ``thrust_direction`` ``(d_x, d_y, d_z)``) is the point load
+``T (d_x, d_y - d_x phi'(s_T) eta, d_z - d_x phi'(s_T) zeta)`` at the deflected nozzle. A lateral
+CG offset ``(y_c, z_c)`` puts the mass line beside the axis: the axial d'Alembert load acts at
+``w(s') + z_c`` and ``v(s') + y_c`` (moment ``z_c`` and ``-y_c`` times its resultant), the
+counterpart of the axial force's arm about the CG in the equations of motion; its lateral
+d'Alembert load's torque about the axis is left out as the equations of motion leave out the
+roll moment of the lateral loads about the offset CG (:mod:`flexvehicle.dynamics`). Outputs (each an array over stations): ``force_x`` [N] (axial resultant; minus
 the axial force, tension positive), ``shear_y``, ``shear_z`` [N], ``torque`` (M_x),
 ``bending_y`` (M_y), ``bending_z`` (M_z) [N m].
 
@@ -310,6 +318,10 @@ class LoadModel:
             axial_v = -(self._m_phi @ eta) * fx_total * inv_m - (self._m_x_phi @ eta) * rot_x
         else:
             axial_w = axial_v = np.zeros(self.stations_m.size)
+        if model.cg_offset:  # the mass line lies (y_c, z_c) beside the axis: its axial load's arm
+            offset_y, offset_z = model.cg_offset_m
+            axial_w = axial_w + offset_z * fx
+            axial_v = axial_v + offset_y * fx
         # section roll inertia: torque and gyroscopic moments
         torque = -self._ix * p_dot
         if nt:
@@ -344,7 +356,9 @@ class LoadModel:
         v_n = float(noz.phi[:n] @ eta) if n else 0.0
         slope_z = float(noz.dphi[:n] @ zeta) if n else 0.0
         slope_y = float(noz.dphi[:n] @ eta) if n else 0.0
-        add_point(self.nozzle_m, thrust, -thrust * slope_y, -thrust * slope_z, w_n, v_n)
+        dx, dy, dz = model.thrust_direction  # (1, 0, 0) unless misaligned (dynamics module docstring)
+        axial = thrust * dx
+        add_point(self.nozzle_m, axial, thrust * dy - axial * slope_y, thrust * dz - axial * slope_z, w_n, v_n)
         # axial aerodynamic force
         ax = self._axial
         if self._axial_follower:

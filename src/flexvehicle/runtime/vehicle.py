@@ -39,7 +39,8 @@ _LATER_OUTPUTS = ("nose_deflection_z", "nose_deflection_y", "nose_twist", "stati
 class _Options(ctypes.Structure):
     _fields_ = [("n", _I), ("nt", _I), ("bending_damping", _D), ("torsion_damping", _D),
                 ("stiffness_scale", _D), ("imu_station", _D), ("axial_force_follower", _I),
-                ("geometric_stiffness", _I)]
+                ("geometric_stiffness", _I), ("thrust_misalignment_pitch", _D), ("thrust_misalignment_yaw", _D),
+                ("cg_offset_y", _D), ("cg_offset_z", _D)]
 
 
 class _Inputs(ctypes.Structure):
@@ -193,7 +194,9 @@ class CVehicleModel:
             float(damping[0] if options.bending_damping_ratio is None else options.bending_damping_ratio),
             float(damping[1] if options.torsion_damping_ratio is None else options.torsion_damping_ratio),
             float(options.stiffness_scale), imu,
-            1 if options.axial_force_follower else 0, 1 if options.geometric_stiffness else 0)
+            1 if options.axial_force_follower else 0, 1 if options.geometric_stiffness else 0,
+            float(options.thrust_misalignment_pitch_rad), float(options.thrust_misalignment_yaw_rad),
+            float(options.cg_offset_y_m), float(options.cg_offset_z_m))
         self._lib = _functions()
         error = ctypes.create_string_buffer(1024)
         self._data = data
