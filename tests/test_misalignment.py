@@ -188,3 +188,45 @@ def test_bad_values_are_one_line_errors(options, message):
 def test_a_cg_offset_outside_the_body_is_refused(modal):
     with pytest.raises(InputError, match=r"cg_offset_z_m = 0.5 m lies outside the body \(radius 0.25 m\)"):
         model_with(modal, cg_offset_z_m=0.5)
+
+
+# ------------------------------------------------------------------ scenario keys, simulate, C runtime
+def test_scenario_keys_fly_on_both_runtimes_alike(tmp_path):
+    """The scenario keys reach the model: the flight differs from the aligned one, and the C
+    runtime flies the same terms (every recorded value within 1e-10 of its column's scale)."""
+    import json
+
+    from flexvehicle.simulate import Scenario, load_scenario, simulate
+
+    pytest.importorskip("flexvehicle.runtime.vehicle")
+    path = tmp_path / "misaligned.json"
+    path.write_text(json.dumps({"duration_s": 0.3, "thrust_misalignment_pitch_rad": 0.01,
+                                "thrust_misalignment_yaw_rad": -0.005, "cg_offset_y_m": 0.002,
+                                "cg_offset_z_m": 0.004}))
+    scenario = load_scenario(path)
+    options = ModelOptions(n_bending_modes=2, n_torsion_modes=1)
+    kwargs = dict(step_s=1e-3, output_interval_s=1e-2)
+    python = simulate(scenario, options, **kwargs)
+    try:
+        c = simulate(scenario, options, runtime="c", **kwargs)
+    except InputError as error:  # no C compiler here
+        pytest.skip(str(error))
+    aligned = simulate(Scenario(duration_s=0.3, initial=scenario.initial), options, **kwargs)
+    for name in ("alpha", "beta", "q", "r", "zeta_1", "eta_1"):
+        scale = float(np.max(np.abs(python.table[name])))
+        assert float(np.max(np.abs(c.table[name] - python.table[name]))) <= 1e-10 * scale, name
+    assert abs(python.table["q"][-1] - aligned.table["q"][-1]) > 1e-3
+    assert abs(python.table["r"][-1] - aligned.table["r"][-1]) > 1e-4
+
+
+def test_scenario_values_are_checked_and_not_given_twice(tmp_path):
+    from flexvehicle.simulate import Scenario, scenario_from_data, scenario_options
+
+    with pytest.raises(InputError, match=r"^where: scenario thrust_misalignment_yaw_rad = -0.25 must be within"):
+        scenario_from_data({"thrust_misalignment_yaw_rad": -0.25}, "where", tmp_path)
+    scenario = Scenario(cg_offset_z_m=0.01)
+    assert scenario_options(scenario, ModelOptions()).cg_offset_z_m == 0.01
+    assert scenario_options(scenario, ModelOptions(cg_offset_z_m=0.01)).cg_offset_z_m == 0.01
+    with pytest.raises(InputError, match="scenario cg_offset_z_m = 0.01 and the model option cg_offset_z_m = 0.02 "
+                                         "differ: give it once"):
+        scenario_options(scenario, ModelOptions(cg_offset_z_m=0.02))

@@ -194,6 +194,12 @@ def test_interrupt_keeps_finished_runs_and_rerun_resumes(tmp_path, monkeypatch):
     ({"model": {"elastic": "yes"}}, "model.elastic = \"yes\" must be true or false"),
     ({"scenario": {"turbulence": "stormy"}}, "scenario: turbulence = 'stormy'"),
     ({"dispersons": {}}, "unknown key 'dispersons'"),
+    ({"dispersions": {"thrust_misalignment_pitch_rad": {"distribution": "uniform", "low": -0.3, "high": 0.1}}},
+     "outside the range of thrust_misalignment_pitch_rad \\[-0.2, 0.2\\]"),
+    ({"dispersions": {"cg_offset_z_m": {"distribution": "normal", "mean": 0.0, "std": 0.05}}},
+     "dispersions.cg_offset_z_m: the normal distribution can draw values from -0.4 to 0.4 m, outside the body "
+     "radius 0.25 m"),
+    ({"scenario": {"cg_offset_y_m": "0.01"}}, "scenario: cg_offset_y_m = a string of 4 characters must be a number, not a string"),
 ])
 def test_bad_configuration_is_one_line(tmp_path, change, text):
     data = json.loads(json.dumps(TINY))
@@ -210,6 +216,7 @@ def test_c_runtime_flies_the_same_runs_as_the_python_runtime(tmp_path):
     aerodynamic and stiffness factors included."""
     dispersions = {name: TINY["dispersions"][name] for name in TINY["dispersions"]
                    if not name.startswith("turbulence")}
+    dispersions.update(MISALIGNMENT)  # the new model inputs: the same terms in C
     common = dict(dispersions=dispersions, scenario={"duration_s": 0.3})
     python = tiny_config(tmp_path, **common)
     c = tiny_config(tmp_path, simulation={**json.loads(json.dumps(TINY.get("simulation", {}))), "runtime": "c"}, **common)
@@ -224,6 +231,40 @@ def test_c_runtime_flies_the_same_runs_as_the_python_runtime(tmp_path):
                 assert row_c[name] == pytest.approx(value, rel=1e-9, abs=1e-12), name
             else:
                 assert row_c[name] == value or (value != value and row_c[name] != row_c[name]), name
+
+
+#: Thrust misalignment and CG offset (flexvehicle.dynamics): dispersed like the others.
+MISALIGNMENT = {
+    "thrust_misalignment_pitch_rad": {"distribution": "normal", "mean": 0.0, "std": 0.01},
+    "thrust_misalignment_yaw_rad": {"distribution": "uniform", "low": -0.02, "high": 0.02},
+    "cg_offset_z_m": {"distribution": "truncated_normal", "mean": 0.0, "std": 0.005, "low": -0.02, "high": 0.02},
+}
+
+
+def test_a_dispersed_misalignment_changes_the_outcome_and_is_recorded(tmp_path):
+    """Each run records its drawn misalignment and CG offset, and its outcome is the flight of
+    the scenario with those values (flexvehicle simulate), different from the aligned flight."""
+    from dataclasses import replace
+
+    from flexvehicle.simulate import simulate
+
+    config = tiny_config(tmp_path, dispersions=MISALIGNMENT, scenario={"duration_s": 0.3},
+                         model={"elastic": False, "n_elements": 40})
+    rows = run_montecarlo(config, 3, tmp_path / "out", seed=11, workers=1, progress=False, plots=False).rows
+    header = (tmp_path / "out" / "runs.csv").read_text().splitlines()[0]
+    for name in MISALIGNMENT:
+        assert name in header
+    kwargs = dict(step_s=config.step_s, output_interval_s=config.output_interval_s, stop_s=config.stop_s)
+    aligned = simulate(config.scenario, config.model_options, **kwargs).summary()["max_abs_alpha"]
+    for index, row in enumerate(rows):
+        drawn = draw_inputs(config, 11, index)
+        for name in MISALIGNMENT:
+            assert row[name] == drawn[name]
+        scenario = replace(config.scenario, **{name: drawn[name] for name in MISALIGNMENT})
+        again = simulate(scenario, config.model_options, **kwargs).summary()
+        assert row["max_abs_alpha"] == again["max_abs_alpha"]
+        assert abs(row["max_abs_alpha"] - aligned) > 1e-3  # degrees: the misalignment matters
+    assert len({row["max_abs_alpha"] for row in rows}) == 3
 
 
 def test_c_runtime_refuses_turbulence(tmp_path):

@@ -34,9 +34,12 @@ it is read, and so is a scenario with ``variable_mass`` or ``load_stations_m`` (
 the C runtime carries neither yet). With ``"python"`` those two are refused as well: the drawn
 dispersions apply to the constant-mass model, and no outcome reports loads yet.
 
-Not dispersed yet (they need new inputs of :mod:`flexvehicle.dynamics`): thrust misalignment
-(the nozzle's angle to the body axis in the follower-thrust terms) and a CG offset (the CG is
-the mass distribution's, in mean axes).
+Thrust misalignment and CG offset (``thrust_misalignment_pitch_rad``,
+``thrust_misalignment_yaw_rad``, ``cg_offset_y_m``, ``cg_offset_z_m``): the scenario keys and
+model options of the same names (:mod:`flexvehicle.dynamics`, "Thrust misalignment and CG
+offset"), so a drawn value flies on both runtimes and a run can be flown again with
+``flexvehicle simulate`` from its recorded inputs. A distribution of the CG offset must stay
+within the body radius of the scenario's vehicle (checked when the configuration is read).
 """
 
 from __future__ import annotations
@@ -129,6 +132,12 @@ QUANTITIES: dict[str, Quantity] = {
     "gust_amplitude_m_s": Quantity("m/s", description="1-cosine gust amplitude"),
     "gust_length_m": Quantity("m", 0.0, math.inf, "distance to the gust's peak", open_low=True),
     "gust_start_m": Quantity("m", 0.0, math.inf, "flown distance at the gust's start"),
+    "thrust_misalignment_pitch_rad": Quantity("rad", -0.2, 0.2, "thrust line's angle to the nozzle axis, pitch "
+                                              "plane (positive: toward +z, nose up)"),
+    "thrust_misalignment_yaw_rad": Quantity("rad", -0.2, 0.2, "thrust line's angle to the nozzle axis, yaw plane "
+                                            "(positive: toward +y, nose left)"),
+    "cg_offset_y_m": Quantity("m", description="lateral CG offset from the body axis along y (within the body radius)"),
+    "cg_offset_z_m": Quantity("m", description="lateral CG offset from the body axis along z (within the body radius)"),
     "autopilot.rate_gain_s": Quantity("s", 0.0, math.inf, "autopilot pitch and yaw rate gain K"),
     "autopilot.roll_gain_s": Quantity("s", 0.0, math.inf, "autopilot roll rate gain"),
 }
@@ -211,11 +220,18 @@ class MonteCarloConfig:
 
     def digest(self) -> str:
         """SHA-256 of everything that decides the runs (names the configuration in the output folder)."""
+        from .simulate import MISALIGNMENT_KEYS
+
         scenario = asdict(self.scenario)
+        model = asdict(self.model_options)
         for key, default in (("load_stations_m", ()), ("variable_mass", False)):  # refused (config_from_data):
             if scenario.get(key) == default:  # left out, so the digests of earlier configurations stand
                 scenario.pop(key)
-        data = {"scenario": scenario, "model": asdict(self.model_options),
+        for key in MISALIGNMENT_KEYS:  # added later: left out at zero for the same reason
+            for fields_ in (scenario, model):
+                if fields_.get(key) == 0.0:
+                    fields_.pop(key)
+        data = {"scenario": scenario, "model": model,
                 "autopilot": None if self.autopilot is None else asdict(self.autopilot),
                 "dispersions": [[d.quantity, d.distribution, [list(x) if isinstance(x, tuple) else x
                                                              for x in d.parameters]] for d in self.dispersions],
@@ -414,6 +430,18 @@ def config_from_data(data, where: str, base_dir) -> MonteCarloConfig:
                 raise InputError(f"{where}: simulation.runtime \"c\" {c_what} yet (the scenario's {key}), nor "
                                  f"does a Monte Carlo run on \"python\": remove {it}")
             raise InputError(f"{where}: the Monte Carlo runs {python_what}; the scenario has {key}: remove {it}")
+    offsets = [d for d in dispersions if d.quantity in ("cg_offset_y_m", "cg_offset_z_m")]
+    if offsets:  # the model refuses a CG outside the body: say so now, not in run 517
+        from .simulate import scenario_vehicle_and_aero
+
+        radius = 0.5 * float(scenario_vehicle_and_aero(scenario)[0].diameter_m)
+        for dispersion in offsets:
+            low, high = dispersion.support()
+            if not (-radius <= low and high <= radius):
+                what = "can draw" if dispersion.distribution == "normal" else "reaches"
+                raise InputError(f"{where}: dispersions.{dispersion.quantity}: the {dispersion.distribution} "
+                                 f"distribution {what} values from {low:g} to {high:g} m, outside the body radius "
+                                 f"{radius:g} m; use a truncated_normal")
     description = data.get("description", "")
     if not isinstance(description, str):
         raise InputError(f"{where}: description must be a string")
@@ -604,6 +632,9 @@ def apply_inputs(config: MonteCarloConfig, values: dict):
     scenario = replace(scenario, initial=replace(scenario.initial, **initial), wind_ned_m_s=tuple(wind),
                        **scenario_changes).validated()
     options = replace(options, **option_changes).validated()
+    from .simulate import scenario_options
+
+    options = scenario_options(scenario, options)  # the drawn misalignment and CG offset
     if autopilot is not None and autopilot_changes:
         autopilot = replace(autopilot, **autopilot_changes).validated()
     return scenario, options, autopilot, tuple(sorted(aero_scales))

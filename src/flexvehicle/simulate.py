@@ -48,7 +48,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -116,6 +116,13 @@ class Scenario:
         and quasi-steady modes follow the burned fraction, with the variable-mass rigid terms.
         The vehicle needs a ``propellant`` block; the embedded vehicle A becomes
         :func:`flexvehicle.vehicle.vehicle_a_propellant`. False (default): constant mass, the paper.
+    thrust_misalignment_pitch_rad, thrust_misalignment_yaw_rad : float
+        Angles of the thrust line to the nozzle's axis [rad] (the model options of the same
+        names, :class:`flexvehicle.dynamics.ModelOptions`; within [-0.2, 0.2] rad): positive
+        pitch tilts the thrust toward body +z (nose up), positive yaw toward +y (nose left).
+    cg_offset_y_m, cg_offset_z_m : float
+        Lateral offset of the CG from the body axis [m] (model options of the same names;
+        within the body radius).
     """
 
     name: str = "A"
@@ -139,6 +146,10 @@ class Scenario:
     gust_direction: int = 3
     load_stations_m: tuple[float, ...] = ()
     variable_mass: bool = False
+    thrust_misalignment_pitch_rad: float = 0.0
+    thrust_misalignment_yaw_rad: float = 0.0
+    cg_offset_y_m: float = 0.0
+    cg_offset_z_m: float = 0.0
 
     def wind_settings(self) -> WindSettings:
         """The scenario's wind: mean wind, turbulence and gust (:class:`WindSettings`)."""
@@ -168,6 +179,10 @@ class Scenario:
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0.0
                    for v in self.load_stations_m):
             raise InputError(f"scenario load_stations_m = {list(self.load_stations_m)} must be stations >= 0 [m]")
+        try:
+            ModelOptions(**{key: getattr(self, key) for key in MISALIGNMENT_KEYS}).validated()
+        except InputError as error:
+            raise InputError(f"scenario {error}") from None
         return self
 
 
@@ -189,8 +204,10 @@ _INITIAL_KEYS_DEG = {"flight_path_angle_deg", "heading_deg", "alpha_deg", "beta_
                      "p_deg_s", "q_deg_s", "r_deg_s"}
 
 
+#: Scenario keys that are model options (thrust misalignment and CG offset, :func:`scenario_options`).
+MISALIGNMENT_KEYS = ("thrust_misalignment_pitch_rad", "thrust_misalignment_yaw_rad", "cg_offset_y_m", "cg_offset_z_m")
 _SCENARIO_NUMBERS = ("duration_s", "thrust_scale", "ignition_time_s", "temperature_offset_k", "alpha_limit_deg",
-                     "gust_amplitude_m_s", "gust_length_m", "gust_start_m")
+                     "gust_amplitude_m_s", "gust_length_m", "gust_start_m") + MISALIGNMENT_KEYS
 _SCENARIO_INTEGERS = ("turbulence_seed", "gust_direction")
 _SCENARIO_TRIPLES = {"wind_ned_m_s": "[north, east, down] in m/s", "turbulence_sigma_m_s": "[u, v, w] in m/s",
                      "turbulence_length_m": "[u, v, w] in m"}
@@ -398,6 +415,22 @@ def variable_mass_model(scenario: Scenario, options: ModelOptions, n_fractions: 
     schedule = propellant.BurnSchedule(curve)
     return propellant.VariableMassModel(vehicle, aero, options, total_impulse_ns=schedule.total_impulse_ns,
                                         n_fractions=n_fractions or propellant.DEFAULT_FRACTIONS)
+
+
+def scenario_options(scenario: Scenario, options: ModelOptions) -> ModelOptions:
+    """The model options with the scenario's thrust misalignment and CG offset
+    (:data:`MISALIGNMENT_KEYS`): a non-zero scenario value is taken; the options may carry the
+    same value, a different non-zero one is an :class:`InputError` (given twice)."""
+    changes = {}
+    for key in MISALIGNMENT_KEYS:
+        value = float(getattr(scenario, key))
+        if value != 0.0:
+            current = float(getattr(options, key))
+            if current != 0.0 and current != value:
+                raise InputError(f"scenario {key} = {value!r} and the model option {key} = {current!r} "
+                                 "differ: give it once")
+            changes[key] = value
+    return replace(options, **changes) if changes else options
 
 
 def scenario_model(scenario: Scenario, options: ModelOptions) -> FlexibleVehicleModel:
@@ -665,7 +698,12 @@ def simulate(
     SimulationRun
     """
     scenario = (scenario or scenario_a()).validated()
-    options = options or ModelOptions()
+    options = scenario_options(scenario, options or ModelOptions())
+    if model is not None:
+        for key in MISALIGNMENT_KEYS:
+            if float(getattr(model.options, key)) != float(getattr(options, key)):
+                raise InputError(f"the prebuilt model has {key} = {getattr(model.options, key)!r}, the scenario and "
+                                 f"options {getattr(options, key)!r}: build the model with scenario_options()")
     if runtime not in ("python", "c"):
         raise InputError(f"runtime = {runtime!r} must be 'python' or 'c'")
     variable_mass = scenario.variable_mass if variable_mass is None else bool(variable_mass)
