@@ -16,7 +16,11 @@ parameters (fixed; applied in exit_initialization_mode)
     and the modelling options ``axial_force_follower``, ``geometric_stiffness`` (Boolean, true)
     and ``n_elements`` (Integer, 200), and ``imu_station`` (m from the nose, 2.5: the station of
     the rate gyro and accelerometer, SPEC section 10). The initial airspeed is ``mach0`` times the speed of sound
-    of the U.S. Standard Atmosphere 1976 at ``altitude0``.
+    of the U.S. Standard Atmosphere 1976 at ``altitude0``. Appended after the outputs (so the
+    earlier value references stand): ``thrust_misalignment_pitch``, ``thrust_misalignment_yaw``
+    (rad, within [-0.2, 0.2]: the thrust line's angles to the nozzle axis) and ``cg_offset_y``,
+    ``cg_offset_z`` (m, within the body radius: the CG beside the body axis), 0 by default
+    (:mod:`flexvehicle.dynamics`, "Thrust misalignment and CG offset").
 inputs
     ``thrust`` (N), ``motor_on`` (Boolean), ``air_density`` (kg/m3), ``speed_of_sound`` (m/s),
     ``wind_north``, ``wind_east``, ``wind_down`` (m/s), ``fin_pitch``, ``fin_yaw``, ``fin_roll``
@@ -60,6 +64,7 @@ vector, the time and the held inputs; a rolled-back step reproduces the original
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real, String
@@ -156,11 +161,23 @@ _GYRO_OUTPUTS = {"imu_p": 0, "imu_q": 1, "imu_r": 2}
 PATH_OUTPUTS = ("flight_path_angle", "heading")
 #: Every output, in modelDescription order.
 OUTPUTS = tuple(dynamics.OUTPUT_UNITS) + _MODAL_OUTPUTS + PATH_OUTPUTS
+#: Real parameters appended after every earlier variable (value references of the earlier ones
+#: unchanged): thrust misalignment and lateral CG offset, the model options of the same names
+#: with the unit suffix (:class:`flexvehicle.dynamics.ModelOptions`); 0 = none.
+MISALIGNMENT_PARAMETERS = (
+    ("thrust_misalignment_pitch", "thrust_misalignment_pitch_rad", "rad",
+     "Thrust line's angle to the nozzle axis, pitch plane (positive: toward +z, nose up)"),
+    ("thrust_misalignment_yaw", "thrust_misalignment_yaw_rad", "rad",
+     "Thrust line's angle to the nozzle axis, yaw plane (positive: toward +y, nose left)"),
+    ("cg_offset_y", "cg_offset_y_m", "m", "Lateral offset of the CG from the body axis along y"),
+    ("cg_offset_z", "cg_offset_z_m", "m", "Lateral offset of the CG from the body axis along z"),
+)
 
 UNITS = {name: unit for name, _, unit, _ in REAL_PARAMETERS}
 UNITS.update({name: unit for name, _, unit, _ in REAL_INPUTS})
 UNITS.update({name: dynamics.output_unit(name) for name in OUTPUTS if name not in PATH_OUTPUTS})
 UNITS.update({name: "rad" for name in PATH_OUTPUTS})
+UNITS.update({name: unit for name, _, unit, _ in MISALIGNMENT_PARAMETERS})
 
 _WIND = ["wind_north", "wind_east", "wind_down"]
 #: Inputs each output depends on within a communication point (state outputs: none).
@@ -183,7 +200,8 @@ DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 10.0, "stepSize": 1.0e-3}
 
 _STATE_FORMAT = "FlexibleVehicle/2"
 _PARAMETERS = (tuple(p[0] for p in REAL_PARAMETERS) + tuple(p[0] for p in INTEGER_PARAMETERS)
-               + tuple(p[0] for p in BOOLEAN_PARAMETERS) + tuple(p[0] for p in STRING_PARAMETERS))
+               + tuple(p[0] for p in BOOLEAN_PARAMETERS) + tuple(p[0] for p in STRING_PARAMETERS)
+               + tuple(p[0] for p in MISALIGNMENT_PARAMETERS))
 
 
 def build_vehicle_model(parameters: dict):
@@ -198,8 +216,8 @@ def build_vehicle_model(parameters: dict):
     -------
     (FlexibleVehicleModel, numpy.ndarray)
     """
-    for name, _, _, _ in REAL_PARAMETERS:
-        value = parameters[name]
+    for name in [p[0] for p in REAL_PARAMETERS] + [p[0] for p in MISALIGNMENT_PARAMETERS]:
+        value = parameters.get(name, 0.0)  # a state saved before the misalignment parameters: 0
         if isinstance(value, bool) or not math.isfinite(float(value)):
             raise InputError(f"{name} = {value!r} must be a finite number")
     integrate.check_step(parameters["internal_step"], "internal_step")
@@ -237,6 +255,18 @@ def build_vehicle_model(parameters: dict):
         raise InputError(f"aero_model_file = {aero_file!r}: {error}") from None
     if not 0.0 <= imu_station <= vehicle_data.length_m:
         raise InputError(f"imu_station = {imu_station!r} m must be within [0, {vehicle_data.length_m:g}] m (the body)")
+    limit = dynamics.MAX_THRUST_MISALIGNMENT_RAD
+    radius = 0.5 * float(vehicle_data.diameter_m)
+    misalignment = {}
+    for name, option, _, _ in MISALIGNMENT_PARAMETERS:
+        value = float(parameters.get(name, 0.0))
+        if option.startswith("thrust") and not abs(value) <= limit:
+            raise InputError(f"{name} = {value!r} rad must be within [-{limit:g}, {limit:g}] rad "
+                             "(a misalignment, not thrust vectoring)")
+        if option.startswith("cg") and not abs(value) <= radius:
+            raise InputError(f"{name} = {value!r} m lies outside the body (radius {radius:g} m)")
+        misalignment[option] = value
+    options = dataclasses.replace(options, **misalignment)
     model = dynamics.build_model(vehicle_data, aero_model, options)
     conditions = dynamics.InitialConditions(
         altitude_m=float(parameters["altitude0"]), mach=float(parameters["mach0"]),
@@ -287,6 +317,9 @@ class FlexibleVehicle(GuardedSlave):
         for name in OUTPUTS:  # PATH_OUTPUTS last: appended after every earlier variable
             self.register_variable(Real(name, causality=Fmi2Causality.output,
                                         getter=self._output_getter(name), description=_describe(name)))
+        for name, _, _, text in MISALIGNMENT_PARAMETERS:  # appended after the outputs
+            setattr(self, name, 0.0)
+            self.register_variable(Real(name, **fixed, setter=self.fixed_parameter_setter(name), description=text))
         self._model = None
         self._model_parameters = None
         self._state_index: dict[str, int] = {}
@@ -427,7 +460,7 @@ class FlexibleVehicle(GuardedSlave):
     def load_state_dict(self, state: dict) -> None:
         import numpy as np
 
-        parameters = {name: state["parameters"][name] for name in _PARAMETERS}
+        parameters = {name: state["parameters"].get(name, 0.0) for name in _PARAMETERS}
         model_parameters = state["model_parameters"]
         vector = None if state["state"] is None else np.array(state["state"], dtype=float)
         held = None if state["held_inputs"] is None else dynamics.FlightInputs(*state["held_inputs"])

@@ -376,7 +376,8 @@ def python_fmu_message(**changes):
     {"mach0": 0.001}, {"mach0": math.nan}, {"internal_step": 1e-7}, {"n_bending_modes": 7},
     {"n_torsion_modes": -1}, {"bending_damping_ratio": 1.0}, {"torsion_damping_ratio": -0.1},
     {"stiffness_scale": 0.0}, {"stiffness_scale": 1e7}, {"imu_station": 10.5}, {"altitude0": 90000.0},
-    {"alpha0": math.inf},
+    {"alpha0": math.inf}, {"thrust_misalignment_pitch": 0.25}, {"thrust_misalignment_yaw": -0.2000001},
+    {"cg_offset_y": -0.3}, {"cg_offset_z": math.inf}, {"cg_offset_z": math.nan},
 ])
 def test_invalid_parameters_give_the_python_fmu_messages(resources, changes):
     expected = python_fmu_message(**changes)
@@ -635,6 +636,45 @@ def test_a_step_of_1_4_internal_steps_equals_the_python_fmu(resources, python_ve
     assert slave.do_step(0.0, 3.5e-4) is not False and instance.do_step(0.0, 3.5e-4) == 0
     for name in STATE_OUTPUTS:
         assert instance.get(name) == pytest.approx(get(name), rel=1e-11, abs=1e-16), name
+
+
+def test_misalignment_parameters_fly_as_the_python_fmu_does(resources):
+    """The appended parameters thrust_misalignment_pitch/_yaw, cg_offset_y/_z reach the model
+    (ModelOptions of the same names + unit): 20 steps of 1 ms with thrust, every state output as
+    the Python FMU's to 1e-10, and different from the aligned flight."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fmu"))
+    try:
+        import flexiblevehicle_fmu
+    finally:
+        sys.path.pop(0)
+    values = {"thrust_misalignment_pitch": 0.01, "thrust_misalignment_yaw": -0.02, "cg_offset_y": 0.003,
+              "cg_offset_z": -0.004}
+    slave = flexiblevehicle_fmu.FlexibleVehicle(instance_name="misaligned", resources=None)
+    for name, value in values.items():
+        setattr(slave, name, value)
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    assert slave.problem is None
+    by_name = {variable.name: variable for variable in slave.vars.values()}
+    instance, aligned = initialized(resources, **values), initialized(resources)
+    assert [instance.get(name) for name in values] == list(values.values())
+    for fmu in (instance, aligned):
+        fmu.set("thrust", 9e4)
+        fmu.set("motor_on", True)
+    slave.thrust, slave.motor_on = 9e4, True
+    for k in range(20):
+        assert slave.do_step(k * 1e-3, 1e-3) is not False
+        assert instance.do_step(k * 1e-3, 1e-3) == 0 and aligned.do_step(k * 1e-3, 1e-3) == 0
+    for name in ("q", "r", "v_east", "v_down", "zeta_1", "eta_1"):
+        expected = by_name[name].getter()
+        assert instance.get(name) == pytest.approx(expected, rel=1e-10, abs=1e-15), name
+        assert abs(instance.get(name) - aligned.get(name)) > 1e-3 * abs(expected), name
+    assert instance.set("cg_offset_z", 0.0) == 1  # fixed after initialization: a warning, ignored
+    assert instance.get("cg_offset_z") == -0.004
 
 
 PATH_OUTPUTS = ("flight_path_angle", "heading")

@@ -23,7 +23,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define STATE_FORMAT 0x46560201u /* "FV", vehicle, layout 1 */
+#define STATE_FORMAT 0x46560202u /* "FV", vehicle, layout 2 (the misalignment parameters) */
 #define N_REAL_PARAMETERS 15
 #define N_INTEGER_PARAMETERS 3
 #define N_BOOLEAN_PARAMETERS 3
@@ -37,7 +37,12 @@
 #define VR_FIRST_MODAL (VR_FIRST_OUTPUT + FV_VEHICLE_N_OUTPUTS)
 /* flight_path_angle, heading: appended after every earlier variable (SPEC section 13) */
 #define VR_FIRST_PATH 103
-#define N_VARIABLES 105
+/* thrust misalignment and CG offset parameters: appended after the outputs (fmu/flexiblevehicle_fmu.py
+   MISALIGNMENT_PARAMETERS), the earlier value references unchanged */
+#define VR_FIRST_MISALIGNMENT 105
+#define N_MISALIGNMENT 4
+#define N_VARIABLES 109
+#define MAX_THRUST_MISALIGNMENT_RAD 0.2 /* flexvehicle.dynamics.MAX_THRUST_MISALIGNMENT_RAD */
 #define MAX_SUBSTEPS 1000000.0
 #define MIN_STEP_S 1.0e-6
 #define MAX_THRUST_N 1e9            /* flexvehicle.limits.MAX_THRUST_N */
@@ -156,6 +161,10 @@ static const fv_variable variables[N_VARIABLES] = {
     {102, "gamma_dot_3", FV_REAL, FV_OUTPUT},
     {103, "flight_path_angle", FV_REAL, FV_OUTPUT},
     {104, "heading", FV_REAL, FV_OUTPUT},
+    {105, "thrust_misalignment_pitch", FV_REAL, FV_PARAMETER},
+    {106, "thrust_misalignment_yaw", FV_REAL, FV_PARAMETER},
+    {107, "cg_offset_y", FV_REAL, FV_PARAMETER},
+    {108, "cg_offset_z", FV_REAL, FV_PARAMETER},
 };
 
 /* The parameters a model and its initial state are built from (FlexibleVehicle._parameters). */
@@ -163,6 +172,7 @@ typedef struct {
     double reals[N_REAL_PARAMETERS];
     int integers[N_INTEGER_PARAMETERS];
     int booleans[N_BOOLEAN_PARAMETERS];
+    double misalignment[N_MISALIGNMENT]; /* pitch, yaw [rad], cg offset y, z [m] */
 } vehicle_parameters;
 
 typedef struct {
@@ -195,6 +205,8 @@ typedef struct {
 static const char *const real_parameter_names[N_REAL_PARAMETERS] = {
     "bending_damping_ratio", "torsion_damping_ratio", "stiffness_scale", "internal_step", "altitude0", "mach0",
     "flight_path_angle0", "heading0", "alpha0", "beta0", "roll0", "p0", "q0", "r0", "imu_station"};
+static const char *const misalignment_names[N_MISALIGNMENT] = {
+    "thrust_misalignment_pitch", "thrust_misalignment_yaw", "cg_offset_y", "cg_offset_z"};
 static const char *const input_names[FV_VEHICLE_N_INPUTS] = {
     "thrust", "motor_on", "air_density", "speed_of_sound", "wind_north", "wind_east", "wind_down",
     "fin_pitch", "fin_yaw", "fin_roll"};
@@ -258,6 +270,10 @@ static fv_vehicle_options options_of(const vehicle_parameters *p)
     options.imu_station = p->reals[P_IMU_STATION];
     options.axial_force_follower = p->booleans[B_AXIAL_FORCE_FOLLOWER];
     options.geometric_stiffness = p->booleans[B_GEOMETRIC_STIFFNESS];
+    options.thrust_misalignment_pitch = p->misalignment[0];
+    options.thrust_misalignment_yaw = p->misalignment[1];
+    options.cg_offset_y = p->misalignment[2];
+    options.cg_offset_z = p->misalignment[3];
     return options;
 }
 
@@ -272,6 +288,13 @@ static int check_parameters(const vehicle_instance *inst, const vehicle_paramete
         if (!isfinite(p->reals[k])) {
             repr(a, sizeof a, p->reals[k]);
             (void)snprintf(message, size, "%s = %s must be a finite number", real_parameter_names[k], a);
+            return -1;
+        }
+    }
+    for (k = 0; k < N_MISALIGNMENT; ++k) {
+        if (!isfinite(p->misalignment[k])) {
+            repr(a, sizeof a, p->misalignment[k]);
+            (void)snprintf(message, size, "%s = %s must be a finite number", misalignment_names[k], a);
             return -1;
         }
     }
@@ -327,6 +350,22 @@ static int check_parameters(const vehicle_instance *inst, const vehicle_paramete
         fv_format_g(inst->data->length, length, sizeof length);
         (void)snprintf(message, size, "imu_station = %s m must be within [0, %s] m (the body)", a, length);
         return -1;
+    }
+    for (k = 0; k < N_MISALIGNMENT; ++k) { /* build_vehicle_model: MISALIGNMENT_PARAMETERS */
+        value = p->misalignment[k];
+        repr(a, sizeof a, value);
+        if (k < 2 && !(fabs(value) <= MAX_THRUST_MISALIGNMENT_RAD)) {
+            (void)snprintf(message, size, "%s = %s rad must be within [-0.2, 0.2] rad (a misalignment, not thrust "
+                           "vectoring)", misalignment_names[k], a);
+            return -1;
+        }
+        if (k >= 2 && !(fabs(value) <= 0.5 * inst->data->diameter)) {
+            char radius[FV_REPR_SIZE];
+            fv_format_g(0.5 * inst->data->diameter, radius, sizeof radius);
+            (void)snprintf(message, size, "%s = %s m lies outside the body (radius %s m)", misalignment_names[k], a,
+                           radius);
+            return -1;
+        }
     }
     value = p->reals[P_ALTITUDE0];
     if (fv_vehicle_us1976(value, 0.0, &density, speed_of_sound) != 0) {
@@ -457,6 +496,13 @@ static fv_status vehicle_set_real(void *instance, unsigned int vr, double value)
             return fixed_after_initialization(inst, vr, text);
         }
         inst->pod.parameters.reals[vr] = value;
+    } else if (vr >= VR_FIRST_MISALIGNMENT && vr < VR_FIRST_MISALIGNMENT + N_MISALIGNMENT) {
+        if (inst->pod.phase == 2) {
+            char text[64];
+            repr(text, sizeof text, value);
+            return fixed_after_initialization(inst, vr, text);
+        }
+        inst->pod.parameters.misalignment[vr - VR_FIRST_MISALIGNMENT] = value;
     } else if (vr >= VR_FIRST_INPUT && vr < VR_FIRST_INPUT + N_REAL_INPUTS) {
         inst->pod.inputs[vr - VR_FIRST_INPUT] = value;
     } else {
@@ -612,6 +658,10 @@ static fv_status vehicle_get_real(void *instance, unsigned int vr, double *value
         *value = s->parameters.reals[vr];
         return FV_OK;
     }
+    if (vr >= VR_FIRST_MISALIGNMENT && vr < VR_FIRST_MISALIGNMENT + N_MISALIGNMENT) {
+        *value = s->parameters.misalignment[vr - VR_FIRST_MISALIGNMENT];
+        return FV_OK;
+    }
     if (vr >= VR_FIRST_INPUT && vr < VR_FIRST_INPUT + N_REAL_INPUTS) {
         *value = s->inputs[vr - VR_FIRST_INPUT];
         return FV_OK;
@@ -634,7 +684,7 @@ static fv_status vehicle_get_real(void *instance, unsigned int vr, double *value
         *value = NAN;
         return FV_OK;
     }
-    if (vr >= VR_FIRST_PATH) { /* of the inertial velocity: state only */
+    if (vr >= VR_FIRST_PATH && vr < VR_FIRST_PATH + 2) { /* of the inertial velocity: state only */
         double angles[2];
         fv_vehicle_path_angles(s->state, angles);
         *value = angles[vr - VR_FIRST_PATH];
