@@ -262,7 +262,8 @@ class FlightInputs(NamedTuple):
     Attributes
     ----------
     thrust_n : float
-        Motor thrust [N], along the deformed tangent at the nozzle.
+        Motor thrust [N], along the deformed tangent at the nozzle (tilted from it by the
+        options' thrust misalignment, if any).
     motor_on : bool
         Selects the motor-on or motor-off axial-force model (eqs. 77-78).
     air_density_kg_m3 : float
