@@ -3,8 +3,8 @@
 The C code evaluates the force-summation loads from the exported data (runtime_data.load_records
 and the modes); these tests tie it to :class:`flexvehicle.loads.LoadModel`: on random states,
 inputs and stations (nodes, the ends and points inside elements) every component agrees to
-1e-12 of its largest value along the body, for vehicle A and its options and for a vehicle with
-point lift parts and the nozzle inside the body; the C loads vanish at the free ends themselves;
+1e-12 of its largest value along the body, for vehicle A and its options (a misaligned thrust
+and a lateral CG offset included) and for a vehicle with point lift parts and the nozzle inside the body; the C loads vanish at the free ends themselves;
 a bad station or a data file without the load records is a one-line error.
 """
 
@@ -89,6 +89,9 @@ def point_part_vehicle():
     dict(n_bending_modes=6, n_torsion_modes=3),
     dict(n_bending_modes=2, n_torsion_modes=2, axial_force_follower=False, geometric_stiffness=False),
     dict(elastic=False),
+    dict(thrust_misalignment_pitch_rad=0.01, thrust_misalignment_yaw_rad=-0.004, cg_offset_y_m=0.02,
+         cg_offset_z_m=-0.015),
+    dict(elastic=False, thrust_misalignment_yaw_rad=0.02, cg_offset_z_m=0.03),
 ])
 def test_c_loads_equal_python_on_random_states_inputs_and_stations(options):
     model, c_model = pair(**options)

@@ -182,8 +182,13 @@ def test_vehicle_data_that_is_not_a_plain_file_is_refused_without_waiting(data, 
 
 
 # --------------------------------------------------------------------------- matrices, rhs, outputs
+#: Thrust misalignment and CG offset (dynamics module docstring): C and Python evaluate them alike.
+MISALIGNED = {"thrust_misalignment_pitch_rad": 0.012, "thrust_misalignment_yaw_rad": -0.18, "cg_offset_y_m": 0.004,
+              "cg_offset_z_m": -0.011}
+
+
 @pytest.mark.parametrize("options", [
-    {}, {"n_bending_modes": 6, "n_torsion_modes": 3}, {"n_bending_modes": 1, "n_torsion_modes": 0},
+    {}, {"n_bending_modes": 6, "n_torsion_modes": 3}, {"n_bending_modes": 1, "n_torsion_modes": 0}, MISALIGNED,
     {"elastic": False}, {"axial_force_follower": False}, {"geometric_stiffness": False},
     {"bending_damping_ratio": 0.05, "torsion_damping_ratio": 0.1, "imu_station_m": 5.2},
 ])
@@ -226,6 +231,7 @@ def test_rhs_on_1000_random_states_agrees_with_dynamics():
 @pytest.mark.parametrize("options", [
     {"n_bending_modes": 6, "n_torsion_modes": 3}, {"elastic": False}, {"n_bending_modes": 2, "n_torsion_modes": 2},
     {"axial_force_follower": False, "geometric_stiffness": False, "imu_station_m": 9.0},
+    MISALIGNED, {"elastic": False, **MISALIGNED}, {"n_bending_modes": 6, "n_torsion_modes": 3, "cg_offset_z_m": -0.02},
 ])
 def test_rhs_agrees_for_the_runtime_options(options):
     python = python_model(**options)
@@ -247,11 +253,12 @@ OUTPUT_GROUPS = {"aero_force": ("aero_force_x", "aero_force_y", "aero_force_z"),
                  "imu_a": ("imu_ax", "imu_ay", "imu_az"), "imu_rates": ("imu_p", "imu_q", "imu_r", "p", "q", "r")}
 
 
-def test_outputs_agree_with_dynamics():
+@pytest.mark.parametrize("options", [{}, MISALIGNED])
+def test_outputs_agree_with_dynamics(options):
     """Every output within 1e-12 of itself, or of its group (loads and accelerometer components
     are sums of terms of both signs, compared on the scale of the largest component)."""
-    python = python_model()
-    c_model = CVehicleModel()
+    python = python_model(**options)
+    c_model = CVehicleModel(dynamics.ModelOptions(**options))
     rng = np.random.default_rng(5)
     worst = 0.0
     for _ in range(200):
@@ -369,7 +376,8 @@ def python_fmu_message(**changes):
     {"mach0": 0.001}, {"mach0": math.nan}, {"internal_step": 1e-7}, {"n_bending_modes": 7},
     {"n_torsion_modes": -1}, {"bending_damping_ratio": 1.0}, {"torsion_damping_ratio": -0.1},
     {"stiffness_scale": 0.0}, {"stiffness_scale": 1e7}, {"imu_station": 10.5}, {"altitude0": 90000.0},
-    {"alpha0": math.inf},
+    {"alpha0": math.inf}, {"thrust_misalignment_pitch": 0.25}, {"thrust_misalignment_yaw": -0.2000001},
+    {"cg_offset_y": -0.3}, {"cg_offset_z": math.inf}, {"cg_offset_z": math.nan},
 ])
 def test_invalid_parameters_give_the_python_fmu_messages(resources, changes):
     expected = python_fmu_message(**changes)
@@ -628,6 +636,45 @@ def test_a_step_of_1_4_internal_steps_equals_the_python_fmu(resources, python_ve
     assert slave.do_step(0.0, 3.5e-4) is not False and instance.do_step(0.0, 3.5e-4) == 0
     for name in STATE_OUTPUTS:
         assert instance.get(name) == pytest.approx(get(name), rel=1e-11, abs=1e-16), name
+
+
+def test_misalignment_parameters_fly_as_the_python_fmu_does(resources):
+    """The appended parameters thrust_misalignment_pitch/_yaw, cg_offset_y/_z reach the model
+    (ModelOptions of the same names + unit): 20 steps of 1 ms with thrust, every state output as
+    the Python FMU's to 1e-10, and different from the aligned flight."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fmu"))
+    try:
+        import flexiblevehicle_fmu
+    finally:
+        sys.path.pop(0)
+    values = {"thrust_misalignment_pitch": 0.01, "thrust_misalignment_yaw": -0.02, "cg_offset_y": 0.003,
+              "cg_offset_z": -0.004}
+    slave = flexiblevehicle_fmu.FlexibleVehicle(instance_name="misaligned", resources=None)
+    for name, value in values.items():
+        setattr(slave, name, value)
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    assert slave.problem is None
+    by_name = {variable.name: variable for variable in slave.vars.values()}
+    instance, aligned = initialized(resources, **values), initialized(resources)
+    assert [instance.get(name) for name in values] == list(values.values())
+    for fmu in (instance, aligned):
+        fmu.set("thrust", 9e4)
+        fmu.set("motor_on", True)
+    slave.thrust, slave.motor_on = 9e4, True
+    for k in range(20):
+        assert slave.do_step(k * 1e-3, 1e-3) is not False
+        assert instance.do_step(k * 1e-3, 1e-3) == 0 and aligned.do_step(k * 1e-3, 1e-3) == 0
+    for name in ("q", "r", "v_east", "v_down", "zeta_1", "eta_1"):
+        expected = by_name[name].getter()
+        assert instance.get(name) == pytest.approx(expected, rel=1e-10, abs=1e-15), name
+        assert abs(instance.get(name) - aligned.get(name)) > 1e-3 * abs(expected), name
+    assert instance.set("cg_offset_z", 0.0) == 1  # fixed after initialization: a warning, ignored
+    assert instance.get("cg_offset_z") == -0.004
 
 
 PATH_OUTPUTS = ("flight_path_angle", "heading")

@@ -9,9 +9,10 @@
  * i_x(s) and the lift-part densities g_p(s) at the points), and fv_vehicle_loads evaluates
  * LoadModel.loads: the distributed aerodynamic load (the rigid force and moment spread over the
  * lift parts, the elastic and rate strip increments), the d'Alembert load of the mass
- * distribution, the section roll inertia, and the point loads ahead of the cut (follower thrust,
- * axial aerodynamic force, fin control forces and roll moment, point lift parts), with the
- * moments of the axial loads at their lateral offsets. The equality tests
+ * distribution, the section roll inertia, and the point loads ahead of the cut (follower thrust
+ * along its possibly misaligned direction, axial aerodynamic force, fin control forces and roll
+ * moment, point lift parts), with the moments of the axial loads at their lateral offsets (the
+ * lateral CG offset's included). The equality tests
  * (tests/test_runtime_loads.py) tie this file to loads.py.
  */
 #include "vehicle.h"
@@ -300,6 +301,10 @@ void fv_vehicle_loads(const fv_vehicle_model *model, const fv_vehicle_load_stati
             axial_w = -dot(st->m_phi, zeta, n) * forces[0] * inv_m - dot(st->m_x_phi, zeta, n) * rot_x;
             axial_v = -dot(st->m_phi, eta, n) * forces[0] * inv_m - dot(st->m_x_phi, eta, n) * rot_x;
         }
+        if (model->has_cg_offset) { /* the mass line lies (y_c, z_c) beside the axis: its axial load's arm */
+            axial_w += model->cg_offset[1] * fx;
+            axial_v += model->cg_offset[0] * fx;
+        }
         torque = -st->ix * p_dot;
         if (nt) {
             torque -= dot(st->ix_theta, a_gamma, nt);
@@ -307,8 +312,11 @@ void fv_vehicle_loads(const fv_vehicle_model *model, const fv_vehicle_load_stati
         bend_y_extra = -st->ix * (p * r);
         bend_z_extra = st->ix * (p * q);
         /* point loads ahead of the cut */
-        add_point(&P, cut, w_cut, v_cut, data->nozzle_station, thrust, -thrust * slope_y, -thrust * slope_z, w_n, v_n,
-                  0.0);
+        { /* the thrust along its (possibly misaligned) direction at the deflected nozzle */
+            const double *dir = model->thrust_direction, axial = thrust * dir[0];
+            add_point(&P, cut, w_cut, v_cut, data->nozzle_station, axial, thrust * dir[1] - axial * slope_y,
+                      thrust * dir[2] - axial * slope_z, w_n, v_n, 0.0);
+        }
         add_point(&P, cut, w_cut, v_cut, axial_station, fx_aero, -fx_aero * sy, -fx_aero * sz, w_a, v_a, 0.0);
         add_point(&P, cut, w_cut, v_cut, data->fin_station, 0.0, fin_fy, fin_fz, 0.0, 0.0, moments[0]);
         for (part = 0; part < np; ++part) {
