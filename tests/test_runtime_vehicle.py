@@ -162,7 +162,9 @@ def test_vehicle_data_that_is_not_a_plain_file_is_refused_without_waiting(data, 
         kmsg = tmp_path / "kmsg"
         kmsg.mkdir()
         (kmsg / runtime_data.DATA_FILE_NAME).symlink_to("/proc/kmsg")
-        cases["kmsg"] = (kmsg, "cannot be read without waiting (not a plain file)")
+        # with no kernel message queued the read would wait (EAGAIN); with messages queued it
+        # returns data that a 0-byte "regular" file cannot have: refused either way, at once
+        cases["kmsg"] = (kmsg, ("cannot be read without waiting (not a plain file)", "changed while it was read"))
     results = {}
 
     def instantiate():
@@ -178,7 +180,8 @@ def test_vehicle_data_that_is_not_a_plain_file_is_refused_without_waiting(data, 
     assert not worker.is_alive(), f"instantiation blocked after {sorted(results)}"
     for label, (where, text) in cases.items():
         assert f"vehicle data {where / runtime_data.DATA_FILE_NAME}" in results[label], (label, results[label])
-        assert text in results[label], (label, results[label])
+        texts = (text,) if isinstance(text, str) else text
+        assert any(t in results[label] for t in texts), (label, results[label])
 
 
 # --------------------------------------------------------------------------- matrices, rhs, outputs
