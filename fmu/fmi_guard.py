@@ -43,6 +43,16 @@ fmi2Discard from doStep).
 
 build.py bundles this module into every FMU under a unique name (``<package alias>_guard``),
 because all pythonfmu FMUs of a process share one interpreter.
+
+Memory per instance (issue 22, 4.6): pythonfmu 0.7.0's ``findClass`` (run by every
+fmi2Instantiate) executes the slave module's source again, with the module's namespace as
+globals and a fresh dict as locals, to look for the class. Every class statement then built a new
+class that pythonfmu keeps forever (it never releases the ``__mro__`` list it makes of each class
+it finds), 32 kB per instantiate/free cycle. :class:`SlaveClassMeta` makes that re-execution
+hand back the class the import made, and takes the other classes out of the throw-away locals;
+it also holds one reference to the module's namespace per re-execution, which ``findClass``
+releases once although it never owned it (without that reference the namespace would be freed
+under the module after a few dozen instances).
 """
 
 from __future__ import annotations
@@ -53,6 +63,38 @@ import sys
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
+
+#: Module namespaces, one entry per re-execution by pythonfmu's findClass (see the docstring).
+_NAMESPACE_REFERENCES: list = []
+
+
+class SlaveClassMeta(type(Fmi2Slave)):
+    """The metaclass of the slaves: a class statement run again by pythonfmu gives the same class.
+
+    pythonfmu 0.7.0 runs the slave module's code a second time per fmi2Instantiate with the
+    module's namespace as globals and a new dict as locals (a normal import or
+    ``importlib.reload`` runs it with one dict for both). In that second run a class statement
+    whose class the module already has returns that class, so nothing new is built, and the
+    other classes bound so far (imported names: the module's own are still found in its
+    namespace) leave the locals, because pythonfmu keeps a list of every class it finds there.
+    """
+
+    def __new__(mcls, name, bases, namespace, **kwargs):
+        module_frame = sys._getframe(1)
+        if module_frame.f_locals is not module_frame.f_globals:
+            existing = module_frame.f_globals.get(name)
+            if (type(existing) is mcls and existing.__qualname__ == namespace.get("__qualname__")
+                    and existing.__module__ == namespace.get("__module__")):
+                scratch = module_frame.f_locals
+                if "_fmi_guard_counted" not in scratch:   # once per re-execution
+                    scratch["_fmi_guard_counted"] = True
+                    _NAMESPACE_REFERENCES.append(module_frame.f_globals)
+                for key in [k for k, v in scratch.items() if isinstance(v, type)]:
+                    del scratch[key]
+                if "__classcell__" in namespace:   # the methods' super() cell: the class returned
+                    namespace["__classcell__"].cell_contents = existing
+                return existing
+        return super().__new__(mcls, name, bases, namespace, **kwargs)
 
 
 def _quiet_numpy():
@@ -78,7 +120,7 @@ def _raise_interrupt_in(host_frame) -> None:
     sys.settrace(other_frames)
 
 
-class GuardedSlave(Fmi2Slave):
+class GuardedSlave(Fmi2Slave, metaclass=SlaveClassMeta):
     """Fmi2Slave whose callbacks never raise; problems are logged with the status they mean.
 
     Subclasses set :attr:`STATE_FORMAT` and implement the four hooks. A problem that makes the

@@ -26,6 +26,12 @@
  *   copystate <slot> <from k> <to k>        (a host keeping a copy of the pointer)
  *   sets <slot> <vr> <hex bytes>            (fmi2SetString of those bytes)
  *   rss <slot>                              ("rss_kb <resident set size in kB>")
+ *   trim <slot>                             (malloc_trim(0): give the allocator's free memory
+ *                                           back, so that "rss" then counts what is still used)
+ *   cycles <slot> <n> [run]                 (n times: instantiate, free; with "run" also setup 0,
+ *                                           enter, exit, step 0 of 0.001 and terminate between;
+ *                                           prints "cycles <slot> <0, or the first status worse
+ *                                           than fmi2Warning, -1 for a failed instantiate>")
  *
  * "run" is a fixed-step Gauss-Seidel master like flexcosim's (flexcosim.master): parameters,
  * setupExperiment(start, stop), enterInitializationMode; the connections propagated once per
@@ -37,6 +43,7 @@
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
+#include <malloc.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -384,6 +391,21 @@ int main(int argc, char **argv)
                 if (strncmp(text, "VmRSS:", 6) == 0) kb = atol(text + 6);
             if (status_file) fclose(status_file);
             printf("rss_kb %ld\n", kb);
+        }
+        else if (strcmp(command, "trim") == 0) { malloc_trim(0); printf("trim %d 0\n", slot); }
+        else if (strcmp(command, "cycles") == 0) {
+            int n = atoi(rest), k, status = 0, full = strstr(rest, "run") != NULL;
+            for (k = 0; k < n && status == 0; k++) {
+                s->c = s->instantiate(s->name[0] ? s->name : "cycle", 1, s->guid, s->resources, &callbacks, 0, !s->quiet);
+                if (s->c == NULL) { status = -1; break; }
+                if (full && ((status = s->setup(s->c, 0, 0.0, 0.0, 0, 0.0)) > 1 || (status = s->enter(s->c)) > 1
+                             || (status = s->exit(s->c)) > 1 || (status = s->do_step(s->c, 0.0, 0.001, 1)) > 1
+                             || (status = s->terminate(s->c)) > 1)) {}
+                else status = 0;
+                s->free_instance(s->c);
+                s->c = NULL;
+            }
+            printf("cycles %d %d\n", slot, status);
         }
         else if (strcmp(command, "unload") == 0) { printf("unload %d %d\n", slot, dlclose(s->library)); s->library = NULL; }
         else if (strcmp(command, "step") == 0) {

@@ -1,0 +1,97 @@
+"""Memory of instantiate/free cycles of the Python FMUs (issue 22, 4.6), from a plain C host.
+
+pythonfmu 0.7.0's ``findClass`` executes the slave module's source again at every
+fmi2Instantiate; each run built a new slave class that pythonfmu never releases (the list it
+makes of the class's ``__mro__`` keeps it): 33 kB per cycle for ThrustAtmosphere, 47 kB for
+FlexibleVehicle. ``fmu/fmi_guard.py`` (``SlaveClassMeta``) hands back the class the import made.
+The host (native/fmi2_host.c) gives the allocator's free memory back (``malloc_trim``) before it
+reads the resident size, so what is measured is memory still in use. Bounds are generous (8 kB
+per cycle, measured after the fix: 0-1.3 kB) and need no timing.
+"""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from fmu_support import run_snippet
+from native_support import compile_host, extract_fmu, file_uri, library_of, load_lines, run_host
+
+BOUND_KB_PER_CYCLE = 8.0
+
+
+@pytest.fixture(scope="module")
+def work(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("native-memory")
+
+
+@pytest.fixture(scope="module")
+def host(work) -> Path:
+    return compile_host(work / "fmi2_host")
+
+
+def growth_kb(host: Path, unzipped: Path, identifier: str, work_dir: Path, warm: int, measured: int,
+              mode: str) -> tuple[int, list[int]]:
+    """Resident growth (kB, after malloc_trim) over ``measured`` cycles that follow ``warm`` ones."""
+    plan = load_lines(0, library_of(unzipped, identifier), file_uri(unzipped / "resources"), "first")
+    plan += ["free 0", "quiet 0",
+             f"cycles 0 {warm} {mode}", "trim 0", "rss 0",
+             f"cycles 0 {measured} {mode}", "trim 0", "rss 0"]
+    run = run_host(host, plan, work_dir)
+    assert run.returncode == 0, run.describe()
+    assert [line for line in run.stdout.splitlines() if line.startswith("cycles ")] == ["cycles 0 0"] * 2, \
+        run.describe()
+    rss = [int(line.split()[1]) for line in run.stdout.splitlines() if line.startswith("rss_kb ")]
+    return rss[1] - rss[0], rss
+
+
+def test_thrust_atmosphere_cycles_do_not_grow_the_process(host, fmu_provider, work):
+    unzipped = extract_fmu(fmu_provider.path("ThrustAtmosphere"), work / "ThrustAtmosphere")
+    measured = 150                                    # whole lifecycles: instantiate .. doStep .. free
+    grown, rss = growth_kb(host, unzipped, "ThrustAtmosphere", work / "ta", 20, measured, "run")
+    assert grown < BOUND_KB_PER_CYCLE * measured, (grown, rss)     # it grew 33 kB per cycle
+
+
+def test_flexible_vehicle_cycles_do_not_grow_the_process(host, fmu_provider, work):
+    unzipped = extract_fmu(fmu_provider.path("FlexibleVehicle"), work / "FlexibleVehicle")
+    measured = 30                                     # instantiate/free (its initialization takes ~1 s)
+    grown, rss = growth_kb(host, unzipped, "FlexibleVehicle", work / "fv", 15, measured, "")
+    assert grown < BOUND_KB_PER_CYCLE * measured, (grown, rss)     # it grew 47 kB per cycle
+
+
+FIND_CLASS = """
+    import sys
+    resources = ARGS["resources"]
+    sys.path.insert(0, resources)
+    module_name = open(resources + "/slavemodule.txt").read().split()[0]
+    module = __import__(module_name)
+    source = open(resources + "/" + module_name + ".py").read()
+    code = compile(source, module_name, "exec")
+    counts, same, classes = [], [], []
+    for _ in range(3):              # what pythonfmu 0.7.0's findClass does at every fmi2Instantiate
+        scratch = {}
+        counts.append(sys.getrefcount(module.__dict__))
+        exec(code, module.__dict__, scratch)
+        found = {k: v for k, v in scratch.items() if isinstance(v, type)}
+        classes.append(sorted(found))
+        same.append(all(v is getattr(module, k) for k, v in found.items()))
+    del scratch, found              # findClass releases its locals (functions defined there hold the namespace)
+    counts.append(sys.getrefcount(module.__dict__))
+    emit({"counts": counts, "same": same, "classes": classes, "name": module_name})
+"""
+
+
+@pytest.mark.parametrize("name, slave", [("ThrustAtmosphere", "ThrustAtmosphere"),
+                                         ("FlexibleVehicle", "FlexibleVehicle")])
+def test_the_module_run_again_gives_the_same_class_and_holds_its_namespace(fmu_provider, work, name, slave):
+    """The second run hands back the imported class, leaves only it among the classes of its
+    locals, and adds one reference to the module's namespace per run: the one findClass
+    releases (it took none), so the namespace is never freed under the module."""
+    unzipped = extract_fmu(fmu_provider.path(name), work / name)
+    result = run_snippet(textwrap.dedent(FIND_CLASS), {"resources": str(unzipped / "resources")})
+    assert result["same"] == [True, True, True], result
+    assert result["classes"] == [[slave]] * 3, result
+    counts = result["counts"]
+    assert [b - a for a, b in zip(counts, counts[1:])] == [1, 1, 1], result
