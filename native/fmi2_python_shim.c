@@ -30,7 +30,15 @@
  *     (pythonfmu itself can only return fmi2OK, fmi2Discard or fmi2Fatal); a warning makes
  *     fmi2OK fmi2Warning. Errors and warnings reach the host even with logging off; fmi2OK
  *     messages only with logging on (and their category enabled).
- *  4. Exit: the libraries are made RTLD_NODELETE, so a host's dlclose never unmaps code an
+ *  4. libcosim: libcosim 0.11.2 runs the initialization calls of its FMUs in worker threads that
+ *     do not catch an exception, so an fmi2Error (or fmi2Discard) from any call before the first
+ *     fmi2DoStep -- a setter, a getter, fmi2ExitInitializationMode -- aborts the whole process;
+ *     only a failed fmi2DoStep is reported (simulate_until returns false). When a libcosim
+ *     library is loaded in the process (or $FLEXVEHICLE_DEFER_ERRORS is 1; 0 turns it off),
+ *     an error the slave logs before the first fmi2DoStep is passed on as a warning (same
+ *     message, saying so) and that call returns fmi2Warning; the first fmi2DoStep then returns
+ *     fmi2Error with the message. Other hosts get fmi2Error at once.
+ *  5. Exit: the libraries are made RTLD_NODELETE, so a host's dlclose never unmaps code an
  *     interpreter or a pythonfmu thread still uses, and pythonfmu's interpreter holder is
  *     released (its finalizePythonInterpreter) when the last instance is freed and at exit
  *     before C++ static destructors run -- pythonfmu 0.7.0 otherwise double-frees it from its
@@ -46,6 +54,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <langinfo.h>
+#include <link.h>
 #include <limits.h>
 #include <locale.h>
 #include <math.h>            /* NAN only: the layer links no libm */
@@ -191,6 +200,9 @@ struct Instance {
     double *state_times;      /* with the time each was taken at */
     size_t n_states, capacity_states;
     char *resources;          /* the resources folder pythonfmu added to sys.path */
+    int defer_errors;         /* libcosim: errors before the first doStep are warnings (item 4) */
+    int stepped;              /* fmi2DoStep was called (since instantiate or reset) */
+    char *deferred;           /* the first error deferred to the first doStep */
 };
 enum { PHASE_INSTANTIATED, PHASE_INITIALIZATION, PHASE_INITIALIZED, PHASE_TERMINATED };
 
@@ -250,16 +262,59 @@ static void instance_log(Instance *inst, fmi2Status status, const char *category
         host_log(&inst->host, inst->name, status, category, message);
 }
 
-static void shim_logf(Instance *inst, fmi2Status status, const char *format, ...)
+static void defer_error(Instance *inst, const char *message);
+
+/* A message of the layer itself; returns the status the call returns for it: `status`, or for a
+ * libcosim instance before its first doStep fmi2Warning for an error (see the top, item 4). */
+static fmi2Status shim_logf(Instance *inst, fmi2Status status, const char *format, ...)
     __attribute__((format(printf, 3, 4)));
-static void shim_logf(Instance *inst, fmi2Status status, const char *format, ...)
+static fmi2Status shim_logf(Instance *inst, fmi2Status status, const char *format, ...)
 {
     char message[2048];
     va_list args;
     va_start(args, format);
     vsnprintf(message, sizeof message, format, args);
     va_end(args);
+    if ((status == fmi2Error || status == fmi2Discard) && inst->defer_errors && !inst->stepped) {
+        defer_error(inst, message);
+        return fmi2Warning;
+    }
     instance_log(inst, status, status_category(status), message);
+    return status;
+}
+
+/* An error the slave logs before the first doStep of a libcosim instance: a warning now, the
+ * error of the first fmi2DoStep (see the top of the file, item 4). */
+static void defer_error(Instance *inst, const char *message)
+{
+    static const char note[] = " [reported as a warning: libcosim aborts the whole process on an "
+                               "fmi2Error before the first fmi2DoStep, which returns fmi2Error]";
+    size_t n = strlen(message);
+    char *text = malloc(n + sizeof note);
+    if (inst->deferred == NULL) inst->deferred = strdup(message);
+    if (text == NULL) { instance_log(inst, fmi2Warning, "logStatusWarning", message); return; }
+    memcpy(text, message, n);
+    memcpy(text + n, note, sizeof note);
+    instance_log(inst, fmi2Warning, "logStatusWarning", text);
+    free(text);
+}
+
+static int is_libcosim(struct dl_phdr_info *info, size_t size, void *data)
+{
+    const char *name = info->dlpi_name, *base;
+    (void)size, (void)data;
+    if (name == NULL || *name == '\0') return 0;
+    base = strrchr(name, '/');
+    base = base ? base + 1 : name;
+    return strncmp(base, "libcosim.so", 11) == 0 || strncmp(base, "libcosimc.so", 12) == 0;
+}
+
+/* 1 when errors before the first doStep are deferred: libcosim is loaded, or the variable says so. */
+static int defer_initialization_errors(void)
+{
+    const char *setting = getenv("FLEXVEHICLE_DEFER_ERRORS");
+    if (setting && *setting) return strcmp(setting, "0") != 0;
+    return dl_iterate_phdr(is_libcosim, NULL) != 0;
 }
 
 /* The logger pythonfmu calls: route by instance name, give a category, note the status.
@@ -280,7 +335,12 @@ static void wrapped_logger(fmi2ComponentEnvironment environment, fmi2String name
         if (target == NULL && wrapped) target = wrapped->owner;
         pthread_mutex_unlock(&lock);
     }
-    if (target) instance_log(target, status, cat, message);
+    if (target == NULL) return;
+    if ((status == fmi2Error || status == fmi2Discard) && target->defer_errors && !target->stepped
+        && current == target)
+        defer_error(target, message);
+    else
+        instance_log(target, status, cat, message);
 }
 
 /* ------------------------------------------------------------------ small helpers */
@@ -962,9 +1022,8 @@ static const char *phase_name(int phase)
 /* fmi2Error with a message unless the instance is in one of the phases of `allowed` (a bit set). */
 #define IN_PHASE(c, call, allowed) do { \
     if (!(((allowed) >> ((Instance *)(c))->phase) & 1)) { \
-        shim_logf((Instance *)(c), fmi2Error, "%s refused: the instance is %s (FMI 2.0 co-simulation " \
-                  "state machine)", call, phase_name(((Instance *)(c))->phase)); \
-        return fmi2Error; \
+        return shim_logf((Instance *)(c), fmi2Error, "%s refused: the instance is %s (FMI 2.0 co-simulation " \
+                         "state machine)", call, phase_name(((Instance *)(c))->phase)); \
     } } while (0)
 #define BIT(phase) (1 << (phase))
 
@@ -1043,6 +1102,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     inst->phase = PHASE_INSTANTIATED;
     inst->next_time = NAN;
     inst->resources = strdup(resources);
+    inst->defer_errors = defer_initialization_errors();
     wrapped->callbacks = *functions;
     wrapped->callbacks.logger = wrapped_logger;
     wrapped->callbacks.componentEnvironment = wrapped;
@@ -1107,6 +1167,7 @@ EXPORT void fmi2FreeInstance(fmi2Component c)
     free(inst->states);
     free(inst->state_times);
     free(inst->resources);
+    free(inst->deferred);
     free(inst->name);
     free(inst);
 }
@@ -1195,6 +1256,9 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c)
         ((Instance *)c)->phase = PHASE_INSTANTIATED;
         ((Instance *)c)->start_time = 0.0;
         ((Instance *)c)->next_time = NAN;
+        ((Instance *)c)->stepped = 0;
+        free(((Instance *)c)->deferred);
+        ((Instance *)c)->deferred = NULL;
     }
     return status;
 }
@@ -1217,14 +1281,12 @@ EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], 
     size_t i;
     CHECK(c, "fmi2SetString");
     if (nvr > 0 && (vr == NULL || value == NULL)) {
-        shim_logf(c, fmi2Error, "fmi2SetString refused: NULL value reference or value array");
-        return fmi2Error;
+        return shim_logf(c, fmi2Error, "fmi2SetString refused: NULL value reference or value array");
     }
     for (i = 0; i < nvr; i++)   /* pythonfmu decodes UTF-8: anything else was fmi2Fatal */
         if (value[i] != NULL && !valid_utf8((const unsigned char *)value[i])) {
-            shim_logf(c, fmi2Error, "fmi2SetString refused: the value of value reference %u is not UTF-8 text",
+            return shim_logf(c, fmi2Error, "fmi2SetString refused: the value of value reference %u is not UTF-8 text",
                       vr[i]);
-            return fmi2Error;
         }
     FORWARD(fmi2SetString, 0, vr, nvr, value);
 }
@@ -1237,31 +1299,38 @@ static double instance_time(const Instance *inst)
     return inst->phase == PHASE_INITIALIZED ? inst->next_time : NAN;
 }
 
-EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
+/* The end of a get or deserialize: `fresh` (pythonfmu's new state, `status` its call's) goes to the
+ * host in *state. The state *state held, when it is one of this instance's, is freed: updating an
+ * existing state leaked it (an unknown pointer, not NULL, is taken as a new state, as before). */
+static fmi2Status hand_out_state(Instance *inst, fmi2Status status, fmi2FMUstate fresh, fmi2FMUstate *state,
+                                 double time)
 {
-    Instance *inst = c;
-    fmi2FMUstate fresh = NULL, old;
-    fmi2Status status;
-    long index;
-    CHECK(c, "fmi2GetFMUstate");
-    if (state == NULL) {
-        shim_logf(inst, fmi2Error, "fmi2GetFMUstate refused: FMUstate is NULL");
-        return fmi2Error;
-    }
-    old = *state;
-    index = old ? state_index(inst, old) : -1;   /* an unknown pointer (not NULL): a new state, as before */
-    begin(c);
-    status = finish(inst, inner.fmi2GetFMUstate(inst->component, &fresh), 0);
+    fmi2FMUstate old = *state;
+    long index = old ? state_index(inst, old) : -1;
     if (status > fmi2Warning || fresh == NULL) return status > fmi2Warning ? status : fmi2Error;
-    if (index >= 0) {          /* an existing state is updated: the old one is freed (it leaked) */
-        begin(c);
+    if (index >= 0) {
+        begin(inst);
         inner.fmi2FreeFMUstate(inst->component, &old);
         current = NULL;
         forget_state(inst, index);
     }
-    if (remember_state(inst, fresh, instance_time(inst)) != 0) return fmi2Error;
+    if (remember_state(inst, fresh, time) != 0) return fmi2Error;
     *state = fresh;
     return status;
+}
+
+EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
+{
+    Instance *inst = c;
+    fmi2FMUstate fresh = NULL;
+    fmi2Status status;
+    CHECK(c, "fmi2GetFMUstate");
+    if (state == NULL) {
+        return shim_logf(inst, fmi2Error, "fmi2GetFMUstate refused: FMUstate is NULL");
+    }
+    begin(c);
+    status = finish(inst, inner.fmi2GetFMUstate(inst->component, &fresh), 0);
+    return hand_out_state(inst, status, fresh, state, instance_time(inst));
 }
 
 EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
@@ -1272,9 +1341,8 @@ EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
     CHECK(c, "fmi2SetFMUstate");
     index = state ? state_index(inst, state) : -1;
     if (index < 0) {           /* NULL, freed, or another instance's: pythonfmu crashed or was fmi2Fatal */
-        shim_logf(inst, fmi2Error, "fmi2SetFMUstate refused: %s", state ? "not a state of this instance "
+        return shim_logf(inst, fmi2Error, "fmi2SetFMUstate refused: %s", state ? "not a state of this instance "
                   "(freed, or another instance's)" : "FMUstate is NULL");
-        return fmi2Error;
     }
     begin(c);
     status = finish(inst, inner.fmi2SetFMUstate(inst->component, state), 0);
@@ -1291,8 +1359,7 @@ EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
     if (state == NULL || *state == NULL) return fmi2OK;   /* FMI 2.0: nothing to free */
     index = state_index(inst, *state);
     if (index < 0) {
-        shim_logf(inst, fmi2Error, "fmi2FreeFMUstate refused: not a state of this instance (freed already?)");
-        return fmi2Error;
+        return shim_logf(inst, fmi2Error, "fmi2FreeFMUstate refused: not a state of this instance (freed already?)");
     }
     begin(c);
     status = finish(inst, inner.fmi2FreeFMUstate(inst->component, state), 0);
@@ -1305,9 +1372,8 @@ EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state
 {
     CHECK(c, "fmi2SerializedFMUstateSize");
     if (size == NULL || state == NULL || state_index(c, state) < 0) {
-        shim_logf(c, fmi2Error, "fmi2SerializedFMUstateSize refused: %s", size == NULL ? "size is NULL" :
+        return shim_logf(c, fmi2Error, "fmi2SerializedFMUstateSize refused: %s", size == NULL ? "size is NULL" :
                   state == NULL ? "FMUstate is NULL" : "not a state of this instance");
-        return fmi2Error;
     }
     FORWARD(fmi2SerializedFMUstateSize, 0, state, size);
 }
@@ -1315,38 +1381,24 @@ EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi
 {
     CHECK(c, "fmi2SerializeFMUstate");
     if (bytes == NULL || state == NULL || state_index(c, state) < 0) {
-        shim_logf(c, fmi2Error, "fmi2SerializeFMUstate refused: %s", bytes == NULL ? "the buffer is NULL" :
+        return shim_logf(c, fmi2Error, "fmi2SerializeFMUstate refused: %s", bytes == NULL ? "the buffer is NULL" :
                   state == NULL ? "FMUstate is NULL" : "not a state of this instance");
-        return fmi2Error;
     }
     FORWARD(fmi2SerializeFMUstate, 0, state, bytes, size);
 }
 EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state)
 {
     Instance *inst = c;
-    fmi2FMUstate fresh = NULL, old;
+    fmi2FMUstate fresh = NULL;
     fmi2Status status;
-    long index;
     CHECK(c, "fmi2DeSerializeFMUstate");
     if (state == NULL || (bytes == NULL && size > 0)) {
-        shim_logf(inst, fmi2Error, "fmi2DeSerializeFMUstate refused: %s", state == NULL ? "FMUstate is NULL" :
+        return shim_logf(inst, fmi2Error, "fmi2DeSerializeFMUstate refused: %s", state == NULL ? "FMUstate is NULL" :
                   "the buffer is NULL");
-        return fmi2Error;
     }
-    old = *state;
-    index = old ? state_index(inst, old) : -1;
     begin(c);
     status = finish(inst, inner.fmi2DeSerializeFMUstate(inst->component, bytes, size, &fresh), 0);
-    if (status > fmi2Warning || fresh == NULL) return status > fmi2Warning ? status : fmi2Error;
-    if (index >= 0) {
-        begin(c);
-        inner.fmi2FreeFMUstate(inst->component, &old);
-        current = NULL;
-        forget_state(inst, index);
-    }
-    if (remember_state(inst, fresh, NAN) != 0) return fmi2Error;   /* its time is not known here */
-    *state = fresh;
-    return status;
+    return hand_out_state(inst, status, fresh, state, NAN);   /* its time is not known here */
 }
 EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown[], size_t nUnknown,
                                                const fmi2ValueReference vKnown[], size_t nKnown,
@@ -1365,14 +1417,18 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint
     fmi2Status status;
     double expected;
     CHECK(c, "fmi2DoStep");
+    inst->stepped = 1;     /* from here on an error is one (libcosim reports a failed doStep) */
     IN_PHASE(c, "fmi2DoStep", BIT(PHASE_INITIALIZED));   /* not fmi2Discard: nothing to retry */
+    if (inst->deferred) {
+        return shim_logf(inst, fmi2Error, "fmi2DoStep refused: %s (a problem before the first doStep, "
+                  "reported then as a warning for libcosim)", inst->deferred);
+    }
     expected = inst->next_time;
     if (expected == expected && currentCommunicationPoint - currentCommunicationPoint == 0.0
         && magnitude(currentCommunicationPoint - expected) > 1e-9 * (magnitude(expected) > 1.0 ? magnitude(expected) : 1.0)) {
-        shim_logf(inst, fmi2Error, "fmi2DoStep refused: currentCommunicationPoint %.17g s is not the time of "
+        return shim_logf(inst, fmi2Error, "fmi2DoStep refused: currentCommunicationPoint %.17g s is not the time of "
                   "the instance, %.17g s (a step %s)", currentCommunicationPoint, expected,
                   currentCommunicationPoint > expected ? "skips ahead" : "goes back without fmi2SetFMUstate");
-        return fmi2Error;
     }
     begin(c);
     status = finish(inst, inner.fmi2DoStep(inst->component, currentCommunicationPoint, communicationStepSize,

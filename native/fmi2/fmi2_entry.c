@@ -39,7 +39,8 @@ typedef struct {
 /* A NULL instance cannot log: every call on it is fmi2Error. */
 #define REQUIRE(c) do { if ((c) == NULL) return fmi2Error; } while (0)
 
-static fmi2Status to_fmi2(fv_status status) { return (fmi2Status)status; }
+/* The status of a call, as fv_entry_result gives it (libcosim: see fv_entry.h). */
+static fmi2Status to_fmi2(fv_entry *entry, fv_status status) { return (fmi2Status)fv_entry_result(entry, status); }
 
 static void emit(void *layer, fv_status status, const char *category, const char *message)
 {
@@ -56,7 +57,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
                                const fmi2String categories[])
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_set_debug_logging(ENTRY(c), loggingOn, nCategories, categories));
+    return to_fmi2(ENTRY(c), fv_entry_set_debug_logging(ENTRY(c), loggingOn, nCategories, categories));
 }
 
 static void log_before_instance(const fmi2CallbackFunctions *functions, fmi2String name, const char *format,
@@ -151,31 +152,31 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     REQUIRE(c);
     (void)toleranceDefined;
     (void)tolerance;
-    return to_fmi2(fv_entry_setup(ENTRY(c), "fmi2SetupExperiment", startTime, stopTimeDefined, stopTime));
+    return to_fmi2(ENTRY(c), fv_entry_setup(ENTRY(c), "fmi2SetupExperiment", startTime, stopTimeDefined, stopTime));
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_enter_initialization(ENTRY(c), "fmi2EnterInitializationMode"));
+    return to_fmi2(ENTRY(c), fv_entry_enter_initialization(ENTRY(c), "fmi2EnterInitializationMode"));
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_exit_initialization(ENTRY(c), "fmi2ExitInitializationMode"));
+    return to_fmi2(ENTRY(c), fv_entry_exit_initialization(ENTRY(c), "fmi2ExitInitializationMode"));
 }
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_terminate(ENTRY(c), "fmi2Terminate"));
+    return to_fmi2(ENTRY(c), fv_entry_terminate(ENTRY(c), "fmi2Terminate"));
 }
 
 fmi2Status fmi2Reset(fmi2Component c)
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_reset(ENTRY(c), "fmi2Reset"));
+    return to_fmi2(ENTRY(c), fv_entry_reset(ENTRY(c), "fmi2Reset"));
 }
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
@@ -183,7 +184,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
 {
     REQUIRE(c);
     (void)noSetFMUStatePriorToCurrentPoint;
-    return to_fmi2(fv_entry_do_step(ENTRY(c), "fmi2DoStep", currentCommunicationPoint, communicationStepSize));
+    return to_fmi2(ENTRY(c), fv_entry_do_step(ENTRY(c), "fmi2DoStep", currentCommunicationPoint, communicationStepSize));
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c)
@@ -197,103 +198,87 @@ fmi2Status fmi2CancelStep(fmi2Component c)
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_get_real(ENTRY(c), "fmi2GetReal", vr, nvr, value));
+    return to_fmi2(ENTRY(c), fv_entry_get_real(ENTRY(c), "fmi2GetReal", vr, nvr, value));
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_set_real(ENTRY(c), "fmi2SetReal", vr, nvr, value));
+    return to_fmi2(ENTRY(c), fv_entry_set_real(ENTRY(c), "fmi2SetReal", vr, nvr, value));
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_get_integer(ENTRY(c), "fmi2GetInteger", vr, nvr, value));
+    return to_fmi2(ENTRY(c), fv_entry_get_integer(ENTRY(c), "fmi2GetInteger", vr, nvr, value));
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_set_integer(ENTRY(c), "fmi2SetInteger", vr, nvr, value));
+    return to_fmi2(ENTRY(c), fv_entry_set_integer(ENTRY(c), "fmi2SetInteger", vr, nvr, value));
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
 {
-    fv_status status;
-    size_t i;
     REQUIRE(c);
-    status = fv_entry_check_access(ENTRY(c), "fmi2GetBoolean", vr, nvr, value, FV_BOOLEAN, 0);
-    for (i = 0; status <= FV_WARNING && i < nvr; i++) {
-        int v;
-        fv_status s = fv_entry_get_boolean_one(ENTRY(c), "fmi2GetBoolean", vr[i], &v);
-        value[i] = v ? fmi2True : fmi2False;
-        if (s > status) status = s;
-    }
-    return to_fmi2(status);
+    return to_fmi2(ENTRY(c), fv_entry_get_boolean(ENTRY(c), "fmi2GetBoolean", vr, nvr, value, sizeof(fmi2Boolean)));
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
 {
-    fv_status status;
-    size_t i;
     REQUIRE(c);
-    status = fv_entry_check_access(ENTRY(c), "fmi2SetBoolean", vr, nvr, value, FV_BOOLEAN, 1);
-    for (i = 0; status <= FV_WARNING && i < nvr; i++) {
-        fv_status s = fv_entry_set_boolean_one(ENTRY(c), "fmi2SetBoolean", vr[i], value[i] != fmi2False);
-        if (s > status) status = s;
-    }
-    return to_fmi2(status);
+    return to_fmi2(ENTRY(c), fv_entry_set_boolean(ENTRY(c), "fmi2SetBoolean", vr, nvr, value, sizeof(fmi2Boolean)));
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_get_string(ENTRY(c), "fmi2GetString", vr, nvr, value));
+    return to_fmi2(ENTRY(c), fv_entry_get_string(ENTRY(c), "fmi2GetString", vr, nvr, value));
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_set_string(ENTRY(c), "fmi2SetString", vr, nvr, value));
+    return to_fmi2(ENTRY(c), fv_entry_set_string(ENTRY(c), "fmi2SetString", vr, nvr, value));
 }
 
 /* ------------------------------------------------------------------------------ FMU state */
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_get_state(ENTRY(c), "fmi2GetFMUstate", FMUstate));
+    return to_fmi2(ENTRY(c), fv_entry_get_state(ENTRY(c), "fmi2GetFMUstate", FMUstate));
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_set_state(ENTRY(c), "fmi2SetFMUstate", FMUstate));
+    return to_fmi2(ENTRY(c), fv_entry_set_state(ENTRY(c), "fmi2SetFMUstate", FMUstate));
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_free_state(ENTRY(c), "fmi2FreeFMUstate", FMUstate));
+    return to_fmi2(ENTRY(c), fv_entry_free_state(ENTRY(c), "fmi2FreeFMUstate", FMUstate));
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_serialized_size(ENTRY(c), "fmi2SerializedFMUstateSize", FMUstate, size));
+    return to_fmi2(ENTRY(c), fv_entry_serialized_size(ENTRY(c), "fmi2SerializedFMUstateSize", FMUstate, size));
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size)
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_serialize(ENTRY(c), "fmi2SerializeFMUstate", FMUstate, serializedState, size));
+    return to_fmi2(ENTRY(c), fv_entry_serialize(ENTRY(c), "fmi2SerializeFMUstate", FMUstate, serializedState, size));
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate)
 {
     REQUIRE(c);
-    return to_fmi2(fv_entry_deserialize(ENTRY(c), "fmi2DeSerializeFMUstate", serializedState, size, FMUstate));
+    return to_fmi2(ENTRY(c), fv_entry_deserialize(ENTRY(c), "fmi2DeSerializeFMUstate", serializedState, size, FMUstate));
 }
 
 /* ------------------------------------------------------------------------------ not provided */

@@ -40,7 +40,8 @@ typedef struct {
 #define ENTRY(c) (&INSTANCE(c)->entry)
 #define REQUIRE(c) do { if ((c) == NULL) return fmi3Error; } while (0)
 
-static fmi3Status to_fmi3(fv_status status) { return (fmi3Status)status; }
+/* The status of a call, as fv_entry_result gives it (libcosim: see fv_entry.h). */
+static fmi3Status to_fmi3(fv_entry *entry, fv_status status) { return (fmi3Status)fv_entry_result(entry, status); }
 
 static void emit(void *layer, fv_status status, const char *category, const char *message)
 {
@@ -64,7 +65,7 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
                                const fmi3String categories[])
 {
     REQUIRE(instance);
-    return to_fmi3(fv_entry_set_debug_logging(ENTRY(instance), loggingOn, nCategories, categories));
+    return to_fmi3(ENTRY(instance), fv_entry_set_debug_logging(ENTRY(instance), loggingOn, nCategories, categories));
 }
 
 static void log_before_instance(fmi3LogMessageCallback logger, fmi3InstanceEnvironment environment,
@@ -175,13 +176,13 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
     REQUIRE(instance);
     (void)toleranceDefined, (void)tolerance;
     if (fv_entry_setup(ENTRY(instance), function, startTime, stopTimeDefined, stopTime) != FV_OK) return fmi3Error;
-    return to_fmi3(fv_entry_enter_initialization(ENTRY(instance), function));
+    return to_fmi3(ENTRY(instance), fv_entry_enter_initialization(ENTRY(instance), function));
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
 {
     REQUIRE(instance);
-    return to_fmi3(fv_entry_exit_initialization(ENTRY(instance), "fmi3ExitInitializationMode"));
+    return to_fmi3(ENTRY(instance), fv_entry_exit_initialization(ENTRY(instance), "fmi3ExitInitializationMode"));
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance)
@@ -195,13 +196,13 @@ fmi3Status fmi3EnterEventMode(fmi3Instance instance)
 fmi3Status fmi3Terminate(fmi3Instance instance)
 {
     REQUIRE(instance);
-    return to_fmi3(fv_entry_terminate(ENTRY(instance), "fmi3Terminate"));
+    return to_fmi3(ENTRY(instance), fv_entry_terminate(ENTRY(instance), "fmi3Terminate"));
 }
 
 fmi3Status fmi3Reset(fmi3Instance instance)
 {
     REQUIRE(instance);
-    return to_fmi3(fv_entry_reset(ENTRY(instance), "fmi3Reset"));
+    return to_fmi3(ENTRY(instance), fv_entry_reset(ENTRY(instance), "fmi3Reset"));
 }
 
 fmi3Status fmi3EnterStepMode(fmi3Instance instance)
@@ -232,7 +233,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     *terminateSimulation = fmi3False;
     *earlyReturn = fmi3False;
     *lastSuccessfulTime = ENTRY(instance)->time;
-    return to_fmi3(status);
+    return to_fmi3(ENTRY(instance), status);
 }
 
 /* ------------------------------------------------------------------------------ variables */
@@ -268,10 +269,10 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
             else s = fv_entry_get_real(ENTRY(instance), "fmi3GetFloat64", &valueReferences[i], 1, &values[i]);
             if (s > status) status = s;
         }
-        return to_fmi3(status);
+        return to_fmi3(ENTRY(instance), status);
     }
 #endif
-    return to_fmi3(fv_entry_get_real(ENTRY(instance), "fmi3GetFloat64", valueReferences, nValueReferences, values));
+    return to_fmi3(ENTRY(instance), fv_entry_get_real(ENTRY(instance), "fmi3GetFloat64", valueReferences, nValueReferences, values));
 }
 
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
@@ -286,7 +287,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
         return fmi3Error;
     }
 #endif
-    return to_fmi3(fv_entry_set_real(ENTRY(instance), "fmi3SetFloat64", valueReferences, nValueReferences, values));
+    return to_fmi3(ENTRY(instance), fv_entry_set_real(ENTRY(instance), "fmi3SetFloat64", valueReferences, nValueReferences, values));
 }
 
 fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
@@ -294,7 +295,7 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
 {
     REQUIRE(instance);
     if (scalar_count(INSTANCE(instance), "fmi3GetInt32", nValueReferences, nValues) != FV_OK) return fmi3Error;
-    return to_fmi3(fv_entry_get_integer(ENTRY(instance), "fmi3GetInt32", valueReferences, nValueReferences,
+    return to_fmi3(ENTRY(instance), fv_entry_get_integer(ENTRY(instance), "fmi3GetInt32", valueReferences, nValueReferences,
                                         (int *)values));
 }
 
@@ -303,42 +304,26 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
 {
     REQUIRE(instance);
     if (scalar_count(INSTANCE(instance), "fmi3SetInt32", nValueReferences, nValues) != FV_OK) return fmi3Error;
-    return to_fmi3(fv_entry_set_integer(ENTRY(instance), "fmi3SetInt32", valueReferences, nValueReferences,
+    return to_fmi3(ENTRY(instance), fv_entry_set_integer(ENTRY(instance), "fmi3SetInt32", valueReferences, nValueReferences,
                                         (const int *)values));
 }
 
 fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                           fmi3Boolean values[], size_t nValues)
 {
-    fv_status status;
-    size_t i;
     REQUIRE(instance);
     if (scalar_count(INSTANCE(instance), "fmi3GetBoolean", nValueReferences, nValues) != FV_OK) return fmi3Error;
-    status = fv_entry_check_access(ENTRY(instance), "fmi3GetBoolean", valueReferences, nValueReferences, values,
-                                   FV_BOOLEAN, 0);
-    for (i = 0; status <= FV_WARNING && i < nValueReferences; i++) {
-        int v;
-        fv_status s = fv_entry_get_boolean_one(ENTRY(instance), "fmi3GetBoolean", valueReferences[i], &v);
-        values[i] = v ? fmi3True : fmi3False;
-        if (s > status) status = s;
-    }
-    return to_fmi3(status);
+    return to_fmi3(ENTRY(instance), fv_entry_get_boolean(ENTRY(instance), "fmi3GetBoolean", valueReferences,
+                                                         nValueReferences, values, sizeof(fmi3Boolean)));
 }
 
 fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                           const fmi3Boolean values[], size_t nValues)
 {
-    fv_status status;
-    size_t i;
     REQUIRE(instance);
     if (scalar_count(INSTANCE(instance), "fmi3SetBoolean", nValueReferences, nValues) != FV_OK) return fmi3Error;
-    status = fv_entry_check_access(ENTRY(instance), "fmi3SetBoolean", valueReferences, nValueReferences, values,
-                                   FV_BOOLEAN, 1);
-    for (i = 0; status <= FV_WARNING && i < nValueReferences; i++) {
-        fv_status s = fv_entry_set_boolean_one(ENTRY(instance), "fmi3SetBoolean", valueReferences[i], values[i] ? 1 : 0);
-        if (s > status) status = s;
-    }
-    return to_fmi3(status);
+    return to_fmi3(ENTRY(instance), fv_entry_set_boolean(ENTRY(instance), "fmi3SetBoolean", valueReferences,
+                                                         nValueReferences, values, sizeof(fmi3Boolean)));
 }
 
 fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
@@ -346,7 +331,7 @@ fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference valueRe
 {
     REQUIRE(instance);
     if (scalar_count(INSTANCE(instance), "fmi3GetString", nValueReferences, nValues) != FV_OK) return fmi3Error;
-    return to_fmi3(fv_entry_get_string(ENTRY(instance), "fmi3GetString", valueReferences, nValueReferences, values));
+    return to_fmi3(ENTRY(instance), fv_entry_get_string(ENTRY(instance), "fmi3GetString", valueReferences, nValueReferences, values));
 }
 
 fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
@@ -354,7 +339,7 @@ fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference valueRe
 {
     REQUIRE(instance);
     if (scalar_count(INSTANCE(instance), "fmi3SetString", nValueReferences, nValues) != FV_OK) return fmi3Error;
-    return to_fmi3(fv_entry_set_string(ENTRY(instance), "fmi3SetString", valueReferences, nValueReferences, values));
+    return to_fmi3(ENTRY(instance), fv_entry_set_string(ENTRY(instance), "fmi3SetString", valueReferences, nValueReferences, values));
 }
 
 /* Types without variables: every call names the type and the first reference. */
@@ -364,7 +349,7 @@ fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference valueRe
     {                                                                                                              \
         REQUIRE(instance);                                                                                         \
         (void)values, (void)nValues;                                                                               \
-        return to_fmi3(fv_entry_no_such_type(ENTRY(instance), "fmi3Get" #NAME, valueReferences, nValueReferences,  \
+        return to_fmi3(ENTRY(instance), fv_entry_no_such_type(ENTRY(instance), "fmi3Get" #NAME, valueReferences, nValueReferences,  \
                                              #NAME));                                                              \
     }
 #define NO_VARIABLES_SET(NAME, T)                                                                                  \
@@ -373,7 +358,7 @@ fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference valueRe
     {                                                                                                              \
         REQUIRE(instance);                                                                                         \
         (void)values, (void)nValues;                                                                               \
-        return to_fmi3(fv_entry_no_such_type(ENTRY(instance), "fmi3Set" #NAME, valueReferences, nValueReferences,  \
+        return to_fmi3(ENTRY(instance), fv_entry_no_such_type(ENTRY(instance), "fmi3Set" #NAME, valueReferences, nValueReferences,  \
                                              #NAME));                                                              \
     }
 #define NO_VARIABLES(NAME, T) NO_VARIABLES_GET(NAME, T) NO_VARIABLES_SET(NAME, T)
@@ -392,7 +377,7 @@ fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueRe
 {
     REQUIRE(instance);
     (void)valueSizes, (void)values, (void)nValues;
-    return to_fmi3(fv_entry_no_such_type(ENTRY(instance), "fmi3GetBinary", valueReferences, nValueReferences, "Binary"));
+    return to_fmi3(ENTRY(instance), fv_entry_no_such_type(ENTRY(instance), "fmi3GetBinary", valueReferences, nValueReferences, "Binary"));
 }
 
 fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
@@ -400,7 +385,7 @@ fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueRe
 {
     REQUIRE(instance);
     (void)valueSizes, (void)values, (void)nValues;
-    return to_fmi3(fv_entry_no_such_type(ENTRY(instance), "fmi3SetBinary", valueReferences, nValueReferences, "Binary"));
+    return to_fmi3(ENTRY(instance), fv_entry_no_such_type(ENTRY(instance), "fmi3SetBinary", valueReferences, nValueReferences, "Binary"));
 }
 
 fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
@@ -408,7 +393,7 @@ fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueRef
 {
     REQUIRE(instance);
     (void)values;
-    return to_fmi3(fv_entry_no_such_type(ENTRY(instance), "fmi3GetClock", valueReferences, nValueReferences, "Clock"));
+    return to_fmi3(ENTRY(instance), fv_entry_no_such_type(ENTRY(instance), "fmi3GetClock", valueReferences, nValueReferences, "Clock"));
 }
 
 fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
@@ -416,38 +401,38 @@ fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueRef
 {
     REQUIRE(instance);
     (void)values;
-    return to_fmi3(fv_entry_no_such_type(ENTRY(instance), "fmi3SetClock", valueReferences, nValueReferences, "Clock"));
+    return to_fmi3(ENTRY(instance), fv_entry_no_such_type(ENTRY(instance), "fmi3SetClock", valueReferences, nValueReferences, "Clock"));
 }
 
 /* ------------------------------------------------------------------------------ FMU state */
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
     REQUIRE(instance);
-    return to_fmi3(fv_entry_get_state(ENTRY(instance), "fmi3GetFMUState", FMUState));
+    return to_fmi3(ENTRY(instance), fv_entry_get_state(ENTRY(instance), "fmi3GetFMUState", FMUState));
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
 {
     REQUIRE(instance);
-    return to_fmi3(fv_entry_set_state(ENTRY(instance), "fmi3SetFMUState", FMUState));
+    return to_fmi3(ENTRY(instance), fv_entry_set_state(ENTRY(instance), "fmi3SetFMUState", FMUState));
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
     REQUIRE(instance);
-    return to_fmi3(fv_entry_free_state(ENTRY(instance), "fmi3FreeFMUState", FMUState));
+    return to_fmi3(ENTRY(instance), fv_entry_free_state(ENTRY(instance), "fmi3FreeFMUState", FMUState));
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size)
 {
     REQUIRE(instance);
-    return to_fmi3(fv_entry_serialized_size(ENTRY(instance), "fmi3SerializedFMUStateSize", FMUState, size));
+    return to_fmi3(ENTRY(instance), fv_entry_serialized_size(ENTRY(instance), "fmi3SerializedFMUStateSize", FMUState, size));
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size)
 {
     REQUIRE(instance);
-    return to_fmi3(fv_entry_serialize(ENTRY(instance), "fmi3SerializeFMUState", FMUState, (char *)serializedState,
+    return to_fmi3(ENTRY(instance), fv_entry_serialize(ENTRY(instance), "fmi3SerializeFMUState", FMUState, (char *)serializedState,
                                       size));
 }
 
@@ -455,7 +440,7 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte seriali
                                    fmi3FMUState *FMUState)
 {
     REQUIRE(instance);
-    return to_fmi3(fv_entry_deserialize(ENTRY(instance), "fmi3DeserializeFMUState", (const char *)serializedState,
+    return to_fmi3(ENTRY(instance), fv_entry_deserialize(ENTRY(instance), "fmi3DeserializeFMUState", (const char *)serializedState,
                                         size, FMUState));
 }
 

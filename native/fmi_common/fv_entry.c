@@ -1,10 +1,17 @@
 /* fv_entry.c -- the version-independent core of the FMI entry layers (see fv_entry.h). */
+#if defined(__linux__) && !defined(_GNU_SOURCE)
+#define _GNU_SOURCE             /* dl_iterate_phdr */
+#endif
 #include "fv_entry.h"
 
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
+#if defined(__linux__)
+#include <link.h>
+#endif
 
 const char *const FV_ENTRY_CATEGORIES[FV_ENTRY_N_CATEGORIES] = {
     "logEvents", "logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll"};
@@ -66,9 +73,8 @@ static void model_log(void *env, fv_status status, const char *category, const c
     fv_entry *entry = (fv_entry *)env;
     int index = category_index(category);
     if (index < 0 || index == CAT_ALL) index = category_of_status(status);
-    if (status >= FV_ERROR && message != NULL) {
-        copy_text(entry->failure, sizeof entry->failure, message);
-    }
+    if (status >= FV_ERROR && message != NULL) copy_text(entry->failure, sizeof entry->failure, message);
+    if (status >= FV_DISCARD && message != NULL) copy_text(entry->problem, sizeof entry->problem, message);
     deliver(entry, status, index, message != NULL ? message : "");
 }
 
@@ -80,7 +86,43 @@ void fv_entry_log(fv_entry *entry, fv_status status, const char *format, ...)
     (void)vsnprintf(message, sizeof message, format, args);
     va_end(args);
     if (status >= FV_ERROR) copy_text(entry->failure, sizeof entry->failure, message);
+    if (status >= FV_DISCARD) copy_text(entry->problem, sizeof entry->problem, message);
     deliver(entry, status, category_of_status(status), message);
+}
+
+/* ---------------------------------------------------------------------------- libcosim */
+#if defined(__linux__)
+static int is_libcosim(struct dl_phdr_info *info, size_t size, void *data)
+{
+    const char *name = info->dlpi_name, *base;
+    (void)size, (void)data;
+    if (name == NULL || name[0] == '\0') return 0;
+    base = strrchr(name, '/');
+    base = base != NULL ? base + 1 : name;
+    return strncmp(base, "libcosim.so", 11) == 0 || strncmp(base, "libcosimc.so", 12) == 0;
+}
+#endif
+
+/* 1 when an Error or Discard before the first doStep is deferred to it (see fv_entry.h). */
+static int defer_initialization_errors(void)
+{
+    const char *setting = getenv("FLEXVEHICLE_DEFER_ERRORS");
+    if (setting != NULL && setting[0] != '\0') return strcmp(setting, "0") != 0;
+#if defined(__linux__)
+    return dl_iterate_phdr(is_libcosim, NULL) != 0;
+#else
+    return 0;
+#endif
+}
+
+fv_status fv_entry_result(fv_entry *entry, fv_status status)
+{
+    if (!entry->defer_errors || entry->stepped || (status != FV_ERROR && status != FV_DISCARD)) return status;
+    if (entry->deferred[0] == '\0')
+        copy_text(entry->deferred, sizeof entry->deferred, entry->problem[0] ? entry->problem : "an earlier call failed");
+    fv_entry_log(entry, FV_WARNING, "%s [reported as a warning: libcosim aborts the whole process on an Error "
+                 "before the first doStep, which fails with it]", entry->problem[0] ? entry->problem : "a call failed");
+    return FV_WARNING;
 }
 
 fv_status fv_entry_set_debug_logging(fv_entry *entry, int logging_on, size_t n, const char *const categories[])
@@ -123,10 +165,13 @@ const char *fv_entry_phase_name(fv_phase phase)
 fv_status fv_entry_allowed(fv_entry *entry, const char *function, unsigned int phases)
 {
     if (phases & FV_IN(entry->phase)) return FV_OK;
-    if (entry->phase == FV_PHASE_ERROR)
+    if (entry->phase == FV_PHASE_ERROR) {  /* the failure stays the one that made the error state */
+        char failure[sizeof entry->failure];
+        memcpy(failure, entry->failure, sizeof failure);
         fv_entry_log(entry, FV_ERROR, "%s is not allowed in the error state (after: %s); reset or free the instance",
-                     function, entry->failure[0] ? entry->failure : "an earlier error");
-    else
+                     function, failure[0] ? failure : "an earlier error");
+        memcpy(entry->failure, failure, sizeof failure);
+    } else
         fv_entry_log(entry, FV_ERROR, "%s is not allowed in %s", function, fv_entry_phase_name(entry->phase));
     return FV_ERROR;
 }
@@ -249,60 +294,88 @@ fv_status fv_entry_no_such_type(fv_entry *entry, const char *function, const uns
 
 static fv_status worse(fv_status a, fv_status b) { return a > b ? a : b; }
 
+/* A Boolean of either FMI version (value_size bytes: an int or a bool): true when a byte is not 0. */
+static int boolean_at(const void *values, size_t value_size, size_t i)
+{
+    const unsigned char *p = (const unsigned char *)values + i * value_size;
+    size_t k;
+    for (k = 0; k < value_size; k++)
+        if (p[k] != 0) return 1;
+    return 0;
+}
+
+static void put_boolean(void *values, size_t value_size, size_t i, int value)
+{
+    unsigned char *p = (unsigned char *)values + i * value_size;
+    const int one = 1;
+    memset(p, 0, value_size);
+    if (value && value_size == sizeof one) memcpy(p, &one, sizeof one);
+    else if (value) p[0] = 1;
+}
+
+/* The Real, Integer and Boolean accessors: check the whole call, then one model call per value
+   reference until one is worse than a Warning. `values` is read only for a setter; value_size
+   is the size of one Boolean. */
+static fv_status access_each(fv_entry *entry, const char *function, const unsigned int *vr, size_t nvr,
+                             void *values, fv_type type, int set, size_t value_size)
+{
+    const fv_model_class *cls = entry->cls;
+    fv_status status = fv_entry_check_access(entry, function, vr, nvr, values, type, set);
+    size_t i;
+    for (i = 0; status <= FV_WARNING && i < nvr; i++) {
+        fv_status one;
+        if (type == FV_REAL)
+            one = set ? cls->set_real(entry->model, vr[i], ((const double *)values)[i])
+                      : cls->get_real(entry->model, vr[i], &((double *)values)[i]);
+        else if (type == FV_INTEGER)
+            one = set ? cls->set_integer(entry->model, vr[i], ((const int *)values)[i])
+                      : cls->get_integer(entry->model, vr[i], &((int *)values)[i]);
+        else if (set) {
+            one = cls->set_boolean(entry->model, vr[i], boolean_at(values, value_size, i));
+        } else {
+            int value = 0;
+            one = cls->get_boolean(entry->model, vr[i], &value);
+            put_boolean(values, value_size, i, value != 0);
+        }
+        status = worse(status, one);
+    }
+    return status;
+}
+
 fv_status fv_entry_set_real(fv_entry *entry, const char *function, const unsigned int *vr, size_t nvr,
                             const double *values)
 {
-    fv_status status = fv_entry_check_access(entry, function, vr, nvr, values, FV_REAL, 1);
-    size_t i;
-    for (i = 0; status <= FV_WARNING && i < nvr; i++)
-        status = worse(status, entry->cls->set_real(entry->model, vr[i], values[i]));
-    return status;
+    return access_each(entry, function, vr, nvr, (void *)values, FV_REAL, 1, 0);
 }
 
 fv_status fv_entry_get_real(fv_entry *entry, const char *function, const unsigned int *vr, size_t nvr,
                             double *values)
 {
-    fv_status status = fv_entry_check_access(entry, function, vr, nvr, values, FV_REAL, 0);
-    size_t i;
-    for (i = 0; status <= FV_WARNING && i < nvr; i++)
-        status = worse(status, entry->cls->get_real(entry->model, vr[i], &values[i]));
-    return status;
+    return access_each(entry, function, vr, nvr, values, FV_REAL, 0, 0);
 }
 
 fv_status fv_entry_set_integer(fv_entry *entry, const char *function, const unsigned int *vr, size_t nvr,
                                const int *values)
 {
-    fv_status status = fv_entry_check_access(entry, function, vr, nvr, values, FV_INTEGER, 1);
-    size_t i;
-    for (i = 0; status <= FV_WARNING && i < nvr; i++)
-        status = worse(status, entry->cls->set_integer(entry->model, vr[i], values[i]));
-    return status;
+    return access_each(entry, function, vr, nvr, (void *)values, FV_INTEGER, 1, 0);
 }
 
 fv_status fv_entry_get_integer(fv_entry *entry, const char *function, const unsigned int *vr, size_t nvr,
                                int *values)
 {
-    fv_status status = fv_entry_check_access(entry, function, vr, nvr, values, FV_INTEGER, 0);
-    size_t i;
-    for (i = 0; status <= FV_WARNING && i < nvr; i++)
-        status = worse(status, entry->cls->get_integer(entry->model, vr[i], &values[i]));
-    return status;
+    return access_each(entry, function, vr, nvr, values, FV_INTEGER, 0, 0);
 }
 
-fv_status fv_entry_set_boolean_one(fv_entry *entry, const char *function, unsigned int vr, int value)
+fv_status fv_entry_set_boolean(fv_entry *entry, const char *function, const unsigned int *vr, size_t nvr,
+                               const void *values, size_t value_size)
 {
-    (void)function;
-    return entry->cls->set_boolean(entry->model, vr, value ? 1 : 0);
+    return access_each(entry, function, vr, nvr, (void *)values, FV_BOOLEAN, 1, value_size);
 }
 
-fv_status fv_entry_get_boolean_one(fv_entry *entry, const char *function, unsigned int vr, int *value)
+fv_status fv_entry_get_boolean(fv_entry *entry, const char *function, const unsigned int *vr, size_t nvr,
+                               void *values, size_t value_size)
 {
-    fv_status status;
-    (void)function;
-    *value = 0;
-    status = entry->cls->get_boolean(entry->model, vr, value);
-    *value = *value != 0;
-    return status;
+    return access_each(entry, function, vr, nvr, values, FV_BOOLEAN, 0, value_size);
 }
 
 /* strlen bounded by FV_MAX_STRING (C99 has no strnlen). */
@@ -370,6 +443,7 @@ fv_status fv_entry_instantiate(fv_entry *entry, const fv_model_class *cls, const
     entry->release = release;
     entry->enabled = logging_on ? ALL_CATEGORIES : ERROR_CATEGORIES;
     entry->phase = FV_PHASE_INSTANTIATED;
+    entry->defer_errors = defer_initialization_errors();
     entry->sink.log = model_log;
     entry->sink.env = entry;
     entry->by_vr = (size_t *)alloc(n > 0 ? n : 1, sizeof(size_t));
@@ -493,6 +567,13 @@ fv_status fv_entry_do_step(fv_entry *entry, const char *function, double current
 {
     fv_status status;
     size_t size = entry->cls->state_size;
+    if (!entry->stepped && entry->deferred[0] != '\0') {
+        entry->stepped = 1;
+        fv_entry_log(entry, FV_ERROR, "%s refused: %s (a problem before the first doStep, reported then as a "
+                     "warning for libcosim)", function, entry->deferred);
+        return FV_ERROR;
+    }
+    entry->stepped = 1;
     if (fv_entry_allowed(entry, function, FV_IN(FV_PHASE_STEP)) != FV_OK) return FV_ERROR;
     if (!isfinite(current_time) || !isfinite(step_size) || !(step_size > 0.0)) {
         fv_entry_log(entry, FV_ERROR, "%s(currentCommunicationPoint = %.17g s, communicationStepSize = %.17g s) "
@@ -547,7 +628,8 @@ fv_status fv_entry_reset(fv_entry *entry, const char *function)
     entry->phase = FV_PHASE_INSTANTIATED;
     entry->time = entry->start_time = 0.0;
     entry->stop_time_defined = 0;
-    entry->failure[0] = '\0';
+    entry->failure[0] = entry->problem[0] = entry->deferred[0] = '\0';
+    entry->stepped = 0;
     return status;
 }
 
@@ -592,6 +674,17 @@ static fv_fmu_state *new_state(fv_entry *entry)
     return state;
 }
 
+/* The state object a get or deserialize fills: `existing` (a state returned before, which is
+   overwritten) or, when it is NULL, a new one; NULL with a message when neither is possible. */
+static fv_fmu_state *state_to_fill(fv_entry *entry, const char *function, void *existing)
+{
+    fv_fmu_state *state;
+    if (existing != NULL) return own_state(entry, function, existing);
+    state = new_state(entry);
+    if (state == NULL) fv_entry_log(entry, FV_ERROR, "%s: out of memory", function);
+    return state;
+}
+
 fv_status fv_entry_get_state(fv_entry *entry, const char *function, void **pointer)
 {
     fv_fmu_state *state;
@@ -600,16 +693,8 @@ fv_status fv_entry_get_state(fv_entry *entry, const char *function, void **point
         fv_entry_log(entry, FV_ERROR, "%s: the FMUstate argument is NULL", function);
         return FV_ERROR;
     }
-    if (*pointer != NULL) {            /* a state returned before: overwrite it */
-        state = own_state(entry, function, *pointer);
-        if (state == NULL) return FV_ERROR;
-    } else {
-        state = new_state(entry);
-        if (state == NULL) {
-            fv_entry_log(entry, FV_ERROR, "%s: out of memory", function);
-            return FV_ERROR;
-        }
-    }
+    state = state_to_fill(entry, function, *pointer);
+    if (state == NULL) return FV_ERROR;
     if (state->size > 0) memcpy(state->block, entry->cls->state(entry->model), state->size);
     state->time = entry->time;
     state->phase = (int)entry->phase;
@@ -767,16 +852,8 @@ fv_status fv_entry_deserialize(fv_entry *entry, const char *function, const char
                      (unsigned long)size);
         return FV_ERROR;
     }
-    if (*pointer != NULL) {
-        state = own_state(entry, function, *pointer);
-        if (state == NULL) return FV_ERROR;
-    } else {
-        state = new_state(entry);
-        if (state == NULL) {
-            fv_entry_log(entry, FV_ERROR, "%s: out of memory", function);
-            return FV_ERROR;
-        }
-    }
+    state = state_to_fill(entry, function, *pointer);
+    if (state == NULL) return FV_ERROR;
     bits = get_u64(p + 16 + 2 * SER_NAME);
     memcpy(&state->time, &bits, sizeof bits);
     state->phase = phase;

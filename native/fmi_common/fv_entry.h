@@ -14,7 +14,12 @@
  *    is refused; the objects of an instance are kept in a list, so a pointer that is not one of
  *    them is refused without being read;
  *  - the resource-location URI of FMI 2.0 turned into a file-system path;
- *  - categorized logging (every message carries one of FV_ENTRY_CATEGORIES).
+ *  - categorized logging (every message carries one of FV_ENTRY_CATEGORIES);
+ *  - libcosim: libcosim 0.11.2 runs the calls before the first doStep in worker threads that
+ *    do not catch, so an Error or Discard there aborts the whole process. When a libcosim
+ *    library is loaded (or $FLEXVEHICLE_DEFER_ERRORS is 1; 0 turns it off) such a status is
+ *    returned as a Warning (the message says so) and the first doStep fails with it
+ *    (fv_entry_result).
  *
  * The version layers translate types and statuses and call the host's logger.
  */
@@ -75,6 +80,10 @@ typedef struct fv_entry {
     fv_fmu_state *states;       /* FMU-state objects of this instance (list) */
     const char *token;          /* the instantiation token this binary was built with */
     char failure[512];          /* why the instance is in FV_PHASE_ERROR */
+    char problem[512];          /* the last message of status Discard or worse */
+    int defer_errors;           /* libcosim: Error/Discard before the first doStep -> Warning */
+    int stepped;                /* doStep was called (since instantiate or reset) */
+    char deferred[512];         /* the first deferred problem: the first doStep fails with it */
 } fv_entry;
 
 /* ---- life cycle */
@@ -84,6 +93,11 @@ fv_status fv_entry_instantiate(fv_entry *entry, const fv_model_class *cls, const
                                const char *resource_dir, int logging_on, fv_entry_emit emit,
                                void *layer, fv_entry_alloc alloc, fv_entry_free release);
 void fv_entry_free_instance(fv_entry *entry);
+
+/* The status a version layer returns for `status` (what fv_entry_* gave): itself, or for a
+   libcosim host an Error or Discard before the first doStep as a Warning (logged), remembered
+   for the first doStep (see the top of this file). */
+fv_status fv_entry_result(fv_entry *entry, fv_status status);
 
 /* printf-style message of the layer itself, with the category of its status. */
 void fv_entry_log(fv_entry *entry, fv_status status, const char *format, ...)
@@ -125,9 +139,12 @@ fv_status fv_entry_set_integer(fv_entry *entry, const char *function, const unsi
                                const int *values);
 fv_status fv_entry_get_integer(fv_entry *entry, const char *function, const unsigned int *vr, size_t nvr,
                                int *values);
-/* Booleans one at a time: the two FMI versions store them differently (int, bool). */
-fv_status fv_entry_set_boolean_one(fv_entry *entry, const char *function, unsigned int vr, int value);
-fv_status fv_entry_get_boolean_one(fv_entry *entry, const char *function, unsigned int vr, int *value);
+/* Booleans of either FMI version: value_size is sizeof(fmi2Boolean) (an int) or sizeof(fmi3Boolean)
+   (a bool); a value is true when any of its bytes is not 0. */
+fv_status fv_entry_set_boolean(fv_entry *entry, const char *function, const unsigned int *vr, size_t nvr,
+                               const void *values, size_t value_size);
+fv_status fv_entry_get_boolean(fv_entry *entry, const char *function, const unsigned int *vr, size_t nvr,
+                               void *values, size_t value_size);
 fv_status fv_entry_set_string(fv_entry *entry, const char *function, const unsigned int *vr, size_t nvr,
                               const char *const *values);
 fv_status fv_entry_get_string(fv_entry *entry, const char *function, const unsigned int *vr, size_t nvr,
