@@ -35,9 +35,10 @@
  *     fmi2DoStep -- a setter, a getter, fmi2ExitInitializationMode -- aborts the whole process;
  *     only a failed fmi2DoStep is reported (simulate_until returns false). When a libcosim
  *     library is loaded in the process (or $FLEXVEHICLE_DEFER_ERRORS is 1; 0 turns it off),
- *     an error the slave logs before the first fmi2DoStep is passed on as a warning (same
- *     message, saying so) and that call returns fmi2Warning; the first fmi2DoStep then returns
- *     fmi2Error with the message. Other hosts get fmi2Error at once.
+ *     an error the slave logs, or the layer refuses a call with, before the first fmi2DoStep
+ *     is passed on as a warning (same message, saying so) and that call returns fmi2Warning;
+ *     the first fmi2DoStep then returns fmi2Error with the message. Other hosts get fmi2Error
+ *     at once.
  *  5. Exit: the libraries are made RTLD_NODELETE, so a host's dlclose never unmaps code an
  *     interpreter or a pythonfmu thread still uses, and pythonfmu's interpreter holder is
  *     released (its finalizePythonInterpreter) when the last instance is freed and at exit
@@ -283,8 +284,8 @@ static fmi2Status shim_logf(Instance *inst, fmi2Status status, const char *forma
     return status;
 }
 
-/* An error the slave logs before the first doStep of a libcosim instance: a warning now, the
- * error of the first fmi2DoStep (see the top of the file, item 4). */
+/* An error logged before the first doStep of a libcosim instance: a warning now, the error of
+ * the first fmi2DoStep (see the top of the file, item 4). */
 static void defer_error(Instance *inst, const char *message)
 {
     static const char note[] = " [reported as a warning: libcosim aborts the whole process on an "
