@@ -133,3 +133,19 @@ def test_deferred_errors_from_a_c_host(fmu_provider, standalone_provider, tmp_pa
     else:
         assert exit_status == 3 and steps == [3, 3], run.describe()
         assert not any("libcosim" in m for _, _, _, m in run.logs), run.logs
+
+
+@pytest.mark.parametrize("defer", ["1", None])
+def test_the_layers_own_refusals_are_deferred_too(fmu_provider, tmp_path, defer):
+    """A call the native layer refuses itself (a string that is not UTF-8) before the first doStep."""
+    from native_support import clean_environment, extract_fmu, run_host
+    from test_native_host import references, vehicle_lines
+
+    unzipped = extract_fmu(fmu_provider.path("FlexibleVehicle"), tmp_path / "fmu")
+    host = compile_host(tmp_path / "fmi2_host")
+    plan = vehicle_lines(0, unzipped, "refused") + [f"sets 0 {references(unzipped)['vehicle_file']} ff",
+                                                     "step 0 0 0.001", "free 0"]
+    environment = clean_environment(**({"FLEXVEHICLE_DEFER_ERRORS": defer} if defer else {}))
+    run = run_host(host, plan, tmp_path / "run", environment=environment)
+    assert run.returncode == 0, run.describe()
+    assert (run.status("sets"), run.status("step")) == ((1, 3) if defer else (3, 0)), run.describe()
