@@ -226,10 +226,22 @@ def test_c_runtime_flies_the_same_runs_as_the_python_runtime(tmp_path):
                 assert row_c[name] == value or (value != value and row_c[name] != row_c[name]), name
 
 
-def test_c_runtime_refuses_turbulence(tmp_path):
-    with pytest.raises(InputError, match="steps no turbulence or gust yet") as error:
-        tiny_config(tmp_path, simulation={"runtime": "c"})
-    assert "\n" not in str(error.value)
+def test_c_runtime_flies_the_same_turbulent_runs(tmp_path):
+    """Turbulence and its dispersed severity on the C runtime (the field in C, its normals from the
+    run's generator): the same outcomes as the Python simulator's to 1e-9 relative."""
+    python = tiny_config(tmp_path)
+    c = tiny_config(tmp_path, simulation={**TINY["simulation"], "runtime": "c"})
+    runs_python = run_montecarlo(python, 3, tmp_path / "py", seed=5, workers=1, progress=False, plots=False).rows
+    runs_c = run_montecarlo(c, 3, tmp_path / "c", seed=5, workers=1, progress=False, plots=False).rows
+    assert {row["turbulence"] for row in runs_c} != {0}
+    for row_python, row_c in zip(runs_python, runs_c):
+        for name, value in row_python.items():
+            if name in ("elapsed_s", "reason"):
+                continue
+            if isinstance(value, float) and math.isfinite(value):
+                assert row_c[name] == pytest.approx(value, rel=1e-9, abs=1e-12), name
+            else:
+                assert row_c[name] == value or (value != value and row_c[name] != row_c[name]), name
 
 
 def test_cli_bad_input_exits_2_and_leaves_nothing(tmp_path):
@@ -304,6 +316,22 @@ def test_a_local_dask_cluster_gives_the_same_bytes(tmp_path):
         run_montecarlo(config, 3, tmp_path / "dask", seed=5, client=client, progress=False, plots=False)
     assert os.environ.get("OMP_NUM_THREADS") == OMP_BEFORE
     assert _without_timing(tmp_path / "dask") == _without_timing(tmp_path / "serial")
+
+
+def test_c_runtime_on_a_local_dask_cluster_gives_the_same_bytes_as_two_processes(tmp_path):
+    """The C runtime's turbulent runs: a local Dask cluster of 2 workers, 2 local processes and
+    the serial run write the same runs.csv (timing aside)."""
+    distributed = pytest.importorskip("dask.distributed")
+    config = tiny_config(tmp_path, scenario={"duration_s": 0.1, "turbulence": "severe"},
+                         simulation={**TINY["simulation"], "runtime": "c"})
+    run_montecarlo(config, 4, tmp_path / "serial", seed=5, workers=1, progress=False, plots=False)
+    run_montecarlo(config, 4, tmp_path / "local2", seed=5, workers=2, progress=False, plots=False)
+    with mock.patch.dict(os.environ), \
+            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                     silence_logs=40) as cluster, distributed.Client(cluster) as client:
+        run_montecarlo(config, 4, tmp_path / "dask", seed=5, client=client, progress=False, plots=False)
+    assert _without_timing(tmp_path / "dask") == _without_timing(tmp_path / "serial")
+    assert _without_timing(tmp_path / "local2") == _without_timing(tmp_path / "serial")
 
 
 def test_stiffness_and_aero_factors_are_exact():

@@ -840,14 +840,7 @@ def test_simulate_runtime_c_refuses_what_it_does_not_carry():
         simulate(None, dynamics.ModelOptions(n_bending_modes=7), stop_s=0.01, runtime="c")
     with pytest.raises(InputError, match="runtime = 'fortran' must be 'python' or 'c'"):
         simulate(None, stop_s=0.01, runtime="fortran")
-    # the wind field of SPEC section 13 is Python only: a clear refusal, not a run with the mean wind
-    from dataclasses import replace
-
-    from flexvehicle.simulate import scenario_a
-
-    for changes in ({"turbulence": 2}, {"gust_amplitude_m_s": 5.0, "gust_length_m": 100.0}):
-        with pytest.raises(InputError, match="runtime = 'c' steps no turbulence or gust yet"):
-            simulate(replace(scenario_a(), **changes), stop_s=0.01, runtime="c")
+    # turbulence and gusts fly on the C runtime too: tests/test_runtime_wind.py
 
 
 def test_another_vehicle_with_a_fixed_lift_part_and_a_point_part():

@@ -20,6 +20,7 @@
 
 #include "fv_model.h"
 #include "thrust.h"
+#include "wind.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -198,6 +199,21 @@ int fv_vehicle_staged_step(const fv_vehicle_model *model, const fv_vehicle_envir
    |alpha|, |beta| limit (3); reason 0: all steps done. Returns the steps completed. */
 int fv_vehicle_run(const fv_vehicle_model *model, const fv_vehicle_environment *environment, double *state,
                    const double *times, int n_steps, double limit_rad, int *reason);
+/* fv_vehicle_run with a wind field (turbulence, gust: wind.h; NULL: the environment's constant wind)
+   and the rows recorded in C, flexvehicle.simulate's default-mode loop. wind (in/out, NED [m/s]) is
+   held over each step; with a field, after the step the field advances by airspeed x step at the
+   start's altitude, taking normals[*used..] (5 per advance; the caller gives 5 per step), and the
+   new wind is the field at the start's path angles. Step k is grid index first_index + k; a row
+   (fv_vehicle_record_width doubles: t, the FV_VEHICLE_N_OUTPUTS outputs, the state, thrust,
+   motor_on, density, speed of sound, the wind NED, the path components) is recorded after steps
+   whose index is a multiple of record_every or last_index, and after a step beyond the limit.
+   Reasons as fv_vehicle_run, and 4: the field refused the advance, 5: a row could not be
+   recorded (no room, or the environment refused the state) -- both after step k, returned. */
+int fv_vehicle_record_width(const fv_vehicle_model *model);
+int fv_vehicle_run_record(const fv_vehicle_model *model, const fv_vehicle_environment *environment,
+                          fv_wind_field *field, const double *normals, int n_normals, int *used, double *wind,
+                          double *state, const double *times, int n_steps, int first_index, int record_every,
+                          int last_index, double limit_rad, double *rows, int max_rows, int *n_rows, int *reason);
 
 #ifdef __cplusplus
 }

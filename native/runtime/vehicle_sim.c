@@ -117,3 +117,106 @@ int fv_vehicle_run(const fv_vehicle_model *model, const fv_vehicle_environment *
     }
     return n_steps;
 }
+
+static void set_wind(fv_vehicle_environment *local, fv_vehicle_inputs *wind_only, const double *wind)
+{
+    local->wind[0] = wind_only->wind_north = wind[0];
+    local->wind[1] = wind_only->wind_east = wind[1];
+    local->wind[2] = wind_only->wind_down = wind[2];
+}
+
+/* one recorded row (fv_vehicle_run_record): time, outputs, state, inputs, wind, path components */
+static int record_row(const fv_vehicle_model *model, const fv_vehicle_environment *local, const fv_wind_field *field,
+                      double t, const double *state, double *row)
+{
+    fv_vehicle_inputs inputs;
+    double *r = row;
+    int i;
+    if (fv_vehicle_environment_inputs(local, t, -state[2], 0, &inputs) != 0) return -1;
+    *r++ = t;
+    fv_vehicle_outputs(model, state, &inputs, r);
+    r += FV_VEHICLE_N_OUTPUTS;
+    for (i = 0; i < model->size; ++i) *r++ = state[i];
+    *r++ = inputs.thrust;
+    *r++ = inputs.motor_on ? 1.0 : 0.0;
+    *r++ = inputs.air_density;
+    *r++ = inputs.speed_of_sound;
+    *r++ = inputs.wind_north;
+    *r++ = inputs.wind_east;
+    *r++ = inputs.wind_down;
+    if (field != NULL) {
+        fv_wind_path_components(field, r);
+    } else {
+        r[0] = r[1] = r[2] = 0.0;
+    }
+    return 0;
+}
+
+int fv_vehicle_record_width(const fv_vehicle_model *model)
+{
+    return 1 + FV_VEHICLE_N_OUTPUTS + model->size + 10;
+}
+
+int fv_vehicle_run_record(const fv_vehicle_model *model, const fv_vehicle_environment *environment,
+                          fv_wind_field *field, const double *normals, int n_normals, int *used, double *wind,
+                          double *state, const double *times, int n_steps, int first_index, int record_every,
+                          int last_index, double limit_rad, double *rows, int max_rows, int *n_rows, int *reason)
+{
+    /* flexvehicle.simulate's default-mode loop: the wind is held over each step; with a field,
+       after the step the field advances by the airspeed at the step's start times its length, at
+       the altitude of the start, and the new wind is the field rotated by the start's path angles */
+    fv_vehicle_environment local = *environment;
+    fv_vehicle_inputs wind_only;
+    const int width = fv_vehicle_record_width(model);
+    int k, i;
+    memset(&wind_only, 0, sizeof wind_only);
+    wind_only.air_density = 1.0;
+    wind_only.speed_of_sound = 1.0;
+    *reason = 0;
+    *used = 0;
+    *n_rows = 0;
+    set_wind(&local, &wind_only, wind);
+    for (k = 1; k <= n_steps; ++k) {
+        double air[8], angles[2] = {0.0, 0.0}, airspeed = 0.0, altitude = 0.0, h = times[k] - times[k - 1];
+        const int index = first_index + k;
+        if (field != NULL) {
+            fv_vehicle_air_data(state, &wind_only, air);
+            airspeed = air[3];
+            altitude = -state[2];
+            fv_vehicle_path_angles(state, angles);
+        }
+        if (fv_vehicle_staged_step(model, &local, state, times[k - 1], h) != 0) {
+            *reason = 1;
+            return k - 1;
+        }
+        for (i = 0; i < model->size; ++i) {
+            if (!isfinite(state[i])) {
+                *reason = 2;
+                return k;
+            }
+        }
+        if (field != NULL) {
+            int consumed = *used + 5 <= n_normals ? fv_wind_advance(field, airspeed * h, altitude, normals + *used) : -1;
+            if (consumed < 0) {   /* the caller gives 5 normals per step, the distance is finite: defensive */
+                *reason = 4;
+                return k;
+            }
+            *used += consumed;
+            fv_wind_ned(field, angles[0], angles[1], wind);
+            set_wind(&local, &wind_only, wind);
+        }
+        fv_vehicle_air_data(state, &wind_only, air);
+        if (fabs(air[4]) > limit_rad || fabs(air[5]) > limit_rad) {
+            *reason = 3;
+        }
+        if (*reason == 3 || index % record_every == 0 || index == last_index) {
+            if (*n_rows >= max_rows || record_row(model, &local, field, times[k], state, rows + (size_t)*n_rows * (size_t)width) != 0) {
+                *reason = 5;   /* no room, or the inputs refused the state: the caller records it */
+                return k;
+            }
+            ++*n_rows;
+        }
+        if (*reason == 3) return k;
+    }
+    return n_steps;
+}

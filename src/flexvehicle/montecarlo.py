@@ -28,10 +28,11 @@ stations is refused until then).
 Runtime. ``"runtime": "python"`` flies :func:`flexvehicle.simulate.simulate`; ``"c"`` flies the
 same function on the in-process C runtime (``flexvehicle simulate --runtime c``, SPEC section 11:
 the vehicle's right-hand side, RK4, atmosphere and thrust in C, about 40x faster), exported from
-the same drawn model (aerodynamic scale factors and stiffness scale included). The C runtime
-steps no turbulence or gust yet: a configuration that asks for them with ``"c"`` is refused when
-it is read, and so is a scenario with ``variable_mass`` or ``load_stations_m`` (SPEC section 12:
-the C runtime carries neither yet). With ``"python"`` those two are refused as well: the drawn
+the same drawn model (aerodynamic scale factors and stiffness scale included), turbulence and
+gust included (:mod:`flexvehicle.runtime.wind`: the field in C, its normals drawn by numpy from
+the run's seeded generator, so a run's field is the same on both runtimes). A scenario with
+``variable_mass`` or ``load_stations_m`` is refused with ``"c"`` when the configuration is read
+(SPEC section 12: the C runtime carries neither yet). With ``"python"`` those two are refused as well: the drawn
 dispersions apply to the constant-mass model, and no outcome reports loads yet.
 
 Not dispersed yet (they need new inputs of :mod:`flexvehicle.dynamics`): thrust misalignment
@@ -396,12 +397,6 @@ def config_from_data(data, where: str, base_dir) -> MonteCarloConfig:
         for dispersion in dispersions:
             if dispersion.quantity.startswith("autopilot."):
                 raise InputError(f"{where}: dispersions.{dispersion.quantity} needs an \"autopilot\" section")
-    if simulation["runtime"] == "c":  # the C runtime steps no wind field (turbulence, gust) yet
-        wind = [d.quantity for d in dispersions if d.quantity.startswith(("turbulence", "gust"))]
-        if scenario.wind_settings().active or wind:
-            raise InputError(f"{where}: simulation.runtime \"c\" steps no turbulence or gust yet "
-                             f"({'dispersions.' + wind[0] if wind else 'the scenario asks for them'}): "
-                             "use \"runtime\": \"python\"")
     # the internal loads and the propellant burn (SPEC section 12): neither on the C runtime yet,
     # and no Monte Carlo outcome of either yet (the runs fly the drawn constant-mass model)
     for key, c_what, python_what, it in (

@@ -636,10 +636,12 @@ def simulate(
         ``"c"`` steps the vehicle on the standalone C runtime (:mod:`flexvehicle.runtime.vehicle`,
         SPEC section 11): the same equations on the data exported from this model, the default
         mode's staged environment (US 1976 and the thrust curve at every RK4 stage, steps split
-        at the thrust breakpoints) in C as well; the results agree with ``"python"`` to about
-        1e-12 and the table, its columns and the summary are the same. It carries neither
-        variable mass nor internal loads yet: with ``"c"``, ``variable_mass`` and load stations
-        (given here or by the scenario) raise :class:`InputError`, as turbulence and gusts do.
+        at the thrust breakpoints) in C as well, and the scenario's turbulence and gust
+        (:mod:`flexvehicle.runtime.wind`: the field in C, its normals drawn by numpy from the
+        same seeded generator, so the same field bit for bit); the results agree with
+        ``"python"`` to about 1e-12 and the table, its columns and the summary are the same. It
+        carries neither variable mass nor internal loads yet: with ``"c"``, ``variable_mass``
+        and load stations (given here or by the scenario) raise :class:`InputError`.
     load_stations_m : sequence of float, optional
         Record the internal loads (SPEC section 12) at these stations [m] as columns
         ``force_x_at_2.5m``, ``shear_y_at_2.5m``, ... (:func:`flexvehicle.loads.column_names`), and
@@ -671,9 +673,6 @@ def simulate(
     variable_mass = scenario.variable_mass if variable_mass is None else bool(variable_mass)
     if load_stations_m is None:
         load_stations_m = scenario.load_stations_m
-    if runtime == "c" and scenario.wind_settings().active:
-        raise InputError("runtime = 'c' steps no turbulence or gust yet (the wind field of SPEC section 13 "
-                         "is Python only): use runtime = 'python'")
     if runtime == "c" and variable_mass:
         raise InputError("runtime = 'c' carries no variable mass yet (the propellant burn of SPEC section 12 "
                          "is Python only): use runtime = 'python'")
@@ -806,8 +805,53 @@ def simulate(
     c_environment = None if c_model is None else CEnvironment(environment)
     imu_rates = model.imu_rates if c_model is None else c_model.imu_rates
     c_staged = c_environment is not None and input_hold_s is None
+    c_rows = []  # rows recorded in C (flexvehicle.runtime.wind.run_recorded), after `rows`
     n = 0
-    while c_staged and n < n_intervals:  # the default mode on the C stepper: one call per record
+    if c_staged and recorder is None and variable_model is None:
+        # the default mode on the C stepper with the rows recorded in C, a call per ~2000 steps,
+        # the wind field in C too (its normals drawn from the Python field's generator)
+        from .runtime.wind import CWindField, record_columns, run_recorded
+
+        c_field = None if field is None else CWindField(field)
+        chunk = max(1, 2000 // record_every) * record_every
+        while n < n_intervals:
+            n_end = min(n_intervals, (n // chunk + 1) * chunk)
+            state, done, why, wind_now, block = run_recorded(
+                c_model, c_environment, c_field, state, [time_at(k) for k in range(n, n_end + 1)], n, record_every,
+                n_intervals, limit_rad, wind_now)
+            environment.wind_ned_m_s = wind_now
+            wind_only = FlightInputs(0.0, False, 1.0, 1.0, *wind_now)
+            c_rows.append(block)
+            n += done
+            t = time_at(n)
+            if why == 1:  # the altitude left the atmosphere model in step n + 1: its message from Python
+                try:
+                    rk4_step_across_breakpoints(staged_rhs, t, state, time_at(n + 1) - t, breakpoints)
+                    reason = f"t = {t:.6g} s: the C atmosphere refused the altitude"
+                except InputError as error:
+                    reason = f"t = {t:.6g} s: {error}"
+                diverged = True
+                break
+            if why == 2:
+                diverged, reason = True, f"state became non-finite at t = {t:.6g} s"
+                break
+            if why == 3:
+                air = model.air_data(state, wind_only)
+                which = "alpha" if abs(air.alpha_rad) >= abs(air.beta_rad) else "beta"
+                value = air.alpha_rad if which == "alpha" else air.beta_rad
+                diverged = True
+                reason = (f"|{which}| = {abs(rad_to_deg(value)):.3f} deg exceeded the limit "
+                          f"{scenario.alpha_limit_deg:g} deg at t = {t:.6g} s")
+                break
+            if why == 4:  # the field refused the advance: Python's message
+                raise InputError(f"t = {t:.6g} s: the wind field refused the distance flown")
+            if why == 5:  # the environment refused the recorded state: Python's record raises its error
+                record(t, state, with_fins(inputs_at(t, -state[2])))
+                raise InputError(f"t = {t:.6g} s: the C environment refused the recorded state")
+            if progress is not None:
+                progress.update(t)
+        c_columns = record_columns(c_model)
+    while c_staged and not c_rows and n < n_intervals:  # the default mode on the C stepper: one call per record
         n_end = min(n_intervals, (n // record_every + 1) * record_every)
         state, done, why = c_model.run(c_environment, state, [time_at(k) for k in range(n, n_end + 1)], limit_rad)
         n += done
@@ -906,6 +950,12 @@ def simulate(
 
     names = ["time"] + [name for name in rows[0] if name != "time"]
     table = np.array([tuple(row[name] for name in names) for row in rows], dtype=[(name, "f8") for name in names])
+    if c_rows:
+        block = np.concatenate(c_rows)
+        c_table = np.empty(len(block), dtype=table.dtype)
+        for name in names:
+            c_table[name] = block[:, c_columns[name]]
+        table = np.concatenate((table, c_table))
     load_units = dict(recorder.units) if recorder is not None else {}
     if variable_model is not None:
         load_units.update(propellant_module.VARIABLE_MASS_UNITS)
