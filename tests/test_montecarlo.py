@@ -320,9 +320,12 @@ def test_a_local_dask_cluster_gives_the_same_bytes(tmp_path):
 
 def test_c_runtime_on_a_local_dask_cluster_gives_the_same_bytes_as_two_processes(tmp_path):
     """The C runtime's turbulent runs: a local Dask cluster of 2 workers, 2 local processes and
-    the serial run write the same runs.csv (timing aside)."""
+    the serial run write the same runs.csv (timing aside). The C export's modal analysis (6 + 3
+    modes of the 200-element mesh) travels with the tasks like the Python one: computed by a
+    worker with single-threaded BLAS it differs in the last bits, and the runs by ~1e-8."""
     distributed = pytest.importorskip("dask.distributed")
     config = tiny_config(tmp_path, scenario={"duration_s": 0.1, "turbulence": "severe"},
+                         model={"elastic": True, "n_bending_modes": 2, "n_torsion_modes": 1, "n_elements": 200},
                          simulation={**TINY["simulation"], "runtime": "c"})
     run_montecarlo(config, 4, tmp_path / "serial", seed=5, workers=1, progress=False, plots=False)
     run_montecarlo(config, 4, tmp_path / "local2", seed=5, workers=2, progress=False, plots=False)
@@ -330,7 +333,11 @@ def test_c_runtime_on_a_local_dask_cluster_gives_the_same_bytes_as_two_processes
             distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                      silence_logs=40) as cluster, distributed.Client(cluster) as client:
         run_montecarlo(config, 4, tmp_path / "dask", seed=5, client=client, progress=False, plots=False)
+        # a second set on the same client (its scattered modal analysis a key of its own: with a
+        # shared content-hashed key the first set's release lost the second's dependencies)
+        run_montecarlo(config, 4, tmp_path / "dask_again", seed=5, client=client, progress=False, plots=False)
     assert _without_timing(tmp_path / "dask") == _without_timing(tmp_path / "serial")
+    assert _without_timing(tmp_path / "dask_again") == _without_timing(tmp_path / "serial")
     assert _without_timing(tmp_path / "local2") == _without_timing(tmp_path / "serial")
 
 

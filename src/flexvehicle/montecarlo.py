@@ -508,12 +508,18 @@ def _base_modal(vehicle_file, n_bending, n_torsion, n_elements):
 
 
 def install_modal(shared) -> None:
-    """Install ``(key, modal)`` computed by the driver (see :data:`_MODALS`)."""
+    """Install ``(key, modal)`` computed by the driver (see :data:`_MODALS`), and for the C
+    runtime ``(key, modal, (vehicle, n_elements, export_modal))``: the C export's modal analysis
+    (:func:`flexvehicle.runtime.vehicle.install_export_modal`)."""
     if shared is not None:
-        key, modal = shared
+        key, modal, *export = shared
         if _MODALS.get(key) is not modal:
             _MODALS[key] = modal
             _model.cache_clear()
+        if export:
+            from .runtime.vehicle import install_export_modal
+
+            install_export_modal(*export[0])
 
 
 def scaled_modal(modal, stiffness_scale: float):
@@ -1041,6 +1047,13 @@ def run_montecarlo(config: MonteCarloConfig, runs: int, out, *, seed: int = 0, w
     n, nt = config.model_options.modes  # the modal analysis once, here, installed in every worker
     key = _modal_key(config.scenario.vehicle_file, n, nt, config.model_options.n_elements)
     shared = (key, _base_modal(*key))
+    if config.runtime == "c":  # and the C export's (6 + 3 modes), for Dask workers' other BLAS threads
+        from .runtime.vehicle import export_modal
+        from .stability.sweeps import _vehicle_and_aero
+
+        vehicle = _vehicle_and_aero(config.scenario.vehicle_file, None)[0]
+        n_elements = config.model_options.n_elements
+        shared = shared + ((vehicle, n_elements, export_modal(vehicle, n_elements)),)
 
     writer = ResultWriter(out / RESULTS_CSV, config)
     bar = ProgressBar(runs, "montecarlo", enabled=progress)

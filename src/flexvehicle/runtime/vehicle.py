@@ -331,11 +331,33 @@ def _export_modal(vehicle, n_elements: int):
                                     stiffness_scale=1.0)
 
 
+#: Export modal analyses computed elsewhere (a Monte Carlo driver's, shipped to Dask workers whose
+#: single-threaded BLAS would give other last bits): (vehicle, n_elements) -> ModalModel.
+_INSTALLED_EXPORT_MODALS: dict = {}
+
+
+def export_modal(vehicle, n_elements: int = 200):
+    """The export model's modal analysis of a vehicle (6 + 3 modes, stiffness scale 1): the
+    installed one (:func:`install_export_modal`) or computed here (cached)."""
+    installed = _INSTALLED_EXPORT_MODALS.get((vehicle, int(n_elements)))
+    return installed if installed is not None else _export_modal(vehicle, int(n_elements))
+
+
+def install_export_modal(vehicle, n_elements: int, modal) -> None:
+    """Use ``modal`` as the export modal analysis of ``vehicle`` (so that every process of a
+    Monte Carlo set flies the same exported data bit for bit, whatever its BLAS threads)."""
+    key = (vehicle, int(n_elements))
+    if _INSTALLED_EXPORT_MODALS.get(key) is not modal:
+        _INSTALLED_EXPORT_MODALS[key] = modal
+        _export_for.cache_clear()
+        _export_data_for.cache_clear()
+
+
 @functools.lru_cache(maxsize=4)
 def _export_for(vehicle, aero, n_elements: int) -> dynamics.FlexibleVehicleModel:
     if vehicle is None:
         vehicle = vehicle_module.vehicle_a()
-    return runtime_data.build_export_model(vehicle, aero, n_elements, modal=_export_modal(vehicle, n_elements))
+    return runtime_data.build_export_model(vehicle, aero, n_elements, modal=export_modal(vehicle, n_elements))
 
 
 def export_model_for(vehicle, aero, n_elements: int = 200) -> dynamics.FlexibleVehicleModel:

@@ -272,7 +272,9 @@ def map_tasks(function, items: Sequence, workers: int | None = None, client=None
 
         extra = {}
         if shared is not None:
-            extra["shared"] = client.scatter(shared, broadcast=True)
+            # hash=False: a key of its own, so that a second map on the same client with equal data
+            # does not share the first's key (released when the first ends: "lost dependencies")
+            extra["shared"] = client.scatter(shared, broadcast=True, hash=False)
         futures = client.map(function, list(items), pure=False, **extra)
         index = {future.key: position for position, future in enumerate(futures)}
         try:
