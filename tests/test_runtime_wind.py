@@ -148,3 +148,15 @@ def test_turbulent_closed_loop_on_the_c_runtime():
     python = simulate(scenario, stop_s=0.2, autopilot=autopilot)
     c_run = simulate(scenario, stop_s=0.2, autopilot=autopilot, runtime="c")
     assert_tables_agree(c_run.table, python.table)
+
+
+def test_normals_left_over_come_first_then_the_same_stream():
+    """An advance of zero distance takes no normals: those left over in a block are handed out
+    first in the next, so the C field takes exactly the Python field's stream."""
+    settings = WindSettings(turbulence=2, seed=4)
+    reference = WindField(settings, 100.0).rng.standard_normal(40)
+    c = CWindField(WindField(settings, 100.0))
+    block = c._normals(15)
+    assert np.array_equal(block, reference[:15])
+    c._pending = block[7:]  # 7 taken by the C run
+    assert np.array_equal(c._normals(20), reference[7:27])
