@@ -11,7 +11,8 @@ builds ``build/FlexibleVehicle.fmu``, ``build/ThrustAtmosphere.fmu``, ``build/Au
 with the autopilot, and in turbulence with the Wind FMU), the standalone FMUs beside them (C
 runtime, no Python on the target: ``build/standalone/<name>.fmu`` FMI 2.0,
 ``build/fmi3/<name>.fmu`` FMI 3.0, and ``build/VehicleA_standalone.ssp``,
-``build/VehicleA_autopilot_standalone.ssp``; made by ``build_standalone.py``), prints
+``build/VehicleA_autopilot_standalone.ssp``, ``build/VehicleA_turbulence_standalone.ssp``; made by
+``build_standalone.py``), prints
 what it built, and exits 1 with the problems listed when a build or a validation fails. Files
 land in the output folder only when every FMU and SSP built and validated (a failed build leaves it as it was). :func:`build_fmus` does
 the same from Python (the tests build into a temporary folder with it).

@@ -273,8 +273,12 @@ def model_description_fmi3(python_md: ET.Element, name: str, token: str) -> byte
         "canReturnEarlyAfterIntermediateUpdate": "false", "hasEventMode": "false",
         "providesEvaluateDiscreteStates": "false"})
     units = python_md.find("UnitDefinitions")
-    if units is not None:
-        root.append(ET.fromstring(ET.tostring(units)))
+    units = ET.Element("UnitDefinitions") if units is None else ET.fromstring(ET.tostring(units))
+    if not any(unit.get("name") == "s" for unit in units.findall("Unit")):  # the unit of `time` (Wind has none)
+        second = ET.Element("Unit", {"name": "s"})
+        ET.SubElement(second, "BaseUnit", {"s": "1"})
+        units.insert(0, second)
+    root.append(units)
     root.append(_log_categories())
     experiment = python_md.find("DefaultExperiment")
     if experiment is not None:
@@ -566,6 +570,7 @@ STANDALONE_DEFINITIONS: tuple[StandaloneDefinition, ...] = (
     StandaloneDefinition("FlexibleVehicle", "fv_flexible_vehicle_class", export_flexible_vehicle),
     StandaloneDefinition("ThrustAtmosphere", "fv_thrust_atmosphere_class"),
     StandaloneDefinition("Autopilot", "fv_autopilot_class"),
+    StandaloneDefinition("Wind", "fv_wind_class"),
 )
 
 

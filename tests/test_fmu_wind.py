@@ -170,6 +170,32 @@ def test_ssp_gust_run_is_the_monolithic_gust_flight(fmu_provider):
         np.testing.assert_array_equal(np.asarray(cosim[name]), reference[name], err_msg=name)
 
 
+def test_standalone_ssp_gust_run_is_the_monolithic_gust_flight(standalone_provider):
+    """VehicleA_turbulence_standalone.ssp (the three C FMUs, no Python), run "gust" as above:
+    the monolithic simulation of the same gust on the C runtime (the same C vehicle and wind.c;
+    no randomness in a gust), every recorded value within 1e-9 of its column's scale; the
+    "moderate" run flies a field of its own (the standalone Wind's generator) of the right size."""
+    ssp = standalone_provider.ssp_path("VehicleA_turbulence")
+    stop = 0.5
+    overrides = {"Wind.gust_start": 150.0, "Wind.gust_length": 100.0}
+    record = ["FlexibleVehicle." + n for n in ("alpha", "beta", "airspeed")] + \
+             ["Wind." + n for n in ("wind_down", "turbulence_w")]
+    cosim = snippet(RUN, ssp=str(ssp), run="gust", stop=stop, interval=0.01, record=record, overrides=overrides)
+    assert cosim["runs"] == ["moderate", "severe", "gust"]
+    assert cosim["reason"] == "reached the end time 0.5 s"
+    from dataclasses import replace
+
+    gusty = replace(scenario_a(), gust_amplitude_m_s=15.0, gust_length_m=100.0, gust_start_m=150.0)
+    reference = simulate(gusty, stop_s=stop, input_hold_s=1e-3, output_interval_s=0.01, runtime="c").table
+    for name in ("turbulence_w", "wind_down", "alpha", "beta", "airspeed"):
+        scale = float(np.max(np.abs(reference[name])))
+        assert float(np.max(np.abs(np.asarray(cosim[name]) - reference[name]))) <= 1e-9 * scale, name
+    moderate = snippet(RUN, ssp=str(ssp), run="moderate", stop=0.2, interval=0.001, record=["Wind.turbulence_w"],
+                       overrides={})
+    w = np.asarray(moderate["turbulence_w"])
+    assert np.all(np.isfinite(w)) and 0.01 < np.max(np.abs(w)) < 20.0 and np.ptp(w) > 0.0
+
+
 VEHICLE = """
     driver = FmuDriver(ARGS["fmu"], "vehicle")
     driver.initialize(0.0, parameters={"flight_path_angle0": 0.1, "heading0": 0.3, "n_elements": 40})

@@ -36,7 +36,7 @@ from fmu_support import ROOT, run_snippet
 from native_support import HOST_SOURCE, clean_environment, file_uri, run_host
 from standalone_support import STATUS_CHECK3_SOURCE, STATUS_CHECK_SOURCE, compile_program, run_status_check, source_compiler, unzip
 
-NAMES = ("FlexibleVehicle", "ThrustAtmosphere", "Autopilot")
+NAMES = ("FlexibleVehicle", "ThrustAtmosphere", "Autopilot", "Wind")
 FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 
 
@@ -110,6 +110,7 @@ STATUS_KEYS = {
     "ThrustAtmosphere": {"input": "altitude", "input_value": "1000", "output": "air_density",
                          "fixed": "thrust_scale", "string": "thrust_curve_file"},
     "Autopilot": {"input": "imu_q", "input_value": "0", "output": "fin_pitch", "fixed": "rate_gain"},
+    "Wind": {"input": "airspeed", "input_value": "1000", "output": "wind_down", "fixed": "sigma_u"},
 }
 
 
