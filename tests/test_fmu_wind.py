@@ -216,3 +216,20 @@ def test_vehicle_path_angle_outputs(fmu_provider):
         assert (row["flight_path_angle"], row["heading"]) == pytest.approx((0.1, 0.3), abs=1e-12)
         assert (row["flight_path_angle"], row["heading"]) == velocity_angles(row["v_north"], row["v_east"], row["v_down"])
     assert rows[1]["alpha"] != rows[0]["alpha"]  # the wind input acts on the air data
+
+
+def test_flexcosim_run_of_the_turbulence_system_plots_the_flight(standalone_provider, tmp_path):
+    """`flexcosim run` of a turbulence system: the vehicle's altitude feeds ThrustAtmosphere and
+    Wind, so it is recorded as two columns ThrustAtmosphere.altitude, Wind.altitude; the flight
+    plots take it from there (they asked for a plain "altitude" column and failed)."""
+    import subprocess
+    import sys
+
+    ssp = standalone_provider.ssp_path("VehicleA_turbulence")
+    out = tmp_path / "out"
+    completed = subprocess.run([sys.executable, "-m", "flexcosim", "run", str(ssp), "--run", "gust", "--stop", "0.05",
+                                "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert completed.returncode == 0, completed.stderr[-3000:]
+    assert (out / "altitude_mach.png").is_file() and (out / "gust.csv").is_file()
+    header = (out / "gust.csv").read_text().splitlines()[0]
+    assert "ThrustAtmosphere.altitude" in header and "Wind.altitude" in header

@@ -25,6 +25,15 @@ def _style(label: str, index: int) -> dict:
     return _STYLES.get(label, dict(color=f"C{index + 2}", linestyle="--"))
 
 
+def _column(table, name: str):
+    """``table[name]``, or a co-simulation's ``Component.name`` column (flexcosim names a variable
+    recorded at two components by both: the vehicle's altitude feeds ThrustAtmosphere and Wind)."""
+    names = table.dtype.names
+    if name in names:
+        return table[name]
+    return table[next(n for n in names if n.endswith(f".{name}"))]
+
+
 def plot_flight_comparison(runs: Mapping[str, np.ndarray], out_dir, title: str = "") -> list[Path]:
     """Write the PNGs of alpha, beta, q, r and qbar against time with every run overlaid.
 
@@ -62,7 +71,7 @@ def plot_flight_comparison(runs: Mapping[str, np.ndarray], out_dir, title: str =
 
     fig, axes = new_figure(2, 1, height_in=6.0, sharex=True)
     for index, (label, table) in enumerate(runs.items()):
-        axes[0, 0].plot(table["time"], table["altitude"], label=label, **_style(label, index))
+        axes[0, 0].plot(table["time"], _column(table, "altitude"), label=label, **_style(label, index))
         axes[1, 0].plot(table["time"], table["mach"], label=label, **_style(label, index))
     axes[0, 0].set_ylabel("altitude [m]")
     axes[0, 0].set_title(f"{title}altitude and Mach number")
