@@ -170,6 +170,32 @@ def test_ssp_gust_run_is_the_monolithic_gust_flight(fmu_provider):
         np.testing.assert_array_equal(np.asarray(cosim[name]), reference[name], err_msg=name)
 
 
+def test_standalone_ssp_gust_run_is_the_monolithic_gust_flight(standalone_provider):
+    """VehicleA_turbulence_standalone.ssp (the three C FMUs, no Python), run "gust" as above:
+    the monolithic simulation of the same gust on the C runtime (the same C vehicle and wind.c;
+    no randomness in a gust), every recorded value within 1e-9 of its column's scale; the
+    "moderate" run flies a field of its own (the standalone Wind's generator) of the right size."""
+    ssp = standalone_provider.ssp_path("VehicleA_turbulence")
+    stop = 0.5
+    overrides = {"Wind.gust_start": 150.0, "Wind.gust_length": 100.0}
+    record = ["FlexibleVehicle." + n for n in ("alpha", "beta", "airspeed")] + \
+             ["Wind." + n for n in ("wind_down", "turbulence_w")]
+    cosim = snippet(RUN, ssp=str(ssp), run="gust", stop=stop, interval=0.01, record=record, overrides=overrides)
+    assert cosim["runs"] == ["moderate", "severe", "gust"]
+    assert cosim["reason"] == "reached the end time 0.5 s"
+    from dataclasses import replace
+
+    gusty = replace(scenario_a(), gust_amplitude_m_s=15.0, gust_length_m=100.0, gust_start_m=150.0)
+    reference = simulate(gusty, stop_s=stop, input_hold_s=1e-3, output_interval_s=0.01, runtime="c").table
+    for name in ("turbulence_w", "wind_down", "alpha", "beta", "airspeed"):
+        scale = float(np.max(np.abs(reference[name])))
+        assert float(np.max(np.abs(np.asarray(cosim[name]) - reference[name]))) <= 1e-9 * scale, name
+    moderate = snippet(RUN, ssp=str(ssp), run="moderate", stop=0.2, interval=0.001, record=["Wind.turbulence_w"],
+                       overrides={})
+    w = np.asarray(moderate["turbulence_w"])
+    assert np.all(np.isfinite(w)) and 0.01 < np.max(np.abs(w)) < 20.0 and np.ptp(w) > 0.0
+
+
 VEHICLE = """
     driver = FmuDriver(ARGS["fmu"], "vehicle")
     driver.initialize(0.0, parameters={"flight_path_angle0": 0.1, "heading0": 0.3, "n_elements": 40})
@@ -190,3 +216,20 @@ def test_vehicle_path_angle_outputs(fmu_provider):
         assert (row["flight_path_angle"], row["heading"]) == pytest.approx((0.1, 0.3), abs=1e-12)
         assert (row["flight_path_angle"], row["heading"]) == velocity_angles(row["v_north"], row["v_east"], row["v_down"])
     assert rows[1]["alpha"] != rows[0]["alpha"]  # the wind input acts on the air data
+
+
+def test_flexcosim_run_of_the_turbulence_system_plots_the_flight(standalone_provider, tmp_path):
+    """`flexcosim run` of a turbulence system: the vehicle's altitude feeds ThrustAtmosphere and
+    Wind, so it is recorded as two columns ThrustAtmosphere.altitude, Wind.altitude; the flight
+    plots take it from there (they asked for a plain "altitude" column and failed)."""
+    import subprocess
+    import sys
+
+    ssp = standalone_provider.ssp_path("VehicleA_turbulence")
+    out = tmp_path / "out"
+    completed = subprocess.run([sys.executable, "-m", "flexcosim", "run", str(ssp), "--run", "gust", "--stop", "0.05",
+                                "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert completed.returncode == 0, completed.stderr[-3000:]
+    assert (out / "altitude_mach.png").is_file() and (out / "gust.csv").is_file()
+    header = (out / "gust.csv").read_text().splitlines()[0]
+    assert "ThrustAtmosphere.altitude" in header and "Wind.altitude" in header

@@ -32,11 +32,12 @@ spread over the body (every tenth of L, the ends included) and at the scenario's
 Runtime. ``"runtime": "python"`` flies :func:`flexvehicle.simulate.simulate`; ``"c"`` flies the
 same function on the in-process C runtime (``flexvehicle simulate --runtime c``, SPEC section 11:
 the vehicle's right-hand side, RK4, atmosphere and thrust in C, about 40x faster), exported from
-the same drawn model (aerodynamic scale factors and stiffness scale included). The C runtime
-steps no turbulence or gust yet: a configuration that asks for them with ``"c"`` is refused when
-it is read, and so is a scenario with ``variable_mass`` (SPEC section 12: the C runtime carries no
-variable mass yet). With ``"python"`` it is refused as well: the drawn dispersions apply to the
-constant-mass model. The internal loads of the bending-moment outcome are computed in C on the
+the same drawn model (aerodynamic scale factors and stiffness scale included), turbulence and
+gust included (:mod:`flexvehicle.runtime.wind`: the field in C, its normals drawn by numpy from
+the run's seeded generator, so a run's field is the same on both runtimes). A scenario with
+``variable_mass`` is refused when the configuration is read, with ``"c"`` (SPEC section 12: the
+C runtime carries no variable mass yet) and with ``"python"`` (the drawn dispersions apply to the
+constant-mass model). The internal loads of the bending-moment outcome are computed in C on the
 ``"c"`` runtime (``native/runtime/vehicle_loads.c``, equal to Python's to ~1e-14).
 
 Thrust misalignment and CG offset (``thrust_misalignment_pitch_rad``,
@@ -421,12 +422,6 @@ def config_from_data(data, where: str, base_dir) -> MonteCarloConfig:
         for dispersion in dispersions:
             if dispersion.quantity.startswith("autopilot."):
                 raise InputError(f"{where}: dispersions.{dispersion.quantity} needs an \"autopilot\" section")
-    if simulation["runtime"] == "c":  # the C runtime steps no wind field (turbulence, gust) yet
-        wind = [d.quantity for d in dispersions if d.quantity.startswith(("turbulence", "gust"))]
-        if scenario.wind_settings().active or wind:
-            raise InputError(f"{where}: simulation.runtime \"c\" steps no turbulence or gust yet "
-                             f"({'dispersions.' + wind[0] if wind else 'the scenario asks for them'}): "
-                             "use \"runtime\": \"python\"")
     # the propellant burn (SPEC section 12): not on the C runtime yet, and the runs fly the drawn
     # constant-mass model (the internal loads are an outcome on both runtimes)
     for key, c_what, python_what, it in (
@@ -560,12 +555,18 @@ def _base_modal(vehicle_file, n_bending, n_torsion, n_elements):
 
 
 def install_modal(shared) -> None:
-    """Install ``(key, modal)`` computed by the driver (see :data:`_MODALS`)."""
+    """Install ``(key, modal)`` computed by the driver (see :data:`_MODALS`), and for the C
+    runtime ``(key, modal, (vehicle, n_elements, export_modal))``: the C export's modal analysis
+    (:func:`flexvehicle.runtime.vehicle.install_export_modal`)."""
     if shared is not None:
-        key, modal = shared
+        key, modal, *export = shared
         if _MODALS.get(key) is not modal:
             _MODALS[key] = modal
             _model.cache_clear()
+        if export:
+            from .runtime.vehicle import install_export_modal
+
+            install_export_modal(*export[0])
 
 
 def scaled_modal(modal, stiffness_scale: float):
@@ -1122,6 +1123,13 @@ def run_montecarlo(config: MonteCarloConfig, runs: int, out, *, seed: int = 0, w
     n, nt = config.model_options.modes  # the modal analysis once, here, installed in every worker
     key = _modal_key(config.scenario.vehicle_file, n, nt, config.model_options.n_elements)
     shared = (key, _base_modal(*key))
+    if config.runtime == "c":  # and the C export's (6 + 3 modes), for Dask workers' other BLAS threads
+        from .runtime.vehicle import export_modal
+        from .stability.sweeps import _vehicle_and_aero
+
+        vehicle = _vehicle_and_aero(config.scenario.vehicle_file, None)[0]
+        n_elements = config.model_options.n_elements
+        shared = shared + ((vehicle, n_elements, export_modal(vehicle, n_elements)),)
 
     writer = ResultWriter(out / RESULTS_CSV, config)
     bar = ProgressBar(runs, "montecarlo", enabled=progress)
