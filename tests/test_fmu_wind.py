@@ -46,11 +46,14 @@ def test_variables_are_exactly_spec_13(wind_fmu, fmu_provider):
     for name, (causality, unit) in expected.items():
         assert (variables[name].causality, variables[name].unit) == (causality, unit), name
     assert {variables[n].type for n in ("turbulence", "seed", "gust_direction")} == {"Integer"}
-    # the vehicle's new outputs come after every earlier variable (value references unchanged)
+    # the vehicle's path outputs were appended after every earlier variable (their value
+    # references follow gamma_dot_3's); later additions come after them, so none of these moved
     vehicle = read_model_description(str(fmu_provider.path("FlexibleVehicle"))).modelVariables
     references = {v.name: v.valueReference for v in vehicle}
-    assert sorted(references.values())[-2:] == [references["flight_path_angle"], references["heading"]]
-    assert references["gamma_dot_3"] == references["flight_path_angle"] - 1
+    assert references["flight_path_angle"] == references["gamma_dot_3"] + 1
+    assert references["heading"] == references["gamma_dot_3"] + 2
+    later = [v.name for v in vehicle if v.valueReference > references["heading"]]
+    assert "thrust_misalignment_pitch" in later and "load_station" in later and "shear_y" in later
 
 
 SEQUENCE = """

@@ -843,13 +843,15 @@ def simulate(
     c_staged = c_environment is not None and input_hold_s is None
     c_rows = []  # rows recorded in C (flexvehicle.runtime.wind.run_recorded), after `rows`
     n = 0
-    if c_staged and recorder is None and variable_model is None:
-        # the default mode on the C stepper with the rows recorded in C, a call per ~2000 steps,
-        # the wind field in C too (its normals drawn from the Python field's generator)
+    c_load_rows = []  # with load stations: the loads of each row recorded in C, from Python's recorder
+    if c_staged and variable_model is None:
+        # the default mode on the C stepper with the rows recorded in C, a call per ~2000 steps
+        # (per recorded row with load stations: the loads of its state are the recorder's), the
+        # wind field in C too (its normals drawn from the Python field's generator)
         from .runtime.wind import CWindField, record_columns, run_recorded
 
         c_field = None if field is None else CWindField(field)
-        chunk = max(1, 2000 // record_every) * record_every
+        chunk = record_every if recorder is not None else max(1, 2000 // record_every) * record_every
         while n < n_intervals:
             n_end = min(n_intervals, (n // chunk + 1) * chunk)
             state, done, why, wind_now, block = run_recorded(
@@ -860,6 +862,10 @@ def simulate(
             c_rows.append(block)
             n += done
             t = time_at(n)
+            if recorder is not None and len(block):  # one row per call, at time_at(n), of `state`
+                loads_row = {}
+                recorder.record(t, state, with_fins(inputs_at(t, -state[2])), loads_row)
+                c_load_rows.append(loads_row)
             if why == 1:  # the altitude left the atmosphere model in step n + 1: its message from Python
                 try:
                     rk4_step_across_breakpoints(staged_rhs, t, state, time_at(n + 1) - t, breakpoints)
@@ -990,7 +996,10 @@ def simulate(
         block = np.concatenate(c_rows)
         c_table = np.empty(len(block), dtype=table.dtype)
         for name in names:
-            c_table[name] = block[:, c_columns[name]]
+            if name in c_columns:
+                c_table[name] = block[:, c_columns[name]]
+            else:  # a load column (recorder): one loads row per C row
+                c_table[name] = [row[name] for row in c_load_rows]
         table = np.concatenate((table, c_table))
     load_units = dict(recorder.units) if recorder is not None else {}
     if variable_model is not None:
