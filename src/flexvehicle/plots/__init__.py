@@ -8,13 +8,25 @@
 
 from __future__ import annotations
 
-import matplotlib
+import contextlib
 
-matplotlib.use("Agg")
 
-import contextlib  # noqa: E402
+def _pyplot():
+    """``matplotlib.pyplot`` with the Agg backend, imported at the first figure: a command that
+    stops at an input error, or writes no figure, does not pay for importing matplotlib (about
+    0.5 s of CPU per process). The backend is chosen once, at that first import, as it was at
+    the import of this package before."""
+    if not _PYPLOT:
+        import matplotlib
 
-import matplotlib.pyplot as plt  # noqa: E402
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        _PYPLOT.append(plt)
+    return _PYPLOT[0]
+
+
+_PYPLOT: list = []
 
 #: The caption line :func:`save_figure` writes under every figure (see :func:`captioned`).
 _CAPTION: list[str] = []
@@ -33,7 +45,7 @@ def captioned(text: str):
 
 def new_figure(nrows: int = 1, ncols: int = 1, width_in: float = 7.0, height_in: float = 4.5, **kwargs):
     """A figure and axes with the house style (grid on, tight layout at save time)."""
-    fig, axes = plt.subplots(nrows, ncols, figsize=(width_in, height_in), squeeze=False, **kwargs)
+    fig, axes = _pyplot().subplots(nrows, ncols, figsize=(width_in, height_in), squeeze=False, **kwargs)
     for ax in axes.flat:
         ax.grid(True, alpha=0.35)
     return fig, axes
@@ -46,8 +58,8 @@ def save_figure(fig, path, dpi: int = 120) -> None:
         fig.text(0.005, 0.005, _CAPTION[-1], fontsize=6, color="0.35", ha="left", va="bottom",
                  wrap=True)
         fig.savefig(path, dpi=dpi)
-        plt.close(fig)
+        _pyplot().close(fig)
         return
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
-    plt.close(fig)
+    _pyplot().close(fig)
