@@ -49,3 +49,16 @@ def _restore_the_thread_environment():
             os.environ.pop(name, None)
         else:
             os.environ[name] = value
+
+
+@pytest.fixture(scope="session")
+def shared_results(tmp_path_factory):
+    """Results computed once per test session and shared by the pytest-xdist workers:
+    tests/shared_results.SharedResults in the session's temporary folder (the workers' common
+    parent folder under xdist, this session's own folder without it)."""
+    from shared_results import SharedResults
+
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent          # .../pytest-N, shared by popen-gw0, popen-gw1, ... of this session
+    return SharedResults(base / "shared-results")

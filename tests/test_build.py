@@ -157,13 +157,22 @@ def test_postprocessing_lists_every_declaration_problem():
 
 
 # ----------------------------------------------------------------------------- real builds
-def test_build_is_deterministic_and_the_guid_comes_from_the_sources(tmp_path):
+@pytest.fixture(scope="module")
+def full_build(tmp_path_factory):
+    """``python build.py --out <tmp>/all``, once for the tests below: (CompletedProcess, folder)."""
+    out = tmp_path_factory.mktemp("build") / "all"
+    return run_build("--out", str(out)), out
+
+
+def test_build_is_deterministic_and_the_guid_comes_from_the_sources(tmp_path, full_build):
+    """Two builds, the whole build and ``--only ThrustAtmosphere``, give the same bytes."""
+    whole, whole_out = full_build
+    alone = run_build("--out", str(tmp_path / "second"), "--only", "ThrustAtmosphere")
     outputs = []
-    for name in ("first", "second"):
-        completed = run_build("--out", str(tmp_path / name), "--only", "ThrustAtmosphere")
+    for completed, folder in ((whole, whole_out), (alone, tmp_path / "second")):
         assert completed.returncode == 0, completed.stderr
         assert "built" in completed.stdout and "no problems" in completed.stdout
-        outputs.append(tmp_path / name / "ThrustAtmosphere.fmu")
+        outputs.append(folder / "ThrustAtmosphere.fmu")
     descriptions = [build.read_model_description(path) for path in outputs]
     assert descriptions[0] == descriptions[1]
     assert outputs[0].read_bytes() == outputs[1].read_bytes()
@@ -272,12 +281,12 @@ def test_missing_scripts_are_skipped_or_fail(tmp_path):
     assert not (tmp_path / "b").exists() or list((tmp_path / "b").iterdir()) == []
 
 
-def test_command_line_builds_everything_and_reports_failures(tmp_path):
-    completed = run_build("--out", str(tmp_path / "all"))
+def test_command_line_builds_everything_and_reports_failures(tmp_path, full_build):
+    completed, out = full_build
     assert completed.returncode == 0, completed.stderr
-    assert (tmp_path / "all" / "ThrustAtmosphere.fmu").is_file()
+    assert (out / "ThrustAtmosphere.fmu").is_file()
     if (ROOT / "fmu" / "flexiblevehicle_fmu.py").exists():
-        assert (tmp_path / "all" / "FlexibleVehicle.fmu").is_file()
+        assert (out / "FlexibleVehicle.fmu").is_file()
     else:
         assert "skipped FlexibleVehicle: fmu/flexiblevehicle_fmu.py does not exist yet" in \
             completed.stdout

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from fmu_support import ROOT, run_snippet
+from shared_results import flexcosim_run
 from flexvehicle.results import read_csv
 
 EXAMPLE = ROOT / "examples" / "fmpy_cosim.py"
@@ -30,7 +31,7 @@ def read_example_csv(path):
 
 
 @pytest.fixture(scope="module")
-def both_runs(fmu_provider, tmp_path_factory):
+def both_runs(fmu_provider, tmp_path_factory, shared_results):
     work = tmp_path_factory.mktemp("fmpy_example")
     build = work / "build"
     build.mkdir()
@@ -40,11 +41,10 @@ def both_runs(fmu_provider, tmp_path_factory):
                               str(work / "example" / "elastic")], capture_output=True, text=True,
                              cwd=work, timeout=600)
     assert example.returncode == 0, example.stdout + example.stderr
-    cosim = subprocess.run([sys.executable, "-m", "flexcosim.cli", "run", str(fmu_provider.ssp_path()),
-                            "--elastic", "--out", str(work / "cosim")], capture_output=True, text=True,
-                           cwd=work, timeout=600)
+    # `flexcosim run SSP --elastic` (tests/shared_results.py: the same run test_native_host.py reads)
+    cosim, cosim_out = flexcosim_run(shared_results, fmu_provider.ssp_path(), "--elastic")
     assert cosim.returncode == 0, cosim.stderr
-    table, _ = read_csv(work / "cosim" / "elastic.csv")
+    table, _ = read_csv(cosim_out / "elastic.csv")
     return example.stdout, read_example_csv(work / "example" / "elastic.csv"), table, work
 
 

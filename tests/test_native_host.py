@@ -9,6 +9,7 @@ time), load it, and forward the FMI calls to pythonfmu's library. See the manual
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 import shutil
@@ -20,6 +21,7 @@ from urllib.parse import quote
 import pytest
 
 from fmu_support import FMI_DISCARD, FMI_ERROR, FMI_OK, ROOT
+from shared_results import flexcosim_run
 from native_support import (clean_environment, compile_host, extract_fmu, file_uri, library_of,
                             load_lines, run_host, system_plan)
 
@@ -77,17 +79,18 @@ def assert_categories(run) -> None:
 
 
 # ----------------------------------------------------------------------------- scenario A
-def test_scenario_a_in_a_c_host_agrees_bit_for_bit_with_flexcosim(host, fmu_provider, work):
+def test_scenario_a_in_a_c_host_agrees_bit_for_bit_with_flexcosim(host, fmu_provider, work, shared_results):
     """Scenario A, elastic, both FMUs at 1 ms: the C host's Gauss-Seidel run against
-    ``flexcosim run --algorithm gauss-seidel`` (fmpy in Python), every recorded column equal to
-    the last bit, both stopped by the 10 deg divergence criterion at the same step."""
+    ``flexcosim run --elastic`` (fmpy in Python; its defaults: Gauss-Seidel, the system's 1 ms
+    step, recorded every 10 ms, checked in its summary), every recorded column equal to the last
+    bit, both stopped by the 10 deg divergence criterion at the same step. The flexcosim run is
+    the one test_example_fmpy.py compares with (tests/shared_results.py)."""
     ssp = fmu_provider.ssp_path()
-    out = work / "cosim"
-    command = [sys.executable, "-c", "import sys; from flexcosim.cli import main; sys.exit(main())",
-               "run", str(ssp), "--elastic", "--algorithm", "gauss-seidel", "--step", "0.001",
-               "--output-interval", "0.01", "--out", str(out)]
-    completed = subprocess.run(command, capture_output=True, text=True, timeout=900, cwd=work)
+    completed, out = flexcosim_run(shared_results, ssp, "--elastic")
     assert completed.returncode == 0, completed.stderr
+    settings = json.loads((out / "summary.json").read_text(encoding="utf-8"))["settings"]["elastic"]
+    assert settings["algorithm"] == "gauss-seidel" and settings["step_s"] == 1e-3
+    assert settings["output_interval_s"] == 0.01
     with open(out / "elastic.csv", newline="", encoding="utf-8") as handle:
         rows = list(csv.reader(handle))
     header, expected = rows[0], [[float(cell) for cell in row] for row in rows[1:]]

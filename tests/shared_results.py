@@ -1,0 +1,93 @@
+"""Expensive results that tests in several files read, computed once per test session.
+
+With pytest-xdist (``-n auto --dist loadfile``) a session-scoped fixture runs once per worker, so
+a result two files need would be computed once in each worker that runs one of them. A
+:class:`SharedResults` keeps each result in a folder of its own under the session's temporary
+folder, which all workers of the session share, and computes it under an exclusive file lock
+(``fcntl.flock``): the first worker to ask computes it, a worker asking at the same time waits
+for it, later ones read it. A result that failed is not kept (the next test to ask computes it
+again and fails with its own message).
+
+The key of a result names everything it depends on (the command line, and the hash of the
+input files that may differ between workers), so two tests share a result only when they would
+have computed the same thing.
+
+:func:`flexcosim_run` is the shared ``flexcosim run`` of a system (scenario A through the Python
+FMUs takes 10 s of CPU or more).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+
+class SharedResults:
+    """Folders of results, one per key, each computed once by whichever process asks first."""
+
+    def __init__(self, root: Path):
+        self.root = Path(root)
+
+    @contextlib.contextmanager
+    def _locked(self, name: str):
+        self.root.mkdir(parents=True, exist_ok=True)
+        with open(self.root / f"{name}.lock", "w") as handle:
+            fcntl.flock(handle, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+
+    def folder(self, key: str, compute) -> Path:
+        """The folder of ``key``, made by ``compute(folder)`` the first time it is asked for.
+
+        ``compute`` writes its results into the (new, empty) folder it is given; if it raises,
+        nothing is kept and the exception propagates.
+        """
+        name = hashlib.sha256(key.encode("utf-8")).hexdigest()[:24]
+        done = self.root / name
+        with self._locked(name):
+            if not done.is_dir():
+                partial = self.root / f".{name}.partial-{os.getpid()}"
+                shutil.rmtree(partial, ignore_errors=True)
+                partial.mkdir(parents=True)
+                try:
+                    compute(partial)
+                except BaseException:
+                    shutil.rmtree(partial, ignore_errors=True)
+                    raise
+                (partial / "key.txt").write_text(key, encoding="utf-8")
+                partial.rename(done)
+        return done
+
+
+def file_hash(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def flexcosim_run(shared: SharedResults, system, *arguments: str, timeout: float = 900):
+    """``python -m flexcosim.cli run SYSTEM ARGUMENTS --out OUT``, once per session for the same
+    system file (by hash) and arguments; returns ``(completed, out)``: the CompletedProcess
+    (return code, stdout, stderr) and the output folder. Both are shared: read, never write."""
+    command = ["run", "SYSTEM", *map(str, arguments)]
+    key = json.dumps({"flexcosim": command, "system": file_hash(system)})
+
+    def compute(folder: Path) -> None:
+        completed = subprocess.run([sys.executable, "-m", "flexcosim.cli", "run", str(system), *map(str, arguments),
+                                    "--out", str(folder / "out")], capture_output=True, text=True,
+                                   cwd=folder, timeout=timeout)
+        (folder / "completed.json").write_text(json.dumps(
+            {"returncode": completed.returncode, "stdout": completed.stdout, "stderr": completed.stderr}))
+
+    folder = shared.folder(key, compute)
+    record = json.loads((folder / "completed.json").read_text())
+    completed = subprocess.CompletedProcess(["flexcosim", *command], record["returncode"], record["stdout"],
+                                            record["stderr"])
+    return completed, folder / "out"
