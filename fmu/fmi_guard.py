@@ -52,14 +52,22 @@ it finds), 32 kB per instantiate/free cycle. :class:`SlaveClassMeta` makes that 
 hand back the class the import made, and takes the other classes out of the throw-away locals;
 it also holds one reference to the module's namespace per re-execution, which ``findClass``
 releases once although it never owned it (without that reference the namespace would be freed
-under the module after a few dozen instances).
+under the module after a few dozen instances). And an instance must die when pythonfmu drops it
+(fmi2FreeInstance): its variables' accessors (pythonfmu's default lambdas, the slaves' closures
+and bound methods) would hold it and make it a reference cycle that only a full run of Python's
+cyclic collector frees, so dead instances piled up between those runs (FlexibleVehicle, with
+its load and misalignment variables: 9-30 kB per instantiate/free cycle).
+:meth:`GuardedSlave.register_variable` gives every accessor a weak proxy of the instance instead.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import sys
+import types
+import weakref
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
@@ -95,6 +103,14 @@ class SlaveClassMeta(type(Fmi2Slave)):
                     namespace["__classcell__"].cell_contents = existing
                 return existing
         return super().__new__(mcls, name, bases, namespace, **kwargs)
+
+
+def _cell_holds(cell, obj) -> bool:
+    """Whether closure ``cell`` holds ``obj`` (an empty cell holds nothing)."""
+    try:
+        return cell.cell_contents is obj
+    except ValueError:
+        return False
 
 
 def _quiet_numpy():
@@ -214,6 +230,52 @@ class GuardedSlave(Fmi2Slave, metaclass=SlaveClassMeta):
             frame = frame.f_back
         if frame is not None:
             _raise_interrupt_in(frame)
+
+    def register_variable(self, var, nested: bool = True):
+        """Register ``var`` (pythonfmu), its getter and setter holding the instance weakly.
+
+        pythonfmu's own accessors (lambdas over ``owner``) and the slaves' (closures over ``self``,
+        bound methods) would make every instance a reference cycle (instance -> ``vars`` ->
+        accessor -> instance), freed only when Python's cyclic garbage collector happens to run
+        a full collection: fmi2FreeInstance then released nothing, and a host that instantiates
+        and frees FMUs kept several dead instances (FlexibleVehicle: ~100 kB each) resident
+        (issue 22, 4.6). A ``weakref.proxy`` in their place breaks the cycle, so the last
+        reference pythonfmu drops frees the instance at once; the accessors behave the same (the
+        instance outlives its variables' accessors).
+        """
+        default_getter, default_setter = var.getter is None, var.setter is None
+        super().register_variable(var, nested)
+        if not (nested and "." in var.name):  # pythonfmu's lambdas also close over var: a cycle of their own
+            if default_getter:
+                var.getter = functools.partial(getattr, self._weak_self(), var.local_name)
+            if default_setter and var.setter is not None:
+                var.setter = functools.partial(setattr, self._weak_self(), var.local_name)
+        var.getter = self._weakly_bound(var.getter)
+        var.setter = self._weakly_bound(var.setter)
+
+    def _weak_self(self):
+        """A ``weakref.proxy`` of this instance (one per instance)."""
+        proxy = self.__dict__.get("_fmi_guard_weak_self")
+        if proxy is None:
+            proxy = self.__dict__["_fmi_guard_weak_self"] = weakref.proxy(self)
+        return proxy
+
+    def _weakly_bound(self, accessor):
+        """``accessor`` with every strong reference to this instance replaced by a weak proxy."""
+        if accessor is None:
+            return None
+        if isinstance(accessor, types.MethodType) and accessor.__self__ is self:
+            return types.MethodType(accessor.__func__, self._weak_self())
+        closure = getattr(accessor, "__closure__", None)
+        if not closure or not any(_cell_holds(cell, self) for cell in closure):
+            return accessor
+        proxy = self._weak_self()
+        cells = tuple(types.CellType(proxy) if _cell_holds(cell, self) else cell for cell in closure)
+        rebound = types.FunctionType(accessor.__code__, accessor.__globals__, accessor.__name__,
+                                     accessor.__defaults__, cells)
+        rebound.__kwdefaults__ = accessor.__kwdefaults__
+        rebound.__qualname__ = accessor.__qualname__
+        return rebound
 
     def fixed_parameter_setter(self, name: str):
         """A setter that stores a parameter before initialization and refuses it afterwards."""

@@ -6,7 +6,11 @@ makes of the class's ``__mro__`` keeps it): 33 kB per cycle for ThrustAtmosphere
 FlexibleVehicle. ``fmu/fmi_guard.py`` (``SlaveClassMeta``) hands back the class the import made.
 The host (native/fmi2_host.c) gives the allocator's free memory back (``malloc_trim``) before it
 reads the resident size, so what is measured is memory still in use. Bounds are generous (8 kB
-per cycle, measured after the fix: 0-1.3 kB) and need no timing.
+per cycle, measured after the fix: 0-1.3 kB) and need no timing. Later, with more variables
+(misalignment, load station and loads), FlexibleVehicle grew 9-30 kB per cycle again: every
+instance was a reference cycle through its variables' accessors, freed only by a full run of
+the cyclic collector; ``GuardedSlave.register_variable`` binds the accessors weakly (measured
+then: 2.3-3.2 kB per cycle, the same as ThrustAtmosphere, Autopilot and Wind, 1.8-3.3 kB).
 """
 
 from __future__ import annotations
@@ -95,3 +99,46 @@ def test_the_module_run_again_gives_the_same_class_and_holds_its_namespace(fmu_p
     assert result["classes"] == [[slave]] * 3, result
     counts = result["counts"]
     assert [b - a for a, b in zip(counts, counts[1:])] == [1, 1, 1], result
+
+
+
+SLAVES = {"thrustatmosphere_fmu": "ThrustAtmosphere", "flexiblevehicle_fmu": "FlexibleVehicle",
+          "autopilot_fmu": "Autopilot", "wind_fmu": "Wind"}
+
+REFCOUNT_FREED = """
+    import gc, importlib, sys, weakref
+    sys.path.insert(0, ARGS["fmu_dir"])
+    freed = {}
+    for module_name, slave in ARGS["slaves"].items():
+        slave_class = getattr(importlib.import_module(module_name), slave)
+        gc.collect()
+        gc.disable()                # only reference counting may free the instances
+        for lifecycle in ("instantiate", "run"):
+            instance = slave_class(instance_name="cycle", resources=None)
+            if lifecycle == "run":
+                instance.setup_experiment(0.0)
+                instance.enter_initialization_mode()
+                instance.exit_initialization_mode()
+                instance.do_step(0.0, 0.001)
+                instance.get_real([r for r, v in instance.vars.items() if type(v).__name__ == "Real"])
+                instance.terminate()
+            reference = weakref.ref(instance)
+            gc.collect()            # cycles made before the drop (the run's own) do not count
+            del instance
+            freed[f"{slave} {lifecycle}"] = [reference() is None, gc.collect()]   # freed, cyclic garbage
+        gc.enable()
+    emit(freed)
+"""
+
+
+def test_a_dropped_instance_is_freed_without_the_cyclic_collector():
+    """fmi2FreeInstance drops pythonfmu's last reference; the instance must go then, not at the
+    next full collection of Python's cyclic collector (GuardedSlave.register_variable: the
+    accessors hold it weakly, and pythonfmu's default accessors, lambdas closing over their
+    variable, are replaced), and leave no cyclic garbage behind. With strong accessors, dead
+    FlexibleVehicles stayed resident until a full collection: 9-30 kB per instantiate/free cycle."""
+    from fmu_support import ROOT
+
+    result = run_snippet(textwrap.dedent(REFCOUNT_FREED), {"fmu_dir": str(ROOT / "fmu"), "slaves": SLAVES})
+    assert result == {f"{slave} {lifecycle}": [True, 0] for slave in SLAVES.values()
+                      for lifecycle in ("instantiate", "run")}, result
