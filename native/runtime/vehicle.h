@@ -73,6 +73,13 @@ typedef struct {
     int max_lift_exponent;
     const char *vehicle_file, *aero_model_file;   /* NUL-terminated copies */
     void *storage;                /* one allocation holding everything above */
+    /* variable mass (SPEC section 12; the vm_* records, absent: vm_n = 0): the data of the
+       quasi-steady model at each burned fraction vm_fractions[k], vm_at[k] (fv_vehicle_data *,
+       copies of this struct with the fraction's mass properties and modes) */
+    int vm_n;
+    const double *vm_fractions;
+    double vm_propellant_mass;
+    void *vm_at;
 } fv_vehicle_data;
 
 /* Parse a data file's bytes; returns NULL with a message in `error` on any problem. */
@@ -179,12 +186,15 @@ void fv_vehicle_steps(const fv_vehicle_model *model, double *state, double h, in
 
 /* ------------------------------------------------------------------ the monolithic simulation (vehicle_sim.c) */
 /* flexvehicle.simulate.Environment: US 1976 + dT at the vehicle's altitude, the motor, a constant wind */
+typedef struct fv_vehicle_vm fv_vehicle_vm;
+
 typedef struct {
     fv_thrust_curve thrust;      /* thrust.h (fv_thrust_n: ThrustCurve.thrust_n_scalar) */
     double temperature_offset;
     double wind[3];
     const double *breakpoints;   /* sorted: ThrustCurve.breakpoints_s */
     int n_breakpoints;
+    fv_vehicle_vm *variable_mass; /* NULL: constant mass; else the burn at f(t) = impulse(t) / I_total */
 } fv_vehicle_environment;
 
 int fv_vehicle_environment_inputs(const fv_vehicle_environment *environment, double t, double altitude, int side,
@@ -198,6 +208,56 @@ int fv_vehicle_staged_step(const fv_vehicle_model *model, const fv_vehicle_envir
    |alpha|, |beta| limit (3); reason 0: all steps done. Returns the steps completed. */
 int fv_vehicle_run(const fv_vehicle_model *model, const fv_vehicle_environment *environment, double *state,
                    const double *times, int n_steps, double limit_rad, int *reason);
+
+/* ------------------------------------------------------------------ variable mass (vehicle_mass.c) */
+/* flexvehicle.propellant.VariableMassModel: the models of the burned fractions of the data's vm_*
+   records, interpolated linearly in f, with the variable-mass rigid terms. */
+#define FV_VEHICLE_N_VM_OUTPUTS 5   /* burned_fraction, mass, cg_station, inertia_pitch, jet_damping */
+
+/* The variable-mass rigid terms at one evaluation (propellant.VariableMassModel._terms). */
+typedef struct {
+    double rate;                 /* df/dt [1/s] (0: constant mass at this fraction) */
+    double propellant_mass;      /* m_p0 [kg] */
+    double cg_station, inertia_roll;              /* interpolated [m], [kg m^2] */
+    double d_cg_df, d_inertia_df, d_roll_df;      /* slopes of the interpolation */
+} fv_vehicle_burn;
+
+/* fv_vehicle_rhs plus the jet damping, dI/dt, moving-CG and exhaust Coriolis terms (vehicle_model.c) */
+void fv_vehicle_rhs_burning(const fv_vehicle_model *model, const double *state, const fv_vehicle_inputs *inputs,
+                            const fv_vehicle_burn *burn, double *derivative);
+
+/* The variable-mass model of data with vm_* records, for options and the motor's total impulse
+   [N s]; NULL with a message on any problem. It keeps a pointer to data (owned when own_data). */
+fv_vehicle_vm *fv_vehicle_vm_create(const fv_vehicle_data *data, int own_data, const fv_vehicle_options *options,
+                                    double total_impulse, char *error, size_t error_size);
+void fv_vehicle_vm_free(fv_vehicle_vm *vm);
+int fv_vehicle_vm_set_total_impulse(fv_vehicle_vm *vm, double total_impulse);
+const fv_vehicle_model *fv_vehicle_vm_base(const fv_vehicle_vm *vm);
+/* the (interpolated) model at a burned fraction (valid until the next call) */
+const fv_vehicle_model *fv_vehicle_vm_model_at(fv_vehicle_vm *vm, double fraction);
+/* impulse [N s] the curve has delivered by flight time t (propellant.impulse_ns) */
+double fv_vehicle_impulse_ns(const fv_thrust_curve *curve, double t);
+/* burned fraction min(1, max(0, impulse / I_total)) of a delivered impulse [N s] (BurnSchedule.fraction) */
+double fv_vehicle_vm_fraction(const fv_vehicle_vm *vm, double impulse);
+/* rate: df/dt [1/s], or NaN for thrust / I_total */
+void fv_vehicle_vm_rhs(fv_vehicle_vm *vm, const double *state, const fv_vehicle_inputs *inputs, double fraction,
+                       double rate, double *derivative);
+/* n RK4 steps of h from t with held inputs, the fraction f0 + rate (time - t) growing linearly
+   (VariableMassModel.step, called as flexvehicle.simulate's input-hold loop does) */
+void fv_vehicle_vm_steps(fv_vehicle_vm *vm, double *state, double t, double h, int n_steps,
+                         const fv_vehicle_inputs *inputs, double fraction, double rate);
+/* outputs: the 40 of fv_vehicle_outputs, then FV_VEHICLE_N_VM_OUTPUTS */
+void fv_vehicle_vm_outputs(fv_vehicle_vm *vm, const double *state, const fv_vehicle_inputs *inputs, double fraction,
+                           double *outputs);
+void fv_vehicle_vm_imu_rates(fv_vehicle_vm *vm, const double *state, double fraction, double *rates);
+/* fv_vehicle_run with the burn: f(t) from the environment's thrust curve */
+int fv_vehicle_vm_run(fv_vehicle_vm *vm, const fv_vehicle_environment *environment, double *state,
+                      const double *times, int n_steps, double limit_rad, int *reason);
+/* binding helpers */
+fv_vehicle_vm *fv_vehicle_vm_new(const unsigned char *bytes, size_t size, const fv_vehicle_options *options,
+                                 double total_impulse, char *error, size_t error_size);
+int fv_vehicle_vm_size(const fv_vehicle_vm *vm);
+int fv_vehicle_vm_fraction_count(const fv_vehicle_vm *vm);
 
 #ifdef __cplusplus
 }

@@ -218,6 +218,107 @@ static int positive(parser *ps, const char *what, double value)
     return 0;
 }
 
+/* The vm_* records (runtime_data.variable_mass_records): n_fractions copies of data, each with the
+   mass properties and modes of its burned fraction, every value checked like the constant-mass ones. */
+static int parse_variable_mass(parser *ps, fv_vehicle_data *data)
+{
+    const record *r = find(ps, "vm_fractions");
+    const int nb = data->nb, nt = data->nt, np = data->n_parts, ne = data->n_elements;
+    const double *fractions, *propellant, *p;
+    fv_vehicle_data *at;
+    int n = r != NULL ? (int)r->count : 0, k, i;
+    if (n < 2 || n > 101) {
+        return fail(ps, "vehicle data: record %s holds %ld burned fractions (2..101 expected, %ld)", "vm_fractions",
+                    (long)n, 0);
+    }
+    if (take_finite(ps, "vm_fractions", n, &fractions, 0) || take_finite(ps, "vm_propellant", 1, &propellant, 0)) {
+        return -1;
+    }
+    if (fractions[0] != 0.0 || fractions[n - 1] != 1.0) {
+        return fail(ps, "vehicle data: record %s must run from 0 to 1 (%ld, %ld)", "vm_fractions", 0, (long)n);
+    }
+    for (k = 0; k + 1 < n; ++k) {
+        if (!(fractions[k + 1] > fractions[k])) {
+            return fail(ps, "vehicle data: record %s not increasing at index %ld (of %ld)", "vm_fractions",
+                        (long)k + 1, (long)n);
+        }
+    }
+    if (positive(ps, "the propellant mass", propellant[0])) {
+        return -1;
+    }
+    at = (fv_vehicle_data *)calloc((size_t)n, sizeof *at);
+    if (at == NULL) {
+        return fail(ps, "vehicle data: out of memory for %s (%ld, %ld)", "vm_fractions", (long)n, 0);
+    }
+    for (k = 0; k < n; ++k) {
+        at[k] = *data; /* vm_n = 0 in the copies: they are constant-mass data */
+    }
+#define FV_VM_ROW(field, name, count)                                                      \
+    do {                                                                                   \
+        if (take_finite(ps, "vm_" name, (long)n * (long)(count), &p, 0) != 0) goto error;  \
+        for (k = 0; k < n; ++k) at[k].field = p + (size_t)k * (size_t)(count);            \
+    } while (0)
+    if (take_finite(ps, "vm_mass", 4L * n, &p, 0) != 0) goto error;
+    for (k = 0; k < n; ++k) {
+        at[k].mass = p[4 * k];
+        at[k].cg = p[4 * k + 1];
+        at[k].inertia_roll = p[4 * k + 2];
+        at[k].inertia_pitch = p[4 * k + 3];
+        if (positive(ps, "the mass", at[k].mass) || positive(ps, "the roll inertia", at[k].inertia_roll) ||
+            positive(ps, "the pitch inertia", at[k].inertia_pitch)) {
+            goto error;
+        }
+    }
+    FV_VM_ROW(bending_omega, "bending_omega", nb);
+    FV_VM_ROW(bending_mass, "bending_mass", nb);
+    FV_VM_ROW(torsion_omega, "torsion_omega", nt);
+    FV_VM_ROW(torsion_inertia, "torsion_inertia", nt);
+    FV_VM_ROW(part_x, "part_x", np);
+    FV_VM_ROW(part_xx, "part_xx", np);
+    FV_VM_ROW(part_phi, "part_phi", np * nb);
+    FV_VM_ROW(part_x_phi, "part_x_phi", np * nb);
+    FV_VM_ROW(part_dphi, "part_dphi", np * nb);
+    FV_VM_ROW(part_x_dphi, "part_x_dphi", np * nb);
+    FV_VM_ROW(part_phi_phi, "part_phi_phi", np * nb * nb);
+    FV_VM_ROW(part_phi_dphi, "part_phi_dphi", np * nb * nb);
+    FV_VM_ROW(nozzle_phi, "nozzle_phi", nb);
+    FV_VM_ROW(nozzle_dphi, "nozzle_dphi", nb);
+    FV_VM_ROW(nozzle_geometric, "nozzle_geometric", nb * nb);
+    FV_VM_ROW(axial_phi, "axial_phi", nb);
+    FV_VM_ROW(axial_dphi, "axial_dphi", nb);
+    FV_VM_ROW(axial_geometric, "axial_geometric", nb * nb);
+    FV_VM_ROW(phi_nose, "phi_nose", nb);
+    FV_VM_ROW(phi_fin, "phi_fin", nb);
+    FV_VM_ROW(theta_fin, "theta_fin", nt);
+    FV_VM_ROW(theta_nose, "theta_nose", nt);
+    FV_VM_ROW(bending_dofs, "bending_dofs", nb * 2 * (ne + 1));
+    FV_VM_ROW(torsion_dofs, "torsion_dofs", nt * (ne + 1));
+#undef FV_VM_ROW
+    for (k = 0; k < n; ++k) {
+        for (i = 0; i < nb; ++i) {
+            if (positive(ps, "a bending frequency", at[k].bending_omega[i]) ||
+                positive(ps, "a generalized mass", at[k].bending_mass[i])) {
+                goto error;
+            }
+        }
+        for (i = 0; i < nt; ++i) {
+            if (positive(ps, "a torsion frequency", at[k].torsion_omega[i]) ||
+                positive(ps, "a generalized inertia", at[k].torsion_inertia[i])) {
+                goto error;
+            }
+        }
+    }
+    data->vm_n = n;
+    data->vm_fractions = fractions;
+    data->vm_propellant_mass = propellant[0];
+    data->vm_at = at;
+    return 0;
+
+error:
+    free(at);
+    return -1;
+}
+
 fv_vehicle_data *fv_vehicle_data_parse(const unsigned char *bytes, size_t size, char *error, size_t error_size)
 {
     parser ps;
@@ -480,6 +581,9 @@ fv_vehicle_data *fv_vehicle_data_parse(const unsigned char *bytes, size_t size, 
     if (take_string(&ps, "vehicle_file", &data->vehicle_file) || take_string(&ps, "aero_model_file", &data->aero_model_file)) {
         goto error;
     }
+    if (find(&ps, "vm_fractions") != NULL && parse_variable_mass(&ps, data) != 0) {
+        goto error;
+    }
     return data;
 
 error:
@@ -605,6 +709,7 @@ fv_vehicle_data *fv_vehicle_data_read(const char *resource_dir, char *error, siz
 void fv_vehicle_data_free(fv_vehicle_data *data)
 {
     if (data != NULL) {
+        free(data->vm_at);
         free(data->storage);
     }
 }

@@ -597,6 +597,40 @@ void fv_vehicle_rhs(const fv_vehicle_model *model, const double *state, const fv
     derivative_of(model, state, &L, derivative);
 }
 
+void fv_vehicle_rhs_burning(const fv_vehicle_model *model, const double *state, const fv_vehicle_inputs *inputs,
+                            const fv_vehicle_burn *burn, double *derivative)
+{
+    /* propellant.VariableMassModel._terms: jet damping m_dot l_n^2 - dI/dt on q and r, the exhaust's
+       Coriolis force 2 m_dot omega x (x_n, 0, 0), the CG moving in the body 2 m_dot ds_cg/dt, and the
+       roll inertia's rate in p_dot (and the modes' gyroscopic terms that hold p_dot) */
+    loads L;
+    const double rate = burn->rate;
+    compute_loads(model, state, inputs, &L);
+    if (rate != 0.0) {
+        const int n = model->n;
+        const double m_dot = -burn->propellant_mass * rate;
+        const double p = state[10], q = state[11], r = state[12];
+        const double l_n = model->data->nozzle_station - burn->cg_station, x_n = -l_n;
+        const double jet = m_dot * l_n * l_n - burn->d_inertia_df * rate;
+        const double cg_rate = burn->d_cg_df * rate;
+        const double delta_p_dot = -burn->d_roll_df * rate * p / burn->inertia_roll;
+        int i;
+        L.forces[0] = L.forces[0] + 2.0 * m_dot * cg_rate;
+        L.forces[1] = L.forces[1] + 2.0 * m_dot * r * x_n;
+        L.forces[2] = L.forces[2] - 2.0 * m_dot * q * x_n;
+        L.moments[1] = L.moments[1] + jet * q;
+        L.moments[2] = L.moments[2] + jet * r;
+        if (delta_p_dot != 0.0) {
+            for (i = 0; i < n; ++i) {
+                L.out[n + i] -= delta_p_dot * state[13 + 2 * n + i];
+                L.out[3 * n + i] += delta_p_dot * state[13 + i];
+            }
+            L.p_dot += delta_p_dot;
+        }
+    }
+    derivative_of(model, state, &L, derivative);
+}
+
 void fv_vehicle_step(const fv_vehicle_model *model, double *y, double h, const fv_vehicle_inputs *inputs)
 {
     /* integrate.rk4_step, then renormalize_quaternion */

@@ -38,6 +38,12 @@ static int staged_rhs(const fv_vehicle_model *model, const fv_vehicle_environmen
     if (fv_vehicle_environment_inputs(environment, t, -y[2], side, &inputs) != 0) {
         return -1;
     }
+    if (environment->variable_mass != NULL) { /* the burn (vehicle_mass.c): f(t) = impulse(t) / I_total */
+        fv_vehicle_vm *vm = environment->variable_mass;
+        const double impulse = fv_vehicle_impulse_ns(&environment->thrust, t);
+        fv_vehicle_vm_rhs(vm, y, &inputs, fv_vehicle_vm_fraction(vm, impulse), NAN, derivative);
+        return 0;
+    }
     fv_vehicle_rhs(model, y, &inputs, derivative);
     return 0;
 }

@@ -274,3 +274,73 @@ def export_vehicle_data(model: dynamics.FlexibleVehicleModel, path: str | Path |
     if path is not None:
         Path(path).write_bytes(data)
     return data
+
+
+# ---------------------------------------------------------------------------------------------
+# Variable mass (SPEC section 12): the quasi-steady models at the burned fractions
+# ---------------------------------------------------------------------------------------------
+#: Records of :func:`vehicle_records` that change with the burned fraction: exported again, one
+#: row per fraction, as ``vm_<name>`` (shape ``(n_fractions, size of <name>)``). Every other
+#: record (stations, reference values, mesh, lift-part layout, GANAM models) must be the same at
+#: every fraction.
+VARIABLE_MASS_RECORDS = (
+    "mass", "bending_omega", "bending_mass", "torsion_omega", "torsion_inertia", "part_x", "part_xx",
+    "part_phi", "part_x_phi", "part_dphi", "part_x_dphi", "part_phi_phi", "part_phi_dphi",
+    "nozzle_phi", "nozzle_dphi", "nozzle_geometric", "axial_phi", "axial_dphi", "axial_geometric",
+    "phi_nose", "phi_fin", "theta_fin", "theta_nose", "bending_dofs", "torsion_dofs",
+)
+
+
+def variable_mass_records(vehicle, aero=None, n_elements: int = 200, n_fractions: int | None = None,
+                          base_records=None) -> list[tuple[str, int, object]]:
+    """The ``vm_*`` records of a vehicle with a propellant block (SPEC section 12).
+
+    The C runtime builds the constant-mass model of every fraction ``f_k`` from these rows
+    exactly as from the constant-mass records, and interpolates between the neighbouring
+    fractions what :class:`flexvehicle.propellant.VariableMassModel` interpolates. Records:
+    ``vm_fractions`` (the ``f_k``, as :class:`~flexvehicle.propellant.VariableMassModel` spaces
+    them), ``vm_propellant`` (``m_p0`` [kg]) and ``vm_<name>`` for each of
+    :data:`VARIABLE_MASS_RECORDS`.
+
+    Parameters
+    ----------
+    vehicle : flexvehicle.vehicle.Vehicle
+        With a ``propellant`` block.
+    aero : flexvehicle.aero.AeroModel, optional
+    n_elements : int
+    n_fractions : int, optional
+        Burned fractions (default :data:`flexvehicle.propellant.DEFAULT_FRACTIONS`).
+    base_records : list, optional
+        The constant-mass records the file carries besides (checked: every record that does not
+        depend on the fraction must equal the base's, so that one file serves both).
+    """
+    from . import propellant
+
+    if vehicle.propellant is None:
+        raise InputError(f"variable mass: vehicle {vehicle.name!r} has no propellant block")
+    n_fractions = propellant.DEFAULT_FRACTIONS if n_fractions is None else int(n_fractions)
+    if not 2 <= n_fractions <= 101:
+        raise InputError(f"burn fractions = {n_fractions!r} must be an integer within 2..101")
+    fractions = np.linspace(0.0, 1.0, n_fractions)
+    loaded = vehicle.at_burned_fraction(0.0)
+    rows = []
+    for f in fractions.tolist():
+        model = build_export_model(loaded.at_burned_fraction(f), aero, n_elements)
+        aero = model.aero
+        rows.append({name: values for name, _, values in vehicle_records(model)})
+    reference = rows[0] if base_records is None else {name: values for name, _, values in base_records}
+    for row in rows:
+        for name, values in row.items():
+            if name in VARIABLE_MASS_RECORDS:
+                continue
+            same = (values == reference[name]) if isinstance(values, bytes) else (
+                np.shape(values) == np.shape(reference[name])
+                and np.array_equal(np.asarray(values), np.asarray(reference[name]), equal_nan=True))
+            if not same:
+                raise InputError(f"variable mass: the exported record {name!r} differs between the burned "
+                                 "fractions or from the constant-mass vehicle (only the mass distribution may)")
+    f64 = lambda name, values: (name, TYPE_FLOAT64, np.ascontiguousarray(values, dtype="<f8").ravel())  # noqa: E731
+    records = [f64("vm_fractions", fractions), f64("vm_propellant", [float(vehicle.propellant.mass_kg)])]
+    for name in VARIABLE_MASS_RECORDS:
+        records.append(f64(f"vm_{name}", np.array([np.asarray(row[name], dtype=float).ravel() for row in rows])))
+    return records

@@ -637,9 +637,11 @@ def simulate(
         SPEC section 11): the same equations on the data exported from this model, the default
         mode's staged environment (US 1976 and the thrust curve at every RK4 stage, steps split
         at the thrust breakpoints) in C as well; the results agree with ``"python"`` to about
-        1e-12 and the table, its columns and the summary are the same. It carries neither
-        variable mass nor internal loads yet: with ``"c"``, ``variable_mass`` and load stations
-        (given here or by the scenario) raise :class:`InputError`, as turbulence and gusts do.
+        1e-12 and the table, its columns and the summary are the same. Variable mass runs on it
+        too (``native/runtime/vehicle_mass.c``: the quasi-steady models of the burned fractions
+        exported as ``vm_*`` records, interpolated in C). It records no internal loads yet: with
+        ``"c"``, load stations (given here or by the scenario) raise :class:`InputError`, as
+        turbulence and gusts do.
     load_stations_m : sequence of float, optional
         Record the internal loads (SPEC section 12) at these stations [m] as columns
         ``force_x_at_2.5m``, ``shear_y_at_2.5m``, ... (:func:`flexvehicle.loads.column_names`), and
@@ -674,9 +676,6 @@ def simulate(
     if runtime == "c" and scenario.wind_settings().active:
         raise InputError("runtime = 'c' steps no turbulence or gust yet (the wind field of SPEC section 13 "
                          "is Python only): use runtime = 'python'")
-    if runtime == "c" and variable_mass:
-        raise InputError("runtime = 'c' carries no variable mass yet (the propellant burn of SPEC section 12 "
-                         "is Python only): use runtime = 'python'")
     if runtime == "c" and len(load_stations_m):
         raise InputError("runtime = 'c' records no internal loads yet (the load stations of SPEC section 12 "
                          "are Python only): use runtime = 'python'")
@@ -698,7 +697,7 @@ def simulate(
             raise InputError(f"the C runtime carries at most {MAX_BENDING_MODES} bending modes per plane and "
                              f"{MAX_TORSION_MODES} torsion modes; the options ask for {n} + {nt}")
 
-        if model is None and options.stiffness_scale == 1.0:  # one modal analysis serves both
+        if model is None and options.stiffness_scale == 1.0 and variable_model is None:  # one modal analysis
             vehicle, aero = scenario_vehicle_and_aero(scenario)
             export = export_model_for(vehicle, aero, options.n_elements)
             model = build_model(vehicle, export.aero, options, modal=export.modal)
@@ -707,7 +706,12 @@ def simulate(
         from .runtime import RuntimeUnavailable
 
         try:
-            c_model = c_model_for(model)
+            if variable_model is not None:  # the quasi-steady models and the burn in C (vehicle_mass.c)
+                from .runtime.vehicle import c_variable_model_for
+
+                c_model = c_variable_model_for(variable_model)
+            else:
+                c_model = c_model_for(model)
         except RuntimeUnavailable as error:  # no C compiler here: a one-line reason, exit 2
             raise InputError(f"runtime = 'c': {' '.join(str(error).split())}") from None
     label = label or ("elastic" if model.options.elastic else "rigid")
@@ -782,7 +786,7 @@ def simulate(
                 recorder.record(t, y, inputs, row)
         else:
             fraction = burned(t)
-            row = variable_model.outputs(y, inputs, fraction)
+            row = (variable_model if c_model is None else c_model).outputs(y, inputs, fraction)
             if recorder is not None:
                 recorder.record(t, y, inputs, row, burned_fraction=fraction)
         row["time"] = t
@@ -850,9 +854,17 @@ def simulate(
             if c_model is not None:
                 held = with_fins(inputs_at(t_start, -state[2]))
                 if autopilot is not None:
+                    rates = imu_rates(state) if variable_model is None else imu_rates(state, held_fraction[0])
                     autopilot_state, _ = autopilot_module.step(
-                        autopilot_state, autopilot_inputs(imu_rates(state), state, held), autopilot, t_next - t_start)
-                state = c_model.step(t_start, state, (t_next - t_start) / substeps, held, n_steps=substeps)
+                        autopilot_state, autopilot_inputs(rates, state, held), autopilot, t_next - t_start)
+                if variable_model is None:
+                    state = c_model.step(t_start, state, (t_next - t_start) / substeps, held, n_steps=substeps)
+                else:  # as the Python loop below, the substeps in one C call
+                    start_fraction = held_fraction[0]
+                    rate = held.thrust_n / variable_model.total_impulse_ns if start_fraction < 1.0 else 0.0
+                    state = c_model.step(t_start, state, (t_next - t_start) / substeps, held, start_fraction, rate,
+                                         n_steps=substeps)
+                    held_fraction[0] = min(1.0, start_fraction + rate * (t_next - t_start))
             elif input_hold_s is None:
                 state = renormalize_quaternion(rk4_step_across_breakpoints(
                     staged_rhs, t_start, state, t_next - t_start, breakpoints))

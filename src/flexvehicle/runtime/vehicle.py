@@ -61,7 +61,7 @@ class _ThrustCurve(ctypes.Structure):  # fv_thrust_curve (thrust.h)
 
 class _Environment(ctypes.Structure):
     _fields_ = [("thrust", _ThrustCurve), ("temperature_offset", _D), ("wind", _D * 3),
-                ("breakpoints", _DP), ("n_breakpoints", _I)]
+                ("breakpoints", _DP), ("n_breakpoints", _I), ("variable_mass", _P)]
 
 
 class CEnvironment:
@@ -82,7 +82,7 @@ class CEnvironment:
                          float(self._thrusts[0]), float(self._times[0]), float(self._times[-1]),
                          float(curve.thrust_scale), float(curve.ignition_time_s)),
             float(environment.temperature_offset_k), (_D * 3)(*environment.wind_ned_m_s),
-            _pointer(self._breakpoints), len(self._breakpoints))
+            _pointer(self._breakpoints), len(self._breakpoints), None)
 
 
 @functools.lru_cache(maxsize=1)
@@ -106,6 +106,17 @@ def _functions() -> ctypes.CDLL:
         "fv_vehicle_us1976": (_I, [_D, _D, _DP, _DP]),
         "fv_vehicle_repr": (None, [ctypes.c_char_p, ctypes.c_size_t, _D]),
         "fv_vehicle_run": (_I, [_P, ctypes.POINTER(_Environment), _DP, _DP, _I, _D, ctypes.POINTER(_I)]),
+        "fv_vehicle_vm_new": (_P, [ctypes.c_char_p, ctypes.c_size_t, ctypes.POINTER(_Options), _D,
+                                   ctypes.c_char_p, ctypes.c_size_t]),
+        "fv_vehicle_vm_free": (None, [_P]),
+        "fv_vehicle_vm_size": (_I, [_P]),
+        "fv_vehicle_vm_fraction_count": (_I, [_P]),
+        "fv_vehicle_vm_rhs": (None, [_P, _DP, ctypes.POINTER(_Inputs), _D, _D, _DP]),
+        "fv_vehicle_vm_steps": (None, [_P, _DP, _D, _D, _I, ctypes.POINTER(_Inputs), _D, _D]),
+        "fv_vehicle_vm_outputs": (None, [_P, _DP, ctypes.POINTER(_Inputs), _D, _DP]),
+        "fv_vehicle_vm_imu_rates": (None, [_P, _DP, _D, _DP]),
+        "fv_vehicle_vm_run": (_I, [_P, ctypes.POINTER(_Environment), _DP, _DP, _I, _D, ctypes.POINTER(_I)]),
+        "fv_vehicle_impulse_ns": (_D, [ctypes.POINTER(_ThrustCurve), _D]),
     }
     for name, (result, arguments) in signatures.items():
         function = getattr(lib, name)
@@ -195,6 +206,7 @@ class CVehicleModel:
             float(options.stiffness_scale), imu,
             1 if options.axial_force_follower else 0, 1 if options.geometric_stiffness else 0)
         self._lib = _functions()
+        self._c_options = c_options
         error = ctypes.create_string_buffer(1024)
         self._data = data
         self._handle = self._lib.fv_vehicle_model_new(data, len(data), ctypes.byref(c_options), error, len(error))
@@ -351,3 +363,123 @@ def _export_data_for(vehicle, aero, n_elements: int) -> bytes:
 def c_model_for(model: dynamics.FlexibleVehicleModel) -> CVehicleModel:
     """The C counterpart of a Python model: its vehicle, aerodynamic model and options."""
     return CVehicleModel(model.options, _export_data_for(model.vehicle, model.aero, int(model.options.n_elements)))
+
+
+# ---------------------------------------------------------------------------------------------
+# Variable mass (SPEC section 12): native/runtime/vehicle_mass.c
+# ---------------------------------------------------------------------------------------------
+#: The outputs of :meth:`flexvehicle.propellant.VariableMassModel.outputs` beyond the constant-mass ones.
+VARIABLE_MASS_OUTPUTS = ("burned_fraction", "mass", "cg_station", "inertia_pitch", "jet_damping")
+
+
+class CVariableMassModel(CVehicleModel):
+    """The C counterpart of a :class:`flexvehicle.propellant.VariableMassModel`.
+
+    Parameters
+    ----------
+    options : flexvehicle.dynamics.ModelOptions, optional
+        As :class:`CVehicleModel`.
+    data : bytes
+        Exported data with the ``vm_*`` records (:func:`variable_mass_data`).
+    total_impulse_ns : float
+        ``I_total`` of the motor as flown [N s].
+
+    The constant-mass methods of :class:`CVehicleModel` are those of the data's constant-mass
+    records; the methods below take the burned fraction.
+    """
+
+    def __init__(self, options: dynamics.ModelOptions | None = None, data: bytes | None = None, *,
+                 total_impulse_ns: float):
+        if data is None:
+            raise InputError("variable mass: give the exported data with the vm_* records")
+        super().__init__(options, data)
+        error = ctypes.create_string_buffer(1024)
+        self.total_impulse_ns = float(total_impulse_ns)
+        self._vm = self._lib.fv_vehicle_vm_new(self._data, len(self._data), ctypes.byref(self._c_options),
+                                               self.total_impulse_ns, error, len(error))
+        if not self._vm:
+            raise InputError(f"C vehicle model: {error.value.decode('utf-8', 'replace')}")
+        self.n_fractions = self._lib.fv_vehicle_vm_fraction_count(self._vm)
+        self._vm_outputs = np.zeros(N_OUTPUTS + len(VARIABLE_MASS_OUTPUTS))
+
+    def close(self) -> None:
+        if getattr(self, "_vm", None):
+            self._lib.fv_vehicle_vm_free(self._vm)
+            self._vm = None
+        super().close()
+
+    def rhs(self, t: float, state, inputs: dynamics.FlightInputs, burned_fraction: float = 0.0,
+            burn_rate_per_s: float | None = None) -> np.ndarray:
+        """:meth:`flexvehicle.propellant.VariableMassModel.rhs`."""
+        x = self._load(state)
+        rate = math.nan if burn_rate_per_s is None else float(burn_rate_per_s)
+        self._lib.fv_vehicle_vm_rhs(self._vm, _pointer(x), ctypes.byref(_inputs(inputs)), float(burned_fraction),
+                                    rate, _pointer(self._derivative))
+        return self._derivative[:self.size].copy()
+
+    def step(self, t: float, state, h: float, inputs: dynamics.FlightInputs, burned_fraction: float = 0.0,
+             burn_rate_per_s: float = 0.0, n_steps: int = 1) -> np.ndarray:
+        """``n_steps`` RK4 steps of ``h`` from ``t``, the k-th as
+        ``VariableMassModel.step(t + k h, state, h, inputs, f + rate k h, rate)``."""
+        x = self._load(state)
+        self._lib.fv_vehicle_vm_steps(self._vm, _pointer(x), float(t), float(h), int(n_steps),
+                                      ctypes.byref(_inputs(inputs)), float(burned_fraction), float(burn_rate_per_s))
+        return x[:self.size].copy()
+
+    def outputs(self, state, inputs: dynamics.FlightInputs, burned_fraction: float = 0.0) -> dict[str, float]:
+        """:meth:`flexvehicle.propellant.VariableMassModel.outputs`."""
+        x = self._load(state)
+        values = self._vm_outputs
+        self._lib.fv_vehicle_vm_outputs(self._vm, _pointer(x), ctypes.byref(_inputs(inputs)), float(burned_fraction),
+                                        _pointer(values))
+        result = dict(zip(dynamics.OUTPUT_UNITS, values[:N_OUTPUTS].tolist()))
+        ordered = {name: result[name] for name in list(dynamics.OUTPUT_UNITS)[:24]}
+        for name, value in zip(self.layout.names[13:], x[13:self.size].tolist()):
+            ordered[name] = value
+        for name in _LATER_OUTPUTS:
+            ordered[name] = result[name]
+        ordered.update(zip(VARIABLE_MASS_OUTPUTS, values[N_OUTPUTS:].tolist()))
+        return ordered
+
+    def imu_rates(self, state, burned_fraction: float = 0.0) -> tuple[float, float, float]:
+        x = self._load(state)
+        rates = np.zeros(3)
+        self._lib.fv_vehicle_vm_imu_rates(self._vm, _pointer(x), float(burned_fraction), _pointer(rates))
+        return tuple(rates.tolist())
+
+    def run(self, environment: CEnvironment, state, times, limit_rad: float) -> tuple[np.ndarray, int, int]:
+        """:meth:`CVehicleModel.run` with the propellant burning at ``f(t) = impulse(t) / I_total``."""
+        x = self._load(state)
+        grid = np.ascontiguousarray(times, dtype=float)
+        reason = _I()
+        done = self._lib.fv_vehicle_vm_run(self._vm, ctypes.byref(environment.struct), _pointer(x),
+                                           _pointer(grid), len(grid) - 1, float(limit_rad), ctypes.byref(reason))
+        return x[:self.size].copy(), int(done), int(reason.value)
+
+
+def impulse_ns(environment: CEnvironment, t_s: float) -> float:
+    """``fv_vehicle_impulse_ns``: the impulse [N s] the environment's motor has delivered by ``t_s``."""
+    return float(_functions().fv_vehicle_impulse_ns(ctypes.byref(environment.struct.thrust), float(t_s)))
+
+
+@functools.lru_cache(maxsize=4)
+def _variable_mass_data_for(vehicle, aero, n_elements: int, n_fractions: int) -> bytes:
+    loaded = vehicle.at_burned_fraction(0.0)
+    base = runtime_data.vehicle_records(_export_for(loaded, aero, n_elements))
+    records = base + runtime_data.variable_mass_records(loaded, aero, n_elements, n_fractions, base_records=base)
+    return runtime_data.encode_records(records)
+
+
+def variable_mass_data(vehicle, aero, n_elements: int = 200, n_fractions: int | None = None) -> bytes:
+    """The data file of a vehicle with a propellant block: its loaded (burned fraction 0)
+    constant-mass records and the ``vm_*`` records (:func:`flexvehicle.runtime_data.variable_mass_records`), cached."""
+    from .. import propellant
+
+    return _variable_mass_data_for(vehicle, aero, int(n_elements), int(n_fractions or propellant.DEFAULT_FRACTIONS))
+
+
+def c_variable_model_for(variable_model) -> CVariableMassModel:
+    """The C counterpart of a :class:`flexvehicle.propellant.VariableMassModel`."""
+    data = variable_mass_data(variable_model.vehicle, variable_model.aero, int(variable_model.options.n_elements),
+                              len(variable_model.fractions))
+    return CVariableMassModel(variable_model.options, data, total_impulse_ns=variable_model.total_impulse_ns)
