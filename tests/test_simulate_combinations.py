@@ -96,12 +96,10 @@ def test_variable_mass_refuses_a_prebuilt_constant_mass_model(rigid_model):
 
 
 @pytest.mark.parametrize("scenario_changes, keywords, message", [
-    ({"variable_mass": True}, {}, "runtime = 'c' carries no variable mass yet"),
-    ({}, {"variable_mass": True}, "runtime = 'c' carries no variable mass yet"),
     ({"load_stations_m": (5.0,)}, {}, "runtime = 'c' records no internal loads yet"),
     ({}, {"load_stations_m": [2.5, 5.0]}, "runtime = 'c' records no internal loads yet"),
 ])
-def test_simulate_runtime_c_refuses_variable_mass_and_loads(scenario_changes, keywords, message):
+def test_simulate_runtime_c_refuses_loads(scenario_changes, keywords, message):
     """Refused before anything is built or compiled (no C compiler needed for the refusal)."""
     with pytest.raises(InputError, match=message) as error:
         simulate(replace(scenario_a(), **scenario_changes), stop_s=0.01, runtime="c", **keywords)
@@ -109,13 +107,11 @@ def test_simulate_runtime_c_refuses_variable_mass_and_loads(scenario_changes, ke
 
 
 @pytest.mark.parametrize("arguments, scenario, message", [
-    (["--variable-mass"], None, "--runtime c carries no variable mass yet (--variable-mass): use --runtime python"),
     (["--load-stations", "2.5,5"], None,
      "--runtime c records no internal loads yet (--load-stations): use --runtime python"),
-    ([], {"variable_mass": True}, "--runtime c carries no variable mass yet (the scenario's variable_mass)"),
     ([], {"load_stations_m": [5.0]}, "--runtime c records no internal loads yet (the scenario's load_stations_m)"),
 ])
-def test_cli_runtime_c_refuses_variable_mass_and_loads(tmp_path, capsys, arguments, scenario, message):
+def test_cli_runtime_c_refuses_loads(tmp_path, capsys, arguments, scenario, message):
     out = tmp_path / "never"
     if scenario is not None:
         path = tmp_path / "s.json"
@@ -129,7 +125,7 @@ def test_cli_runtime_c_refuses_variable_mass_and_loads(tmp_path, capsys, argumen
 
 
 @pytest.mark.parametrize("runtime, key, value, message", [
-    ("c", "variable_mass", True, 'simulation.runtime "c" carries no variable mass yet (the scenario\'s variable_mass)'),
+    ("c", "variable_mass", True, "the Monte Carlo runs fly constant mass only"),
     ("c", "load_stations_m", [5.0], 'simulation.runtime "c" records no internal loads yet (the scenario\'s '
                                     'load_stations_m)'),
     ("python", "variable_mass", True, "the Monte Carlo runs fly constant mass only"),

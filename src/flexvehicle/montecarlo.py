@@ -30,9 +30,10 @@ same function on the in-process C runtime (``flexvehicle simulate --runtime c``,
 the vehicle's right-hand side, RK4, atmosphere and thrust in C, about 40x faster), exported from
 the same drawn model (aerodynamic scale factors and stiffness scale included). The C runtime
 steps no turbulence or gust yet: a configuration that asks for them with ``"c"`` is refused when
-it is read, and so is a scenario with ``variable_mass`` or ``load_stations_m`` (SPEC section 12:
-the C runtime carries neither yet). With ``"python"`` those two are refused as well: the drawn
-dispersions apply to the constant-mass model, and no outcome reports loads yet.
+it is read, and so is a scenario with ``load_stations_m`` (SPEC section 12: the C runtime records
+no loads yet). A scenario with ``variable_mass`` or ``load_stations_m`` is refused on either
+runtime: the drawn dispersions apply to the constant-mass model (``flexvehicle simulate
+--variable-mass`` flies the burn on both runtimes), and no outcome reports loads yet.
 
 Not dispersed yet (they need new inputs of :mod:`flexvehicle.dynamics`): thrust misalignment
 (the nozzle's angle to the body axis in the follower-thrust terms) and a CG offset (the CG is
@@ -402,15 +403,15 @@ def config_from_data(data, where: str, base_dir) -> MonteCarloConfig:
             raise InputError(f"{where}: simulation.runtime \"c\" steps no turbulence or gust yet "
                              f"({'dispersions.' + wind[0] if wind else 'the scenario asks for them'}): "
                              "use \"runtime\": \"python\"")
-    # the internal loads and the propellant burn (SPEC section 12): neither on the C runtime yet,
-    # and no Monte Carlo outcome of either yet (the runs fly the drawn constant-mass model)
+    # the internal loads and the propellant burn (SPEC section 12): no Monte Carlo outcome of either
+    # yet (the runs fly the drawn constant-mass model), and no loads on the C runtime
     for key, c_what, python_what, it in (
             ("variable_mass", "carries no variable mass", "fly constant mass only (the dispersions apply to the "
              "constant-mass model)", "it"),
             ("load_stations_m", "records no internal loads", "record no internal loads yet (no outcome reports "
              "loads)", "them")):
         if getattr(scenario, key):
-            if simulation["runtime"] == "c":
+            if simulation["runtime"] == "c" and key != "variable_mass":
                 raise InputError(f"{where}: simulation.runtime \"c\" {c_what} yet (the scenario's {key}), nor "
                                  f"does a Monte Carlo run on \"python\": remove {it}")
             raise InputError(f"{where}: the Monte Carlo runs {python_what}; the scenario has {key}: remove {it}")

@@ -138,10 +138,7 @@ def run(args) -> int:
     if isinstance(args.envelope_stations, bool) or args.envelope_stations < 2:
         raise InputError(f"--envelope-stations {args.envelope_stations}: must be >= 2")
     scenario = scenario.validated()
-    if args.runtime == "c":  # the C runtime carries neither yet (docs/manual/standalone-runtime.md)
-        if scenario.variable_mass:
-            source = "--variable-mass" if args.variable_mass else "the scenario's variable_mass"
-            raise InputError(f"--runtime c carries no variable mass yet ({source}): use --runtime python")
+    if args.runtime == "c":  # the C runtime records no loads yet (docs/manual/standalone-runtime.md)
         if scenario.load_stations_m:
             source = "--load-stations" if args.load_stations is not None else "the scenario's load_stations_m"
             raise InputError(f"--runtime c records no internal loads yet ({source}): use --runtime python")
