@@ -95,13 +95,19 @@ class BurnSchedule:
     def __init__(self, curve):
         self.curve = curve
         self.total_impulse_ns = float(curve.total_impulse_ns)
+        self._last = (None, None)
         if not self.total_impulse_ns > 0.0:
             raise InputError("variable mass: the thrust curve delivers no impulse, so no propellant burns "
                              "(thrust_scale 0?)")
 
     def fraction(self, t_s: float) -> float:
-        """Burned fraction f(t) in [0, 1]."""
-        return min(1.0, max(0.0, impulse_ns(self.curve, t_s) / self.total_impulse_ns))
+        """Burned fraction f(t) in [0, 1] (the last time's is reused: an RK4 step's two middle
+        stages share their time)."""
+        if t_s == self._last[0]:
+            return self._last[1]
+        f = min(1.0, max(0.0, impulse_ns(self.curve, t_s) / self.total_impulse_ns))
+        self._last = (t_s, f)
+        return f
 
 
 class VariableMassModel:
@@ -159,19 +165,37 @@ class VariableMassModel:
         self._props = np.array([[float(getattr(m, name)) for name in props] for m in self.models])
         self._prop_slopes = (np.diff(self._props, axis=0) / np.diff(self.fractions)[:, None]).tolist()
         self._props_list = self._props.tolist()
-        self._cache = {}
-        # interpolated models: a pool of objects (with their own buffers) reused in turn
+        # one interpolated model per interval [f_i, f_i+1], with its own buffer; its attributes are
+        # those of the model at f_i (loaded once), the interpolated ones views into the buffer
         self._vary_index = np.flatnonzero(np.any(self._flat != self._flat[0], axis=0))
         self._vary_base = self._flat[:, self._vary_index]
         self._vary_diff = np.diff(self._vary_base, axis=0)
-        self._pool = []
-        for _ in range(4):
-            buffer = self._flat[0].copy()
+        self._segments = []
+        for i in range(len(self.models) - 1):
+            buffer = self._flat[i].copy()
             views = {name: buffer[start:start + size].reshape(shape) for name, start, size, shape in self._slices
                      if shape}
-            scalars = [(name, start) for name, start, size, shape in self._slices if not shape]
-            self._pool.append((copy.copy(base), buffer, views, scalars))
-        self._next_slot = 0
+            # the scalar parameters as Python floats: (name, difference, value at f_i), the same
+            # arithmetic diff * w + base as the arrays'
+            scalars = [(name, float(self._flat[i + 1, start] - self._flat[i, start]), float(self._flat[i, start]))
+                       for name, start, size, shape in self._slices if not shape]
+            model = copy.copy(self.models[i])
+            model.__dict__.update(views)
+            self._segments.append([model, buffer, scalars, None])  # None: the fraction it holds
+        self._last = (None, None)  # (fraction, entry) of the last call: an RK4 step's two middle
+        # stages share a fraction, and its last stage the next step's first
+        self._propellant_rate = -self.propellant_mass_kg
+        n = self.layout.n_bending
+        self._zeta_dd, self._eta_dd = slice(n, 2 * n), slice(3 * n, 4 * n)
+        # the gyroscopic correction of the modes as one product: rows zeta_dd get -eta, eta_dd +zeta
+        self._gyro = None
+        if n:
+            gyro = np.zeros((self.layout.size - 13 + 4, self.layout.size))
+            gyro[self._zeta_dd, self.layout.eta] = -np.eye(n)
+            gyro[self._eta_dd, self.layout.zeta] = np.eye(n)
+            self._gyro = gyro
+        self._scratch = np.empty(self._vary_index.size)
+        self._n_last = len(self._fraction_list) - 2
 
     # -- interpolation ------------------------------------------------------------------------
     def segment(self, burned_fraction: float) -> tuple[int, float]:
@@ -188,38 +212,38 @@ class VariableMassModel:
         return self._entry(burned_fraction)[0]
 
     def _entry(self, burned_fraction: float):
-        """(model, mass properties and their slopes) at a fraction, from a small cache: an RK4
-        step evaluates three distinct fractions, one shared with the next step."""
+        """(model, mass properties and their slopes) at a fraction. The model of an interval is
+        interpolated again only when the fraction changes (the last call's entry is reused)."""
         f = float(burned_fraction)
-        cached = self._cache.get(f)
-        if cached is not None:
-            return cached
-        i, w = self.segment(f)
+        last_fraction, entry = self._last
+        if f == last_fraction:
+            return entry
+        # self.segment(f), inline
+        clipped = 1.0 if f > 1.0 else (0.0 if not f >= 0.0 else f)
+        fractions = self._fraction_list
+        i = min(bisect.bisect_right(fractions, clipped) - 1, self._n_last)
+        w = (clipped - fractions[i]) / (fractions[i + 1] - fractions[i])
         a, b, slopes = self._props_list[i], self._props_list[i + 1], self._prop_slopes[i]
-        props = tuple((1.0 - w) * a[k] + w * b[k] for k in range(4)) + tuple(slopes)
+        v = 1.0 - w
+        props = (v * a[0] + w * b[0], v * a[1] + w * b[1], v * a[2] + w * b[2], v * a[3] + w * b[3], *slopes)
         if w == 0.0 or w == 1.0:  # a grid fraction: that model itself
             model = self.models[i if w == 0.0 else i + 1]
         else:
-            slot = self._next_slot
-            self._next_slot = (slot + 1) % len(self._pool)
-            model, buffer, views, scalars = self._pool[slot]
-            # only the entries that differ between fractions (474 of 7738 for vehicle A, 3 + 1
-            # modes); the others hold the value common to all fractions since the pool was made
-            varying = self._vary_diff[i] * w
-            varying += self._vary_base[i]
-            buffer[self._vary_index] = varying
-            attributes = model.__dict__
-            attributes.update(self.models[i].__dict__)
-            attributes.update(views)  # views into the buffer, filled in place above
-            for name, start in scalars:
-                attributes[name] = float(buffer[start])
-            model._theta_fin_list = views["theta_fin"].tolist()
-        for key in [key for key, value in self._cache.items() if value[0] is model]:
-            del self._cache[key]  # the pooled object now holds another fraction
-        if len(self._cache) >= 8:
-            self._cache.pop(next(iter(self._cache)))
+            segment = self._segments[i]
+            model = segment[0]
+            if segment[3] != f:
+                # only the entries that differ between fractions (474 of 7738 for vehicle A, 3 + 1
+                # modes); the others hold the value common to all fractions since it was made
+                varying = np.multiply(self._vary_diff[i], w, out=self._scratch)
+                varying += self._vary_base[i]
+                segment[1][self._vary_index] = varying
+                attributes = model.__dict__
+                for name, difference, base in segment[2]:
+                    attributes[name] = difference * w + base
+                model._theta_fin_list = attributes["theta_fin"].tolist()
+                segment[3] = f
         entry = (model, props)
-        self._cache[f] = entry
+        self._last = (f, entry)
         return entry
 
     def mass_properties(self, burned_fraction: float) -> dict:
@@ -239,24 +263,21 @@ class VariableMassModel:
         air, forces, moments, p_dot, out, y, fx_aero = model._loads(x, state, inputs)
         rate = inputs.thrust_n / self.total_impulse_ns if burn_rate_per_s is None else burn_rate_per_s  # df/dt
         if rate != 0.0:
-            _, cg_station, _, inertia_roll, _, d_cg_df, d_inertia_df, d_roll_df = props
-            m_dot = -self.propellant_mass_kg * rate
+            m_dot = self._propellant_rate * rate  # -m_p0 df/dt
             p, q, r = x[10], x[11], x[12]
-            l_n = self.nozzle_station_m - cg_station
+            l_n = self.nozzle_station_m - props[1]
             x_n = -l_n
-            jet = m_dot * l_n * l_n - d_inertia_df * rate
-            cg_rate = d_cg_df * rate
+            jet = m_dot * l_n * l_n - props[6] * rate  # props[5..7]: d(s_cg, I, I_x)/df
+            cg_rate = props[5] * rate
             forces = (forces[0] + 2.0 * m_dot * cg_rate, forces[1] + 2.0 * m_dot * r * x_n,
                       forces[2] - 2.0 * m_dot * q * x_n)
             moments = (moments[0], moments[1] + jet * q, moments[2] + jet * r)
-            delta_p_dot = -d_roll_df * rate * p / inertia_roll
+            delta_p_dot = -props[7] * rate * p / props[3]
             if delta_p_dot != 0.0:
-                n = self.layout.n_bending
-                layout = self.layout
-                out = out.copy()
-                # zeta_dd has -(q r + p_dot) eta, eta_dd has -(q r - p_dot) zeta (gyroscopic terms)
-                out[n:2 * n] -= delta_p_dot * state[layout.eta]
-                out[3 * n:4 * n] += delta_p_dot * state[layout.zeta]
+                # zeta_dd has -(q r + p_dot) eta, eta_dd has -(q r - p_dot) zeta (gyroscopic terms);
+                # out is the new array of this call's _loads
+                if self._gyro is not None:  # (-eta, +zeta) exactly, times delta_p_dot, added
+                    out += delta_p_dot * (self._gyro @ state)
                 p_dot += delta_p_dot
         return model, air, forces, moments, p_dot, out
 
