@@ -214,6 +214,7 @@ UNIT_BASE_EXPONENTS: dict[str, dict[str, int]] = {
     "rad/s2": {"rad": 1, "s": -2},
     "N": {"kg": 1, "m": 1, "s": -2},
     "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N.s": {"kg": 1, "m": 1, "s": -1},
     "N.m2": {"kg": 1, "m": 3, "s": -2},
     "Pa": {"kg": 1, "m": -1, "s": -2},
     "kg/m": {"kg": 1, "m": -1},

@@ -556,8 +556,12 @@ def export_flexible_vehicle(resources_dir: Path, vehicle_file: str | None = None
     vehicle_data = vehicle.load_vehicle(vehicle_text) if vehicle_text else None
     aero_model = aero.AeroModel.from_json(aero_text) if aero_text else None
     model = runtime_data.build_export_model(vehicle_data, aero_model)
-    runtime_data.export_vehicle_data(model, Path(resources_dir) / runtime_data.DATA_FILE_NAME,
-                                     vehicle_file=vehicle_text, aero_model_file=aero_text)
+    # the propellant burn's records (parameter variable_mass): the vehicle's own propellant block,
+    # vehicle A's for the embedded vehicle; none for a vehicle without one
+    burning = vehicle.vehicle_a_propellant() if vehicle_data is None else (
+        vehicle_data if vehicle_data.propellant is not None else None)
+    runtime_data.export_burning_vehicle_data(model, burning, Path(resources_dir) / runtime_data.DATA_FILE_NAME,
+                                             vehicle_file=vehicle_text, aero_model_file=aero_text)
     return {"vehicle_file": vehicle_text, "aero_model_file": aero_text}
 
 

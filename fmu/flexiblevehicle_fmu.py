@@ -66,7 +66,7 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real, St
 
 try:  # the renamed copies bundled in the FMU (build.py)
     from flexvehicle_flexiblevehicle import __version__ as _PACKAGE_VERSION
-    from flexvehicle_flexiblevehicle import aero, dynamics, integrate, vehicle
+    from flexvehicle_flexiblevehicle import aero, dynamics, integrate, propellant, thrust, vehicle
     from flexvehicle_flexiblevehicle.atmosphere import us1976_scalar
     from flexvehicle_flexiblevehicle.errors import InputError
     from flexvehicle_flexiblevehicle.turbulence import velocity_angles
@@ -76,7 +76,7 @@ except ModuleNotFoundError as _error:  # run from the source tree (build.py, tes
         raise
     from fmi_guard import GuardedSlave
     from flexvehicle import __version__ as _PACKAGE_VERSION
-    from flexvehicle import aero, dynamics, integrate, vehicle
+    from flexvehicle import aero, dynamics, integrate, propellant, thrust, vehicle
     from flexvehicle.atmosphere import us1976_scalar
     from flexvehicle.errors import InputError
     from flexvehicle.turbulence import velocity_angles
@@ -154,13 +154,23 @@ _GYRO_OUTPUTS = {"imu_p": 0, "imu_q": 1, "imu_r": 2}
 #: references of the earlier ones stay unchanged: the flight path angle and heading of the
 #: inertial velocity (state only), which orient the Wind FMU's path frame.
 PATH_OUTPUTS = ("flight_path_angle", "heading")
+#: Variables of the propellant burn (SPEC section 12), appended after every earlier variable in
+#: this order: the parameters ``variable_mass`` (Boolean, false: the paper's constant mass) and
+#: ``total_impulse`` [N.s] (the motor's I_total, for the mass flow m_dot = m_p0 T / I_total; the
+#: embedded vehicle A motor's by default), then the outputs ``mass`` [kg] and ``burned_fraction``.
+VARIABLE_MASS_PARAMETERS = ("variable_mass", "total_impulse")
+VARIABLE_MASS_OUTPUTS = ("mass", "burned_fraction")
+#: The embedded vehicle A motor's total impulse [N s] (90 kN for 4 s): total_impulse's start.
+TOTAL_IMPULSE_DEFAULT_NS = float(thrust.vehicle_a_motor().total_impulse_ns)
 #: Every output, in modelDescription order.
-OUTPUTS = tuple(dynamics.OUTPUT_UNITS) + _MODAL_OUTPUTS + PATH_OUTPUTS
+OUTPUTS = tuple(dynamics.OUTPUT_UNITS) + _MODAL_OUTPUTS + PATH_OUTPUTS + VARIABLE_MASS_OUTPUTS
 
 UNITS = {name: unit for name, _, unit, _ in REAL_PARAMETERS}
 UNITS.update({name: unit for name, _, unit, _ in REAL_INPUTS})
-UNITS.update({name: dynamics.output_unit(name) for name in OUTPUTS if name not in PATH_OUTPUTS})
+UNITS.update({name: dynamics.output_unit(name) for name in OUTPUTS
+              if name not in PATH_OUTPUTS and name not in VARIABLE_MASS_OUTPUTS})
 UNITS.update({name: "rad" for name in PATH_OUTPUTS})
+UNITS.update({"total_impulse": "N.s", "mass": "kg", "burned_fraction": "1"})
 
 _WIND = ["wind_north", "wind_east", "wind_down"]
 #: Inputs each output depends on within a communication point (state outputs: none).
@@ -183,7 +193,8 @@ DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 10.0, "stepSize": 1.0e-3}
 
 _STATE_FORMAT = "FlexibleVehicle/2"
 _PARAMETERS = (tuple(p[0] for p in REAL_PARAMETERS) + tuple(p[0] for p in INTEGER_PARAMETERS)
-               + tuple(p[0] for p in BOOLEAN_PARAMETERS) + tuple(p[0] for p in STRING_PARAMETERS))
+               + tuple(p[0] for p in BOOLEAN_PARAMETERS) + tuple(p[0] for p in STRING_PARAMETERS)
+               + VARIABLE_MASS_PARAMETERS)
 
 
 def build_vehicle_model(parameters: dict):
@@ -196,12 +207,17 @@ def build_vehicle_model(parameters: dict):
 
     Returns
     -------
-    (FlexibleVehicleModel, numpy.ndarray)
+    (FlexibleVehicleModel or flexvehicle.propellant.VariableMassModel, numpy.ndarray)
+        With ``variable_mass``, the quasi-steady models of the vehicle's propellant burn (the
+        embedded vehicle A with its propellant block when ``vehicle_file`` is empty).
     """
     for name, _, _, _ in REAL_PARAMETERS:
         value = parameters[name]
         if isinstance(value, bool) or not math.isfinite(float(value)):
             raise InputError(f"{name} = {value!r} must be a finite number")
+    total_impulse = parameters.get("total_impulse", TOTAL_IMPULSE_DEFAULT_NS)
+    if isinstance(total_impulse, bool) or not (math.isfinite(float(total_impulse)) and float(total_impulse) > 0.0):
+        raise InputError(f"total_impulse = {total_impulse!r} N.s must be > 0 (and finite): the motor's total impulse")
     integrate.check_step(parameters["internal_step"], "internal_step")
     low, high = dynamics.MACH_RANGE  # the range InitialConditions checks, named as the parameter
     if not low <= float(parameters["mach0"]) <= high:
@@ -227,17 +243,26 @@ def build_vehicle_model(parameters: dict):
     ).validated()  # before any file is read
     vehicle_file = str(parameters["vehicle_file"]).strip()
     aero_file = str(parameters["aero_model_file"]).strip()
+    variable_mass = bool(parameters.get("variable_mass", False))
     try:
-        vehicle_data = vehicle.load_vehicle(vehicle_file) if vehicle_file else vehicle.vehicle_a()
+        vehicle_data = (vehicle.load_vehicle(vehicle_file) if vehicle_file
+                        else vehicle.vehicle_a_propellant() if variable_mass else vehicle.vehicle_a())
     except InputError as error:
         raise InputError(f"vehicle_file = {vehicle_file!r}: {error}") from None
+    if variable_mass and vehicle_data.propellant is None:
+        raise InputError(f"variable_mass = True: vehicle_file = {vehicle_file!r} has no propellant block "
+                         "(docs/manual/loads-and-propellant.md)")
     try:
         aero_model = aero.AeroModel.from_json(aero_file) if aero_file else None
     except InputError as error:
         raise InputError(f"aero_model_file = {aero_file!r}: {error}") from None
     if not 0.0 <= imu_station <= vehicle_data.length_m:
         raise InputError(f"imu_station = {imu_station!r} m must be within [0, {vehicle_data.length_m:g}] m (the body)")
-    model = dynamics.build_model(vehicle_data, aero_model, options)
+    if variable_mass:
+        model = propellant.VariableMassModel(vehicle_data, aero_model, options,
+                                             total_impulse_ns=float(total_impulse))
+    else:
+        model = dynamics.build_model(vehicle_data, aero_model, options)
     conditions = dynamics.InitialConditions(
         altitude_m=float(parameters["altitude0"]), mach=float(parameters["mach0"]),
         flight_path_angle_rad=float(parameters["flight_path_angle0"]),
@@ -284,10 +309,24 @@ class FlexibleVehicle(GuardedSlave):
         self.motor_on = False
         self.register_variable(Boolean("motor_on", causality=Fmi2Causality.input,
                                        description="Motor burning: selects the motor-on axial-force model"))
-        for name in OUTPUTS:  # PATH_OUTPUTS last: appended after every earlier variable
+        for name in OUTPUTS[:len(OUTPUTS) - len(VARIABLE_MASS_OUTPUTS)]:  # PATH_OUTPUTS last
+            self.register_variable(Real(name, causality=Fmi2Causality.output,
+                                        getter=self._output_getter(name), description=_describe(name)))
+        # the propellant burn (SPEC section 12), appended after every earlier variable
+        self.variable_mass = False
+        self.register_variable(Boolean("variable_mass", **fixed, setter=self.fixed_parameter_setter("variable_mass"),
+                                       description="Burn the propellant: mass, CG, inertias and quasi-steady modes "
+                                                   "follow the burned fraction (false: the paper's constant mass)"))
+        self.total_impulse = TOTAL_IMPULSE_DEFAULT_NS
+        self.register_variable(Real("total_impulse", **fixed, setter=self.fixed_parameter_setter("total_impulse"),
+                                    description="Total impulse of the motor whose thrust is the input (the mass "
+                                                "flow is m_p0 thrust / total_impulse); default: vehicle A's motor; "
+                                                "set it for another motor or thrust scale"))
+        for name in VARIABLE_MASS_OUTPUTS:
             self.register_variable(Real(name, causality=Fmi2Causality.output,
                                         getter=self._output_getter(name), description=_describe(name)))
         self._model = None
+        self._impulse = 0.0  # N s delivered since the start (variable mass: part of the integrated state)
         self._model_parameters = None
         self._state_index: dict[str, int] = {}
         self._state = None
@@ -326,7 +365,7 @@ class FlexibleVehicle(GuardedSlave):
             if name in _AIR_DATA_OUTPUTS and self._state is not None:  # cheap: no loads either
                 return getattr(self._air_data(), _AIR_DATA_OUTPUTS[name])
             if name in _GYRO_OUTPUTS and self._state is not None:  # linear in the state
-                return self._model.imu_rates(self._state)[_GYRO_OUTPUTS[name]]
+                return self._gyro_model().imu_rates(self._state)[_GYRO_OUTPUTS[name]]
             if self._outputs is None:
                 self._outputs = self._compute_outputs()
             return self._outputs.get(name, 0.0)
@@ -346,11 +385,25 @@ class FlexibleVehicle(GuardedSlave):
             self._air = self._model.air_data(self._state, self._output_inputs())
         return self._air
 
+    def _variable(self) -> bool:
+        return isinstance(self._model, propellant.VariableMassModel)
+
+    def _gyro_model(self):
+        """The (quasi-steady) model whose sensor modes the rate gyro reads."""
+        if self._variable():
+            return self._model.model_at(self._model.fraction_of_impulse(self._impulse))
+        return self._model
+
     def _compute_outputs(self) -> dict:
         """Outputs of the state with the current inputs (empty before initialization)."""
         if self._model is None or self._state is None:
             return {}
-        return self._model.outputs(self._state, self._output_inputs())
+        if self._variable():
+            return self._model.outputs(self._state, self._output_inputs(),
+                                       self._model.fraction_of_impulse(self._impulse))
+        result = self._model.outputs(self._state, self._output_inputs())
+        result["mass"], result["burned_fraction"] = self._model.mass_kg, 0.0
+        return result
 
     def refresh_outputs(self) -> None:
         self._outputs = None
@@ -371,6 +424,7 @@ class FlexibleVehicle(GuardedSlave):
             return
         self._model, self._state = build_vehicle_model(parameters)
         self._model_parameters = parameters
+        self._impulse = 0.0
         self._held_inputs = None
         self.refresh_outputs()
         self._index_state()
@@ -401,15 +455,22 @@ class FlexibleVehicle(GuardedSlave):
                          f"{inputs.wind_down_m_s:g} m/s equal the vehicle's velocity); the air data divide by it")
         if not self._model.air_data(state, inputs).airspeed_m_s > 1e-6:  # m/s
             return zero_airspeed
+        impulse = self._impulse
         try:
-            for k in range(n_substeps):
-                state = step(current_time_s + k * h, state, h, inputs)
+            if self._variable():  # the delivered impulse integrated with the state (SPEC section 12)
+                step_with_impulse = self._model.step_with_impulse
+                for k in range(n_substeps):
+                    state, impulse = step_with_impulse(current_time_s + k * h, state, impulse, h, inputs)
+            else:
+                for k in range(n_substeps):
+                    state = step(current_time_s + k * h, state, h, inputs)
         except ZeroDivisionError:  # the airspeed passed through zero inside the step
             return zero_airspeed
         if not all(map(math.isfinite, state.tolist())):
             return (f"state became non-finite in the step from t = {current_time_s!r} s "
                     f"(h = {step_s!r} s); the state stays at the start of the step")
         self._state = state
+        self._impulse = impulse
         self._held_inputs = inputs
         self.time_s = current_time_s + step_s
         self.refresh_outputs()
@@ -420,6 +481,7 @@ class FlexibleVehicle(GuardedSlave):
             "parameters": self._parameters(),
             "model_parameters": self._model_parameters,
             "state": None if self._state is None else self._state.tolist(),
+            "impulse": self._impulse,
             "held_inputs": None if self._held_inputs is None else list(self._held_inputs),
             "inputs": list(self._current_inputs()),
         }
@@ -441,6 +503,7 @@ class FlexibleVehicle(GuardedSlave):
             setattr(self, name, value)
         self._model, self._model_parameters = model, model_parameters
         self._state, self._held_inputs = vector, held
+        self._impulse = float(state.get("impulse", 0.0))
         if model is not None:
             self._index_state()
         for name, value in zip(INPUT_NAMES, inputs):
@@ -469,6 +532,8 @@ def _describe(name: str) -> str:
         "imu_r": "Rate gyro at imu_station: yaw rate of the local cross-section (rigid + bending slope rate)",
         "flight_path_angle": "Flight path angle of the inertial velocity (positive up; orients a Wind FMU)",
         "heading": "Heading of the inertial velocity, from north toward east (orients a Wind FMU)",
+        "mass": "Vehicle mass (variable_mass: less the burned propellant)",
+        "burned_fraction": "Burned fraction of the propellant: delivered impulse / total_impulse (0 with constant mass)",
         "imu_ax": "Accelerometer at imu_station: specific force, body x",
         "imu_ay": "Accelerometer at imu_station: specific force, body y (incl. elastic acceleration)",
         "imu_az": "Accelerometer at imu_station: specific force, body z (incl. elastic acceleration)",

@@ -246,6 +246,10 @@ void fv_vehicle_vm_rhs(fv_vehicle_vm *vm, const double *state, const fv_vehicle_
    (VariableMassModel.step, called as flexvehicle.simulate's input-hold loop does) */
 void fv_vehicle_vm_steps(fv_vehicle_vm *vm, double *state, double t, double h, int n_steps,
                          const fv_vehicle_inputs *inputs, double fraction, double rate);
+/* one RK4 step of the state and the delivered impulse J [N s] (dJ/dt = thrust) with held inputs, the
+   burned fraction J / I_total at every stage (VariableMassModel.step_with_impulse: the FMU's doStep) */
+void fv_vehicle_vm_step_impulse(fv_vehicle_vm *vm, double *state, double *impulse, double h,
+                                const fv_vehicle_inputs *inputs);
 /* outputs: the 40 of fv_vehicle_outputs, then FV_VEHICLE_N_VM_OUTPUTS */
 void fv_vehicle_vm_outputs(fv_vehicle_vm *vm, const double *state, const fv_vehicle_inputs *inputs, double fraction,
                            double *outputs);

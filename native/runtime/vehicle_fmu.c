@@ -23,7 +23,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define STATE_FORMAT 0x46560201u /* "FV", vehicle, layout 1 */
+#define STATE_FORMAT 0x46560202u /* "FV", vehicle, layout 2 (the delivered impulse) */
 #define N_REAL_PARAMETERS 15
 #define N_INTEGER_PARAMETERS 3
 #define N_BOOLEAN_PARAMETERS 3
@@ -37,7 +37,13 @@
 #define VR_FIRST_MODAL (VR_FIRST_OUTPUT + FV_VEHICLE_N_OUTPUTS)
 /* flight_path_angle, heading: appended after every earlier variable (SPEC section 13) */
 #define VR_FIRST_PATH 103
-#define N_VARIABLES 105
+/* the propellant burn (SPEC section 12), appended after every earlier variable */
+#define VR_VARIABLE_MASS 105
+#define VR_TOTAL_IMPULSE 106
+#define VR_MASS 107
+#define VR_BURNED_FRACTION 108
+#define N_VARIABLES 109
+#define TOTAL_IMPULSE_DEFAULT_NS (FV_VEHICLE_A_THRUST_N * FV_VEHICLE_A_BURN_TIME_S) /* vehicle A's motor */
 #define MAX_SUBSTEPS 1000000.0
 #define MIN_STEP_S 1.0e-6
 #define MAX_THRUST_N 1e9            /* flexvehicle.limits.MAX_THRUST_N */
@@ -156,6 +162,10 @@ static const fv_variable variables[N_VARIABLES] = {
     {102, "gamma_dot_3", FV_REAL, FV_OUTPUT},
     {103, "flight_path_angle", FV_REAL, FV_OUTPUT},
     {104, "heading", FV_REAL, FV_OUTPUT},
+    {105, "variable_mass", FV_BOOLEAN, FV_PARAMETER},
+    {106, "total_impulse", FV_REAL, FV_PARAMETER},
+    {107, "mass", FV_REAL, FV_OUTPUT},
+    {108, "burned_fraction", FV_REAL, FV_OUTPUT},
 };
 
 /* The parameters a model and its initial state are built from (FlexibleVehicle._parameters). */
@@ -163,6 +173,9 @@ typedef struct {
     double reals[N_REAL_PARAMETERS];
     int integers[N_INTEGER_PARAMETERS];
     int booleans[N_BOOLEAN_PARAMETERS];
+    int variable_mass;     /* the burn (vehicle_mass.c) */
+    int unused;            /* no padding: the struct is compared with memcmp */
+    double total_impulse;  /* N s */
 } vehicle_parameters;
 
 typedef struct {
@@ -177,6 +190,7 @@ typedef struct {
     vehicle_parameters model_parameters;
     double inputs[N_REAL_INPUTS];
     double state[FV_VEHICLE_MAX_STATE];
+    double impulse;       /* N s delivered since the start: integrated with the state (variable mass) */
     char problem_message[1024];
     char strings[2][FV_MAX_STRING];
 } vehicle_pod;
@@ -188,8 +202,9 @@ typedef struct {
     int assembled;                       /* model holds assembled_for */
     vehicle_parameters assembled_for;
     int outputs_valid;
-    double outputs[FV_VEHICLE_N_OUTPUTS];
+    double outputs[FV_VEHICLE_N_OUTPUTS + FV_VEHICLE_N_VM_OUTPUTS];
     fv_vehicle_model model;
+    fv_vehicle_vm *vm;                   /* variable mass: the quasi-steady models (for assembled_for) */
 } vehicle_instance;
 
 static const char *const real_parameter_names[N_REAL_PARAMETERS] = {
@@ -228,6 +243,8 @@ static void set_defaults(vehicle_instance *inst)
     s->parameters.booleans[B_ELASTIC] = 1;
     s->parameters.booleans[B_AXIAL_FORCE_FOLLOWER] = 1;
     s->parameters.booleans[B_GEOMETRIC_STIFFNESS] = 1;
+    s->parameters.variable_mass = 0;
+    s->parameters.total_impulse = TOTAL_IMPULSE_DEFAULT_NS;
     /* the default air data: US 1976 at the default altitude0, rounded to 16 significant digits as
        the Python FMU writes them into modelDescription.xml */
     (void)fv_vehicle_us1976(1000.0, 0.0, &density, &speed_of_sound);
@@ -275,6 +292,11 @@ static int check_parameters(const vehicle_instance *inst, const vehicle_paramete
             return -1;
         }
     }
+    if (!(isfinite(p->total_impulse) && p->total_impulse > 0.0)) {
+        repr(a, sizeof a, p->total_impulse);
+        (void)snprintf(message, size, "total_impulse = %s N.s must be > 0 (and finite): the motor's total impulse", a);
+        return -1;
+    }
     value = p->reals[P_INTERNAL_STEP];
     if (!(value >= MIN_STEP_S)) {
         repr(a, sizeof a, value);
@@ -320,6 +342,11 @@ static int check_parameters(const vehicle_instance *inst, const vehicle_paramete
         (void)snprintf(message, size, "stiffness_scale = %s must be within [1e-06, 1e+06]", a);
         return -1;
     }
+    if (p->variable_mass && inst->data->vm_n < 2) { /* after the vehicle is read, as the Python FMU */
+        (void)snprintf(message, size, "variable_mass = True: vehicle_file = '%.200s' has no propellant block "
+                       "(docs/manual/loads-and-propellant.md)", inst->data->vehicle_file);
+        return -1;
+    }
     value = p->reals[P_IMU_STATION];
     if (!(value >= 0.0 && value <= inst->data->length)) {
         char length[FV_REPR_SIZE];
@@ -348,8 +375,16 @@ static int assemble(vehicle_instance *inst, const vehicle_parameters *p, char *m
     }
     options = options_of(p);
     inst->assembled = 0;
+    fv_vehicle_vm_free(inst->vm);
+    inst->vm = NULL;
     if (fv_vehicle_model_setup(&inst->model, inst->data, &options, message, size) != 0) {
         return -1;
+    }
+    if (p->variable_mass) {
+        inst->vm = fv_vehicle_vm_create(inst->data, 0, &options, p->total_impulse, message, size);
+        if (inst->vm == NULL) {
+            return -1;
+        }
     }
     inst->assembled_for = *p;
     inst->assembled = 1;
@@ -387,6 +422,7 @@ static fv_status ensure_model(vehicle_instance *inst, char *message, size_t size
     memset(s->state, 0, sizeof s->state);
     fv_vehicle_initial_state(&inst->model, &ic, speed_of_sound, s->state);
     s->n_state = inst->model.size;
+    s->impulse = 0.0;
     s->model_parameters = s->parameters;
     s->has_model = 1;
     inst->outputs_valid = 0;
@@ -421,6 +457,7 @@ static void vehicle_free(void *instance)
 {
     vehicle_instance *inst = (vehicle_instance *)instance;
     if (inst != NULL) {
+        fv_vehicle_vm_free(inst->vm);
         fv_vehicle_data_free(inst->data);
         free(inst);
     }
@@ -457,6 +494,13 @@ static fv_status vehicle_set_real(void *instance, unsigned int vr, double value)
             return fixed_after_initialization(inst, vr, text);
         }
         inst->pod.parameters.reals[vr] = value;
+    } else if (vr == VR_TOTAL_IMPULSE) {
+        if (inst->pod.phase == 2) {
+            char text[64];
+            repr(text, sizeof text, value);
+            return fixed_after_initialization(inst, vr, text);
+        }
+        inst->pod.parameters.total_impulse = value;
     } else if (vr >= VR_FIRST_INPUT && vr < VR_FIRST_INPUT + N_REAL_INPUTS) {
         inst->pod.inputs[vr - VR_FIRST_INPUT] = value;
     } else {
@@ -498,6 +542,11 @@ static fv_status vehicle_set_boolean(void *instance, unsigned int vr, int value)
             return fixed_after_initialization(inst, vr, value ? "True" : "False");
         }
         inst->pod.parameters.booleans[vr - VR_FIRST_BOOLEAN] = value ? 1 : 0;
+    } else if (vr == VR_VARIABLE_MASS) {
+        if (inst->pod.phase == 2) {
+            return fixed_after_initialization(inst, vr, value ? "True" : "False");
+        }
+        inst->pod.parameters.variable_mass = value ? 1 : 0;
     } else {
         return wrong_variable(inst, vr, "set boolean");
     }
@@ -600,7 +649,14 @@ static void compute_outputs(vehicle_instance *inst)
         in.air_density = NAN;
         in.speed_of_sound = NAN;
     }
-    fv_vehicle_outputs(&inst->model, inst->pod.state, &in, inst->outputs);
+    if (inst->vm != NULL) { /* the quasi-steady model at the burned fraction, and the burn's outputs */
+        fv_vehicle_vm_outputs(inst->vm, inst->pod.state, &in, fv_vehicle_vm_fraction(inst->vm, inst->pod.impulse),
+                              inst->outputs);
+    } else {
+        fv_vehicle_outputs(&inst->model, inst->pod.state, &in, inst->outputs);
+        inst->outputs[FV_VEHICLE_N_OUTPUTS] = 0.0;
+        inst->outputs[FV_VEHICLE_N_OUTPUTS + 1] = inst->data->mass;
+    }
     inst->outputs_valid = 1;
 }
 
@@ -616,7 +672,11 @@ static fv_status vehicle_get_real(void *instance, unsigned int vr, double *value
         *value = s->inputs[vr - VR_FIRST_INPUT];
         return FV_OK;
     }
-    if (vr < VR_FIRST_OUTPUT || vr >= N_VARIABLES) {
+    if (vr == VR_TOTAL_IMPULSE) {
+        *value = s->parameters.total_impulse;
+        return FV_OK;
+    }
+    if (vr < VR_FIRST_OUTPUT || vr >= N_VARIABLES || vr == VR_VARIABLE_MASS) {
         return wrong_variable(inst, vr, "get real");
     }
     if (s->problem) {
@@ -634,13 +694,18 @@ static fv_status vehicle_get_real(void *instance, unsigned int vr, double *value
         *value = NAN;
         return FV_OK;
     }
-    if (vr >= VR_FIRST_PATH) { /* of the inertial velocity: state only */
+    if (vr == VR_MASS || vr == VR_BURNED_FRACTION) {
+        compute_outputs(inst);
+        *value = inst->outputs[FV_VEHICLE_N_OUTPUTS + (vr == VR_MASS ? 1 : 0)];
+        return FV_OK;
+    }
+    if (vr >= VR_FIRST_PATH && vr < VR_FIRST_PATH + 2) { /* of the inertial velocity: state only */
         double angles[2];
         fv_vehicle_path_angles(s->state, angles);
         *value = angles[vr - VR_FIRST_PATH];
         return FV_OK;
     }
-    if (vr >= VR_FIRST_MODAL) { /* zeta_1..6, zeta_dot_1..6, eta.., eta_dot.., gamma_1..3, gamma_dot_1..3 */
+    if (vr >= VR_FIRST_MODAL && vr < VR_FIRST_PATH) { /* zeta_1..6, zeta_dot_1..6, eta.., eta_dot.., gamma_1..3, gamma_dot_1..3 */
         const int index = (int)(vr - VR_FIRST_MODAL), n = inst->model.n, nt = inst->model.nt;
         if (index < 4 * FV_VEHICLE_MAX_BENDING) {
             const int block = index / FV_VEHICLE_MAX_BENDING, mode = index % FV_VEHICLE_MAX_BENDING;
@@ -674,6 +739,8 @@ static fv_status vehicle_get_boolean(void *instance, unsigned int vr, int *value
         *value = inst->pod.motor_on;
     } else if (vr >= VR_FIRST_BOOLEAN && vr < VR_FIRST_STRING) {
         *value = inst->pod.parameters.booleans[vr - VR_FIRST_BOOLEAN];
+    } else if (vr == VR_VARIABLE_MASS) {
+        *value = inst->pod.parameters.variable_mass;
     } else {
         return wrong_variable(inst, vr, "get boolean");
     }
@@ -729,7 +796,7 @@ static fv_status vehicle_do_step(void *instance, double current_time, double ste
     vehicle_instance *inst = (vehicle_instance *)instance;
     vehicle_pod *s = &inst->pod;
     fv_vehicle_inputs in;
-    double trial[FV_VEHICLE_MAX_STATE], ratio, h;
+    double trial[FV_VEHICLE_MAX_STATE], ratio, h, impulse;
     char message[512], t_text[64], h_text[64], step_text[64];
     long n_substeps, k;
     int i;
@@ -789,8 +856,15 @@ static fv_status vehicle_do_step(void *instance, double current_time, double ste
         }
     }
     memcpy(trial, s->state, sizeof trial);
-    for (k = 0; k < n_substeps; ++k) {
-        fv_vehicle_step(&inst->model, trial, h, &in);
+    impulse = s->impulse;
+    if (inst->vm != NULL) { /* the delivered impulse integrated with the state (SPEC section 12) */
+        for (k = 0; k < n_substeps; ++k) {
+            fv_vehicle_vm_step_impulse(inst->vm, trial, &impulse, h, &in);
+        }
+    } else {
+        for (k = 0; k < n_substeps; ++k) {
+            fv_vehicle_step(&inst->model, trial, h, &in);
+        }
     }
     for (i = 0; i < s->n_state; ++i) {
         if (!isfinite(trial[i])) {
@@ -803,6 +877,7 @@ static fv_status vehicle_do_step(void *instance, double current_time, double ste
         }
     }
     memcpy(s->state, trial, sizeof trial);
+    s->impulse = impulse;
     s->time = current_time + step_size;
     inst->outputs_valid = 0;
     return FV_OK;

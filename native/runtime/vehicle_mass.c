@@ -340,6 +340,36 @@ void fv_vehicle_vm_steps(fv_vehicle_vm *vm, double *y, double t_start, double h,
     }
 }
 
+static void impulse_stage(fv_vehicle_vm *vm, const double *y, double impulse, const fv_vehicle_inputs *inputs,
+                          double *k, double *k_impulse)
+{
+    /* VariableMassModel.step_with_impulse's derivative: f = min(1, max(0, J / I_total)), dJ/dt = T */
+    const double f = fv_vehicle_vm_fraction(vm, impulse);
+    fv_vehicle_vm_rhs(vm, y, inputs, f, f < 1.0 ? inputs->thrust / vm->total_impulse : 0.0, k);
+    *k_impulse = inputs->thrust;
+}
+
+void fv_vehicle_vm_step_impulse(fv_vehicle_vm *vm, double *y, double *impulse, double h,
+                                const fv_vehicle_inputs *inputs)
+{
+    double k1[FV_VEHICLE_MAX_STATE], k2[FV_VEHICLE_MAX_STATE], k3[FV_VEHICLE_MAX_STATE], k4[FV_VEHICLE_MAX_STATE];
+    double stage[FV_VEHICLE_MAX_STATE] = {0.0}, j1, j2, j3, j4, norm;
+    const double half = 0.5 * h, sixth = h / 6.0, j = *impulse;
+    const int size = vm->models[0].size;
+    int i;
+    impulse_stage(vm, y, j, inputs, k1, &j1);
+    for (i = 0; i < size; ++i) stage[i] = y[i] + half * k1[i];
+    impulse_stage(vm, stage, j + half * j1, inputs, k2, &j2);
+    for (i = 0; i < size; ++i) stage[i] = y[i] + half * k2[i];
+    impulse_stage(vm, stage, j + half * j2, inputs, k3, &j3);
+    for (i = 0; i < size; ++i) stage[i] = y[i] + h * k3[i];
+    impulse_stage(vm, stage, j + h * j3, inputs, k4, &j4);
+    for (i = 0; i < size; ++i) y[i] = y[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+    *impulse = j + sixth * (j1 + 2.0 * (j2 + j3) + j4);
+    norm = sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9]);
+    for (i = 6; i < 10; ++i) y[i] /= norm;
+}
+
 void fv_vehicle_vm_outputs(fv_vehicle_vm *vm, const double *state, const fv_vehicle_inputs *inputs, double fraction,
                            double *outputs)
 {

@@ -304,6 +304,36 @@ class VariableMassModel:
 
         return renormalize_quaternion(rk4_step(derivative, t, state, h), self.layout.QUATERNION)
 
+    def fraction_of_impulse(self, impulse_ns: float) -> float:
+        """Burned fraction ``min(1, max(0, J / I_total))`` of a delivered impulse ``J`` [N s]."""
+        return min(1.0, max(0.0, impulse_ns / self.total_impulse_ns))
+
+    def step_with_impulse(self, t: float, state: np.ndarray, impulse_ns: float, h: float,
+                          inputs: FlightInputs) -> tuple[np.ndarray, float]:
+        """One RK4 step of the state and of the delivered impulse ``J`` [N s] with the inputs held
+        (the FlexibleVehicle FMU's doStep, whose only motor input is the thrust): ``dJ/dt = T``,
+        the burned fraction ``f = min(1, J / I_total)`` at every stage, the mass flow
+        ``df/dt = T / I_total`` while ``f < 1`` (0 once burnt out). ``J`` is part of the
+        integrated state, so a step is a function of (state, J, inputs) only; quaternion
+        renormalized. Returns the new state and ``J``."""
+        from .integrate import renormalize_quaternion, rk4_step
+
+        rhs, thrust, total = self.rhs, inputs.thrust_n, self.total_impulse_ns
+        size = self.layout.size
+
+        def derivative(time, y):
+            fraction = min(1.0, max(0.0, float(y[size]) / total))
+            result = np.empty(size + 1)
+            result[:size] = rhs(time, y[:size], inputs, fraction, thrust / total if fraction < 1.0 else 0.0)
+            result[size] = thrust
+            return result
+
+        augmented = np.empty(size + 1)
+        augmented[:size] = state
+        augmented[size] = impulse_ns
+        augmented = rk4_step(derivative, t, augmented, h)
+        return renormalize_quaternion(augmented[:size].copy(), self.layout.QUATERNION), float(augmented[size])
+
     def outputs(self, state, inputs: FlightInputs, burned_fraction: float) -> dict:
         """The constant-mass outputs of the quasi-steady model at the fraction, plus
         ``burned_fraction``, ``mass`` [kg], ``cg_station`` [m], ``inertia_pitch`` [kg m^2] and

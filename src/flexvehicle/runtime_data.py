@@ -344,3 +344,19 @@ def variable_mass_records(vehicle, aero=None, n_elements: int = 200, n_fractions
     for name in VARIABLE_MASS_RECORDS:
         records.append(f64(f"vm_{name}", np.array([np.asarray(row[name], dtype=float).ravel() for row in rows])))
     return records
+
+
+def export_burning_vehicle_data(model: dynamics.FlexibleVehicleModel, burning_vehicle=None,
+                                path: str | Path | None = None, *, vehicle_file: str = "",
+                                aero_model_file: str = "") -> bytes:
+    """:func:`export_vehicle_data` plus the ``vm_*`` records of ``burning_vehicle`` (a vehicle with
+    a propellant block whose other records equal the model's: the same vehicle loaded, or vehicle
+    A with its propellant for the embedded vehicle A), so that the FlexibleVehicle FMU can fly the
+    burn (its parameter ``variable_mass``); none when ``burning_vehicle`` is None."""
+    records = vehicle_records(model, vehicle_file, aero_model_file)
+    if burning_vehicle is not None:
+        records += variable_mass_records(burning_vehicle, model.aero, model.modal.n_elements, base_records=records)
+    data = encode_records(records)
+    if path is not None:
+        Path(path).write_bytes(data)
+    return data
