@@ -16,7 +16,11 @@ parameters (fixed; applied in exit_initialization_mode)
     and the modelling options ``axial_force_follower``, ``geometric_stiffness`` (Boolean, true)
     and ``n_elements`` (Integer, 200), and ``imu_station`` (m from the nose, 2.5: the station of
     the rate gyro and accelerometer, SPEC section 10). The initial airspeed is ``mach0`` times the speed of sound
-    of the U.S. Standard Atmosphere 1976 at ``altitude0``.
+    of the U.S. Standard Atmosphere 1976 at ``altitude0``. Appended after every other variable:
+    ``variable_mass`` (Boolean, false: the paper's constant mass; true: the propellant burns,
+    :class:`flexvehicle.propellant.VariableMassModel`, the embedded vehicle being vehicle A with
+    its propellant) and ``total_impulse`` (N.s, the motor's I_total for the mass flow
+    m_dot = -m_p0 thrust / I_total; vehicle A's motor, 3.6e5, by default).
 inputs
     ``thrust`` (N), ``motor_on`` (Boolean), ``air_density`` (kg/m3), ``speed_of_sound`` (m/s),
     ``wind_north``, ``wind_east``, ``wind_down`` (m/s), ``fin_pitch``, ``fin_yaw``, ``fin_roll``
@@ -30,7 +34,10 @@ outputs (valid from initialization mode on, for the parameters set so far; ``fli
     margin, the aerodynamic loads, and the inertial sensors at ``imu_station``: rate gyro
     ``imu_p``, ``imu_q``, ``imu_r`` (rad/s, rotation rate of the local cross-section) and
     accelerometer ``imu_ax``, ``imu_ay``, ``imu_az`` (m/s2, specific force in body axes with the
-    elastic accelerations) (:meth:`flexvehicle.dynamics.FlexibleVehicleModel.outputs`).
+    elastic accelerations) (:meth:`flexvehicle.dynamics.FlexibleVehicleModel.outputs`); then
+    ``mass`` (kg) and ``burned_fraction`` (delivered impulse / ``total_impulse``; 0 at constant mass).
+    With ``variable_mass`` the delivered impulse is integrated with the state in every RK4 step
+    (:meth:`flexvehicle.propellant.VariableMassModel.step_with_impulse`) and is part of the FMU state.
 
 Timing: doStep(t, H) holds the inputs over [t, t + H] and takes ``ceil(H / internal_step)``
 equal RK4 steps (:meth:`FlexibleVehicleModel.step`), exactly as the monolithic simulation does
