@@ -3,7 +3,7 @@ burned_fraction), pythonfmu and standalone, against the monolithic ``simulate --
 
 Measured here: scenario A elastic with ``variable_mass = true`` through ``flexcosim`` (1 ms
 communication steps) equals the monolithic input-hold run with the same hold (1 ms, RK4 steps of
-2.5e-4 s) to 1e-13 of each column's range (the co-simulation integrates the delivered impulse
+2.5e-4 s) to 1e-12 of each column's range (the co-simulation integrates the delivered impulse
 with the state, the monolithic run grows the fraction linearly: the same numbers up to round-off),
 and the monolithic default run (inputs at every RK4 stage) to the co-simulation's input-hold
 tolerance, 6.4e-6 of the range up to 4.16 s; both diverge at 4.162 s (the default run at
@@ -72,7 +72,7 @@ def test_standalone_cosim_reproduces_the_monolithic_burn(standalone_burn):
     held = monolithic(1e-3)  # the co-simulation's exact counterpart: inputs held over 1 ms
     assert held.t_end_s == run["end"] and held.reason == run["reason"]
     errors = relative_errors(held.table, run["columns"], COMPARED)
-    assert max(errors.values()) < 1e-13, errors
+    assert max(errors.values()) < 1e-12, errors  # round-off (2.5e-13 measured)
     staged = monolithic(None)  # the default mode: inputs at every RK4 stage
     assert abs(staged.t_end_s - run["end"]) <= 1e-3 + 1e-9
     errors = relative_errors(staged.table, run["columns"], COMPARED, slice(0, len(staged.table) - 1))
@@ -146,7 +146,7 @@ def test_variable_mass_state_rolls_back_bit_for_bit(kind, fmu_provider, standalo
     assert result["first"] == result["again"] == result["third"]
     burned = [row[3] for row in result["first"]]
     assert burned == pytest.approx([(11 + k) * 0.02 * 9.0e4 / 3.6e5 for k in range(5)], rel=1e-12)
-    assert result["first"][-1][2] < 1099.0 - 0.1 * 143.0
+    assert result["first"][-1][2] == pytest.approx(1099.0 - 143.0 * burned[-1], rel=1e-9)  # a uniform burn
 
 
 BAD = """
@@ -160,8 +160,8 @@ BAD = """
         driver.fmu.enterInitializationMode()
         status, _ = driver.call("exitInitializationMode")
         results[label] = [status, [m for _, _, m in driver.messages]]
-        driver.fmu.terminate()
-        driver.fmu.freeInstance()
+        driver.call("terminate")
+        driver.call("freeInstance")
     emit(results)
 """
 

@@ -257,3 +257,21 @@ def test_cli_runtime_c_flies_the_burn(tmp_path):
         np.testing.assert_allclose(tables[1][name], tables[0][name], rtol=1e-9, atol=1e-9, err_msg=name)
     assert tables[1]["burned_fraction"][-1] == pytest.approx(0.05)
     assert not math.isnan(tables[1]["jet_damping"][-1]) and tables[1]["jet_damping"][-1] < 0.0
+
+
+def test_closed_loop_variable_mass_python_and_c():
+    """The closed loop (autopilot on the gyro of the quasi-steady model at the held fraction) on
+    both runtimes: every column within 1e-10 of its range."""
+    from flexvehicle.autopilot import AutopilotParameters
+    from flexvehicle.simulate import scenario_a, simulate, variable_mass_model
+
+    options = dynamics.ModelOptions()
+    settings = dict(step_s=2.5e-4, output_interval_s=0.01, stop_s=0.3, variable_mass=True,
+                    variable_model=variable_mass_model(scenario_a(), options), autopilot=AutopilotParameters())
+    python = simulate(scenario_a(), options, **settings)
+    c = simulate(scenario_a(), options, runtime="c", **settings)
+    assert c.table.dtype.names == python.table.dtype.names
+    for name in python.table.dtype.names:
+        scale = np.max(np.abs(python.table[name])) + 1e-300
+        assert np.max(np.abs(c.table[name] - python.table[name])) <= 1e-10 * scale, name
+    assert np.max(np.abs(c.table["fin_pitch"])) > 0.0 and c.table["burned_fraction"][-1] == pytest.approx(0.075)
