@@ -40,7 +40,12 @@ What is exported (per build)
   CN_alpha(M), Cm_alpha(M) at zero angles (the terms of d/d(alpha) without alpha or beta left,
   coefficient times exponent) that set the part weights (SPEC section 6);
 * what the build fixed: ``vehicle_file``, ``aero_model_file`` and ``n_elements``, so the FMU can
-  refuse a different value with a message.
+  refuse a different value with a message;
+* for a vehicle with a propellant block (SPEC section 12, optional: :func:`variable_mass_records`),
+  ``vm_fractions``, ``vm_propellant`` and ``vm_<name>``: every record of
+  :data:`VARIABLE_MASS_RECORDS` once per burned fraction (a leading fraction axis), from which
+  ``native/runtime/vehicle_mass.c`` builds and interpolates the quasi-steady models as
+  :class:`flexvehicle.propellant.VariableMassModel` does. The constant-mass records are unchanged.
 
 File format (little-endian)
 ---------------------------
