@@ -214,3 +214,23 @@ def test_variable_mass_needs_a_propellant_block(tmp_path):
     instance.enter_initialization()
     assert instance.exit_initialization() != 0
     assert "variable_mass = True: vehicle_file = '' has no propellant block" in instance.last_message()
+
+
+FMPY = """
+    from fmpy import simulate_fmu
+    result = simulate_fmu(ARGS["fmu"], stop_time=0.5, step_size=0.01, output_interval=0.01,
+                          start_values={"variable_mass": True, "thrust": 9.0e4, "motor_on": True,
+                                        "total_impulse": 4.5e5}, output=["mass", "burned_fraction"])
+    emit({"mass": result["mass"].tolist(), "burned_fraction": result["burned_fraction"].tolist()})
+"""
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_standalone_fmi2_and_fmi3_burn_with_a_set_total_impulse(version, standalone_provider):
+    """fmpy's simulate_fmu on both FMI versions: 90 kN held for 0.5 s of a 4.5e5 N s motor burns
+    f = 0.1 of the 143 kg (the mass is linear in f for vehicle A's uniformly burning grain)."""
+    path = standalone_provider.path("FlexibleVehicle", version)
+    result = run_snippet(textwrap.dedent(FMPY), {"fmu": str(path)}, timeout=300)
+    assert result["burned_fraction"][0] == 0.0 and result["burned_fraction"][-1] == pytest.approx(0.1, rel=1e-12)
+    assert result["mass"][0] == pytest.approx(1099.0, rel=1e-12)
+    assert result["mass"][-1] == pytest.approx(1099.0 - 14.3, rel=1e-9)
