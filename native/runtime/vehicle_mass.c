@@ -91,7 +91,10 @@ fv_vehicle_vm *fv_vehicle_vm_create(const fv_vehicle_data *data, int own_data, c
         if (fv_vehicle_model_setup(&vm->models[k], &at[k], options, error, error_size) != 0) {
             goto fail;
         }
-        bound += vm->models[k].rows[vm->models[k].term_row_start[vm->models[k].n_terms] - 1].last;
+        {
+            const int n_rows = vm->models[k].term_row_start[vm->models[k].n_terms];
+            bound += n_rows > 0 ? vm->models[k].rows[n_rows - 1].last : 0;
+        }
         vm->props[k][0] = at[k].mass;
         vm->props[k][1] = at[k].cg;
         vm->props[k][2] = at[k].inertia_pitch;
@@ -211,8 +214,8 @@ static void select_fraction(fv_vehicle_vm *vm, double fraction)
     double f = fraction, w;
     int i, lo, hi, k;
     if (vm->have_current && fraction == vm->current_fraction) return;
+    f = f > 0.0 ? f : 0.0; /* min(1, max(0, f)): NaN gives 0 */
     f = f < 1.0 ? f : 1.0;
-    f = f > 0.0 ? f : 0.0;
     lo = 0;
     hi = n; /* bisect_right(fractions, f) */
     while (lo < hi) {
@@ -379,8 +382,8 @@ void fv_vehicle_vm_outputs(fv_vehicle_vm *vm, const double *state, const fv_vehi
     fv_vehicle_outputs(vm->current, state, inputs, outputs);
     rate = inputs->thrust / vm->total_impulse;
     l_n = vm->data->nozzle_station - vm->current_props[1];
-    f = fraction < 1.0 ? fraction : 1.0;
-    outputs[FV_VEHICLE_N_OUTPUTS] = f > 0.0 ? f : 0.0;
+    f = fraction > 0.0 ? fraction : 0.0;
+    outputs[FV_VEHICLE_N_OUTPUTS] = f < 1.0 ? f : 1.0;
     outputs[FV_VEHICLE_N_OUTPUTS + 1] = vm->current_props[0];
     outputs[FV_VEHICLE_N_OUTPUTS + 2] = vm->current_props[1];
     outputs[FV_VEHICLE_N_OUTPUTS + 3] = vm->current_props[2];
