@@ -79,12 +79,13 @@ def models(**options):
 
 
 def random_fraction(rng, fractions):
-    """A burned fraction: inside an interval, on a grid fraction, or outside [0, 1] (clipped)."""
+    """A burned fraction: inside an interval, on a grid fraction, or outside [0, 1] or NaN (clipped as
+    Python clips it: NaN is 0)."""
     pick = rng.random()
     if pick < 0.2:
         return float(rng.choice(fractions))
     if pick < 0.25:
-        return float(rng.choice([-0.1, 1.2]))
+        return float(rng.choice([-0.1, 1.2, math.nan]))
     return float(rng.uniform(0.0, 1.0))
 
 
