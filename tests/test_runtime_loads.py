@@ -325,8 +325,9 @@ def test_model_description_declares_the_loads_with_units(fmu_provider):
 
     root = ET.fromstring(zipfile.ZipFile(fmu_provider.path("FlexibleVehicle")).read("modelDescription.xml"))
     variables = {v.get("name"): v for v in root.iter("ScalarVariable")}
-    last = sorted(variables.values(), key=lambda v: int(v.get("valueReference")))[-7:]
-    assert [v.get("name") for v in last] == ["load_station", *LOAD_OUTPUTS]
+    ordered = [v.get("name") for v in sorted(variables.values(), key=lambda v: int(v.get("valueReference")))]
+    at = ordered.index("load_station")  # appended after the misalignment parameters, before the burn's
+    assert ordered[at - 1] == "cg_offset_z" and ordered[at:at + 7] == ["load_station", *LOAD_OUTPUTS]
     assert variables["load_station"].get("causality") == "parameter"
     assert variables["load_station"].get("variability") == "fixed"
     assert list(variables["load_station"])[0].get("start") == "5"

@@ -23,7 +23,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define STATE_FORMAT 0x46560203u /* "FV", vehicle, layout 3 (the misalignment parameters, load_station) */
+#define STATE_FORMAT 0x46560204u /* "FV", vehicle, layout 4 (the misalignment parameters, load_station, the
+                                     burn's parameters and the delivered impulse) */
 #define N_REAL_PARAMETERS 15
 #define N_INTEGER_PARAMETERS 3
 #define N_BOOLEAN_PARAMETERS 3
@@ -41,13 +42,19 @@
    MISALIGNMENT_PARAMETERS), the earlier value references unchanged */
 #define VR_FIRST_MISALIGNMENT 105
 #define N_MISALIGNMENT 4
-#define N_VARIABLES 116
+#define N_VARIABLES 120
 #define MAX_THRUST_MISALIGNMENT_RAD 0.2 /* flexvehicle.dynamics.MAX_THRUST_MISALIGNMENT_RAD */
 /* load_station, then the internal loads at it: appended after them (SPEC section 12) */
 #define VR_LOAD_STATION 109
 #define VR_FIRST_LOAD 110
 #define N_LOAD_OUTPUTS 6
 #define LOAD_STATION_DEFAULT_M 5.0  /* the middle of vehicle A (fmu/flexiblevehicle_fmu.py) */
+/* the propellant burn (SPEC section 12), appended after every earlier variable */
+#define VR_VARIABLE_MASS 116
+#define VR_TOTAL_IMPULSE 117
+#define VR_MASS 118
+#define VR_BURNED_FRACTION 119
+#define TOTAL_IMPULSE_DEFAULT_NS (FV_VEHICLE_A_THRUST_N * FV_VEHICLE_A_BURN_TIME_S) /* vehicle A's motor */
 #define MAX_SUBSTEPS 1000000.0
 #define MIN_STEP_S 1.0e-6
 #define MAX_THRUST_N 1e9            /* flexvehicle.limits.MAX_THRUST_N */
@@ -177,6 +184,10 @@ static const fv_variable variables[N_VARIABLES] = {
     {113, "bending_moment_z", FV_REAL, FV_OUTPUT},
     {114, "torque", FV_REAL, FV_OUTPUT},
     {115, "axial_force", FV_REAL, FV_OUTPUT},
+    {116, "variable_mass", FV_BOOLEAN, FV_PARAMETER},
+    {117, "total_impulse", FV_REAL, FV_PARAMETER},
+    {118, "mass", FV_REAL, FV_OUTPUT},
+    {119, "burned_fraction", FV_REAL, FV_OUTPUT},
 };
 /* the component of fv_vehicle_loads (force_x, shear_y, shear_z, torque, bending_y, bending_z) of
    each load output, in the table's order */
@@ -189,6 +200,9 @@ typedef struct {
     int booleans[N_BOOLEAN_PARAMETERS];
     double misalignment[N_MISALIGNMENT]; /* pitch, yaw [rad], cg offset y, z [m] */
     double load_station;  /* VR_LOAD_STATION (fixed) */
+    int variable_mass;     /* the burn (vehicle_mass.c) */
+    int unused;            /* no padding: the struct is compared with memcmp */
+    double total_impulse;  /* N s */
 } vehicle_parameters;
 
 typedef struct {
@@ -203,6 +217,7 @@ typedef struct {
     vehicle_parameters model_parameters;
     double inputs[N_REAL_INPUTS];
     double state[FV_VEHICLE_MAX_STATE];
+    double impulse;       /* N s delivered since the start: integrated with the state (variable mass) */
     char problem_message[1024];
     char strings[2][FV_MAX_STRING];
 } vehicle_pod;
@@ -214,11 +229,12 @@ typedef struct {
     int assembled;                       /* model holds assembled_for */
     vehicle_parameters assembled_for;
     int outputs_valid;
-    double outputs[FV_VEHICLE_N_OUTPUTS];
+    double outputs[FV_VEHICLE_N_OUTPUTS + FV_VEHICLE_N_VM_OUTPUTS];
     double loads[FV_VEHICLE_N_LOADS];    /* at load_station, valid with outputs_valid */
     int has_load_station;                /* load_station_integrals hold the assembled load_station */
     fv_vehicle_load_station load_station_integrals;
     fv_vehicle_model model;
+    fv_vehicle_vm *vm;                   /* variable mass: the quasi-steady models (for assembled_for) */
 } vehicle_instance;
 
 static const char *const real_parameter_names[N_REAL_PARAMETERS] = {
@@ -254,6 +270,8 @@ static void set_defaults(vehicle_instance *inst)
     s->parameters.reals[P_BETA0] = 0.5 * deg;
     s->parameters.reals[P_IMU_STATION] = 2.5;
     s->parameters.load_station = LOAD_STATION_DEFAULT_M;
+    s->parameters.variable_mass = 0;
+    s->parameters.total_impulse = TOTAL_IMPULSE_DEFAULT_NS;
     s->parameters.integers[I_N_BENDING] = 3;
     s->parameters.integers[I_N_TORSION] = 1;
     s->parameters.integers[I_N_ELEMENTS] = inst->data->n_elements;
@@ -318,6 +336,11 @@ static int check_parameters(const vehicle_instance *inst, const vehicle_paramete
             return -1;
         }
     }
+    if (!(isfinite(p->total_impulse) && p->total_impulse > 0.0)) {
+        repr(a, sizeof a, p->total_impulse);
+        (void)snprintf(message, size, "total_impulse = %s N.s must be > 0 (and finite): the motor's total impulse", a);
+        return -1;
+    }
     value = p->reals[P_INTERNAL_STEP];
     if (!(value >= MIN_STEP_S)) {
         repr(a, sizeof a, value);
@@ -361,6 +384,11 @@ static int check_parameters(const vehicle_instance *inst, const vehicle_paramete
     }
     if (!(value >= 1.0e-6 && value <= 1.0e6)) {
         (void)snprintf(message, size, "stiffness_scale = %s must be within [1e-06, 1e+06]", a);
+        return -1;
+    }
+    if (p->variable_mass && inst->data->vm_n < 2) { /* after the vehicle is read, as the Python FMU */
+        (void)snprintf(message, size, "variable_mass = True: vehicle_file = '%.200s' has no propellant block "
+                       "(docs/manual/loads-and-propellant.md)", inst->data->vehicle_file);
         return -1;
     }
     value = p->reals[P_IMU_STATION];
@@ -420,14 +448,22 @@ static int assemble(vehicle_instance *inst, const vehicle_parameters *p, char *m
     }
     options = options_of(p);
     inst->assembled = 0;
+    fv_vehicle_vm_free(inst->vm);
+    inst->vm = NULL;
     if (fv_vehicle_model_setup(&inst->model, inst->data, &options, message, size) != 0) {
         return -1;
     }
-    /* the internal loads' integrals at load_station (a data file without the load records: the
-       load outputs read NaN) */
-    inst->has_load_station = fv_vehicle_load_station_setup(&inst->model, p->load_station,
-                                                          &inst->load_station_integrals, message, size) == 0;
+    /* the internal loads' integrals at load_station (a data file without the load records, or
+       variable mass: the load outputs read NaN, as the Python FMU's) */
+    inst->has_load_station = !p->variable_mass &&
+        fv_vehicle_load_station_setup(&inst->model, p->load_station, &inst->load_station_integrals, message, size) == 0;
     message[0] = '\0';
+    if (p->variable_mass) {
+        inst->vm = fv_vehicle_vm_create(inst->data, 0, &options, p->total_impulse, message, size);
+        if (inst->vm == NULL) {
+            return -1;
+        }
+    }
     inst->assembled_for = *p;
     inst->assembled = 1;
     return 0;
@@ -464,6 +500,7 @@ static fv_status ensure_model(vehicle_instance *inst, char *message, size_t size
     memset(s->state, 0, sizeof s->state);
     fv_vehicle_initial_state(&inst->model, &ic, speed_of_sound, s->state);
     s->n_state = inst->model.size;
+    s->impulse = 0.0;
     s->model_parameters = s->parameters;
     s->has_model = 1;
     inst->outputs_valid = 0;
@@ -498,6 +535,7 @@ static void vehicle_free(void *instance)
 {
     vehicle_instance *inst = (vehicle_instance *)instance;
     if (inst != NULL) {
+        fv_vehicle_vm_free(inst->vm);
         fv_vehicle_data_free(inst->data);
         free(inst);
     }
@@ -548,6 +586,13 @@ static fv_status vehicle_set_real(void *instance, unsigned int vr, double value)
             return fixed_after_initialization(inst, vr, text);
         }
         inst->pod.parameters.load_station = value;
+    } else if (vr == VR_TOTAL_IMPULSE) {
+        if (inst->pod.phase == 2) {
+            char text[64];
+            repr(text, sizeof text, value);
+            return fixed_after_initialization(inst, vr, text);
+        }
+        inst->pod.parameters.total_impulse = value;
     } else if (vr >= VR_FIRST_INPUT && vr < VR_FIRST_INPUT + N_REAL_INPUTS) {
         inst->pod.inputs[vr - VR_FIRST_INPUT] = value;
     } else {
@@ -589,6 +634,11 @@ static fv_status vehicle_set_boolean(void *instance, unsigned int vr, int value)
             return fixed_after_initialization(inst, vr, value ? "True" : "False");
         }
         inst->pod.parameters.booleans[vr - VR_FIRST_BOOLEAN] = value ? 1 : 0;
+    } else if (vr == VR_VARIABLE_MASS) {
+        if (inst->pod.phase == 2) {
+            return fixed_after_initialization(inst, vr, value ? "True" : "False");
+        }
+        inst->pod.parameters.variable_mass = value ? 1 : 0;
     } else {
         return wrong_variable(inst, vr, "set boolean");
     }
@@ -691,7 +741,14 @@ static void compute_outputs(vehicle_instance *inst)
         in.air_density = NAN;
         in.speed_of_sound = NAN;
     }
-    fv_vehicle_outputs(&inst->model, inst->pod.state, &in, inst->outputs);
+    if (inst->vm != NULL) { /* the quasi-steady model at the burned fraction, and the burn's outputs */
+        fv_vehicle_vm_outputs(inst->vm, inst->pod.state, &in, fv_vehicle_vm_fraction(inst->vm, inst->pod.impulse),
+                              inst->outputs);
+    } else {
+        fv_vehicle_outputs(&inst->model, inst->pod.state, &in, inst->outputs);
+        inst->outputs[FV_VEHICLE_N_OUTPUTS] = 0.0;
+        inst->outputs[FV_VEHICLE_N_OUTPUTS + 1] = inst->data->mass;
+    }
     if (inst->has_load_station) {
         fv_vehicle_loads(&inst->model, &inst->load_station_integrals, 1, inst->pod.state, &in, inst->loads);
     } else {
@@ -721,7 +778,11 @@ static fv_status vehicle_get_real(void *instance, unsigned int vr, double *value
         *value = s->parameters.load_station;
         return FV_OK;
     }
-    if (vr < VR_FIRST_OUTPUT || vr >= N_VARIABLES) {
+    if (vr == VR_TOTAL_IMPULSE) {
+        *value = s->parameters.total_impulse;
+        return FV_OK;
+    }
+    if (vr < VR_FIRST_OUTPUT || vr >= N_VARIABLES || vr == VR_VARIABLE_MASS) {
         return wrong_variable(inst, vr, "get real");
     }
     if (s->problem) {
@@ -744,13 +805,18 @@ static fv_status vehicle_get_real(void *instance, unsigned int vr, double *value
         *value = inst->loads[load_component[vr - VR_FIRST_LOAD]];
         return FV_OK;
     }
+    if (vr == VR_MASS || vr == VR_BURNED_FRACTION) {
+        compute_outputs(inst);
+        *value = inst->outputs[FV_VEHICLE_N_OUTPUTS + (vr == VR_MASS ? 1 : 0)];
+        return FV_OK;
+    }
     if (vr >= VR_FIRST_PATH && vr < VR_FIRST_PATH + 2) { /* of the inertial velocity: state only */
         double angles[2];
         fv_vehicle_path_angles(s->state, angles);
         *value = angles[vr - VR_FIRST_PATH];
         return FV_OK;
     }
-    if (vr >= VR_FIRST_MODAL) { /* zeta_1..6, zeta_dot_1..6, eta.., eta_dot.., gamma_1..3, gamma_dot_1..3 */
+    if (vr >= VR_FIRST_MODAL && vr < VR_FIRST_PATH) { /* zeta_1..6, zeta_dot_1..6, eta.., eta_dot.., gamma_1..3, gamma_dot_1..3 */
         const int index = (int)(vr - VR_FIRST_MODAL), n = inst->model.n, nt = inst->model.nt;
         if (index < 4 * FV_VEHICLE_MAX_BENDING) {
             const int block = index / FV_VEHICLE_MAX_BENDING, mode = index % FV_VEHICLE_MAX_BENDING;
@@ -784,6 +850,8 @@ static fv_status vehicle_get_boolean(void *instance, unsigned int vr, int *value
         *value = inst->pod.motor_on;
     } else if (vr >= VR_FIRST_BOOLEAN && vr < VR_FIRST_STRING) {
         *value = inst->pod.parameters.booleans[vr - VR_FIRST_BOOLEAN];
+    } else if (vr == VR_VARIABLE_MASS) {
+        *value = inst->pod.parameters.variable_mass;
     } else {
         return wrong_variable(inst, vr, "get boolean");
     }
@@ -839,7 +907,7 @@ static fv_status vehicle_do_step(void *instance, double current_time, double ste
     vehicle_instance *inst = (vehicle_instance *)instance;
     vehicle_pod *s = &inst->pod;
     fv_vehicle_inputs in;
-    double trial[FV_VEHICLE_MAX_STATE], ratio, h;
+    double trial[FV_VEHICLE_MAX_STATE], ratio, h, impulse;
     char message[512], t_text[64], h_text[64], step_text[64];
     long n_substeps, k;
     int i;
@@ -899,8 +967,15 @@ static fv_status vehicle_do_step(void *instance, double current_time, double ste
         }
     }
     memcpy(trial, s->state, sizeof trial);
-    for (k = 0; k < n_substeps; ++k) {
-        fv_vehicle_step(&inst->model, trial, h, &in);
+    impulse = s->impulse;
+    if (inst->vm != NULL) { /* the delivered impulse integrated with the state (SPEC section 12) */
+        for (k = 0; k < n_substeps; ++k) {
+            fv_vehicle_vm_step_impulse(inst->vm, trial, &impulse, h, &in);
+        }
+    } else {
+        for (k = 0; k < n_substeps; ++k) {
+            fv_vehicle_step(&inst->model, trial, h, &in);
+        }
     }
     for (i = 0; i < s->n_state; ++i) {
         if (!isfinite(trial[i])) {
@@ -913,6 +988,7 @@ static fv_status vehicle_do_step(void *instance, double current_time, double ste
         }
     }
     memcpy(s->state, trial, sizeof trial);
+    s->impulse = impulse;
     s->time = current_time + step_size;
     inst->outputs_valid = 0;
     return FV_OK;

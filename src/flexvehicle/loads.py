@@ -451,7 +451,9 @@ class LoadRecorder:
         Burned fractions of the quasi-steady models ``model`` (a sequence) of a variable-mass run.
     c_model : flexvehicle.runtime.vehicle.CVehicleModel, optional
         Compute the loads on the C runtime (``native/runtime/vehicle_loads.c``, equal to
-        :class:`LoadModel` to ~1e-14) instead of Python; constant mass only.
+        :class:`LoadModel` to ~1e-14) instead of Python; constant mass only (the C loads read the
+        mass distribution of one model: with ``fractions``, the quasi-steady models' loads are
+        Python's, as ``flexvehicle simulate --runtime c --variable-mass`` records them).
 
     The envelope holds, per envelope station, the largest ``|F_x|``, ``|V_y|``, ``|V_z|``,
     ``|M_x|``, ``|M_y|``, ``|M_z|`` and the largest resultants ``sqrt(V_y^2 + V_z^2)`` and
@@ -472,7 +474,8 @@ class LoadRecorder:
         all_stations = np.concatenate([self.stations_m, self.envelope_stations_m])
         if c_model is not None:  # the C runtime's loads (flexvehicle.runtime.vehicle.CLoadModel)
             if fractions is not None:
-                raise InputError("the C runtime's internal loads carry no variable mass yet")
+                raise InputError("c_model: the C internal loads are of one constant-mass model; with burned "
+                                 "fractions pass the quasi-steady models only (Python's LoadModel)")
             self._models = [c_model.load_model(all_stations)]
         else:
             self._models = [LoadModel(m, all_stations) for m in models]

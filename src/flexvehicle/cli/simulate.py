@@ -138,10 +138,6 @@ def run(args) -> int:
     if isinstance(args.envelope_stations, bool) or args.envelope_stations < 2:
         raise InputError(f"--envelope-stations {args.envelope_stations}: must be >= 2")
     scenario = scenario.validated()
-    if args.runtime == "c":  # no variable mass in C yet (docs/manual/standalone-runtime.md); loads: in C
-        if scenario.variable_mass:
-            source = "--variable-mass" if args.variable_mass else "the scenario's variable_mass"
-            raise InputError(f"--runtime c carries no variable mass yet ({source}): use --runtime python")
     stop_s = scenario.duration_s if args.stop is None else args.stop
     stop_name = "--stop" if args.stop is not None else "the scenario's duration_s"
     hold_s, hold_name = args.input_hold, "--input-hold"
@@ -149,6 +145,11 @@ def run(args) -> int:
         hold_s, hold_name = args.sample_period, "--sample-period"
     if hold_s is not None and not (math.isfinite(hold_s) and hold_s > 0.0):
         raise InputError(f"{hold_name} {hold_s:g}: must be > 0")
+    if args.runtime == "c" and scenario.variable_mass and hold_s is None and scenario.wind_settings().active:
+        # the C-recorded path that flies the field has no burn (docs/manual/standalone-runtime.md)
+        source = "--variable-mass" if args.variable_mass else "the scenario's variable_mass"
+        raise InputError(f"--runtime c flies turbulence and gusts at constant mass only without --input-hold "
+                         f"({source}): use --runtime python, or --input-hold")
     time_grid(args.step, stop_s, args.output_interval, hold_s,
               names={"step_s": "--step", "stop_s": stop_name, "output_interval_s": "--output-interval",
                      "input_hold_s": hold_name})
