@@ -205,6 +205,52 @@ def test_simulate_runtime_c_records_the_loads_of_the_python_run():
     assert np.max(c_run.table["bending_y_at_5m"] ** 2) > 0.0
 
 
+def _table_state(table, model, index):
+    """The state vector of recorded row ``index`` (the layout's names; ``altitude`` is -down)."""
+    names = list(model.layout.names)
+    names[2] = "altitude"
+    state = np.array([float(table[name][index]) for name in names])
+    state[2] = -state[2]
+    return state
+
+
+def test_c_recorded_loads_equal_the_recorder_row_by_row_in_turbulence():
+    """The C fast path records every row's loads in C (fv_vehicle_run_record_loads, one call per
+    ~2000 steps): its load columns and envelope are exactly what LoadRecorder computes row by row
+    (the C loads of each recorded state and inputs, the envelope's maxima and their first times),
+    in a turbulent elastic run whose rows span several C calls, and equal the Python run's."""
+    from flexvehicle.dynamics import FlightInputs
+    from flexvehicle.runtime.vehicle import c_model_for
+    from dataclasses import replace
+
+    from flexvehicle.simulate import scenario_a, simulate
+
+    scenario = replace(scenario_a(), turbulence=3, turbulence_seed=11, wind_ned_m_s=(3.0, -2.0, 0.5))
+    options = dynamics.ModelOptions(n_bending_modes=3, n_torsion_modes=1, n_elements=40)
+    model = dynamics.build_model(options=options)
+    settings = dict(stop_s=2.2, step_s=1e-3, output_interval_s=0.01, load_stations_m=[2.5, 6.0],
+                    envelope_stations=11, model=model)
+    c_run = simulate(scenario, runtime="c", **settings)
+    python_run = simulate(scenario, **settings)
+    table = c_run.table
+    assert len(table) == 221  # 2200 steps: two C calls (2000 steps, then 200)
+    recorder = loads.LoadRecorder(model, [2.5, 6.0], 11, c_model=c_model_for(model))
+    for i in range(len(table)):
+        inputs = FlightInputs(float(table["thrust"][i]), bool(table["motor_on"][i]), float(table["air_density"][i]),
+                              float(table["speed_of_sound"][i]), float(table["wind_north"][i]),
+                              float(table["wind_east"][i]), float(table["wind_down"][i]))
+        row = recorder.record(float(table["time"][i]), _table_state(table, model, i), inputs)
+        for name, value in row.items():
+            assert table[name][i] == value, (name, i)
+    expected = recorder.envelope()["table"]
+    for name in expected.dtype.names:
+        np.testing.assert_array_equal(c_run.loads_envelope["table"][name], expected[name], err_msg=name)
+    assert np.ptp(table["wind_down"]) > 0.1 and np.max(np.abs(table["bending_y_at_6m"])) > 0.0
+    for name in recorder.columns:  # and the Python runtime's (1e-10 of the column's range)
+        a, b = python_run.table[name], table[name]
+        np.testing.assert_allclose(b, a, rtol=1e-10, atol=1e-10 * max(np.max(np.abs(a)), 1.0), err_msg=name)
+
+
 def test_cli_simulate_runtime_c_writes_the_loads(tmp_path, capsys):
     from flexvehicle.cli import main
 

@@ -263,6 +263,16 @@ size_t fv_vehicle_load_station_size(void);
 /* The loads at n stations for one state and input set: out[6 k + c] (LoadModel.loads). */
 void fv_vehicle_loads(const fv_vehicle_model *model, const fv_vehicle_load_station *stations, int n,
                       const double *state, const fv_vehicle_inputs *inputs, double *out);
+/* fv_vehicle_run_record with the internal loads of every recorded row appended (n_stations > 0):
+   a row is fv_vehicle_record_width + FV_VEHICLE_N_LOADS * n_stations doubles, the loads
+   fv_vehicle_loads gives (station-major: out[6 k + c]) for the row's state and inputs (those of
+   its outputs), at the stations set up by fv_vehicle_load_station_setup (flexvehicle.loads.
+   LoadRecorder's columns and envelope, in one call per block of rows). */
+int fv_vehicle_run_record_loads(const fv_vehicle_model *model, const fv_vehicle_environment *environment,
+                                fv_wind_field *field, const double *normals, int n_normals, int *used, double *wind,
+                                double *state, const double *times, int n_steps, int first_index, int record_every,
+                                int last_index, double limit_rad, const fv_vehicle_load_station *stations,
+                                int n_stations, double *rows, int max_rows, int *n_rows, int *reason);
 /* What the loads need from the model (vehicle_model.c): the derivative, the forces and moments
    (every non-gravitational force, body axes; moments about the CG), the air data and the axial
    aerodynamic force, as fv_vehicle_rhs computes them. */

@@ -131,9 +131,11 @@ static void set_wind(fv_vehicle_environment *local, fv_vehicle_inputs *wind_only
     local->wind[2] = wind_only->wind_down = wind[2];
 }
 
-/* one recorded row (fv_vehicle_run_record): time, outputs, state, inputs, wind, path components */
+/* one recorded row (fv_vehicle_run_record_loads): time, outputs, state, inputs, wind, path
+   components, then the internal loads at the n_stations stations (of the same state and inputs) */
 static int record_row(const fv_vehicle_model *model, const fv_vehicle_environment *local, const fv_wind_field *field,
-                      double t, const double *state, double *row)
+                      const fv_vehicle_load_station *stations, int n_stations, double t, const double *state,
+                      double *row)
 {
     fv_vehicle_inputs inputs;
     double *r = row;
@@ -155,6 +157,10 @@ static int record_row(const fv_vehicle_model *model, const fv_vehicle_environmen
     } else {
         r[0] = r[1] = r[2] = 0.0;
     }
+    r += 3;
+    if (n_stations > 0) {
+        fv_vehicle_loads(model, stations, n_stations, state, &inputs, r);
+    }
     return 0;
 }
 
@@ -168,12 +174,23 @@ int fv_vehicle_run_record(const fv_vehicle_model *model, const fv_vehicle_enviro
                           double *state, const double *times, int n_steps, int first_index, int record_every,
                           int last_index, double limit_rad, double *rows, int max_rows, int *n_rows, int *reason)
 {
+    return fv_vehicle_run_record_loads(model, environment, field, normals, n_normals, used, wind, state, times,
+                                       n_steps, first_index, record_every, last_index, limit_rad, NULL, 0, rows,
+                                       max_rows, n_rows, reason);
+}
+
+int fv_vehicle_run_record_loads(const fv_vehicle_model *model, const fv_vehicle_environment *environment,
+                                fv_wind_field *field, const double *normals, int n_normals, int *used, double *wind,
+                                double *state, const double *times, int n_steps, int first_index, int record_every,
+                                int last_index, double limit_rad, const fv_vehicle_load_station *stations,
+                                int n_stations, double *rows, int max_rows, int *n_rows, int *reason)
+{
     /* flexvehicle.simulate's default-mode loop: the wind is held over each step; with a field,
        after the step the field advances by the airspeed at the step's start times its length, at
        the altitude of the start, and the new wind is the field rotated by the start's path angles */
     fv_vehicle_environment local = *environment;
     fv_vehicle_inputs wind_only;
-    const int width = fv_vehicle_record_width(model);
+    const int width = fv_vehicle_record_width(model) + FV_VEHICLE_N_LOADS * (n_stations > 0 ? n_stations : 0);
     int k, i;
     memset(&wind_only, 0, sizeof wind_only);
     wind_only.air_density = 1.0;
@@ -216,7 +233,7 @@ int fv_vehicle_run_record(const fv_vehicle_model *model, const fv_vehicle_enviro
             *reason = 3;
         }
         if (*reason == 3 || index % record_every == 0 || index == last_index) {
-            if (*n_rows >= max_rows || record_row(model, &local, field, times[k], state, rows + (size_t)*n_rows * (size_t)width) != 0) {
+            if (*n_rows >= max_rows || record_row(model, &local, field, stations, n_stations, times[k], state, rows + (size_t)*n_rows * (size_t)width) != 0) {
                 *reason = 5;   /* no room, or the inputs refused the state: the caller records it */
                 return k;
             }

@@ -479,6 +479,7 @@ class LoadRecorder:
             self._models = [c_model.load_model(all_stations)]
         else:
             self._models = [LoadModel(m, all_stations) for m in models]
+        self._c = c_model is not None
         self._model = self._models[0]
         self._fractions = None if fractions is None else [float(f) for f in fractions]
         self.columns = column_names(self.stations_m)
@@ -522,6 +523,50 @@ class LoadRecorder:
             self._time[slot, larger] = t_s
         np.maximum(self._max, current, out=self._max)
         return row
+
+    @property
+    def c_load_model(self):
+        """The :class:`flexvehicle.runtime.vehicle.CLoadModel` at the recorder's stations (the
+        columns' first, then the envelope's) when its loads are C's, else None."""
+        return self._model if self._c else None
+
+    def record_block(self, times_s, values) -> np.ndarray:
+        """Add the loads of several instants, computed elsewhere, to the envelope; return their columns.
+
+        Parameters
+        ----------
+        times_s : array_like, shape (B,)
+            The instants [s], in recording order.
+        values : array_like, shape (B, 6 * (K + E))
+            Per instant the loads at the recorder's stations (the K column stations, then the E
+            envelope stations), station-major in :data:`LOAD_NAMES` order: what
+            :meth:`loads` returns, as ``fv_vehicle_run_record_loads`` appends it to a C row.
+
+        Returns
+        -------
+        numpy.ndarray, shape (B, 6 K)
+            The rows' load columns, in :attr:`columns` order.
+
+        The envelope ends as :meth:`record` called row by row leaves it (the same maxima; the
+        time of a maximum is the first instant that reaches it, as the strict comparison row by
+        row keeps), for finite loads.
+        """
+        times = np.asarray(times_s, dtype=float)
+        k, n_env = self.stations_m.size, self.envelope_stations_m.size
+        block = np.asarray(values, dtype=float).reshape(times.size, k + n_env, 6)
+        if times.size == 0:
+            return block[:, :k, :].reshape(0, 6 * k)
+        env = np.abs(block[:, k:, :]).transpose(0, 2, 1)  # (B, 6, E): fx, vy, vz, mx, my, mz
+        shear = np.hypot(block[:, k:, 1], block[:, k:, 2])
+        bending = np.hypot(block[:, k:, 4], block[:, k:, 5])
+        current = np.concatenate([env[:, :3], shear[:, None], env[:, 3:], bending[:, None]], axis=1)  # (B, 8, E)
+        peak = current.max(axis=0)
+        first = current.argmax(axis=0)
+        for slot, line in ((0, 3), (1, 4), (2, 7)):  # shear, torque, bending: time of the maximum
+            larger = peak[line] > self._max[line]
+            self._time[slot, larger] = times[first[line, larger]]
+        np.maximum(self._max, peak, out=self._max)
+        return block[:, :k, :].reshape(times.size, 6 * k)
 
     def envelope(self) -> dict:
         """``{"table": structured array (one row per envelope station), "units": ...}``."""

@@ -853,29 +853,31 @@ def simulate(
     c_staged = c_environment is not None and input_hold_s is None
     c_rows = []  # rows recorded in C (flexvehicle.runtime.wind.run_recorded), after `rows`
     n = 0
-    c_load_rows = []  # with load stations: the loads of each row recorded in C, from Python's recorder
+    c_load_columns = []  # with load stations: the load columns of the rows recorded in C
     if c_staged and variable_model is None:
-        # the default mode on the C stepper with the rows recorded in C, a call per ~2000 steps
-        # (per recorded row with load stations: the loads of its state are the recorder's), the
-        # wind field in C too (its normals drawn from the Python field's generator)
+        # the default mode on the C stepper with the rows recorded in C, a call per ~2000 steps,
+        # the wind field in C too (its normals drawn from the Python field's generator), and with
+        # load stations every row's loads in C as well (the recorder's C load model, its columns
+        # and envelope filled from the block: LoadRecorder.record_block)
         from .runtime.wind import CWindField, record_columns, run_recorded
 
         c_field = None if field is None else CWindField(field)
-        chunk = record_every if recorder is not None else max(1, 2000 // record_every) * record_every
+        c_loads = None if recorder is None else recorder.c_load_model
+        chunk = max(1, 2000 // record_every) * record_every
         while n < n_intervals:
             n_end = min(n_intervals, (n // chunk + 1) * chunk)
             state, done, why, wind_now, block = run_recorded(
                 c_model, c_environment, c_field, state, [time_at(k) for k in range(n, n_end + 1)], n, record_every,
-                n_intervals, limit_rad, wind_now)
+                n_intervals, limit_rad, wind_now, loads=c_loads)
             environment.wind_ned_m_s = wind_now
             wind_only = FlightInputs(0.0, False, 1.0, 1.0, *wind_now)
+            if recorder is not None:  # the loads after the row's columns (run_recorded)
+                width = block.shape[1] - 6 * c_loads.stations_m.size
+                c_load_columns.append(recorder.record_block(block[:, 0], block[:, width:]))
+                block = block[:, :width]
             c_rows.append(block)
             n += done
             t = time_at(n)
-            if recorder is not None and len(block):  # one row per call, at time_at(n), of `state`
-                loads_row = {}
-                recorder.record(t, state, with_fins(inputs_at(t, -state[2])), loads_row)
-                c_load_rows.append(loads_row)
             if why == 1:  # the altitude left the atmosphere model in step n + 1: its message from Python
                 try:
                     rk4_step_across_breakpoints(staged_rhs, t, state, time_at(n + 1) - t, breakpoints)
@@ -1013,11 +1015,12 @@ def simulate(
     if c_rows:
         block = np.concatenate(c_rows)
         c_table = np.empty(len(block), dtype=table.dtype)
+        load_block = np.concatenate(c_load_columns) if c_load_columns else None
         for name in names:
             if name in c_columns:
                 c_table[name] = block[:, c_columns[name]]
-            else:  # a load column (recorder): one loads row per C row
-                c_table[name] = [row[name] for row in c_load_rows]
+            else:  # a load column (recorder): computed in C with the row
+                c_table[name] = load_block[:, recorder.columns.index(name)]
         table = np.concatenate((table, c_table))
     load_units = dict(recorder.units) if recorder is not None else {}
     if variable_model is not None:

@@ -25,6 +25,7 @@ import functools
 
 import numpy as np
 
+from ..errors import InputError
 from ..turbulence import WindField
 from .library import library
 from .vehicle import N_OUTPUTS, CEnvironment, CVehicleModel, _Environment, _pointer
@@ -55,6 +56,9 @@ def _functions() -> ctypes.CDLL:
         "fv_vehicle_run_record": (_I, [_P, ctypes.POINTER(_Environment), ctypes.POINTER(_WindField), _DP, _I,
                                        ctypes.POINTER(_I), _DP, _DP, _DP, _I, _I, _I, _I, _D, _DP, _I,
                                        ctypes.POINTER(_I), ctypes.POINTER(_I)]),
+        "fv_vehicle_run_record_loads": (_I, [_P, ctypes.POINTER(_Environment), ctypes.POINTER(_WindField), _DP, _I,
+                                             ctypes.POINTER(_I), _DP, _DP, _DP, _I, _I, _I, _I, _D, _P, _I, _DP, _I,
+                                             ctypes.POINTER(_I), ctypes.POINTER(_I)]),
     }
     for name, (result, arguments) in signatures.items():
         function = getattr(lib, name)
@@ -158,14 +162,20 @@ def record_columns(model: CVehicleModel) -> dict[str, int]:
 
 
 def run_recorded(model: CVehicleModel, environment: CEnvironment, field: "CWindField | None", state, times,
-                 first_index: int, record_every: int, last_index: int, limit_rad: float, wind_ned_m_s):
+                 first_index: int, record_every: int, last_index: int, limit_rad: float, wind_ned_m_s,
+                 loads=None):
     """``fv_vehicle_run_record``: the default-mode steps over the grid ``times`` (grid indices
     ``first_index`` .. ``first_index + len(times) - 1``) with the rows recorded in C.
 
     Returns the state reached, the steps completed, the reason (:meth:`CVehicleModel.run`'s, and
     4 the field refused an advance, 5 a row could not be recorded), the wind at the end and the
     rows (``(n_rows, width)``, columns :func:`record_columns`). With a field, its normals come
-    from the Python field's generator and the Python field is synced.
+    from the Python field's generator and the Python field is synced. With ``loads`` (a
+    :class:`flexvehicle.runtime.vehicle.CLoadModel` of ``model``), ``fv_vehicle_run_record_loads``:
+    every row also holds, after the columns of :func:`record_columns`, the internal loads of its
+    state and inputs at the load model's stations (``6 * n_stations`` values, station-major in
+    :data:`flexvehicle.loads.LOAD_NAMES` order: :meth:`flexvehicle.loads.LoadRecorder.record_block`
+    reads them).
     """
     lib = _functions()
     x = model._load(state)
@@ -180,12 +190,23 @@ def run_recorded(model: CVehicleModel, environment: CEnvironment, field: "CWindF
     first, last = int(first_index), int(first_index) + n_steps
     max_rows = last // record_every - first // record_every + 2
     width = lib.fv_vehicle_record_width(model._handle)
-    rows = np.empty((max_rows, width))
     used, n_rows, reason = _I(), _I(), _I()
-    done = lib.fv_vehicle_run_record(model._handle, ctypes.byref(environment.struct), struct, _pointer(normals),
-                                     n_normals, ctypes.byref(used), _pointer(wind), _pointer(x), _pointer(grid),
-                                     n_steps, first, int(record_every), int(last_index), float(limit_rad),
-                                     _pointer(rows), max_rows, ctypes.byref(n_rows), ctypes.byref(reason))
+    if loads is None:
+        rows = np.empty((max_rows, width))
+        done = lib.fv_vehicle_run_record(model._handle, ctypes.byref(environment.struct), struct, _pointer(normals),
+                                         n_normals, ctypes.byref(used), _pointer(wind), _pointer(x), _pointer(grid),
+                                         n_steps, first, int(record_every), int(last_index), float(limit_rad),
+                                         _pointer(rows), max_rows, ctypes.byref(n_rows), ctypes.byref(reason))
+    else:
+        if loads.model is not model:
+            raise InputError("run_recorded: the load model belongs to another C vehicle model")
+        n_stations = int(loads.stations_m.size)
+        rows = np.empty((max_rows, width + 6 * n_stations))
+        done = lib.fv_vehicle_run_record_loads(
+            model._handle, ctypes.byref(environment.struct), struct, _pointer(normals), n_normals,
+            ctypes.byref(used), _pointer(wind), _pointer(x), _pointer(grid), n_steps, first, int(record_every),
+            int(last_index), float(limit_rad), ctypes.addressof(loads._buffer), n_stations, _pointer(rows), max_rows,
+            ctypes.byref(n_rows), ctypes.byref(reason))
     if field is not None:
         field._pending = normals[used.value:]
         field.sync()
