@@ -234,3 +234,34 @@ def test_standalone_fmi2_and_fmi3_burn_with_a_set_total_impulse(version, standal
     assert result["burned_fraction"][0] == 0.0 and result["burned_fraction"][-1] == pytest.approx(0.1, rel=1e-12)
     assert result["mass"][0] == pytest.approx(1099.0, rel=1e-12)
     assert result["mass"][-1] == pytest.approx(1099.0 - 14.3, rel=1e-9)
+
+
+LOADS = """
+    import math
+    from fmu_support import FmuDriver
+    results = {}
+    for variable_mass in (False, True):
+        driver = FmuDriver(ARGS["fmu"])
+        for name, value in {"variable_mass": variable_mass, "n_bending_modes": 2, "internal_step": 1e-3}.items():
+            assert driver.set(name, value) == 0, driver.messages
+        fmu = driver.fmu
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        driver.set("thrust", 9.0e4)
+        driver.set("motor_on", True)
+        fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.01)
+        results[str(variable_mass)] = [driver.get(n) for n in ("bending_moment_y", "axial_force", "mass")]
+    emit({name: [None if math.isnan(v) else v for v in values] for name, values in results.items()})
+"""
+
+
+@pytest.mark.parametrize("kind", ["python", "standalone"])
+def test_load_outputs_read_nan_with_variable_mass(kind, fmu_provider, standalone_provider):
+    """With variable_mass the load outputs read NaN in both FMUs (the data carry no mass
+    distribution per burned fraction); at constant mass they are the loads."""
+    path = fmu_provider.path("FlexibleVehicle") if kind == "python" else standalone_provider.path("FlexibleVehicle")
+    result = run_snippet(textwrap.dedent(LOADS), {"fmu": str(path)}, timeout=600)
+    bending, axial, mass = result["False"]
+    assert bending is not None and axial is not None and axial < 0.0 and mass == pytest.approx(1099.0)
+    assert result["True"][:2] == [None, None] and result["True"][2] < 1099.0
