@@ -2,8 +2,10 @@
 and what the C runtime and the Monte Carlo refuse of them (SPEC section 11).
 
 The loads and the variable-mass equations read the wind through the flight inputs, the same
-inputs the right-hand side gets, so in turbulence they see the wind held over each interval;
-the C runtime carries neither yet and refuses both with one line.
+inputs the right-hand side gets, so in turbulence they see the wind held over each interval.
+The C runtime flies both (its loads of a burning vehicle are Python's LoadModel of the
+quasi-steady models at the C states) but refuses, with one line, variable mass in turbulence or
+a gust in the default mode (its C-recorded path has no burn).
 """
 
 import json
@@ -96,10 +98,11 @@ def test_variable_mass_refuses_a_prebuilt_constant_mass_model(rigid_model):
 
 
 @pytest.mark.parametrize("scenario_changes, keywords, message", [
-    ({"variable_mass": True}, {}, "runtime = 'c' carries no variable mass yet"),
-    ({}, {"variable_mass": True}, "runtime = 'c' carries no variable mass yet"),
+    ({"variable_mass": True, "turbulence": 3}, {}, "runtime = 'c' flies turbulence and gusts in the default mode"),
+    ({"gust_amplitude_m_s": 5.0, "gust_length_m": 50.0}, {"variable_mass": True},
+     "runtime = 'c' flies turbulence and gusts in the default mode at constant mass only"),
 ])
-def test_simulate_runtime_c_refuses_variable_mass(scenario_changes, keywords, message):
+def test_simulate_runtime_c_refuses_variable_mass_in_turbulence(scenario_changes, keywords, message):
     """Refused before anything is built or compiled (no C compiler needed for the refusal)."""
     with pytest.raises(InputError, match=message) as error:
         simulate(replace(scenario_a(), **scenario_changes), stop_s=0.01, runtime="c", **keywords)
@@ -107,10 +110,14 @@ def test_simulate_runtime_c_refuses_variable_mass(scenario_changes, keywords, me
 
 
 @pytest.mark.parametrize("arguments, scenario, message", [
-    (["--variable-mass"], None, "--runtime c carries no variable mass yet (--variable-mass): use --runtime python"),
-    ([], {"variable_mass": True}, "--runtime c carries no variable mass yet (the scenario's variable_mass)"),
+    (["--variable-mass"], {"turbulence": 3},
+     "--runtime c flies turbulence and gusts at constant mass only without --input-hold (--variable-mass): "
+     "use --runtime python, or --input-hold"),
+    ([], {"turbulence": 3, "variable_mass": True},
+     "--runtime c flies turbulence and gusts at constant mass only without --input-hold (the scenario's "
+     "variable_mass)"),
 ])
-def test_cli_runtime_c_refuses_variable_mass(tmp_path, capsys, arguments, scenario, message):
+def test_cli_runtime_c_refuses_variable_mass_in_turbulence(tmp_path, capsys, arguments, scenario, message):
     out = tmp_path / "never"
     if scenario is not None:
         path = tmp_path / "s.json"
@@ -124,7 +131,7 @@ def test_cli_runtime_c_refuses_variable_mass(tmp_path, capsys, arguments, scenar
 
 
 @pytest.mark.parametrize("runtime, key, value, message", [
-    ("c", "variable_mass", True, 'simulation.runtime "c" carries no variable mass yet (the scenario\'s variable_mass)'),
+    ("c", "variable_mass", True, "the Monte Carlo runs fly constant mass only"),
     ("python", "variable_mass", True, "the Monte Carlo runs fly constant mass only"),
 ])
 def test_montecarlo_refuses_variable_mass_at_config_load(tmp_path, runtime, key, value, message):

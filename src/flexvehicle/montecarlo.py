@@ -35,9 +35,9 @@ the vehicle's right-hand side, RK4, atmosphere and thrust in C, about 40x faster
 the same drawn model (aerodynamic scale factors and stiffness scale included), turbulence and
 gust included (:mod:`flexvehicle.runtime.wind`: the field in C, its normals drawn by numpy from
 the run's seeded generator, so a run's field is the same on both runtimes). A scenario with
-``variable_mass`` is refused when the configuration is read, with ``"c"`` (SPEC section 12: the
-C runtime carries no variable mass yet) and with ``"python"`` (the drawn dispersions apply to the
-constant-mass model). The internal loads of the bending-moment outcome are computed in C on the
+``variable_mass`` is refused on either runtime when the configuration is read: the drawn
+dispersions apply to the constant-mass model (``flexvehicle simulate --variable-mass`` flies the
+burn on both runtimes). The internal loads of the bending-moment outcome are computed in C on the
 ``"c"`` runtime (``native/runtime/vehicle_loads.c``, equal to Python's to ~1e-14).
 
 Thrust misalignment and CG offset (``thrust_misalignment_pitch_rad``,
@@ -422,16 +422,11 @@ def config_from_data(data, where: str, base_dir) -> MonteCarloConfig:
         for dispersion in dispersions:
             if dispersion.quantity.startswith("autopilot."):
                 raise InputError(f"{where}: dispersions.{dispersion.quantity} needs an \"autopilot\" section")
-    # the propellant burn (SPEC section 12): not on the C runtime yet, and the runs fly the drawn
-    # constant-mass model (the internal loads are an outcome on both runtimes)
-    for key, c_what, python_what, it in (
-            ("variable_mass", "carries no variable mass", "fly constant mass only (the dispersions apply to the "
-             "constant-mass model)", "it"),):
-        if getattr(scenario, key):
-            if simulation["runtime"] == "c":
-                raise InputError(f"{where}: simulation.runtime \"c\" {c_what} yet (the scenario's {key}), nor "
-                                 f"does a Monte Carlo run on \"python\": remove {it}")
-            raise InputError(f"{where}: the Monte Carlo runs {python_what}; the scenario has {key}: remove {it}")
+    # the propellant burn (SPEC section 12): the runs fly the drawn constant-mass model on either
+    # runtime (the internal loads are an outcome on both)
+    if scenario.variable_mass:
+        raise InputError(f"{where}: the Monte Carlo runs fly constant mass only (the dispersions apply to the "
+                         "constant-mass model); the scenario has variable_mass: remove it")
     if scenario.load_stations_m:  # on the body, distinct: refused now, not in every run
         from . import vehicle as vehicle_module
         from .loads import check_stations
