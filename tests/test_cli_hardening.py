@@ -1,6 +1,15 @@
 """The error contract of every command line, as users meet it (issue 12): one line, exit 2,
 nothing written; Ctrl-C and SIGTERM; an output folder holds the results of one run; times on
-the grid. Every command runs in a subprocess, as users run it.
+the grid.
+
+Refusals of a command that fails fast (bad options, scenario files, ``--out``, time grids, the
+master's own ``--param`` checks) run in this process through ``tests/cli_support.py``'s
+:func:`run_cli`, which calls the console scripts' entry points and gives the same exit code and
+output as a subprocess (checked in tests/test_cli_support.py): a subprocess costs 0.5-0.8 s of
+start-up per call. In subprocesses, as users run them: the signal tests (SIGINT, SIGTERM and
+the exit status they leave), the two concurrent runs into one folder, ``build.py``, anything
+that loads an FMU (the FMUs' parameter messages, the flexcosim runs) and one whole run of
+``simulate``, ``modes``, ``fit`` and ``flexcosim run`` each.
 """
 
 from __future__ import annotations
@@ -17,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cli_support import run_cli
 from fmu_support import ROOT
 from flexvehicle.errors import InputError, plain_text
 from flexvehicle.output import MARKER, atomic_output_dir, check_output_dir
@@ -69,7 +79,7 @@ def ssp(fmu_provider):
 def test_scenario_file_errors_are_one_line_exit_2(tmp_path, content, message):
     config = tmp_path / "scenario.json"
     config.write_text(json.dumps(content), encoding="utf-8")
-    completed = run(FLEXVEHICLE, "simulate", "--config", config, "--stop", "0.01", "--out", tmp_path / "out",
+    completed = run_cli(FLEXVEHICLE, "simulate", "--config", config, "--stop", "0.01", "--out", tmp_path / "out",
                     cwd=tmp_path)
     assert completed.returncode == 2
     line = error_line(completed)
@@ -113,7 +123,7 @@ def test_a_bad_out_is_refused_before_the_work_starts(tmp_path, ssp, command, whe
     (tmp_path / "foreign" / "notes.txt").write_text("my own file")
     program, arguments = COMMANDS[command]
     arguments = [ssp if a == "SSP" else a for a in arguments]
-    completed = run(program, *arguments, "--out", where, cwd=tmp_path)
+    completed = run_cli(program, *arguments, "--out", where, cwd=tmp_path)
     assert completed.returncode == 2
     prog = "flexcosim run" if command == "flexcosim run" else f"flexvehicle {command}"
     # one line and nothing else: no progress output, so no work was started
@@ -167,7 +177,7 @@ def test_check_output_dir_accepts_new_empty_and_earlier_output_folders(tmp_path)
     (["--modes", "-1"], "--modes -1: must be >= 0"),
 ])
 def test_simulate_time_grid_errors(tmp_path, arguments, message):
-    completed = run(FLEXVEHICLE, "simulate", *arguments, "--out", tmp_path / "out", cwd=tmp_path)
+    completed = run_cli(FLEXVEHICLE, "simulate", *arguments, "--out", tmp_path / "out", cwd=tmp_path)
     assert completed.returncode == 2
     line = error_line(completed)
     assert line == f"flexvehicle simulate: error: {message}" or line.startswith(
@@ -176,31 +186,32 @@ def test_simulate_time_grid_errors(tmp_path, arguments, message):
 
 
 def test_step_zero_names_only_the_step(tmp_path):
-    line = error_line(run(FLEXVEHICLE, "simulate", "--step", "0", "--out", tmp_path / "out", cwd=tmp_path))
+    line = error_line(run_cli(FLEXVEHICLE, "simulate", "--step", "0", "--out", tmp_path / "out", cwd=tmp_path))
     assert "--step" in line and "--stop" not in line and "None" not in line
 
 
 def test_argparse_errors_show_the_subcommand_usage(tmp_path):
-    completed = run(FLEXVEHICLE, "simulate", "--step", "abc", cwd=tmp_path)
+    completed = run_cli(FLEXVEHICLE, "simulate", "--step", "abc", cwd=tmp_path)
     assert completed.returncode == 2
     assert completed.stderr.startswith("usage: flexvehicle simulate ")
     assert completed.stderr.rstrip().splitlines()[-1] == \
         "flexvehicle simulate: error: argument --step: invalid float value: 'abc'"
-    completed = run(FLEXVEHICLE, "stability", "--bogus", cwd=tmp_path)
+    completed = run_cli(FLEXVEHICLE, "stability", "--bogus", cwd=tmp_path)
     assert completed.returncode == 2 and completed.stderr.startswith("usage: flexvehicle stability ")
     assert "unrecognized arguments: --bogus" in completed.stderr
 
 
 def test_negative_numbers_reach_the_range_checks(tmp_path):
-    line = error_line(run(FLEXVEHICLE, "stability", "--thrust", "-1e4", "--out", tmp_path / "o", cwd=tmp_path))
+    line = error_line(run_cli(FLEXVEHICLE, "stability", "--thrust", "-1e4", "--out", tmp_path / "o", cwd=tmp_path))
     assert line == "flexvehicle stability: error: --thrust -10000: must be >= 0"
-    line = error_line(run(FLEXCOSIM, "run", "--step", "-1e-3", cwd=tmp_path))
+    line = error_line(run_cli(FLEXCOSIM, "run", "--step", "-1e-3", cwd=tmp_path))
     assert line == "flexcosim run: error: --step -0.001: must be > 0"
 
 
 def test_times_are_the_grid_values(tmp_path):
     out = tmp_path / "out"
-    completed = run(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.7", "--step", "1e-3", "--out", out, "--json",
+    completed = run(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.7", "--step", "1e-3", "--elements", 20, "--out", out,
+                    "--json",
                     cwd=tmp_path)
     assert completed.returncode == 0, completed.stderr
     assert json.loads(completed.stdout)["runs"]["rigid"]["t_end"] == 0.7
@@ -226,10 +237,10 @@ def test_grid_times_and_whole_steps():
 # ----------------------------------------------------------------------------- one run per folder
 def test_an_output_folder_holds_one_run(tmp_path):
     out = tmp_path / "out"
-    first = run(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.02", "--out", out, cwd=tmp_path)
+    first = run_cli(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.02", "--elements", 20, "--out", out, cwd=tmp_path)
     assert first.returncode == 0, first.stderr
     assert (out / "rigid.csv").is_file() and (out / MARKER).is_file()
-    second = run(FLEXVEHICLE, "simulate", "--elastic", "--stop", "0.02", "--out", out, cwd=tmp_path)
+    second = run_cli(FLEXVEHICLE, "simulate", "--elastic", "--stop", "0.02", "--elements", 20, "--out", out, cwd=tmp_path)
     assert second.returncode == 0, second.stderr
     assert not (out / "rigid.csv").exists()                              # no stale rigid run
     assert (out / "elastic.csv").is_file()
@@ -245,7 +256,8 @@ def _umask() -> int:
 
 
 def _modes(out, n_modes, cwd):
-    return run(FLEXVEHICLE, "modes", "--modes", n_modes, "--torsion-modes", 1, "--out", out, cwd=cwd)
+    return run_cli(FLEXVEHICLE, "modes", "--modes", n_modes, "--torsion-modes", 1, "--elements", 20, "--out", out,
+                   cwd=cwd)   # 20 elements: the folder is what is tested, not the modes
 
 
 def _modes_folder_is_one_run(folder: Path) -> int:
@@ -273,7 +285,7 @@ def test_a_failed_run_leaves_the_earlier_results(tmp_path):
     out = tmp_path / "out"
     assert _modes(out, 1, tmp_path).returncode == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    failed = run(FLEXVEHICLE, "modes", "--elements", "0", "--out", out, cwd=tmp_path)
+    failed = run_cli(FLEXVEHICLE, "modes", "--elements", "0", "--out", out, cwd=tmp_path)
     assert failed.returncode == 2
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
@@ -281,8 +293,8 @@ def test_a_failed_run_leaves_the_earlier_results(tmp_path):
 
 def test_two_runs_writing_the_same_folder_at_once_leave_one_whole_run(tmp_path):
     out = tmp_path / "out"
-    processes = [subprocess.Popen([*FLEXVEHICLE, "modes", "--modes", str(n), "--out", str(out)], cwd=tmp_path,
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    processes = [subprocess.Popen([*FLEXVEHICLE, "modes", "--modes", str(n), "--elements", "20", "--out", str(out)],
+                                  cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
                  for n in (1, 2)]
     for process in processes:
         assert process.wait(timeout=600) == 0, process.stderr.read()
@@ -349,7 +361,8 @@ def _start_and_signal(command, tmp_path, signum, env=None):
 @pytest.mark.parametrize("signum, code, word", [(signal.SIGINT, 130, "interrupted"),
                                                 (signal.SIGTERM, -signal.SIGTERM, "terminated")])
 def test_simulate_interrupted_or_terminated_leaves_nothing(tmp_path, signum, code, word):
-    returncode, stderr = _start_and_signal([*FLEXVEHICLE, "simulate", "--rigid", "--out", "out"], tmp_path, signum)
+    returncode, stderr = _start_and_signal([*FLEXVEHICLE, "simulate", "--rigid", "--elements", 20, "--out", "out"],
+                                           tmp_path, signum)
     assert returncode == code
     assert stderr.rstrip().splitlines()[-1] == f"flexvehicle simulate: {word}"
     assert "Traceback" not in stderr
@@ -383,8 +396,11 @@ def test_flexcosim_interrupted_or_terminated_leaves_nothing(tmp_path, ssp, signu
     ("ThrustAtmosphere.thrust_scale=-1", "ThrustAtmosphere: invalid parameter: thrust_scale = -1.0"),
 ])
 def test_flexcosim_parameter_errors_exit_2_with_the_fmu_message(tmp_path, ssp, parameter, message):
-    completed = run(FLEXCOSIM, "run", ssp, "--elastic", "--stop", "0.01", "--param", parameter, "--out", "out",
-                    cwd=tmp_path)
+    # The master refuses a connected input before it loads an FMU: in this process. The FMUs'
+    # own messages need the FMUs loaded, which the tests do only in a subprocess.
+    runner = run_cli if message.startswith("--param ") else run
+    completed = runner(FLEXCOSIM, "run", ssp, "--elastic", "--stop", "0.01", "--param", parameter, "--out", "out",
+                       cwd=tmp_path)
     assert completed.returncode == 2, completed.stderr
     line = error_line(completed)
     assert line.startswith(f"flexcosim run: error: {message}"), line
@@ -400,7 +416,7 @@ def test_flexcosim_parameter_errors_exit_2_with_the_fmu_message(tmp_path, ssp, p
     (["--step", "0"], "--step 0: must be > 0"),
 ])
 def test_flexcosim_time_grid_errors(tmp_path, ssp, arguments, message):
-    completed = run(FLEXCOSIM, "run", ssp, *arguments, "--out", "out", cwd=tmp_path)
+    completed = run_cli(FLEXCOSIM, "run", ssp, *arguments, "--out", "out", cwd=tmp_path)
     assert completed.returncode == 2
     assert error_line(completed).startswith(f"flexcosim run: error: {message}")
     assert list(tmp_path.iterdir()) == []
@@ -420,7 +436,7 @@ def test_no_numpy_reprs_in_messages(tmp_path):
     rng = np.random.default_rng(1)
     rows = [f"{a},{b},{m},0.5" for a, b, m in rng.uniform([-5, -5, 1.5], [5, 5, 4], size=(60, 3))]
     data.write_text("alpha_deg,beta_deg,mach,CY\n" + "\n".join(rows) + "\n")
-    completed = run(FLEXVEHICLE, "fit", data, "--inputs", "alpha_deg,beta_deg,mach", "--responses", "CY",
+    completed = run_cli(FLEXVEHICLE, "fit", data, "--inputs", "alpha_deg,beta_deg,mach", "--responses", "CY",
                     "--out", "out", cwd=tmp_path)
     assert completed.returncode == 2
     assert error_line(completed) == f"flexvehicle fit: error: {data}: CY: response 'CY' is constant (0.5): nothing to fit"
