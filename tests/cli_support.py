@@ -28,7 +28,9 @@ import io
 import logging
 import os
 import signal
+import subprocess
 import sys
+import threading
 import warnings
 from dataclasses import dataclass, field
 
@@ -95,6 +97,29 @@ def _no_fmu_instances():
         component.FmuComponent.__init__ = original
 
 
+class _TimedOut(BaseException):
+    """The time limit of :func:`run_cli` ran out (not caught by the CLI's ``except Exception``)."""
+
+
+@contextlib.contextmanager
+def _time_limit(seconds):
+    """Within the block, raise :class:`_TimedOut` after ``seconds`` of wall time (None: no limit)."""
+    if seconds is None:
+        yield
+        return
+
+    def expire(signum, frame):
+        raise _TimedOut()
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, float(seconds))
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, previous)
+
+
 @contextlib.contextmanager
 def _process_state_restored(cwd, env):
     old_cwd = os.getcwd()
@@ -141,16 +166,21 @@ def run_cli(command, *args, cwd=None, env=None, timeout=None) -> CliResult:
     in this process; returns the exit code and the captured standard output and error.
 
     ``cwd`` and ``env`` (the whole environment, like :func:`subprocess.run`'s) hold for the
-    call only; ``timeout`` is accepted for the signature of the subprocess helpers and unused
-    (the commands run here fail fast). Raises :class:`AssertionError` if a ``flexcosim`` run
-    would instantiate an FMU.
+    call only. ``timeout`` (seconds of wall time, in the main thread) raises
+    :class:`subprocess.TimeoutExpired` as :func:`subprocess.run` does, so that a bound that no
+    longer holds fails the test instead of hanging it (the interval timer interrupts Python
+    code, not one long C call). Raises :class:`AssertionError` if a ``flexcosim`` run would
+    instantiate an FMU.
     """
     main = _entry_point(command)
+    if timeout is not None and threading.current_thread() is not threading.main_thread():
+        timeout = None                                    # signals reach the main thread only
     argv = [os.fspath(a) if isinstance(a, os.PathLike) else str(a) for a in args]
     out, err = io.StringIO(), io.StringIO()
     with _process_state_restored(cwd, env):
         try:
-            with _no_fmu_instances(), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            with _no_fmu_instances(), _time_limit(timeout), contextlib.redirect_stdout(out), \
+                    contextlib.redirect_stderr(err):
                 try:
                     code = main(argv)
                     code = 0 if code is None else int(code)
@@ -159,5 +189,7 @@ def run_cli(command, *args, cwd=None, env=None, timeout=None) -> CliResult:
                     err.write(text)
         except FmuInstantiated as error:
             raise AssertionError(str(error)) from None
+        except _TimedOut:
+            raise subprocess.TimeoutExpired([str(command), *argv], timeout, out.getvalue(), err.getvalue()) from None
     return CliResult(args=[*(command if isinstance(command, list) else [command]), *argv],
                      returncode=code, stdout=out.getvalue(), stderr=err.getvalue())

@@ -91,3 +91,21 @@ def test_the_runner_calls_the_console_script_entry_points():
 
     scripts = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["scripts"]
     assert scripts == {"flexvehicle": "flexvehicle.cli:main", "flexcosim": "flexcosim.cli:main"}
+
+
+def test_a_run_longer_than_its_timeout_fails_like_subprocess_run(tmp_path, monkeypatch):
+    import time
+
+    from flexvehicle.cli import simulate as simulate_command
+
+    def forever(args):
+        while True:
+            time.sleep(0.01)
+
+    monkeypatch.setattr(simulate_command, "run", forever)
+    before = signal.getsignal(signal.SIGALRM)
+    start = time.perf_counter()
+    with pytest.raises(subprocess.TimeoutExpired):
+        run_cli(FLEXVEHICLE, "simulate", "--out", "out", cwd=tmp_path, timeout=0.5)
+    assert time.perf_counter() - start < 30
+    assert signal.getsignal(signal.SIGALRM) is before and signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)

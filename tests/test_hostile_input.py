@@ -3,6 +3,12 @@ file contents in messages, the lock link; silent wrong results; hangs; traceback
 
 Each test builds the hostile input itself and asserts the refusal (one line, naming what is
 wrong), that nothing is written outside the output folder, or that the bound holds in seconds.
+
+Command lines that refuse their input before any work run in this process through
+``tests/cli_support.py``'s :func:`run_cli` (the console scripts' entry points, the same exit
+code and output as a subprocess; a time limit fails a bound that no longer holds instead of
+hanging). In subprocesses: whatever loads an FMU (the FMU reads ``vehicle_file``), the Ctrl-C
+of a parallel sweep (a process group), and FMU snippets (tests/fmu_support.py).
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from pathlib import Path
 
 import pytest
 
+from cli_support import run_cli
 from flexcosim.ssp import read_system
 from flexvehicle import limits, output, vehicle
 from flexvehicle.errors import InputError
@@ -93,7 +100,7 @@ def test_flexcosim_run_writes_nothing_outside_out_for_a_hostile_run_name(ssp, tm
     outside.mkdir()
     name = str(outside / "precious")
     crafted = craft(ssp, tmp_path / "bad.ssp", edits=[('<fv:Run name="rigid"', f'<fv:Run name="{name}"')])
-    completed = run(FLEXCOSIM, "run", crafted, "--stop", "0.01", "--out", tmp_path / "out", cwd=tmp_path)
+    completed = run_cli(FLEXCOSIM, "run", crafted, "--stop", "0.01", "--out", tmp_path / "out", cwd=tmp_path)
     assert completed.returncode == 2, completed.stderr
     assert "run name" in error_line(completed) and "Traceback" not in completed.stderr
     assert list(outside.iterdir()) == [] and not (tmp_path / "out").exists()
@@ -239,7 +246,7 @@ def test_files_of_other_kinds_are_not_printed_by_the_other_readers(tmp_path):
 
 def test_flexcosim_vehicle_file_param_on_a_credentials_file_does_not_print_it(ssp, tmp_path):
     path = _credentials(tmp_path)
-    completed = run(FLEXCOSIM, "run", ssp, "--rigid", "--stop", "0.01", "--param",
+    completed = run(FLEXCOSIM, "run", ssp, "--rigid", "--stop", "0.01", "--param",   # the FMU reads it: subprocess
                     f"FlexibleVehicle.vehicle_file={path}", "--out", tmp_path / "out", cwd=tmp_path)
     assert completed.returncode == 2, completed.stderr
     assert SECRET[:6] not in completed.stderr + completed.stdout, completed.stderr
@@ -289,7 +296,7 @@ def test_non_finite_and_absurd_reals_are_refused_by_the_master(value, message):
     ("ThrustAtmosphere.thrust_scale=1e308", "beyond the limit"),
 ])
 def test_flexcosim_refuses_wrapping_non_finite_and_absurd_params(ssp, tmp_path, parameter, message):
-    completed = run(FLEXCOSIM, "run", ssp, "--rigid", "--stop", "0.01", "--param", parameter,
+    completed = run_cli(FLEXCOSIM, "run", ssp, "--rigid", "--stop", "0.01", "--param", parameter,
                     "--out", tmp_path / "out", cwd=tmp_path)
     assert completed.returncode == 2, completed.stderr
     assert message in error_line(completed) and not (tmp_path / "out").exists()
@@ -359,7 +366,7 @@ def test_json_integers_of_hundreds_of_digits_name_the_file(tmp_path, digits):
 def test_fit_of_values_that_overflow_is_one_line(tmp_path):
     rows = "\n".join(f"{a / 20 - 1},{1e308 * (a / 20 - 1)}" for a in range(41))
     (tmp_path / "big.csv").write_text("alpha,cn\n" + rows + "\n", encoding="utf-8")
-    completed = run(FLEXVEHICLE, "fit", "big.csv", "--responses", "cn", "--inputs", "alpha", "--out", "fit",
+    completed = run_cli(FLEXVEHICLE, "fit", "big.csv", "--responses", "cn", "--inputs", "alpha", "--out", "fit",
                     cwd=tmp_path)
     assert completed.returncode == 2, completed.stderr
     assert "overflowed double precision" in error_line(completed) and not (tmp_path / "fit").exists()
@@ -403,7 +410,7 @@ def test_the_vehicle_fmu_names_a_vehicle_file_with_a_400_digit_integer(fmu_provi
 @pytest.mark.parametrize("arguments", [("--step", "1e-300"), ("--step", "5e-324"), ("--stop", "1e308"),
                                        ("--output-interval", "1e308")])
 def test_flexcosim_step_counts_are_bounded(ssp, tmp_path, arguments):
-    completed = run(FLEXCOSIM, "run", ssp, "--rigid", *arguments, "--out", tmp_path / "out", cwd=tmp_path,
+    completed = run_cli(FLEXCOSIM, "run", ssp, "--rigid", *arguments, "--out", tmp_path / "out", cwd=tmp_path,
                     timeout=120)
     assert completed.returncode == 2, completed.stderr
     assert "a run takes at most 1e+07 steps" in error_line(completed)
@@ -411,7 +418,7 @@ def test_flexcosim_step_counts_are_bounded(ssp, tmp_path, arguments):
 
 def test_an_ssd_base_step_of_1e_300_is_refused(ssp, tmp_path):
     crafted = craft(ssp, tmp_path / "tiny.ssp", edits=[('baseStepSize="0.001"', 'baseStepSize="1e-300"')])
-    completed = run(FLEXCOSIM, "run", crafted, "--rigid", "--out", tmp_path / "out", cwd=tmp_path, timeout=120)
+    completed = run_cli(FLEXCOSIM, "run", crafted, "--rigid", "--out", tmp_path / "out", cwd=tmp_path, timeout=120)
     assert completed.returncode == 2 and "steps" in error_line(completed), completed.stderr
     from flexcosim.master import time_grid
     with pytest.raises(InputError, match="at most 1e\\+07 steps"):
@@ -425,7 +432,7 @@ def test_an_ssd_base_step_of_1e_300_is_refused(ssp, tmp_path):
     (("ase", "--sample-period", "1e-300", "--stations", "0"), "sample_period_s = 1e-300 s must be at least 1e-06 s"),
 ])
 def test_flexvehicle_steps_and_sample_periods_are_bounded(tmp_path, arguments, message):
-    completed = run(FLEXVEHICLE, *arguments, "--out", tmp_path / "out", cwd=tmp_path, timeout=120)
+    completed = run_cli(FLEXVEHICLE, *arguments, "--out", tmp_path / "out", cwd=tmp_path, timeout=120)
     assert completed.returncode == 2, completed.stderr
     assert message in error_line(completed) and "Traceback" not in completed.stderr
 
@@ -589,7 +596,7 @@ def test_candidate_counts_are_bounded_before_anything_is_built(options, message)
 def test_out_that_cannot_be_written_is_one_line(ssp, tmp_path, out, message):
     if out.startswith("/sys") and not os.path.isdir("/sys/kernel"):
         pytest.skip("no /sys")
-    completed = run(FLEXCOSIM, "run", ssp, "--rigid", "--stop", "0.01", "--out", out, cwd=tmp_path)
+    completed = run_cli(FLEXCOSIM, "run", ssp, "--rigid", "--stop", "0.01", "--out", out, cwd=tmp_path)
     assert completed.returncode == 2, completed.stderr
     assert message in error_line(completed) and "Traceback" not in completed.stderr
 
@@ -600,7 +607,7 @@ def test_an_immutable_out_folder_is_one_line(tmp_path):
     if subprocess.run(["chattr", "+i", str(folder)], capture_output=True).returncode != 0:
         pytest.skip("chattr +i not permitted here")
     try:
-        completed = run(FLEXVEHICLE, "modes", "--modes", "1", "--out", folder, cwd=tmp_path)
+        completed = run_cli(FLEXVEHICLE, "modes", "--modes", "1", "--out", folder, cwd=tmp_path)
     finally:
         subprocess.run(["chattr", "-i", str(folder)], capture_output=True)
     assert completed.returncode == 2, completed.stderr
@@ -610,7 +617,7 @@ def test_an_immutable_out_folder_is_one_line(tmp_path):
 def test_a_10000_character_source_is_one_line(ssp, tmp_path):
     crafted = craft(ssp, tmp_path / "long.ssp", edits=[('source="resources/FlexibleVehicle.fmu"',
                                                          f'source="{"a" * 10000}.fmu"')])
-    completed = run(FLEXCOSIM, "run", crafted, "--stop", "0.01", "--out", tmp_path / "out", cwd=tmp_path)
+    completed = run_cli(FLEXCOSIM, "run", crafted, "--stop", "0.01", "--out", tmp_path / "out", cwd=tmp_path)
     assert completed.returncode == 2, completed.stderr
     line = error_line(completed)
     assert "10004 characters, more than the limit of 1024" in line and len(line) < 400
@@ -619,7 +626,7 @@ def test_a_10000_character_source_is_one_line(ssp, tmp_path):
 def test_a_stop_before_the_start_time_names_the_given_value(ssp, tmp_path):
     crafted = craft(ssp, tmp_path / "late.ssp", edits=[('startTime="0.0" stopTime="10.0"',
                                                          'startTime="20.0" stopTime="30.0"')])
-    completed = run(FLEXCOSIM, "run", crafted, "--stop", "0.01", "--out", tmp_path / "out", cwd=tmp_path)
+    completed = run_cli(FLEXCOSIM, "run", crafted, "--stop", "0.01", "--out", tmp_path / "out", cwd=tmp_path)
     assert completed.returncode == 2
     line = error_line(completed)
     assert "--stop 0.01 s is not after the system's start time 20 s" in line and "-19.99" not in line
@@ -648,7 +655,7 @@ def test_a_system_with_two_vehicles_is_refused_before_the_run(ssp, tmp_path):
     second = re.sub(r"<ssd:ParameterBindings>.*?</ssd:ParameterBindings>", "",
                     component.replace('name="FlexibleVehicle"', 'name="Second"', 1), flags=re.S)
     crafted = craft(ssp, tmp_path / "two.ssp", edits=[(component, component + second)])
-    completed = run(FLEXCOSIM, "run", crafted, "--rigid", "--stop", "0.05", "--out", tmp_path / "out",
+    completed = run_cli(FLEXCOSIM, "run", crafted, "--rigid", "--stop", "0.05", "--out", tmp_path / "out",
                     cwd=tmp_path)
     assert completed.returncode == 2, completed.stderr
     assert "2 components have the flight outputs (FlexibleVehicle, Second)" in error_line(completed)
