@@ -681,12 +681,20 @@ def test_ctrl_c_on_a_parallel_stability_sweep_is_one_line(tmp_path):
     import signal
     import time
 
-    process = subprocess.Popen([*FLEXVEHICLE, "stability", "--workers", "2", "--out", str(tmp_path / "out")],
+    # without the time-domain method table 9 takes a second; the boundary sweep is the parallel part
+    process = subprocess.Popen([*FLEXVEHICLE, "stability", "--workers", "2", "--methods", "quasi-static,eigen",
+                                "--out", str(tmp_path / "out")],
                                cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                start_new_session=True)
-    time.sleep(8.0)                                   # the workers are busy with the sweep
+    started = []
+    for line in process.stderr:                       # the workers are busy with the sweep once it
+        started.append(line)                          # has made progress
+        if line.startswith("divergence boundary") and "%" in line and not line.split()[2].startswith("0%"):
+            break
+    time.sleep(0.2)
     os.killpg(process.pid, signal.SIGINT)
-    _, stderr = process.communicate(timeout=120)
+    _, rest = process.communicate(timeout=120)
+    stderr = "".join(started) + rest
     assert process.returncode == 130, stderr
     lines = [line for line in stderr.splitlines() if line.strip()]
     assert lines[-1] == "flexvehicle stability: interrupted", stderr
