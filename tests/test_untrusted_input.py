@@ -3,7 +3,9 @@
 Each test builds the hostile input itself (a FIFO, /dev/zero, a zip bomb, an .ssp whose sources
 leave the archive, ...) and asserts the one-line refusal naming the parameter, or that nothing
 outside the limits is read, extracted or left behind. Built FMUs run in subprocesses
-(tests/fmu_support.py).
+(tests/fmu_support.py), and so do the signal tests, the memory limit (resource.setrlimit) and
+the FMU's refusal of an .ssv; the command-line range refusals run in this process
+(tests/cli_support.py's :func:`run_cli`: the same exit code and output as a subprocess).
 """
 
 import json
@@ -22,6 +24,7 @@ from pathlib import Path
 import pytest
 
 import flexcosim.ssp as ssp_module
+from cli_support import run_cli
 from flexcosim.ssp import read_system
 from flexvehicle import dynamics, files, integrate, structure, vehicle
 from flexvehicle.aero import AeroModel
@@ -211,8 +214,7 @@ def test_cli_refuses_out_of_range_values_with_one_line(tmp_path):
               "--out", str(tmp_path / "s")], "--stiffness-scale 1e+308: must be within"),
             (["simulate", "--step", "1e-300", "--stop", "0.01", "--out", str(tmp_path / "r")],
              "--step 1e-300 s: must be at least 1e-06 s")):
-        completed = subprocess.run([sys.executable, "-m", "flexvehicle", *argv], capture_output=True,
-                                   text=True, timeout=120, cwd=tmp_path)
+        completed = run_cli("flexvehicle", *argv, timeout=120, cwd=tmp_path)
         assert completed.returncode == 2, (argv, completed.stderr)
         lines = completed.stderr.strip().splitlines()
         assert len(lines) == 1 and message in lines[0], (argv, completed.stderr)
