@@ -1,5 +1,10 @@
 """``flexcosim run``: results against the monolithic simulation, parameter sets and --param,
-the default system, and every error path (the command runs in a subprocess, as users run it).
+the default system, and every error path.
+
+The runs, and every error that needs an FMU loaded, run the command in a subprocess, as users
+run it (an FMU is never loaded in the pytest process: tests/fmu_support.py). Errors found before
+any FMU is loaded (the system file, --param syntax, the time grid, argparse) run in this process
+through tests/cli_support.py's :func:`run_cli`, which gives the same exit code and output.
 """
 
 import json
@@ -11,6 +16,7 @@ import tomllib
 import numpy as np
 import pytest
 
+from cli_support import run_cli
 from fmu_support import ROOT, edited_ssp_dir
 from flexvehicle.dynamics import ModelOptions
 from flexvehicle.results import read_csv
@@ -26,6 +32,11 @@ STIFFNESS = ('name="stiffness_scale" description="factor on EI and GJ"><ssv:Real
 def flexcosim(*args, cwd=ROOT):
     return subprocess.run([sys.executable, "-m", "flexcosim.cli", *map(str, args)], capture_output=True,
                           text=True, cwd=cwd, timeout=600)
+
+
+def flexcosim_in_process(*args, cwd=ROOT):
+    """``flexcosim`` refusing its input before any FMU is loaded, in this process (tests/cli_support.py)."""
+    return run_cli("flexcosim", *args, cwd=cwd)
 
 
 def error_lines(completed) -> list[str]:
@@ -128,7 +139,7 @@ def test_stiffness_scale_in_the_ssv_changes_elastic_not_rigid_and_param_override
 
 
 def test_without_a_build_it_says_to_run_build_py(tmp_path):
-    completed = flexcosim("run", cwd=tmp_path)
+    completed = flexcosim_in_process("run", cwd=tmp_path)
     assert completed.returncode == 2
     lines = error_lines(completed)
     assert len(lines) == 1 and lines[0].startswith("flexcosim run: error: build/VehicleA.ssp not found")
@@ -160,7 +171,9 @@ def test_errors_are_one_line_non_zero_and_leave_no_results(ssp, tmp_path, case, 
                                                           code, message):
     system = edited_ssp_dir(ssp, tmp_path / "system", edits, remove) if edits or remove else ssp
     out = tmp_path / "out"
-    completed = flexcosim("run", system, "--stop", 0.1, "--out", out, *arguments)
+    # refused before an FMU is loaded: in this process; the FMU's own refusal: in a subprocess
+    runner = flexcosim if case == "FMU refuses a parameter" else flexcosim_in_process
+    completed = runner("run", system, "--stop", 0.1, "--out", out, *arguments)
     assert completed.returncode == code, (case, completed.stderr)
     lines = error_lines(completed)
     assert len(lines) == 1, (case, lines)
