@@ -1,4 +1,10 @@
-"""What a new user hits (issue 21): wrong results and crashes, provenance, consistent options."""
+"""What a new user hits (issue 21): wrong results and crashes, provenance, consistent options.
+
+Most commands run in this process (``flexvehicle.cli.main``, or tests/cli_support.py's
+:func:`run_cli` for flexcosim refusals, which gives the subprocess's exit code and output). In
+subprocesses: ``--version`` through ``python -m`` (the process entry), the FMU in a host
+without scipy, and the flexcosim runs (they load FMUs, which the pytest process never does).
+"""
 
 from __future__ import annotations
 
@@ -10,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from cli_support import run_cli
 from flexvehicle.cli import main
 from flexvehicle.errors import InputError
 
@@ -324,7 +331,8 @@ def test_flexcosim_records_the_overrides_and_the_vehicle(vehicle_ssp, tmp_path):
                                  "10 deg (--alpha-limit); alpha0 is in radians"),
 ])
 def test_flexcosim_param_mistakes_are_named(vehicle_ssp, tmp_path, parameter, message):
-    completed = _cosim(vehicle_ssp, "--param", parameter, "--out", tmp_path / "cosim", cwd=tmp_path)
+    completed = run_cli(FLEXCOSIM, "run", vehicle_ssp, "--param", parameter, "--out", tmp_path / "cosim",
+                        cwd=tmp_path)   # the master's refusal, before an FMU is loaded: in this process
     assert completed.returncode == 2
     lines = completed.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("flexcosim run: error: --param ") and message in lines[0], lines
@@ -332,8 +340,7 @@ def test_flexcosim_param_mistakes_are_named(vehicle_ssp, tmp_path, parameter, me
 
 
 def test_flexcosim_shows_its_usage_on_parse_errors(tmp_path):
-    completed = subprocess.run([*FLEXCOSIM, "run", "--stop", "abc"], capture_output=True, text=True,
-                               cwd=tmp_path, timeout=120)
+    completed = run_cli(FLEXCOSIM, "run", "--stop", "abc", cwd=tmp_path)
     assert completed.returncode == 2 and completed.stderr.startswith("usage: flexcosim run ")
     assert completed.stderr.rstrip().splitlines()[-1] == \
         "flexcosim run: error: argument --stop: invalid float value: 'abc'"
