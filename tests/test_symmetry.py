@@ -2,6 +2,10 @@
 own force and moment conventions, vehicle A's printed models (what breaks the body-plane symmetry,
 and the diagonal symmetry they have instead), the shipped symmetric variant, fits restricted to
 symmetric candidates, the command lines, and the stability figures of the symmetric variant.
+
+``flexvehicle fit`` runs in this process (tests/cli_support.py's :func:`run_cli`, the same exit
+code and output as a subprocess); ``python -m flexvehicle.symmetry`` in a subprocess (its own
+module entry), and the FMU in a snippet (tests/fmu_support.py).
 """
 
 import json
@@ -19,6 +23,7 @@ from flexvehicle.ganam.dataio import CsvTable, fit_columns
 from flexvehicle.symmetry import (broken_planes, check_model_set, symmetric_fit, symmetric_variant,
                                   vehicle_a_symmetric_model, vehicle_a_symmetric_model_path)
 
+from cli_support import run_cli
 from fmu_support import ROOT
 
 INPUTS = ["alpha", "beta", "mach"]
@@ -152,25 +157,31 @@ def run(*args):
     return subprocess.run([sys.executable, *map(str, args)], capture_output=True, text=True, cwd=ROOT, timeout=300)
 
 
+def flexvehicle(*args):
+    return run_cli("flexvehicle", *args, cwd=ROOT)
+
+
 def test_fit_command_restricts_and_reports(tmp_path):
     data = ROOT / "examples" / "vehicle_a_synthetic_aero.csv"
-    common = ["-m", "flexvehicle", "fit", data, "--inputs", "alpha_deg,beta_deg,mach", "--responses", "Cm,Cl"]
-    checked = run(*common, "--check-symmetry", "cruciform", "--out", tmp_path / "check")
+    # in this process (tests/cli_support.py: the subprocess's exit code and output); the fit
+    # command's own subprocess runs are in test_cli_hardening.py and test_docs.py
+    common = ["fit", data, "--inputs", "alpha_deg,beta_deg,mach", "--responses", "Cm,Cl"]
+    checked = flexvehicle(*common, "--check-symmetry", "cruciform", "--out", tmp_path / "check")
     assert checked.returncode == 0, checked.stderr
     assert "cruciform symmetry: broken by beta (x-z plane and x-y plane)" in checked.stdout
     assert "broken by alpha^2 (x-z plane and x-y plane), beta^2 (x-z plane and x-y plane)" in checked.stdout
-    restricted = run(*common, "--symmetry", "cruciform", "--json", "--out", tmp_path / "sym")
+    restricted = flexvehicle(*common, "--symmetry", "cruciform", "--json", "--out", tmp_path / "sym")
     assert restricted.returncode == 0, restricted.stderr
     report = json.loads(restricted.stdout)["responses"]
     assert report["Cm"]["terms"] == ["alpha", "alpha*mach"]
     assert report["Cm"]["symmetry"] == {"checked": "cruciform", "breaking_terms": []}
     saved = json.loads((tmp_path / "sym" / "Cm_model.json").read_text())
     assert saved["settings"]["symmetry"] == "cruciform" and saved["settings"]["n_candidates"] == 5
-    held_out = run(*common, "--symmetry", "cruciform", "--holdout", "0.2", "--out", tmp_path / "held")
+    held_out = flexvehicle(*common, "--symmetry", "cruciform", "--holdout", "0.2", "--out", tmp_path / "held")
     assert held_out.returncode == 0, held_out.stderr
     assert "full candidate model (5 terms)" in held_out.stdout           # Cm's conforming candidates
     assert "full candidate model (2 terms)" in held_out.stdout           # Cl's
-    bad = run(*common, "--symmetry", "cruciform", "--include", "beta", "--out", tmp_path / "bad")
+    bad = flexvehicle(*common, "--symmetry", "cruciform", "--include", "beta", "--out", tmp_path / "bad")
     assert bad.returncode == 2 and not (tmp_path / "bad").exists()
     assert "breaks the cruciform symmetry of Cm" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
 
