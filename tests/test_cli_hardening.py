@@ -8,8 +8,9 @@ master's own ``--param`` checks) run in this process through ``tests/cli_support
 output as a subprocess (checked in tests/test_cli_support.py): a subprocess costs 0.5-0.8 s of
 start-up per call. In subprocesses, as users run them: the signal tests (SIGINT, SIGTERM and
 the exit status they leave), the two concurrent runs into one folder, ``build.py``, anything
-that loads an FMU (the FMUs' parameter messages, the flexcosim runs) and one whole run of
-``simulate``, ``modes``, ``fit`` and ``flexcosim run`` each.
+that loads an FMU (the flexcosim runs; the FMUs' parameter messages, one after the other in one
+fresh interpreter) and one whole run of ``simulate``, ``modes``, ``fit`` and ``flexcosim run``
+each.
 """
 
 from __future__ import annotations
@@ -385,7 +386,7 @@ def test_flexcosim_interrupted_or_terminated_leaves_nothing(tmp_path, ssp, signu
 
 
 # ----------------------------------------------------------------------------- flexcosim parameters
-@pytest.mark.parametrize("parameter, message", [
+PARAMETER_ERRORS = [
     ("FlexibleVehicle.thrust=5", "--param FlexibleVehicle.thrust: this input is connected to "
      "ThrustAtmosphere.thrust, which sets it at every step; a connected input cannot be given a value"),
     ("ThrustAtmosphere.altitude=100", "--param ThrustAtmosphere.altitude: this input is connected to "
@@ -394,18 +395,59 @@ def test_flexcosim_interrupted_or_terminated_leaves_nothing(tmp_path, ssp, signu
     ("FlexibleVehicle.n_bending_modes=9", "FlexibleVehicle: invalid parameter: n_bending_modes = 9 must be within 0..6"),
     ("FlexibleVehicle.vehicle_file=missing.json", "FlexibleVehicle: invalid parameter: vehicle_file = "),
     ("ThrustAtmosphere.thrust_scale=-1", "ThrustAtmosphere: invalid parameter: thrust_scale = -1.0"),
-])
-def test_flexcosim_parameter_errors_exit_2_with_the_fmu_message(tmp_path, ssp, parameter, message):
-    # The master refuses a connected input before it loads an FMU: in this process. The FMUs'
-    # own messages need the FMUs loaded, which the tests do only in a subprocess.
-    runner = run_cli if message.startswith("--param ") else run
-    completed = runner(FLEXCOSIM, "run", ssp, "--elastic", "--stop", "0.01", "--param", parameter, "--out", "out",
-                       cwd=tmp_path)
+]
+
+#: ``flexcosim run`` of each case whose refusal comes from an FMU, one after the other in one
+#: fresh interpreter (an FMU is never loaded in the pytest process; one interpreter for the
+#: four saves three start-ups of Python, the package and the FMUs' embedded Python).
+FMU_REFUSALS = """
+import contextlib, io, os
+from flexcosim.cli import main
+results = {}
+for case in ARGS["cases"]:
+    os.chdir(case["folder"])
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(case["argv"])
+        except SystemExit as error:
+            code = error.code
+    results[case["parameter"]] = {"returncode": code, "stdout": out.getvalue(), "stderr": err.getvalue(),
+                                  "listing": sorted(os.listdir(case["folder"]))}
+emit(results)
+"""
+
+
+@pytest.fixture(scope="module")
+def fmu_refusals(ssp, tmp_path_factory):
+    """What ``flexcosim run --param P`` gave for each FMU-refused ``P`` of PARAMETER_ERRORS."""
+    from fmu_support import run_snippet
+
+    cases = []
+    for parameter, message in PARAMETER_ERRORS:
+        if not message.startswith("--param "):
+            folder = tmp_path_factory.mktemp("param")
+            cases.append({"parameter": parameter, "folder": str(folder),
+                          "argv": ["run", str(ssp), "--elastic", "--stop", "0.01", "--param", parameter,
+                                   "--out", "out"]})
+    return run_snippet(FMU_REFUSALS, {"cases": cases}, timeout=600)
+
+
+@pytest.mark.parametrize("parameter, message", PARAMETER_ERRORS)
+def test_flexcosim_parameter_errors_exit_2_with_the_fmu_message(tmp_path, ssp, parameter, message, request):
+    if message.startswith("--param "):     # the master refuses a connected input before any FMU loads
+        completed = run_cli(FLEXCOSIM, "run", ssp, "--elastic", "--stop", "0.01", "--param", parameter,
+                            "--out", "out", cwd=tmp_path)
+        listing = sorted(p.name for p in tmp_path.iterdir())
+    else:                                  # the FMU's own refusal: in a fresh interpreter
+        result = request.getfixturevalue("fmu_refusals")[parameter]
+        completed = subprocess.CompletedProcess([], result["returncode"], result["stdout"], result["stderr"])
+        listing = result["listing"]
     assert completed.returncode == 2, completed.stderr
     line = error_line(completed)
     assert line.startswith(f"flexcosim run: error: {message}"), line
     assert "fmi2GetReal" not in line and "logged an error" not in line
-    assert completed.stdout == "" and list(tmp_path.iterdir()) == []
+    assert completed.stdout == "" and listing == []
 
 
 @pytest.mark.parametrize("arguments, message", [
