@@ -1,6 +1,16 @@
 """The error contract of every command line, as users meet it (issue 12): one line, exit 2,
 nothing written; Ctrl-C and SIGTERM; an output folder holds the results of one run; times on
-the grid. Every command runs in a subprocess, as users run it.
+the grid.
+
+Refusals of a command that fails fast (bad options, scenario files, ``--out``, time grids, the
+master's own ``--param`` checks) run in this process through ``tests/cli_support.py``'s
+:func:`run_cli`, which calls the console scripts' entry points and gives the same exit code and
+output as a subprocess (checked in tests/test_cli_support.py): a subprocess costs 0.5-0.8 s of
+start-up per call. In subprocesses, as users run them: the signal tests (SIGINT, SIGTERM and
+the exit status they leave), the two concurrent runs into one folder, ``build.py``, anything
+that loads an FMU (the flexcosim runs; the FMUs' parameter messages, one after the other in one
+fresh interpreter) and one whole run of ``simulate``, ``modes``, ``fit`` and ``flexcosim run``
+each.
 """
 
 from __future__ import annotations
@@ -17,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cli_support import run_cli
 from fmu_support import ROOT
 from flexvehicle.errors import InputError, plain_text
 from flexvehicle.output import MARKER, atomic_output_dir, check_output_dir
@@ -69,7 +80,7 @@ def ssp(fmu_provider):
 def test_scenario_file_errors_are_one_line_exit_2(tmp_path, content, message):
     config = tmp_path / "scenario.json"
     config.write_text(json.dumps(content), encoding="utf-8")
-    completed = run(FLEXVEHICLE, "simulate", "--config", config, "--stop", "0.01", "--out", tmp_path / "out",
+    completed = run_cli(FLEXVEHICLE, "simulate", "--config", config, "--stop", "0.01", "--out", tmp_path / "out",
                     cwd=tmp_path)
     assert completed.returncode == 2
     line = error_line(completed)
@@ -113,7 +124,7 @@ def test_a_bad_out_is_refused_before_the_work_starts(tmp_path, ssp, command, whe
     (tmp_path / "foreign" / "notes.txt").write_text("my own file")
     program, arguments = COMMANDS[command]
     arguments = [ssp if a == "SSP" else a for a in arguments]
-    completed = run(program, *arguments, "--out", where, cwd=tmp_path)
+    completed = run_cli(program, *arguments, "--out", where, cwd=tmp_path)
     assert completed.returncode == 2
     prog = "flexcosim run" if command == "flexcosim run" else f"flexvehicle {command}"
     # one line and nothing else: no progress output, so no work was started
@@ -167,7 +178,7 @@ def test_check_output_dir_accepts_new_empty_and_earlier_output_folders(tmp_path)
     (["--modes", "-1"], "--modes -1: must be >= 0"),
 ])
 def test_simulate_time_grid_errors(tmp_path, arguments, message):
-    completed = run(FLEXVEHICLE, "simulate", *arguments, "--out", tmp_path / "out", cwd=tmp_path)
+    completed = run_cli(FLEXVEHICLE, "simulate", *arguments, "--out", tmp_path / "out", cwd=tmp_path)
     assert completed.returncode == 2
     line = error_line(completed)
     assert line == f"flexvehicle simulate: error: {message}" or line.startswith(
@@ -176,31 +187,32 @@ def test_simulate_time_grid_errors(tmp_path, arguments, message):
 
 
 def test_step_zero_names_only_the_step(tmp_path):
-    line = error_line(run(FLEXVEHICLE, "simulate", "--step", "0", "--out", tmp_path / "out", cwd=tmp_path))
+    line = error_line(run_cli(FLEXVEHICLE, "simulate", "--step", "0", "--out", tmp_path / "out", cwd=tmp_path))
     assert "--step" in line and "--stop" not in line and "None" not in line
 
 
 def test_argparse_errors_show_the_subcommand_usage(tmp_path):
-    completed = run(FLEXVEHICLE, "simulate", "--step", "abc", cwd=tmp_path)
+    completed = run_cli(FLEXVEHICLE, "simulate", "--step", "abc", cwd=tmp_path)
     assert completed.returncode == 2
     assert completed.stderr.startswith("usage: flexvehicle simulate ")
     assert completed.stderr.rstrip().splitlines()[-1] == \
         "flexvehicle simulate: error: argument --step: invalid float value: 'abc'"
-    completed = run(FLEXVEHICLE, "stability", "--bogus", cwd=tmp_path)
+    completed = run_cli(FLEXVEHICLE, "stability", "--bogus", cwd=tmp_path)
     assert completed.returncode == 2 and completed.stderr.startswith("usage: flexvehicle stability ")
     assert "unrecognized arguments: --bogus" in completed.stderr
 
 
 def test_negative_numbers_reach_the_range_checks(tmp_path):
-    line = error_line(run(FLEXVEHICLE, "stability", "--thrust", "-1e4", "--out", tmp_path / "o", cwd=tmp_path))
+    line = error_line(run_cli(FLEXVEHICLE, "stability", "--thrust", "-1e4", "--out", tmp_path / "o", cwd=tmp_path))
     assert line == "flexvehicle stability: error: --thrust -10000: must be >= 0"
-    line = error_line(run(FLEXCOSIM, "run", "--step", "-1e-3", cwd=tmp_path))
+    line = error_line(run_cli(FLEXCOSIM, "run", "--step", "-1e-3", cwd=tmp_path))
     assert line == "flexcosim run: error: --step -0.001: must be > 0"
 
 
 def test_times_are_the_grid_values(tmp_path):
     out = tmp_path / "out"
-    completed = run(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.7", "--step", "1e-3", "--out", out, "--json",
+    completed = run(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.7", "--step", "1e-3", "--elements", 20, "--out", out,
+                    "--json",
                     cwd=tmp_path)
     assert completed.returncode == 0, completed.stderr
     assert json.loads(completed.stdout)["runs"]["rigid"]["t_end"] == 0.7
@@ -226,10 +238,10 @@ def test_grid_times_and_whole_steps():
 # ----------------------------------------------------------------------------- one run per folder
 def test_an_output_folder_holds_one_run(tmp_path):
     out = tmp_path / "out"
-    first = run(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.02", "--out", out, cwd=tmp_path)
+    first = run_cli(FLEXVEHICLE, "simulate", "--rigid", "--stop", "0.02", "--elements", 20, "--out", out, cwd=tmp_path)
     assert first.returncode == 0, first.stderr
     assert (out / "rigid.csv").is_file() and (out / MARKER).is_file()
-    second = run(FLEXVEHICLE, "simulate", "--elastic", "--stop", "0.02", "--out", out, cwd=tmp_path)
+    second = run_cli(FLEXVEHICLE, "simulate", "--elastic", "--stop", "0.02", "--elements", 20, "--out", out, cwd=tmp_path)
     assert second.returncode == 0, second.stderr
     assert not (out / "rigid.csv").exists()                              # no stale rigid run
     assert (out / "elastic.csv").is_file()
@@ -245,7 +257,8 @@ def _umask() -> int:
 
 
 def _modes(out, n_modes, cwd):
-    return run(FLEXVEHICLE, "modes", "--modes", n_modes, "--torsion-modes", 1, "--out", out, cwd=cwd)
+    return run_cli(FLEXVEHICLE, "modes", "--modes", n_modes, "--torsion-modes", 1, "--elements", 20, "--out", out,
+                   cwd=cwd)   # 20 elements: the folder is what is tested, not the modes
 
 
 def _modes_folder_is_one_run(folder: Path) -> int:
@@ -273,7 +286,7 @@ def test_a_failed_run_leaves_the_earlier_results(tmp_path):
     out = tmp_path / "out"
     assert _modes(out, 1, tmp_path).returncode == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    failed = run(FLEXVEHICLE, "modes", "--elements", "0", "--out", out, cwd=tmp_path)
+    failed = run_cli(FLEXVEHICLE, "modes", "--elements", "0", "--out", out, cwd=tmp_path)
     assert failed.returncode == 2
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
@@ -281,8 +294,8 @@ def test_a_failed_run_leaves_the_earlier_results(tmp_path):
 
 def test_two_runs_writing_the_same_folder_at_once_leave_one_whole_run(tmp_path):
     out = tmp_path / "out"
-    processes = [subprocess.Popen([*FLEXVEHICLE, "modes", "--modes", str(n), "--out", str(out)], cwd=tmp_path,
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    processes = [subprocess.Popen([*FLEXVEHICLE, "modes", "--modes", str(n), "--elements", "20", "--out", str(out)],
+                                  cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
                  for n in (1, 2)]
     for process in processes:
         assert process.wait(timeout=600) == 0, process.stderr.read()
@@ -349,7 +362,8 @@ def _start_and_signal(command, tmp_path, signum, env=None):
 @pytest.mark.parametrize("signum, code, word", [(signal.SIGINT, 130, "interrupted"),
                                                 (signal.SIGTERM, -signal.SIGTERM, "terminated")])
 def test_simulate_interrupted_or_terminated_leaves_nothing(tmp_path, signum, code, word):
-    returncode, stderr = _start_and_signal([*FLEXVEHICLE, "simulate", "--rigid", "--out", "out"], tmp_path, signum)
+    returncode, stderr = _start_and_signal([*FLEXVEHICLE, "simulate", "--rigid", "--elements", 20, "--out", "out"],
+                                           tmp_path, signum)
     assert returncode == code
     assert stderr.rstrip().splitlines()[-1] == f"flexvehicle simulate: {word}"
     assert "Traceback" not in stderr
@@ -372,7 +386,7 @@ def test_flexcosim_interrupted_or_terminated_leaves_nothing(tmp_path, ssp, signu
 
 
 # ----------------------------------------------------------------------------- flexcosim parameters
-@pytest.mark.parametrize("parameter, message", [
+PARAMETER_ERRORS = [
     ("FlexibleVehicle.thrust=5", "--param FlexibleVehicle.thrust: this input is connected to "
      "ThrustAtmosphere.thrust, which sets it at every step; a connected input cannot be given a value"),
     ("ThrustAtmosphere.altitude=100", "--param ThrustAtmosphere.altitude: this input is connected to "
@@ -381,15 +395,59 @@ def test_flexcosim_interrupted_or_terminated_leaves_nothing(tmp_path, ssp, signu
     ("FlexibleVehicle.n_bending_modes=9", "FlexibleVehicle: invalid parameter: n_bending_modes = 9 must be within 0..6"),
     ("FlexibleVehicle.vehicle_file=missing.json", "FlexibleVehicle: invalid parameter: vehicle_file = "),
     ("ThrustAtmosphere.thrust_scale=-1", "ThrustAtmosphere: invalid parameter: thrust_scale = -1.0"),
-])
-def test_flexcosim_parameter_errors_exit_2_with_the_fmu_message(tmp_path, ssp, parameter, message):
-    completed = run(FLEXCOSIM, "run", ssp, "--elastic", "--stop", "0.01", "--param", parameter, "--out", "out",
-                    cwd=tmp_path)
+]
+
+#: ``flexcosim run`` of each case whose refusal comes from an FMU, one after the other in one
+#: fresh interpreter (an FMU is never loaded in the pytest process; one interpreter for the
+#: four saves three start-ups of Python, the package and the FMUs' embedded Python).
+FMU_REFUSALS = """
+import contextlib, io, os
+from flexcosim.cli import main
+results = {}
+for case in ARGS["cases"]:
+    os.chdir(case["folder"])
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(case["argv"])
+        except SystemExit as error:
+            code = error.code
+    results[case["parameter"]] = {"returncode": code, "stdout": out.getvalue(), "stderr": err.getvalue(),
+                                  "listing": sorted(os.listdir(case["folder"]))}
+emit(results)
+"""
+
+
+@pytest.fixture(scope="module")
+def fmu_refusals(ssp, tmp_path_factory):
+    """What ``flexcosim run --param P`` gave for each FMU-refused ``P`` of PARAMETER_ERRORS."""
+    from fmu_support import run_snippet
+
+    cases = []
+    for parameter, message in PARAMETER_ERRORS:
+        if not message.startswith("--param "):
+            folder = tmp_path_factory.mktemp("param")
+            cases.append({"parameter": parameter, "folder": str(folder),
+                          "argv": ["run", str(ssp), "--elastic", "--stop", "0.01", "--param", parameter,
+                                   "--out", "out"]})
+    return run_snippet(FMU_REFUSALS, {"cases": cases}, timeout=600)
+
+
+@pytest.mark.parametrize("parameter, message", PARAMETER_ERRORS)
+def test_flexcosim_parameter_errors_exit_2_with_the_fmu_message(tmp_path, ssp, parameter, message, request):
+    if message.startswith("--param "):     # the master refuses a connected input before any FMU loads
+        completed = run_cli(FLEXCOSIM, "run", ssp, "--elastic", "--stop", "0.01", "--param", parameter,
+                            "--out", "out", cwd=tmp_path)
+        listing = sorted(p.name for p in tmp_path.iterdir())
+    else:                                  # the FMU's own refusal: in a fresh interpreter
+        result = request.getfixturevalue("fmu_refusals")[parameter]
+        completed = subprocess.CompletedProcess([], result["returncode"], result["stdout"], result["stderr"])
+        listing = result["listing"]
     assert completed.returncode == 2, completed.stderr
     line = error_line(completed)
     assert line.startswith(f"flexcosim run: error: {message}"), line
     assert "fmi2GetReal" not in line and "logged an error" not in line
-    assert completed.stdout == "" and list(tmp_path.iterdir()) == []
+    assert completed.stdout == "" and listing == []
 
 
 @pytest.mark.parametrize("arguments, message", [
@@ -400,7 +458,7 @@ def test_flexcosim_parameter_errors_exit_2_with_the_fmu_message(tmp_path, ssp, p
     (["--step", "0"], "--step 0: must be > 0"),
 ])
 def test_flexcosim_time_grid_errors(tmp_path, ssp, arguments, message):
-    completed = run(FLEXCOSIM, "run", ssp, *arguments, "--out", "out", cwd=tmp_path)
+    completed = run_cli(FLEXCOSIM, "run", ssp, *arguments, "--out", "out", cwd=tmp_path)
     assert completed.returncode == 2
     assert error_line(completed).startswith(f"flexcosim run: error: {message}")
     assert list(tmp_path.iterdir()) == []
@@ -420,7 +478,7 @@ def test_no_numpy_reprs_in_messages(tmp_path):
     rng = np.random.default_rng(1)
     rows = [f"{a},{b},{m},0.5" for a, b, m in rng.uniform([-5, -5, 1.5], [5, 5, 4], size=(60, 3))]
     data.write_text("alpha_deg,beta_deg,mach,CY\n" + "\n".join(rows) + "\n")
-    completed = run(FLEXVEHICLE, "fit", data, "--inputs", "alpha_deg,beta_deg,mach", "--responses", "CY",
+    completed = run_cli(FLEXVEHICLE, "fit", data, "--inputs", "alpha_deg,beta_deg,mach", "--responses", "CY",
                     "--out", "out", cwd=tmp_path)
     assert completed.returncode == 2
     assert error_line(completed) == f"flexvehicle fit: error: {data}: CY: response 'CY' is constant (0.5): nothing to fit"
