@@ -335,6 +335,17 @@ fv_vehicle_vm *fv_vehicle_vm_new(const unsigned char *bytes, size_t size, const 
                                  double total_impulse, char *error, size_t error_size);
 int fv_vehicle_vm_size(const fv_vehicle_vm *vm);
 int fv_vehicle_vm_fraction_count(const fv_vehicle_vm *vm);
+/* The internal loads of the burning vehicle (flexvehicle.loads.LoadRecorder with fractions): the
+   integrals of n stations for every fraction's model, out[k * n + j] (fraction-major, a buffer of
+   fv_vehicle_vm_load_stations_size bytes); 0, or -1 with a message (a station outside the body, a
+   data file without the per-fraction mass distribution vm_element_mass). */
+size_t fv_vehicle_vm_load_stations_size(const fv_vehicle_vm *vm, int n_stations);
+int fv_vehicle_vm_load_stations_setup(const fv_vehicle_vm *vm, const double *stations, int n_stations,
+                                      fv_vehicle_load_station *out, char *error, size_t error_size);
+/* The loads at the n stations at a burned fraction: those of the two fractions' models around it
+   blended linearly (the fraction clipped to [0, 1]), out[6 j + c] as fv_vehicle_loads. */
+void fv_vehicle_vm_loads(const fv_vehicle_vm *vm, const fv_vehicle_load_station *stations, int n_stations,
+                         const double *state, const fv_vehicle_inputs *inputs, double fraction, double *out);
 
 #ifdef __cplusplus
 }

@@ -293,6 +293,14 @@ static int parse_variable_mass(parser *ps, fv_vehicle_data *data)
     FV_VM_ROW(theta_nose, "theta_nose", nt);
     FV_VM_ROW(bending_dofs, "bending_dofs", nb * 2 * (ne + 1));
     FV_VM_ROW(torsion_dofs, "torsion_dofs", nt * (ne + 1));
+    /* the mass distribution of every fraction (runtime_data.LOAD_MASS_RECORDS) for the loads of
+       the burning vehicle; without it (an older file) the fractions' copies carry no loads */
+    if (data->has_loads && find(ps, "vm_element_mass") != NULL) {
+        FV_VM_ROW(element_mass, "element_mass", 2 * ne);
+        FV_VM_ROW(element_roll_inertia, "element_roll_inertia", 2 * ne);
+    } else {
+        for (k = 0; k < n; ++k) at[k].has_loads = 0;
+    }
 #undef FV_VM_ROW
     for (k = 0; k < n; ++k) {
         for (i = 0; i < nb; ++i) {
@@ -581,11 +589,6 @@ fv_vehicle_data *fv_vehicle_data_parse(const unsigned char *bytes, size_t size, 
     if (take_string(&ps, "vehicle_file", &data->vehicle_file) || take_string(&ps, "aero_model_file", &data->aero_model_file)) {
         goto error;
     }
-    /* variable mass first: its per-fraction copies of the data carry no load records (the loads
-       need m(s) and i_x(s) of the fraction, which the vm_* records do not hold) */
-    if (find(&ps, "vm_fractions") != NULL && parse_variable_mass(&ps, data) != 0) {
-        goto error;
-    }
     /* the internal loads (SPEC section 12; runtime_data.load_records): optional, a data file
        without them serves everything but the loads */
     if (find(&ps, "load_gauss") != NULL) {
@@ -598,6 +601,11 @@ fv_vehicle_data *fv_vehicle_data_parse(const unsigned char *bytes, size_t size, 
             goto error;
         }
         data->has_loads = 1;
+    }
+    /* variable mass after the loads: its per-fraction copies of the data take the load records and
+       the fraction's m(s), i_x(s) (vm_element_mass, vm_element_roll_inertia) */
+    if (find(&ps, "vm_fractions") != NULL && parse_variable_mass(&ps, data) != 0) {
+        goto error;
     }
     return data;
 

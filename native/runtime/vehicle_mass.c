@@ -426,3 +426,59 @@ int fv_vehicle_vm_fraction_count(const fv_vehicle_vm *vm)
 {
     return vm->n_fractions;
 }
+
+/* ------------------------------------------------------------------ internal loads of the burn */
+/* flexvehicle.loads.LoadRecorder with fractions: the LoadModel of every quasi-steady model (each
+   fraction's data carries its m(s) and i_x(s): vm_element_mass, vm_element_roll_inertia), and
+   the loads of the two models around the burned fraction blended linearly. */
+size_t fv_vehicle_vm_load_stations_size(const fv_vehicle_vm *vm, int n_stations)
+{
+    return (size_t)vm->n_fractions * (size_t)n_stations * sizeof(fv_vehicle_load_station);
+}
+
+int fv_vehicle_vm_load_stations_setup(const fv_vehicle_vm *vm, const double *stations, int n_stations,
+                                      fv_vehicle_load_station *out, char *error, size_t error_size)
+{
+    int k, j;
+    for (k = 0; k < vm->n_fractions; ++k) {
+        for (j = 0; j < n_stations; ++j) {
+            if (fv_vehicle_load_station_setup(&vm->models[k], stations[j], out + (size_t)k * n_stations + j, error,
+                                              error_size) != 0) {
+                return -1;
+            }
+        }
+    }
+    return 0;
+}
+
+#define FV_VM_LOAD_CHUNK 32
+
+void fv_vehicle_vm_loads(const fv_vehicle_vm *vm, const fv_vehicle_load_station *stations, int n_stations,
+                         const double *state, const fv_vehicle_inputs *inputs, double fraction, double *out)
+{
+    /* LoadRecorder.loads: f = min(1, max(0, f)) (NaN gives 0), i = min(bisect_right(f_k, f) - 1,
+       n - 2), w = (f - f_i) / (f_i+1 - f_i); w = 0: model i's loads, else (1 - w) a + w b */
+    const double *fractions = vm->data->vm_fractions;
+    const int n = vm->n_fractions;
+    double f = fraction > 0.0 ? fraction : 0.0, w, b[FV_VEHICLE_N_LOADS * FV_VM_LOAD_CHUNK];
+    int lo = 0, hi = n, i, j, c;
+    f = f < 1.0 ? f : 1.0;
+    while (lo < hi) {
+        const int mid = lo + (hi - lo) / 2;
+        if (f < fractions[mid]) hi = mid; else lo = mid + 1;
+    }
+    i = lo - 1;
+    if (i > n - 2) i = n - 2;
+    if (i < 0) i = 0;
+    w = (f - fractions[i]) / (fractions[i + 1] - fractions[i]);
+    fv_vehicle_loads(&vm->models[i], stations + (size_t)i * n_stations, n_stations, state, inputs, out);
+    if (w == 0.0) {
+        return;
+    }
+    for (j = 0; j < n_stations; j += FV_VM_LOAD_CHUNK) {
+        const int count = n_stations - j < FV_VM_LOAD_CHUNK ? n_stations - j : FV_VM_LOAD_CHUNK;
+        double *a = out + (size_t)FV_VEHICLE_N_LOADS * j;
+        fv_vehicle_loads(&vm->models[i + 1], stations + (size_t)(i + 1) * n_stations + j, count, state, inputs, b);
+        for (c = 0; c < FV_VEHICLE_N_LOADS * count; ++c) a[c] = (1.0 - w) * a[c] + w * b[c];
+    }
+}

@@ -451,9 +451,11 @@ class LoadRecorder:
         Burned fractions of the quasi-steady models ``model`` (a sequence) of a variable-mass run.
     c_model : flexvehicle.runtime.vehicle.CVehicleModel, optional
         Compute the loads on the C runtime (``native/runtime/vehicle_loads.c``, equal to
-        :class:`LoadModel` to ~1e-14) instead of Python; constant mass only (the C loads read the
-        mass distribution of one model: with ``fractions``, the quasi-steady models' loads are
-        Python's, as ``flexvehicle simulate --runtime c --variable-mass`` records them).
+        :class:`LoadModel` to ~1e-14) instead of Python. With ``fractions`` a
+        :class:`~flexvehicle.runtime.vehicle.CVariableMassModel` with the same fractions: the C
+        loads of every quasi-steady model (its fraction's mass distribution) blended as below
+        (``fv_vehicle_vm_loads``), as ``flexvehicle simulate --runtime c --variable-mass``
+        records them.
 
     The envelope holds, per envelope station, the largest ``|F_x|``, ``|V_y|``, ``|V_z|``,
     ``|M_x|``, ``|M_y|``, ``|M_z|`` and the largest resultants ``sqrt(V_y^2 + V_z^2)`` and
@@ -472,16 +474,22 @@ class LoadRecorder:
             raise InputError(f"envelope stations = {envelope_stations!r} must be an integer >= 2")
         self.envelope_stations_m = np.linspace(0.0, length, int(envelope_stations))
         all_stations = np.concatenate([self.stations_m, self.envelope_stations_m])
-        if c_model is not None:  # the C runtime's loads (flexvehicle.runtime.vehicle.CLoadModel)
-            if fractions is not None:
-                raise InputError("c_model: the C internal loads are of one constant-mass model; with burned "
-                                 "fractions pass the quasi-steady models only (Python's LoadModel)")
+        self._fractions = None if fractions is None else [float(f) for f in fractions]
+        self._c_burn = None  # the C loads of the burn (CVariableMassLoadModel)
+        if c_model is not None and fractions is not None:
+            c_fractions = getattr(c_model, "fractions", None)
+            if c_fractions is None or len(c_fractions) != len(self._fractions) or not np.allclose(
+                    c_fractions, self._fractions, rtol=0.0, atol=1e-15):
+                raise InputError(f"c_model: the C model's burned fractions {c_fractions} are not the recorder's "
+                                 f"{self._fractions} (give the CVariableMassModel of the same burn)")
+            self._c_burn = c_model.variable_load_model(all_stations)
+            self._models = [self._c_burn]
+        elif c_model is not None:  # the C runtime's loads (flexvehicle.runtime.vehicle.CLoadModel)
             self._models = [c_model.load_model(all_stations)]
         else:
             self._models = [LoadModel(m, all_stations) for m in models]
-        self._c = c_model is not None
+        self._c = c_model is not None and fractions is None
         self._model = self._models[0]
-        self._fractions = None if fractions is None else [float(f) for f in fractions]
         self.columns = column_names(self.stations_m)
         self.units = {name: LOAD_UNITS[name.split("_at_")[0]] for name in self.columns}
         n_env = self.envelope_stations_m.size
@@ -494,6 +502,8 @@ class LoadRecorder:
         the fraction, interpolated linearly (each balanced, so their blend is)."""
         if self._fractions is None:
             return self._model.loads(state, inputs)
+        if self._c_burn is not None:  # the same blend in C (fv_vehicle_vm_loads)
+            return self._c_burn.loads(state, inputs, float(burned_fraction))
         import bisect
 
         fractions = self._fractions
@@ -527,7 +537,8 @@ class LoadRecorder:
     @property
     def c_load_model(self):
         """The :class:`flexvehicle.runtime.vehicle.CLoadModel` at the recorder's stations (the
-        columns' first, then the envelope's) when its loads are C's, else None."""
+        columns' first, then the envelope's) when its loads are C's of a constant-mass model, else
+        None (Python's loads, or the C loads of a burn, evaluated row by row by :meth:`record`)."""
         return self._model if self._c else None
 
     def record_block(self, times_s, values) -> np.ndarray:

@@ -49,7 +49,11 @@ What is exported (per build)
   ``vm_fractions``, ``vm_propellant`` and ``vm_<name>``: every record of
   :data:`VARIABLE_MASS_RECORDS` once per burned fraction (a leading fraction axis), from which
   ``native/runtime/vehicle_mass.c`` builds and interpolates the quasi-steady models as
-  :class:`flexvehicle.propellant.VariableMassModel` does. The constant-mass records are unchanged.
+  :class:`flexvehicle.propellant.VariableMassModel` does, and ``vm_element_mass``,
+  ``vm_element_roll_inertia`` (:data:`LOAD_MASS_RECORDS` per fraction), from which it computes
+  the internal loads of the burning vehicle as :class:`flexvehicle.loads.LoadRecorder` with
+  ``fractions`` does (optional: without them the burning vehicle has no C loads). The
+  constant-mass records are unchanged.
 
 File format (little-endian)
 ---------------------------
@@ -342,9 +346,11 @@ VARIABLE_MASS_RECORDS = (
     "nozzle_phi", "nozzle_dphi", "nozzle_geometric", "axial_phi", "axial_dphi", "axial_geometric",
     "phi_nose", "phi_fin", "theta_fin", "theta_nose", "bending_dofs", "torsion_dofs",
 )
-#: Records of :func:`load_records` that change with the burned fraction (m(s), i_x(s)): not
-#: exported per fraction (the C internal loads are of the constant-mass model only), so left out
-#: of the check that the other records are the same at every fraction.
+#: Records of :func:`load_records` that change with the burned fraction (m(s), i_x(s)): exported
+#: again, one row per fraction, as ``vm_<name>`` (the mass distribution of each quasi-steady
+#: model, from which ``native/runtime/vehicle_mass.c`` cuts the body as
+#: :class:`flexvehicle.loads.LoadRecorder` does with ``fractions``), and left out of the check
+#: that the other records are the same at every fraction.
 LOAD_MASS_RECORDS = ("element_mass", "element_roll_inertia")
 
 
@@ -357,7 +363,9 @@ def variable_mass_records(vehicle, aero=None, n_elements: int = 200, n_fractions
     fractions what :class:`flexvehicle.propellant.VariableMassModel` interpolates. Records:
     ``vm_fractions`` (the ``f_k``, as :class:`~flexvehicle.propellant.VariableMassModel` spaces
     them), ``vm_propellant`` (``m_p0`` [kg]) and ``vm_<name>`` for each of
-    :data:`VARIABLE_MASS_RECORDS`.
+    :data:`VARIABLE_MASS_RECORDS` and :data:`LOAD_MASS_RECORDS` (``vm_element_mass`` [kg/m],
+    ``vm_element_roll_inertia`` [kg m]: the mass distribution of every fraction for the C
+    internal loads of the burning vehicle).
 
     Parameters
     ----------
@@ -398,7 +406,7 @@ def variable_mass_records(vehicle, aero=None, n_elements: int = 200, n_fractions
                                  "fractions or from the constant-mass vehicle (only the mass distribution may)")
     f64 = lambda name, values: (name, TYPE_FLOAT64, np.ascontiguousarray(values, dtype="<f8").ravel())  # noqa: E731
     records = [f64("vm_fractions", fractions), f64("vm_propellant", [float(vehicle.propellant.mass_kg)])]
-    for name in VARIABLE_MASS_RECORDS:
+    for name in VARIABLE_MASS_RECORDS + LOAD_MASS_RECORDS:
         records.append(f64(f"vm_{name}", np.array([np.asarray(row[name], dtype=float).ravel() for row in rows])))
     return records
 

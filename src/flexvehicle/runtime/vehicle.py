@@ -121,6 +121,9 @@ def _functions() -> ctypes.CDLL:
         "fv_vehicle_vm_imu_rates": (None, [_P, _DP, _D, _DP]),
         "fv_vehicle_vm_run": (_I, [_P, ctypes.POINTER(_Environment), _DP, _DP, _I, _D, ctypes.POINTER(_I)]),
         "fv_vehicle_impulse_ns": (_D, [ctypes.POINTER(_ThrustCurve), _D]),
+        "fv_vehicle_vm_load_stations_size": (ctypes.c_size_t, [_P, _I]),
+        "fv_vehicle_vm_load_stations_setup": (_I, [_P, _DP, _I, _P, ctypes.c_char_p, ctypes.c_size_t]),
+        "fv_vehicle_vm_loads": (None, [_P, _P, _I, _DP, ctypes.POINTER(_Inputs), _D, _DP]),
     }
     for name, (result, arguments) in signatures.items():
         function = getattr(lib, name)
@@ -520,6 +523,16 @@ class CVariableMassModel(CVehicleModel):
         self._lib.fv_vehicle_vm_imu_rates(self._vm, _pointer(x), float(burned_fraction), _pointer(rates))
         return tuple(rates.tolist())
 
+    @property
+    def fractions(self) -> list[float]:
+        """The burned fractions of the quasi-steady models (the data's ``vm_fractions``)."""
+        return runtime_data.decode_records(self._data)["vm_fractions"].tolist()
+
+    def variable_load_model(self, stations_m) -> "CVariableMassLoadModel":
+        """The internal loads of the burning vehicle at fixed stations on the C runtime
+        (:class:`flexvehicle.loads.LoadRecorder` with ``fractions``)."""
+        return CVariableMassLoadModel(self, stations_m)
+
     def run(self, environment: CEnvironment, state, times, limit_rad: float) -> tuple[np.ndarray, int, int]:
         """:meth:`CVehicleModel.run` with the propellant burning at ``f(t) = impulse(t) / I_total``."""
         x = self._load(state)
@@ -528,6 +541,49 @@ class CVariableMassModel(CVehicleModel):
         done = self._lib.fv_vehicle_vm_run(self._vm, ctypes.byref(environment.struct), _pointer(x),
                                            _pointer(grid), len(grid) - 1, float(limit_rad), ctypes.byref(reason))
         return x[:self.size].copy(), int(done), int(reason.value)
+
+
+class CVariableMassLoadModel:
+    """Force-summation internal loads of the burning vehicle at fixed stations, computed by
+    ``fv_vehicle_vm_loads`` (``native/runtime/vehicle_mass.c``, SPEC section 12): the C
+    :class:`flexvehicle.runtime.vehicle.CLoadModel` of every quasi-steady model (each with its
+    fraction's m(s) and i_x(s), the data's ``vm_element_mass`` and ``vm_element_roll_inertia``),
+    and the loads of the two around the burned fraction blended linearly, the fraction clipped to
+    [0, 1]: :meth:`flexvehicle.loads.LoadRecorder.loads` with ``fractions``.
+
+    Parameters
+    ----------
+    model : CVariableMassModel
+    stations_m : array_like
+        Cut stations [m] in [0, L].
+    """
+
+    def __init__(self, model: CVariableMassModel, stations_m):
+        from ..loads import check_stations
+
+        records = runtime_data.decode_records(model._data)
+        self.model = model
+        self.stations_m = check_stations(stations_m, float(records["reference"][2]))
+        lib = model._lib
+        k = self.stations_m.size
+        self._stations = np.ascontiguousarray(self.stations_m, dtype=float)
+        self._buffer = ctypes.create_string_buffer(int(lib.fv_vehicle_vm_load_stations_size(model._vm, k)))
+        error = ctypes.create_string_buffer(512)
+        if lib.fv_vehicle_vm_load_stations_setup(model._vm, _pointer(self._stations), k,
+                                                 ctypes.addressof(self._buffer), error, len(error)) != 0:
+            raise InputError(f"C internal loads of the burn: {error.value.decode('utf-8', 'replace')}")
+        self._out = np.zeros(6 * k)
+
+    def loads(self, state, inputs: dynamics.FlightInputs, burned_fraction: float = 0.0):
+        """Internal loads at the stations at ``burned_fraction`` (an :class:`flexvehicle.loads.InternalLoads`)."""
+        from ..loads import InternalLoads
+
+        model = self.model
+        x = model._load(state)
+        model._lib.fv_vehicle_vm_loads(model._vm, ctypes.addressof(self._buffer), self.stations_m.size, _pointer(x),
+                                       ctypes.byref(_inputs(inputs)), float(burned_fraction), _pointer(self._out))
+        table = self._out.reshape(self.stations_m.size, 6)
+        return InternalLoads(*(table[:, c].copy() for c in range(6)))
 
 
 def impulse_ns(environment: CEnvironment, t_s: float) -> float:
