@@ -44,8 +44,10 @@ internal loads (SPEC section 12; appended after the misalignment parameters)
     body ahead of the cut), of the state and the current inputs like the other outputs, so they
     depend on every input. ``load_station`` is fixed after initialization (its integrals over
     [0, s) are precomputed with the model); loads at several stations: several instances, or
-    ``flexvehicle simulate --load-stations``. With ``variable_mass`` the load outputs read NaN
-    (the loads of a burning vehicle: ``flexvehicle simulate --variable-mass --load-stations``).
+    ``flexvehicle simulate --load-stations``. With ``variable_mass`` the loads of the burning
+    vehicle at the burned fraction: those of the quasi-steady models around it blended
+    (:class:`flexvehicle.loads.BurnLoadModel`, as ``flexvehicle simulate --variable-mass
+    --load-stations`` records them).
 propellant burn (SPEC section 12; appended last, after every earlier variable)
     the fixed parameters ``variable_mass`` (Boolean, false: the paper's constant mass; true: the
     propellant burns, :class:`flexvehicle.propellant.VariableMassModel`, the embedded vehicle being
@@ -470,9 +472,13 @@ class FlexibleVehicle(GuardedSlave):
                 return self._gyro_model().imu_rates(self._state)[_GYRO_OUTPUTS[name]]
             if name in LOAD_OUTPUTS:  # the internal loads at load_station (one LoadModel evaluation)
                 if self._state is None or self._load_model is None:
-                    return math.nan if self._variable() else 0.0  # variable mass: no loads (docstring)
+                    return 0.0
                 if self._loads is None:
-                    self._loads = self._load_model.loads(self._state, self._output_inputs())
+                    if self._variable():  # the quasi-steady models' loads at the burned fraction
+                        self._loads = self._load_model.loads(self._state, self._output_inputs(),
+                                                             self._model.fraction_of_impulse(self._impulse))
+                    else:
+                        self._loads = self._load_model.loads(self._state, self._output_inputs())
                 return float(getattr(self._loads, LOAD_OUTPUTS[name][0])[0])
             if self._outputs is None:
                 self._outputs = self._compute_outputs()
@@ -542,8 +548,10 @@ class FlexibleVehicle(GuardedSlave):
     def _build_load_model(self) -> None:
         """The internal loads at the model parameters' load_station (its integrals precomputed)."""
         station = float(self._model_parameters[LOAD_STATION_PARAMETER[0]])
-        # variable mass: no load model (the load outputs read NaN, the module docstring)
-        self._load_model = None if self._variable() else loads.LoadModel(self._model, [station])
+        # variable mass: the LoadModel of every quasi-steady model, blended at the burned fraction
+        # (loads.BurnLoadModel, as LoadRecorder with fractions)
+        self._load_model = (loads.BurnLoadModel(self._model.models, self._model.fractions, [station])
+                            if self._variable() else loads.LoadModel(self._model, [station]))
         self._loads = None
 
     def _index_state(self) -> None:

@@ -14,6 +14,7 @@ with a message.
 
 from __future__ import annotations
 
+import functools
 import textwrap
 
 import numpy as np
@@ -237,31 +238,147 @@ def test_standalone_fmi2_and_fmi3_burn_with_a_set_total_impulse(version, standal
 
 
 LOADS = """
-    import math
     from fmu_support import FmuDriver
     results = {}
-    for variable_mass in (False, True):
+    for station in ARGS["stations"]:
         driver = FmuDriver(ARGS["fmu"])
-        for name, value in {"variable_mass": variable_mass, "n_bending_modes": 2, "internal_step": 1e-3}.items():
+        for name, value in dict(ARGS["parameters"], load_station=station).items():
             assert driver.set(name, value) == 0, driver.messages
         fmu = driver.fmu
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
-        driver.set("thrust", 9.0e4)
-        driver.set("motor_on", True)
-        fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.01)
-        results[str(variable_mass)] = [driver.get(n) for n in ("bending_moment_y", "axial_force", "mass")]
-    emit({name: [None if math.isnan(v) else v for v in values] for name, values in results.items()})
+        for name, value in ARGS["inputs"].items():
+            driver.set(name, value)
+        readings, t = [], 0.0
+        for steps in ARGS["steps"]:
+            for _ in range(steps):
+                fmu.doStep(currentCommunicationPoint=t, communicationStepSize=0.01)
+                t += 0.01
+            driver.set("fin_pitch", -0.02)  # after the step: the loads follow the current inputs
+            readings.append({name: driver.get(name) for name in ARGS["read"]})
+            driver.set("fin_pitch", ARGS["inputs"]["fin_pitch"])
+        results[str(station)] = readings
+    emit(results)
 """
+LOAD_OUTPUTS = {"shear_y": "shear_y", "shear_z": "shear_z", "bending_moment_y": "bending_y",
+                "bending_moment_z": "bending_z", "torque": "torque", "axial_force": "force_x"}
+FMU_INPUTS = {"thrust": 9.0e4, "motor_on": True, "air_density": 1.05, "speed_of_sound": 336.0, "wind_north": 3.0,
+              "wind_east": -2.0, "wind_down": 1.0, "fin_pitch": 0.02, "fin_yaw": -0.01, "fin_roll": 0.005}
+#: 9e4 N of a 4.5e4 N s motor: burn-out at 0.5 s; read at f = 0.46 (between two quasi-steady
+#: models), 0.5 (a grid fraction) and after burn-out (f clipped to 1)
+LOAD_PARAMETERS = {"variable_mass": True, "n_bending_modes": 2, "internal_step": 1e-3, "total_impulse": 4.5e4}
+LOAD_STEPS = [23, 2, 30]
+LOAD_STATIONS = [0.0, 4.2, 10.0]
+
+
+@functools.lru_cache(maxsize=1)
+def python_fmu_model():
+    """The Python FMU's own VariableMassModel of LOAD_PARAMETERS (fmu/flexiblevehicle_fmu.build_vehicle_model)."""
+    import sys
+
+    sys.path.insert(0, str(__import__("fmu_support").ROOT / "fmu"))
+    try:
+        import flexiblevehicle_fmu as slave
+    finally:
+        sys.path.pop(0)
+    parameters = {name: start for name, start, _, _ in slave.REAL_PARAMETERS}
+    parameters.update({name: start for name, start, _ in slave.INTEGER_PARAMETERS})
+    parameters.update({name: start for name, start, _ in slave.BOOLEAN_PARAMETERS})
+    parameters.update({name: "" for name in ("vehicle_file", "aero_model_file")}, **LOAD_PARAMETERS)
+    parameters[slave.LOAD_STATION_PARAMETER[0]] = slave.LOAD_STATION_PARAMETER[1]
+    model, _ = slave.build_vehicle_model(parameters)
+    return model
+
+
+def load_readings(path):
+    model = python_fmu_model()
+    names = list(model.layout.names)
+    names[2] = "altitude"
+    read = names + list(LOAD_OUTPUTS) + ["burned_fraction", "mass"]
+    return run_snippet(textwrap.dedent(LOADS), {"fmu": str(path), "parameters": LOAD_PARAMETERS, "inputs": FMU_INPUTS,
+                                                "steps": LOAD_STEPS, "read": read, "stations": LOAD_STATIONS},
+                       timeout=900)
+
+
+@pytest.fixture(scope="module")
+def burn_loads(fmu_provider, standalone_provider):
+    return {"python": load_readings(fmu_provider.path("FlexibleVehicle")),
+            "standalone": load_readings(standalone_provider.path("FlexibleVehicle"))}
+
+
+def recorded_loads(reading, station):
+    """LoadRecorder with fractions (the quasi-steady models of the Python FMU's model) on the
+    state, current inputs and burned fraction an FMU reports."""
+    from flexvehicle import dynamics, loads
+
+    model = python_fmu_model()
+    names = list(model.layout.names)
+    names[2] = "altitude"
+    state = np.array([reading[name] for name in names], dtype=float)
+    state[2] = -state[2]
+    inputs = dynamics.FlightInputs(*[float(v) for v in dict(FMU_INPUTS, fin_pitch=-0.02).values()])
+    recorder = loads.LoadRecorder(model.models, [station], fractions=model.fractions)
+    return recorder.loads(state, inputs, reading["burned_fraction"]), state, inputs
 
 
 @pytest.mark.parametrize("kind", ["python", "standalone"])
-def test_load_outputs_read_nan_with_variable_mass(kind, fmu_provider, standalone_provider):
-    """With variable_mass the load outputs read NaN in both FMUs (the data carry no mass
-    distribution per burned fraction); at constant mass they are the loads."""
-    path = fmu_provider.path("FlexibleVehicle") if kind == "python" else standalone_provider.path("FlexibleVehicle")
-    result = run_snippet(textwrap.dedent(LOADS), {"fmu": str(path)}, timeout=600)
-    bending, axial, mass = result["False"]
-    assert bending is not None and axial is not None and axial < 0.0 and mass == pytest.approx(1099.0)
-    assert result["True"][:2] == [None, None] and result["True"][2] < 1099.0
+def test_load_outputs_with_variable_mass_are_the_burning_vehicles_loads(kind, burn_loads):
+    """With variable_mass the load outputs of both FMUs are LoadRecorder's with fractions (the two
+    quasi-steady models' loads around the burned fraction, blended) on the FMU's own state,
+    inputs and burned fraction: the Python FMU to 1e-12 of the station's largest load component
+    (the same model), the standalone one to 1e-9 (its modes are the export's: 6 + 3 computed, the
+    same to ~1e-10); read between two fractions, on one and past burn-out (clipped to 1)."""
+    tolerance = 1e-12 if kind == "python" else 1e-9
+    fractions = []
+    for station in LOAD_STATIONS:
+        for reading in burn_loads[kind][str(station)]:
+            expected, _, _ = recorded_loads(reading, station)
+            scale = max(abs(float(getattr(expected, field)[0])) for field in LOAD_OUTPUTS.values())
+            for name, field in LOAD_OUTPUTS.items():
+                value = float(getattr(expected, field)[0])
+                assert abs(reading[name] - value) <= tolerance * max(scale, 1.0), (station, name, reading[name], value)
+            fractions.append(reading["burned_fraction"])
+    assert fractions[:3] == pytest.approx([0.46, 0.5, 1.0], rel=1e-12)
+    mid = burn_loads[kind]["4.2"]
+    assert abs(mid[0]["bending_moment_y"]) > 1e3 and mid[0]["axial_force"] < 0.0  # loaded, in compression
+    assert mid[0]["mass"] < 1099.0 and mid[2]["mass"] == pytest.approx(1099.0 - 143.0, rel=1e-9)
+
+
+def test_python_and_standalone_fmus_give_the_same_burning_loads(burn_loads):
+    for station in LOAD_STATIONS:
+        for python, standalone in zip(burn_loads["python"][str(station)], burn_loads["standalone"][str(station)]):
+            scale = max(max(abs(python[name]) for name in LOAD_OUTPUTS), 1.0)
+            for name in LOAD_OUTPUTS:
+                assert abs(python[name] - standalone[name]) <= 1e-9 * scale, (station, name)
+
+
+@pytest.mark.parametrize("kind", ["python", "standalone"])
+def test_burning_loads_vanish_at_the_free_ends(kind, burn_loads):
+    """As tests/test_loads.py at every burned fraction: zero at the nose; at s = L minus the
+    thrust's axial part and its lateral part along the nozzle slope (the nozzle is at L), which
+    blends the two quasi-steady models' slopes as the loads do; zero moments."""
+    import bisect
+
+    model = python_fmu_model()
+    fractions = model.fractions
+    n = model.layout.n_bending
+    for reading in burn_loads[kind]["0.0"]:
+        for name in LOAD_OUTPUTS:
+            assert reading[name] == 0.0, name
+    for reading in burn_loads[kind]["10.0"]:
+        _, state, inputs = recorded_loads(reading, 10.0)
+        f = min(1.0, max(0.0, reading["burned_fraction"]))
+        i = min(bisect.bisect_right(fractions, f) - 1, len(fractions) - 2)
+        w = (f - fractions[i]) / (fractions[i + 1] - fractions[i])
+        slopes = [m.modal.station_modes(10.0).dphi[:n] for m in (model.models[i], model.models[i + 1])]
+        slope_z = (1.0 - w) * float(slopes[0] @ state[model.layout.zeta]) + w * float(slopes[1] @ state[model.layout.zeta])
+        slope_y = (1.0 - w) * float(slopes[0] @ state[model.layout.eta]) + w * float(slopes[1] @ state[model.layout.eta])
+        thrust = inputs.thrust_n
+        at_end = {"axial_force": -thrust, "shear_y": thrust * slope_y, "shear_z": thrust * slope_z,
+                  "torque": 0.0, "bending_moment_y": 0.0, "bending_moment_z": 0.0}
+        scale = max(abs(burn_loads[kind]["4.2"][0][name]) for name in LOAD_OUTPUTS)
+        for name in LOAD_OUTPUTS:
+            # the standalone's slope is its own modes' (1e-9 of the station's load)
+            tolerance = 1e-10 if kind == "python" else 1e-9
+            assert abs(reading[name] - at_end[name]) <= tolerance * scale, (name, reading[name], at_end[name])

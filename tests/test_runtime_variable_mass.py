@@ -278,11 +278,60 @@ def test_closed_loop_variable_mass_python_and_c():
     assert np.max(np.abs(c.table["fin_pitch"])) > 0.0 and c.table["burned_fraction"][-1] == pytest.approx(0.075)
 
 
+def test_c_burning_loads_equal_the_python_recorder_at_random_fractions():
+    """fv_vehicle_vm_loads (a C LoadModel per quasi-steady model, each on its fraction's mass
+    distribution vm_element_mass / vm_element_roll_inertia, the two around the fraction blended)
+    against LoadRecorder with fractions on random states, inputs, stations and burned fractions
+    (grid fractions, outside [0, 1] and NaN included: the same clipping): every component to 1e-12
+    of its largest value along the body; the misalignment and CG offset options included."""
+    from flexvehicle import loads
+
+    for options, cases in (({}, 60), ({"n_bending_modes": 6, "n_torsion_modes": 3, "thrust_misalignment_pitch_rad": 0.01,
+                                       "cg_offset_z_m": 0.004}, 30)):
+        python, c = models(**options)
+        rng = np.random.default_rng(11)
+        nodes = python.models[0].modal.nodes_m
+        stations = np.unique(np.concatenate([[0.0, 10.0], rng.choice(nodes, 5), rng.uniform(0.0, 10.0, 6)]))
+        recorder = loads.LoadRecorder(python.models, stations, 3, fractions=python.fractions)
+        c_recorder = loads.LoadRecorder(python.models, stations, 3, fractions=python.fractions, c_model=c)
+        for _ in range(cases):
+            state, inputs = random_case(rng, python.layout)
+            fraction = random_fraction(rng, python.fractions)
+            expected = recorder.loads(state, inputs, fraction)
+            result = c_recorder.loads(state, inputs, fraction)
+            for name, x, y in zip(loads.LOAD_NAMES, expected, result):
+                assert np.max(np.abs(x - y)) <= 1e-12 * (np.max(np.abs(x)) + 1e-300), (options, name, fraction)
+        # the mass distribution is the fraction's: the loaded and the burnt-out model differ
+        state, inputs = random_case(rng, python.layout)
+        full, empty = (c_recorder.loads(state, inputs, f).shear_z for f in (0.0, 1.0))
+        assert np.max(np.abs(full - empty)) > 1e-3 * np.max(np.abs(full))
+
+
+def test_c_burning_loads_need_the_per_fraction_mass_distribution():
+    """A data file without vm_element_mass (an older export) flies the burn but refuses its C
+    loads in one line; a recorder with other fractions than the C model's is refused."""
+    from flexvehicle import loads
+
+    data = variable_mass_data(vehicle.vehicle_a_propellant(), None)
+    records = runtime_data.decode_records(data)
+    entries = [(name, runtime_data.TYPE_BYTES if isinstance(values, bytes) else
+                runtime_data.TYPE_INT32 if values.dtype.kind == "i" else runtime_data.TYPE_FLOAT64, values)
+               for name, values in records.items() if name not in ("vm_element_mass", "vm_element_roll_inertia")]
+    old = CVariableMassModel(data=runtime_data.encode_records(entries), total_impulse_ns=TOTAL_IMPULSE_NS)
+    with pytest.raises(InputError, match="C internal loads of the burn: the vehicle data carries no internal-load"):
+        old.variable_load_model([5.0])
+    python, c = models()
+    with pytest.raises(InputError, match="burned fractions"):
+        loads.LoadRecorder(python.models[:3], [5.0], fractions=[0.0, 0.5, 1.0], c_model=c)
+    with pytest.raises(InputError, match="burned fractions"):  # a constant-mass C model has none
+        loads.LoadRecorder(python.models, [5.0], fractions=python.fractions, c_model=runtime.CVehicleModel())
+
+
 def test_burn_with_loads_and_misalignment_python_and_c():
     """Variable mass with load stations and a thrust misalignment and CG offset on both runtimes:
-    the C run's loads are Python's LoadModel of the quasi-steady models at the C states, so every
-    column (the load columns included) and the envelope agree within 1e-9 of their range; the
-    misalignment changes the run (it is flown, not ignored)."""
+    the C run's loads are C's (fv_vehicle_vm_loads, LoadRecorder with c_model and fractions) at
+    the C states, so every column (the load columns included) and the envelope agree within 1e-9
+    of their range; the misalignment changes the run (it is flown, not ignored)."""
     from flexvehicle.simulate import scenario_a, simulate
 
     scenario = replace(scenario_a(), thrust_misalignment_pitch_rad=0.01, cg_offset_z_m=0.005,

@@ -235,6 +235,7 @@ typedef struct {
     fv_vehicle_load_station load_station_integrals;
     fv_vehicle_model model;
     fv_vehicle_vm *vm;                   /* variable mass: the quasi-steady models (for assembled_for) */
+    fv_vehicle_load_station *vm_load_stations; /* variable mass: load_station's integrals per fraction */
 } vehicle_instance;
 
 static const char *const real_parameter_names[N_REAL_PARAMETERS] = {
@@ -450,20 +451,30 @@ static int assemble(vehicle_instance *inst, const vehicle_parameters *p, char *m
     inst->assembled = 0;
     fv_vehicle_vm_free(inst->vm);
     inst->vm = NULL;
+    free(inst->vm_load_stations);
+    inst->vm_load_stations = NULL;
+    inst->has_load_station = 0;
     if (fv_vehicle_model_setup(&inst->model, inst->data, &options, message, size) != 0) {
         return -1;
     }
-    /* the internal loads' integrals at load_station (a data file without the load records, or
-       variable mass: the load outputs read NaN, as the Python FMU's) */
-    inst->has_load_station = !p->variable_mass &&
-        fv_vehicle_load_station_setup(&inst->model, p->load_station, &inst->load_station_integrals, message, size) == 0;
-    message[0] = '\0';
     if (p->variable_mass) {
         inst->vm = fv_vehicle_vm_create(inst->data, 0, &options, p->total_impulse, message, size);
         if (inst->vm == NULL) {
             return -1;
         }
+        /* the internal loads' integrals at load_station for every fraction's model (a data file
+           without the per-fraction mass distribution: the load outputs read NaN) */
+        inst->vm_load_stations = (fv_vehicle_load_station *)malloc(fv_vehicle_vm_load_stations_size(inst->vm, 1));
+        inst->has_load_station = inst->vm_load_stations != NULL &&
+            fv_vehicle_vm_load_stations_setup(inst->vm, &p->load_station, 1, inst->vm_load_stations, message,
+                                              size) == 0;
+    } else {
+        /* the internal loads' integrals at load_station (a data file without the load records:
+           the load outputs read NaN) */
+        inst->has_load_station = fv_vehicle_load_station_setup(&inst->model, p->load_station,
+                                                               &inst->load_station_integrals, message, size) == 0;
     }
+    message[0] = '\0';
     inst->assembled_for = *p;
     inst->assembled = 1;
     return 0;
@@ -536,6 +547,7 @@ static void vehicle_free(void *instance)
     vehicle_instance *inst = (vehicle_instance *)instance;
     if (inst != NULL) {
         fv_vehicle_vm_free(inst->vm);
+        free(inst->vm_load_stations);
         fv_vehicle_data_free(inst->data);
         free(inst);
     }
@@ -749,7 +761,10 @@ static void compute_outputs(vehicle_instance *inst)
         inst->outputs[FV_VEHICLE_N_OUTPUTS] = 0.0;
         inst->outputs[FV_VEHICLE_N_OUTPUTS + 1] = inst->data->mass;
     }
-    if (inst->has_load_station) {
+    if (inst->has_load_station && inst->vm != NULL) { /* the burn: the fractions' loads blended */
+        fv_vehicle_vm_loads(inst->vm, inst->vm_load_stations, 1, inst->pod.state, &in,
+                            fv_vehicle_vm_fraction(inst->vm, inst->pod.impulse), inst->loads);
+    } else if (inst->has_load_station) {
         fv_vehicle_loads(&inst->model, &inst->load_station_integrals, 1, inst->pod.state, &in, inst->loads);
     } else {
         int k;

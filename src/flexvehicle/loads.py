@@ -416,6 +416,46 @@ class LoadModel:
         return InternalLoads(nan, nan.copy(), nan.copy(), mx, my, mz)
 
 
+class BurnLoadModel:
+    """Force-summation loads of a burning vehicle at fixed stations: the :class:`LoadModel` of
+    every quasi-steady model of a :class:`flexvehicle.propellant.VariableMassModel` (each with its
+    fraction's mass distribution), and at a burned fraction ``f`` (clipped to [0, 1], NaN as 0)
+    the loads of the two models around it blended linearly, ``(1 - w) L_i + w L_i+1`` with
+    ``w = (f - f_i) / (f_i+1 - f_i)`` (each is balanced, so the blend is: the loads vanish at the
+    free ends at every fraction).
+
+    Parameters
+    ----------
+    models : sequence of flexvehicle.dynamics.FlexibleVehicleModel
+        The quasi-steady models at ``fractions``.
+    fractions : sequence of float
+        Their burned fractions, increasing from 0 to 1.
+    stations_m : array_like
+        Cut stations [m] in [0, L].
+    """
+
+    def __init__(self, models, fractions, stations_m):
+        self.fractions = [float(f) for f in fractions]
+        self.models = [LoadModel(m, stations_m) for m in models]
+        if len(self.models) != len(self.fractions) or len(self.fractions) < 2:
+            raise InputError(f"burn loads: {len(self.models)} models for {len(self.fractions)} burned fractions "
+                             "(one model per fraction, at least two)")
+        self.stations_m = self.models[0].stations_m
+
+    def loads(self, state, inputs, burned_fraction: float) -> InternalLoads:
+        """Internal loads at the stations at ``burned_fraction`` (see the class docstring)."""
+        import bisect
+
+        fractions = self.fractions
+        f = min(1.0, max(0.0, float(burned_fraction)))
+        i = min(bisect.bisect_right(fractions, f) - 1, len(fractions) - 2)
+        w = (f - fractions[i]) / (fractions[i + 1] - fractions[i])
+        if w == 0.0:
+            return self.models[i].loads(state, inputs)
+        a, b = self.models[i].loads(state, inputs), self.models[i + 1].loads(state, inputs)
+        return InternalLoads(*[(1.0 - w) * x + w * y for x, y in zip(a, b)])
+
+
 def internal_loads(model, state, inputs, stations_m) -> InternalLoads:
     """Force-summation internal loads at ``stations_m`` for one state (see :class:`LoadModel`;
     build a :class:`LoadModel` once to evaluate many states)."""
@@ -486,6 +526,8 @@ class LoadRecorder:
             self._models = [self._c_burn]
         elif c_model is not None:  # the C runtime's loads (flexvehicle.runtime.vehicle.CLoadModel)
             self._models = [c_model.load_model(all_stations)]
+        elif fractions is not None:  # the quasi-steady models' loads, blended (BurnLoadModel)
+            self._models = [BurnLoadModel(models, self._fractions, all_stations)]
         else:
             self._models = [LoadModel(m, all_stations) for m in models]
         self._c = c_model is not None and fractions is None
@@ -502,18 +544,8 @@ class LoadRecorder:
         the fraction, interpolated linearly (each balanced, so their blend is)."""
         if self._fractions is None:
             return self._model.loads(state, inputs)
-        if self._c_burn is not None:  # the same blend in C (fv_vehicle_vm_loads)
-            return self._c_burn.loads(state, inputs, float(burned_fraction))
-        import bisect
-
-        fractions = self._fractions
-        f = min(1.0, max(0.0, float(burned_fraction)))
-        i = min(bisect.bisect_right(fractions, f) - 1, len(fractions) - 2)
-        w = (f - fractions[i]) / (fractions[i + 1] - fractions[i])
-        if w == 0.0:
-            return self._models[i].loads(state, inputs)
-        a, b = self._models[i].loads(state, inputs), self._models[i + 1].loads(state, inputs)
-        return InternalLoads(*[(1.0 - w) * x + w * y for x, y in zip(a, b)])
+        # BurnLoadModel, or the same blend in C (fv_vehicle_vm_loads)
+        return self._model.loads(state, inputs, float(burned_fraction))
 
     def record(self, t_s: float, state, inputs, row: dict | None = None, burned_fraction: float | None = None) -> dict:
         """Add the loads of one instant to ``row`` (a dict, the new columns) and the envelope."""

@@ -677,8 +677,9 @@ def simulate(
         (``native/runtime/vehicle_loads.c``, equal to :class:`flexvehicle.loads.LoadModel`).
         Variable mass runs on it too (``native/runtime/vehicle_mass.c``: the quasi-steady models
         of the burned fractions exported as ``vm_*`` records, interpolated in C); its internal
-        loads are those of Python's :class:`flexvehicle.loads.LoadModel` of the quasi-steady
-        models at the C states (the C loads are of a constant-mass model). Variable mass with
+        loads are computed in C as well (``fv_vehicle_vm_loads``: the loads of the quasi-steady
+        models around the burned fraction, each on its fraction's mass distribution, blended as
+        :class:`flexvehicle.loads.LoadRecorder` with ``fractions`` blends them). Variable mass with
         turbulence or a gust in the default mode (no ``input_hold_s``) raises
         :class:`InputError` on ``"c"``.
     load_stations_m : sequence of float, optional
@@ -816,9 +817,9 @@ def simulate(
 
         if variable_model is None:  # on the C runtime the loads are C's too (vehicle_loads.c)
             recorder = loads_module.LoadRecorder(model, load_stations_m, envelope_stations, c_model=c_model)
-        else:
+        else:  # the burn: the quasi-steady models' loads blended (in C on the C runtime: fv_vehicle_vm_loads)
             recorder = loads_module.LoadRecorder(variable_model.models, load_stations_m, envelope_stations,
-                                                 fractions=variable_model.fractions)
+                                                 fractions=variable_model.fractions, c_model=c_model)
 
     def record(t, y, inputs):
         if variable_model is None:
