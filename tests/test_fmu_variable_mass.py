@@ -326,10 +326,9 @@ def recorded_loads(reading, station):
 def test_load_outputs_with_variable_mass_are_the_burning_vehicles_loads(kind, burn_loads):
     """With variable_mass the load outputs of both FMUs are LoadRecorder's with fractions (the two
     quasi-steady models' loads around the burned fraction, blended) on the FMU's own state,
-    inputs and burned fraction: the Python FMU to 1e-12 of the station's largest load component
-    (the same model), the standalone one to 1e-9 (its modes are the export's: 6 + 3 computed, the
-    same to ~1e-10); read between two fractions, on one and past burn-out (clipped to 1)."""
-    tolerance = 1e-12 if kind == "python" else 1e-9
+    inputs and burned fraction, to 1e-12 of the station's largest load component (measured: 1e-17
+    Python, 3e-16 standalone); read between two fractions, on one and past burn-out (clipped to 1)."""
+    tolerance = 1e-12
     fractions = []
     for station in LOAD_STATIONS:
         for reading in burn_loads[kind][str(station)]:
@@ -350,7 +349,7 @@ def test_python_and_standalone_fmus_give_the_same_burning_loads(burn_loads):
         for python, standalone in zip(burn_loads["python"][str(station)], burn_loads["standalone"][str(station)]):
             scale = max(max(abs(python[name]) for name in LOAD_OUTPUTS), 1.0)
             for name in LOAD_OUTPUTS:
-                assert abs(python[name] - standalone[name]) <= 1e-9 * scale, (station, name)
+                assert abs(python[name] - standalone[name]) <= 1e-12 * scale, (station, name)  # 1.3e-15 measured
 
 
 @pytest.mark.parametrize("kind", ["python", "standalone"])
@@ -379,6 +378,4 @@ def test_burning_loads_vanish_at_the_free_ends(kind, burn_loads):
                   "torque": 0.0, "bending_moment_y": 0.0, "bending_moment_z": 0.0}
         scale = max(abs(burn_loads[kind]["4.2"][0][name]) for name in LOAD_OUTPUTS)
         for name in LOAD_OUTPUTS:
-            # the standalone's slope is its own modes' (1e-9 of the station's load)
-            tolerance = 1e-10 if kind == "python" else 1e-9
-            assert abs(reading[name] - at_end[name]) <= tolerance * scale, (name, reading[name], at_end[name])
+            assert abs(reading[name] - at_end[name]) <= 1e-10 * scale, (name, reading[name], at_end[name])
