@@ -9,7 +9,9 @@ and the monolithic default run (inputs at every RK4 stage) to the co-simulation'
 tolerance, 6.4e-6 of the range up to 4.16 s; both diverge at 4.162 s (the default run at
 4.1615 s: within one communication step). The Python FMU equals the standalone one to 1e-12
 (4e-13 measured). The variable-mass FMU state rolls back bit for bit, and bad values are refused
-with a message.
+with a message. With variable_mass the load outputs of both FMUs are LoadRecorder's with
+fractions on the FMU's own state, inputs and burned fraction (1e-12; measured 1e-17 Python,
+3e-16 standalone, 1.3e-15 between the two) and vanish at the free ends.
 """
 
 from __future__ import annotations

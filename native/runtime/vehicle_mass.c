@@ -12,7 +12,10 @@
  * fv_vehicle_rhs_burning (vehicle_model.c) with the mass properties (1 - w) a + w b and their slopes
  * d/df. The burned fraction of the monolithic run is f(t) = impulse(t) / I_total
  * (fv_vehicle_impulse_ns: propellant.impulse_ns), the mass flow df/dt = T / I_total.
- * tests/test_runtime_variable_mass.py ties this file to propellant.py.
+ * The internal loads of the burn (fv_vehicle_vm_loads) are flexvehicle.loads.LoadRecorder's with
+ * fractions: the vehicle_loads.c loads of every fraction's model, on that fraction's m(s) and i_x(s)
+ * (vm_element_mass, vm_element_roll_inertia), the two around the fraction blended linearly.
+ * tests/test_runtime_variable_mass.py ties this file to propellant.py and loads.py.
  */
 #include "vehicle.h"
 
