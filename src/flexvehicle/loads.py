@@ -416,6 +416,46 @@ class LoadModel:
         return InternalLoads(nan, nan.copy(), nan.copy(), mx, my, mz)
 
 
+class BurnLoadModel:
+    """Force-summation loads of a burning vehicle at fixed stations: the :class:`LoadModel` of
+    every quasi-steady model of a :class:`flexvehicle.propellant.VariableMassModel` (each with its
+    fraction's mass distribution), and at a burned fraction ``f`` (clipped to [0, 1], NaN as 0)
+    the loads of the two models around it blended linearly, ``(1 - w) L_i + w L_i+1`` with
+    ``w = (f - f_i) / (f_i+1 - f_i)`` (each is balanced, so the blend is: the loads vanish at the
+    free ends at every fraction).
+
+    Parameters
+    ----------
+    models : sequence of flexvehicle.dynamics.FlexibleVehicleModel
+        The quasi-steady models at ``fractions``.
+    fractions : sequence of float
+        Their burned fractions, increasing from 0 to 1.
+    stations_m : array_like
+        Cut stations [m] in [0, L].
+    """
+
+    def __init__(self, models, fractions, stations_m):
+        self.fractions = [float(f) for f in fractions]
+        self.models = [LoadModel(m, stations_m) for m in models]
+        if len(self.models) != len(self.fractions) or len(self.fractions) < 2:
+            raise InputError(f"burn loads: {len(self.models)} models for {len(self.fractions)} burned fractions "
+                             "(one model per fraction, at least two)")
+        self.stations_m = self.models[0].stations_m
+
+    def loads(self, state, inputs, burned_fraction: float) -> InternalLoads:
+        """Internal loads at the stations at ``burned_fraction`` (see the class docstring)."""
+        import bisect
+
+        fractions = self.fractions
+        f = min(1.0, max(0.0, float(burned_fraction)))
+        i = min(bisect.bisect_right(fractions, f) - 1, len(fractions) - 2)
+        w = (f - fractions[i]) / (fractions[i + 1] - fractions[i])
+        if w == 0.0:
+            return self.models[i].loads(state, inputs)
+        a, b = self.models[i].loads(state, inputs), self.models[i + 1].loads(state, inputs)
+        return InternalLoads(*[(1.0 - w) * x + w * y for x, y in zip(a, b)])
+
+
 def internal_loads(model, state, inputs, stations_m) -> InternalLoads:
     """Force-summation internal loads at ``stations_m`` for one state (see :class:`LoadModel`;
     build a :class:`LoadModel` once to evaluate many states)."""
@@ -451,9 +491,11 @@ class LoadRecorder:
         Burned fractions of the quasi-steady models ``model`` (a sequence) of a variable-mass run.
     c_model : flexvehicle.runtime.vehicle.CVehicleModel, optional
         Compute the loads on the C runtime (``native/runtime/vehicle_loads.c``, equal to
-        :class:`LoadModel` to ~1e-14) instead of Python; constant mass only (the C loads read the
-        mass distribution of one model: with ``fractions``, the quasi-steady models' loads are
-        Python's, as ``flexvehicle simulate --runtime c --variable-mass`` records them).
+        :class:`LoadModel` to ~1e-14) instead of Python. With ``fractions`` a
+        :class:`~flexvehicle.runtime.vehicle.CVariableMassModel` with the same fractions: the C
+        loads of every quasi-steady model (its fraction's mass distribution) blended as below
+        (``fv_vehicle_vm_loads``), as ``flexvehicle simulate --runtime c --variable-mass``
+        records them.
 
     The envelope holds, per envelope station, the largest ``|F_x|``, ``|V_y|``, ``|V_z|``,
     ``|M_x|``, ``|M_y|``, ``|M_z|`` and the largest resultants ``sqrt(V_y^2 + V_z^2)`` and
@@ -472,16 +514,24 @@ class LoadRecorder:
             raise InputError(f"envelope stations = {envelope_stations!r} must be an integer >= 2")
         self.envelope_stations_m = np.linspace(0.0, length, int(envelope_stations))
         all_stations = np.concatenate([self.stations_m, self.envelope_stations_m])
-        if c_model is not None:  # the C runtime's loads (flexvehicle.runtime.vehicle.CLoadModel)
-            if fractions is not None:
-                raise InputError("c_model: the C internal loads are of one constant-mass model; with burned "
-                                 "fractions pass the quasi-steady models only (Python's LoadModel)")
+        self._fractions = None if fractions is None else [float(f) for f in fractions]
+        self._c_burn = None  # the C loads of the burn (CVariableMassLoadModel)
+        if c_model is not None and fractions is not None:
+            c_fractions = getattr(c_model, "fractions", None)
+            if c_fractions is None or len(c_fractions) != len(self._fractions) or not np.allclose(
+                    c_fractions, self._fractions, rtol=0.0, atol=1e-15):
+                raise InputError(f"c_model: the C model's burned fractions {c_fractions} are not the recorder's "
+                                 f"{self._fractions} (give the CVariableMassModel of the same burn)")
+            self._c_burn = c_model.variable_load_model(all_stations)
+            self._models = [self._c_burn]
+        elif c_model is not None:  # the C runtime's loads (flexvehicle.runtime.vehicle.CLoadModel)
             self._models = [c_model.load_model(all_stations)]
+        elif fractions is not None:  # the quasi-steady models' loads, blended (BurnLoadModel)
+            self._models = [BurnLoadModel(models, self._fractions, all_stations)]
         else:
             self._models = [LoadModel(m, all_stations) for m in models]
-        self._c = c_model is not None
+        self._c = c_model is not None and fractions is None
         self._model = self._models[0]
-        self._fractions = None if fractions is None else [float(f) for f in fractions]
         self.columns = column_names(self.stations_m)
         self.units = {name: LOAD_UNITS[name.split("_at_")[0]] for name in self.columns}
         n_env = self.envelope_stations_m.size
@@ -494,16 +544,8 @@ class LoadRecorder:
         the fraction, interpolated linearly (each balanced, so their blend is)."""
         if self._fractions is None:
             return self._model.loads(state, inputs)
-        import bisect
-
-        fractions = self._fractions
-        f = min(1.0, max(0.0, float(burned_fraction)))
-        i = min(bisect.bisect_right(fractions, f) - 1, len(fractions) - 2)
-        w = (f - fractions[i]) / (fractions[i + 1] - fractions[i])
-        if w == 0.0:
-            return self._models[i].loads(state, inputs)
-        a, b = self._models[i].loads(state, inputs), self._models[i + 1].loads(state, inputs)
-        return InternalLoads(*[(1.0 - w) * x + w * y for x, y in zip(a, b)])
+        # BurnLoadModel, or the same blend in C (fv_vehicle_vm_loads)
+        return self._model.loads(state, inputs, float(burned_fraction))
 
     def record(self, t_s: float, state, inputs, row: dict | None = None, burned_fraction: float | None = None) -> dict:
         """Add the loads of one instant to ``row`` (a dict, the new columns) and the envelope."""
@@ -527,7 +569,8 @@ class LoadRecorder:
     @property
     def c_load_model(self):
         """The :class:`flexvehicle.runtime.vehicle.CLoadModel` at the recorder's stations (the
-        columns' first, then the envelope's) when its loads are C's, else None."""
+        columns' first, then the envelope's) when its loads are C's of a constant-mass model, else
+        None (Python's loads, or the C loads of a burn, evaluated row by row by :meth:`record`)."""
         return self._model if self._c else None
 
     def record_block(self, times_s, values) -> np.ndarray:
