@@ -852,6 +852,25 @@ def simulate(
     c_environment = None if c_model is None else CEnvironment(environment)
     imu_rates = model.imu_rates if c_model is None else c_model.imu_rates
     c_staged = c_environment is not None and input_hold_s is None
+    def c_stop_reason(why, n, state, wind_only):
+        """Why the C stepper stopped after grid step ``n`` (1 the atmosphere refused the altitude
+        of step n + 1: Python's own message; 2 a non-finite state; 3 the angle limit), worded
+        as the Python stepper words it."""
+        t = time_at(n)
+        if why == 1:
+            try:
+                rk4_step_across_breakpoints(staged_rhs, t, state, time_at(n + 1) - t, breakpoints)
+                return f"t = {t:.6g} s: the C atmosphere refused the altitude"
+            except InputError as error:
+                return f"t = {t:.6g} s: {error}"
+        if why == 2:
+            return f"state became non-finite at t = {t:.6g} s"
+        air = model.air_data(state, wind_only)
+        which = "alpha" if abs(air.alpha_rad) >= abs(air.beta_rad) else "beta"
+        value = air.alpha_rad if which == "alpha" else air.beta_rad
+        return (f"|{which}| = {abs(rad_to_deg(value)):.3f} deg exceeded the limit "
+                f"{scenario.alpha_limit_deg:g} deg at t = {t:.6g} s")
+
     c_rows = []  # rows recorded in C (flexvehicle.runtime.wind.run_recorded), after `rows`
     n = 0
     c_load_columns = []  # with load stations: the load columns of the rows recorded in C
@@ -879,24 +898,8 @@ def simulate(
             c_rows.append(block)
             n += done
             t = time_at(n)
-            if why == 1:  # the altitude left the atmosphere model in step n + 1: its message from Python
-                try:
-                    rk4_step_across_breakpoints(staged_rhs, t, state, time_at(n + 1) - t, breakpoints)
-                    reason = f"t = {t:.6g} s: the C atmosphere refused the altitude"
-                except InputError as error:
-                    reason = f"t = {t:.6g} s: {error}"
-                diverged = True
-                break
-            if why == 2:
-                diverged, reason = True, f"state became non-finite at t = {t:.6g} s"
-                break
-            if why == 3:
-                air = model.air_data(state, wind_only)
-                which = "alpha" if abs(air.alpha_rad) >= abs(air.beta_rad) else "beta"
-                value = air.alpha_rad if which == "alpha" else air.beta_rad
-                diverged = True
-                reason = (f"|{which}| = {abs(rad_to_deg(value)):.3f} deg exceeded the limit "
-                          f"{scenario.alpha_limit_deg:g} deg at t = {t:.6g} s")
+            if why in (1, 2, 3):
+                diverged, reason = True, c_stop_reason(why, n, state, wind_only)
                 break
             if why == 4:  # the field refused the advance: Python's message
                 raise InputError(f"t = {t:.6g} s: the wind field refused the distance flown")
@@ -911,25 +914,10 @@ def simulate(
         state, done, why = c_model.run(c_environment, state, [time_at(k) for k in range(n, n_end + 1)], limit_rad)
         n += done
         t = time_at(n)
-        if why == 1:  # the altitude left the atmosphere model in step n + 1: its message from Python
-            try:
-                rk4_step_across_breakpoints(staged_rhs, t, state, time_at(n + 1) - t, breakpoints)
-                reason = f"t = {t:.6g} s: the C atmosphere refused the altitude"
-            except InputError as error:
-                reason = f"t = {t:.6g} s: {error}"
-            diverged = True
-            break
-        if why == 2:
-            diverged, reason = True, f"state became non-finite at t = {t:.6g} s"
-            break
-        if why == 3:
-            air = model.air_data(state, wind_only)
-            which = "alpha" if abs(air.alpha_rad) >= abs(air.beta_rad) else "beta"
-            value = air.alpha_rad if which == "alpha" else air.beta_rad
-            diverged = True
-            reason = (f"|{which}| = {abs(rad_to_deg(value)):.3f} deg exceeded the limit "
-                      f"{scenario.alpha_limit_deg:g} deg at t = {t:.6g} s")
-            record(t, state, with_fins(inputs_at(t, -state[2])))
+        if why in (1, 2, 3):
+            diverged, reason = True, c_stop_reason(why, n, state, wind_only)
+            if why == 3:
+                record(t, state, with_fins(inputs_at(t, -state[2])))
             break
         if n % record_every == 0 or n == n_intervals:
             record(t, state, with_fins(inputs_at(t, -state[2])))
