@@ -91,3 +91,15 @@ def flexcosim_run(shared: SharedResults, system, *arguments: str, timeout: float
     completed = subprocess.CompletedProcess(["flexcosim", *command], record["returncode"], record["stdout"],
                                             record["stderr"])
     return completed, folder / "out"
+
+
+#: The one ``flexcosim run`` of build/VehicleA_autopilot.ssp that test_example_fmpy.py (both
+#: runs, against the example), test_cosim_closed_loop.py (the bending-growth report) and
+#: test_native_host.py (run "nominal", first 0.5 s, against the C host) read.
+CLOSED_LOOP_ARGUMENTS = ("--run", "nominal", "--run", "forward_gyro", "--stop", "1", "--json")
+
+
+def closed_loop_run(shared: SharedResults, system, timeout: float = 900):
+    """``flexcosim run SYSTEM --run nominal --run forward_gyro --stop 1 --json`` of the closed-loop
+    system, once per session (:func:`flexcosim_run`); returns ``(completed, out)``."""
+    return flexcosim_run(shared, system, *CLOSED_LOOP_ARGUMENTS, timeout=timeout)

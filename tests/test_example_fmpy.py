@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from fmu_support import ROOT, run_snippet
-from shared_results import flexcosim_run
+from shared_results import closed_loop_run, flexcosim_run
 from flexvehicle.results import read_csv
 
 EXAMPLE = ROOT / "examples" / "fmpy_cosim.py"
@@ -136,7 +136,7 @@ CLOSED_LOOP_RUNS = {"nominal": [], "forward_gyro": ["--imu-station", "1.0", "--r
 
 
 @pytest.mark.parametrize("run", sorted(CLOSED_LOOP_RUNS))
-def test_the_closed_loop_example_reproduces_flexcosim_bit_for_bit(fmu_provider, tmp_path, run):
+def test_the_closed_loop_example_reproduces_flexcosim_bit_for_bit(fmu_provider, tmp_path, run, shared_results):
     build = tmp_path / "build"
     build.mkdir()
     for name in ("FlexibleVehicle", "ThrustAtmosphere", "Autopilot"):
@@ -145,11 +145,11 @@ def test_the_closed_loop_example_reproduces_flexcosim_bit_for_bit(fmu_provider, 
                               *CLOSED_LOOP_RUNS[run], "--stop", "1", "--out", str(tmp_path / run)],
                              capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert example.returncode == 0, example.stdout + example.stderr
-    cosim = subprocess.run([sys.executable, "-m", "flexcosim.cli", "run", str(fmu_provider.ssp_path("VehicleA_autopilot")),
-                            "--run", run, "--stop", "1", "--out", str(tmp_path / "cosim")],
-                           capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    # `flexcosim run SSP --run nominal --run forward_gyro --stop 1 --json`, once for both runs and
+    # the other files that read it (tests/shared_results.py)
+    cosim, cosim_out = closed_loop_run(shared_results, fmu_provider.ssp_path("VehicleA_autopilot"))
     assert cosim.returncode == 0, cosim.stderr
-    mine, (table, _) = read_example_csv(tmp_path / f"{run}.csv"), read_csv(tmp_path / "cosim" / f"{run}.csv")
+    mine, (table, _) = read_example_csv(tmp_path / f"{run}.csv"), read_csv(cosim_out / f"{run}.csv")
     rows = np.rint(table["time"] / 1e-3).astype(int)
     assert len(rows) == 101
     for name in COMPARED + ("zeta_1", "imu_q", "fin_pitch", "fin_yaw"):
