@@ -184,21 +184,17 @@ def test_linear_critical_gain_agrees_with_the_nonlinear_cosimulation(ssp, critic
         assert growth["growth_rate"] == pytest.approx(predicted, rel=0.15), (factor, predicted)
 
 
-def test_flexcosim_run_reports_which_bending_mode_grew(ssp, tmp_path):
+def test_flexcosim_run_reports_which_bending_mode_grew(ssp, tmp_path, shared_results):
     """``flexcosim run build/VehicleA_autopilot.ssp``: per run whether a bending mode grew, the
     closed-loop plots, and a one-line error for an unknown run."""
     import json
-    import subprocess
-    import sys
 
-    from fmu_support import ROOT
+    from cli_support import run_cli
+    from shared_results import closed_loop_run
 
-    def flexcosim(*args):
-        return subprocess.run([sys.executable, "-m", "flexcosim.cli", "run", str(ssp), *map(str, args)],
-                              capture_output=True, text=True, cwd=ROOT, timeout=900)
-
-    out = tmp_path / "closed"
-    completed = flexcosim("--run", "nominal", "--run", "forward_gyro", "--stop", 0.5, "--out", out, "--json")
+    # `--run nominal --run forward_gyro --stop 1 --json`, the run test_example_fmpy.py and
+    # test_native_host.py compare with (tests/shared_results.py): read, never written
+    completed, out = closed_loop_run(shared_results, ssp)
     assert completed.returncode == 0, completed.stderr
     runs = json.loads(completed.stdout)["runs"]
     assert list(runs) == ["nominal", "forward_gyro"]
@@ -215,7 +211,9 @@ def test_flexcosim_run_reports_which_bending_mode_grew(ssp, tmp_path):
     header = (out / "forward_gyro.csv").read_text(encoding="utf-8").splitlines()[0]
     for column in ("fin_pitch [rad]", "imu_q [rad/s]", "zeta_1 [m]", "fin_pitch_command [rad]"):
         assert column in header, column
-    bad = flexcosim("--run", "nope", "--stop", 0.1, "--out", tmp_path / "bad")
+    # refused before an FMU is loaded: in this process (tests/cli_support.py)
+    bad = run_cli("flexcosim", "run", ssp, "--run", "nope", "--stop", 0.1, "--out", tmp_path / "bad",
+                  cwd=tmp_path)
     assert bad.returncode == 2 and "no run 'nope'" in bad.stderr and not (tmp_path / "bad").exists()
 
 
