@@ -21,7 +21,7 @@ from urllib.parse import quote
 import pytest
 
 from fmu_support import FMI_DISCARD, FMI_ERROR, FMI_OK, ROOT
-from shared_results import flexcosim_run
+from shared_results import closed_loop_run, flexcosim_run
 from native_support import (clean_environment, compile_host, extract_fmu, file_uri, library_of,
                             load_lines, run_host, system_plan)
 
@@ -112,22 +112,25 @@ def test_scenario_a_in_a_c_host_agrees_bit_for_bit_with_flexcosim(host, fmu_prov
     assert max(abs(run.rows[-2][j]) for j in angles) <= math.radians(10.0)
 
 
-def test_the_closed_loop_system_with_three_fmus_in_a_c_host_agrees_bit_for_bit(host, fmu_provider, work):
+def test_the_closed_loop_system_with_three_fmus_in_a_c_host_agrees_bit_for_bit(host, fmu_provider, work,
+                                                                              shared_results):
     """build/VehicleA_autopilot.ssp (vehicle, motor and atmosphere, autopilot), run "nominal",
-    first 0.5 s: the layer is the same for every FMU of build.py's list."""
+    first 0.5 s: the layer is the same for every FMU of build.py's list. The flexcosim side is
+    the session's one closed-loop run (tests/shared_results.py: its defaults, Gauss-Seidel, 1 ms
+    steps, a row every 10 ms, to 1 s), whose first 51 rows are the host's 0.5 s."""
     try:
         ssp = fmu_provider.ssp_path("VehicleA_autopilot")
     except StopIteration:
         pytest.skip("build.py has no VehicleA_autopilot system")
-    out = work / "closed-loop"
-    command = [sys.executable, "-c", "import sys; from flexcosim.cli import main; sys.exit(main())",
-               "run", str(ssp), "--run", "nominal", "--algorithm", "gauss-seidel", "--step", "0.001",
-               "--stop", "0.5", "--output-interval", "0.01", "--out", str(out)]
-    completed = subprocess.run(command, capture_output=True, text=True, timeout=900, cwd=work)
+    completed, out = closed_loop_run(shared_results, ssp)
     assert completed.returncode == 0, completed.stderr
+    settings = json.loads((out / "summary.json").read_text(encoding="utf-8"))["settings"]["nominal"]
+    assert settings["algorithm"] == "gauss-seidel" and settings["step_s"] == 1e-3
+    assert settings["output_interval_s"] == 0.01
     with open(out / "nominal.csv", newline="", encoding="utf-8") as handle:
         rows = list(csv.reader(handle))
-    header, expected = rows[0], [[float(cell) for cell in row] for row in rows[1:]]
+    header, expected = rows[0], [[float(cell) for cell in row] for row in rows[1:52]]
+    assert expected[-1][0] == pytest.approx(0.5, abs=1e-12) and len(rows) == 102
     plan, recorded = system_plan(ssp, work / "closed-loop-fmus", "nominal", stop_s=0.5, step_s=1e-3,
                                  record_every=10)
     run = run_host(host, plan, work / "closed-loop-run", timeout=900)
@@ -351,19 +354,26 @@ def test_a_named_python_that_cannot_run_gives_null_with_the_reason(host, vehicle
 
 @pytest.fixture(scope="module")
 def python_without_scipy(work) -> Path:
-    """A fresh virtual environment with numpy only (skip if it cannot be made here)."""
+    """A fresh virtual environment with numpy only (skip if it cannot be made here): made without
+    pip, numpy (this interpreter's installed package, linked) on its path by a ``.pth`` file,
+    which is what an installed numpy is to the interpreter; nothing else of this environment."""
+    import numpy
+
     target = work / "numpy-only"
     python = target / "bin" / "python"
     if not python.exists():
-        made = subprocess.run([sys.executable, "-m", "venv", str(target)], capture_output=True,
-                              text=True, timeout=300)
+        made = subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(target)],
+                              capture_output=True, text=True, timeout=300)
         if made.returncode != 0:
             pytest.skip(f"cannot make a virtual environment: {made.stderr.strip()[-300:]}")
-        installed = subprocess.run([str(python), "-m", "pip", "install", "--quiet",
-                                    "--disable-pip-version-check", "numpy"],
-                                   capture_output=True, text=True, timeout=600)
-        if installed.returncode != 0:
-            pytest.skip(f"cannot install numpy into a fresh venv: {installed.stderr.strip()[-300:]}")
+        installed = Path(numpy.__file__).resolve().parent.parent
+        packages = target / "numpy-packages"
+        packages.mkdir()
+        for entry in installed.iterdir():
+            if entry.name == "numpy" or entry.name.startswith(("numpy.", "numpy-")):
+                (packages / entry.name).symlink_to(entry)
+        site, = (target / "lib").glob("python*/site-packages")
+        (site / "numpy_only.pth").write_text(f"{packages}\n", encoding="utf-8")
     check = subprocess.run([str(python), "-c", "import numpy\ntry:\n import scipy\nexcept ImportError:"
                             "\n print('no scipy')"], capture_output=True, text=True, timeout=120)
     if check.stdout.strip() != "no scipy":
