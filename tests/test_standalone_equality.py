@@ -5,7 +5,10 @@ at the zero crossings), and the elastic vehicle diverges at the same time, 4.307
 6). Measured here: the rigid run bit for bit, the elastic one within 3e-13.
 
 The Python FMUs are the slow part (they are what the standalone ones replace): both runs of
-each system go through one subprocess per kind.
+each system go through one subprocess per kind, except the Python FMUs' elastic scenario A run,
+which is ``flexcosim run SSP --elastic`` with the same settings (the system's 1 ms step and 10 s
+stop, 0.01 s recording, 10 deg limit): the session's shared run (tests/shared_results.py) that
+test_example_fmpy.py and test_native_host.py read, its CSV exact (``repr`` of every float).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import numpy as np
 import pytest
 
 from fmu_support import run_snippet
+from shared_results import flexcosim_run
 
 RUNS = """
     from flexcosim.ssp import read_system
@@ -49,9 +53,25 @@ def assert_same(python: dict, standalone: dict) -> float:
     return worst
 
 
-def test_scenario_a_rigid_and_elastic_agree_with_the_python_fmus(fmu_provider, standalone_provider):
+def shared_elastic(fmu_provider, shared_results) -> dict:
+    """The Python FMUs' elastic run of scenario A as :func:`runs` gives it, from the shared
+    ``flexcosim run SSP --elastic`` (the same run_system call: see the module docstring)."""
+    import json
+
+    from flexvehicle.results import read_csv
+
+    completed, out = flexcosim_run(shared_results, fmu_provider.ssp_path(), "--elastic")
+    assert completed.returncode == 0, completed.stderr
+    table, _ = read_csv(out / "elastic.csv")
+    summary = json.loads((out / "summary.json").read_text())["runs"]["elastic"]
+    return {"reason": summary["reason"], "end": float(table["time"][-1]),
+            "columns": {c: table[c].tolist() for c in table.dtype.names}}
+
+
+def test_scenario_a_rigid_and_elastic_agree_with_the_python_fmus(fmu_provider, standalone_provider, shared_results):
     standalone = runs(standalone_provider.ssp_path(), ("rigid", "elastic"), 10.0)
-    python = runs(fmu_provider.ssp_path(), ("rigid", "elastic"), 10.0)
+    python = runs(fmu_provider.ssp_path(), ("rigid",), 10.0)
+    python["elastic"] = shared_elastic(fmu_provider, shared_results)
     for name in ("rigid", "elastic"):
         assert_same(python[name], standalone[name])
         assert standalone[name]["reason"] == python[name]["reason"]
