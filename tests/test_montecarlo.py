@@ -10,7 +10,6 @@ import math
 import os
 import subprocess
 import sys
-from unittest import mock
 
 import numpy as np
 import pytest
@@ -342,42 +341,54 @@ def test_ground_impact_is_not_counted_as_divergence(tmp_path):
     assert result.summary["diverged"] == 0 and result.summary["left_atmosphere"] == 2
 
 
-def test_a_local_dask_cluster_gives_the_same_bytes(tmp_path):
+@pytest.fixture(scope="module")
+def dask_client():
+    """One local Dask cluster (2 single-threaded worker processes) and its client for the module's
+    Dask tests: starting one (and importing flexvehicle in its workers) costs seconds of CPU.
+
+    The cluster leaves OMP/MKL/OPENBLAS_NUM_THREADS=1 in this process's environment, which would
+    give later subprocesses (FMU tests, and this module's other tests while the cluster lives)
+    single-threaded BLAS: the environment is restored right after the workers have started (they
+    keep theirs) and checked again after the cluster has closed."""
+    distributed = pytest.importorskip("dask.distributed")
+    saved = dict(os.environ)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=40) as cluster, distributed.Client(cluster) as client:
+        os.environ.clear()
+        os.environ.update(saved)
+        yield client
+    os.environ.clear()
+    os.environ.update(saved)
+    assert os.environ.get("OMP_NUM_THREADS") == OMP_BEFORE
+
+
+def test_a_local_dask_cluster_gives_the_same_bytes(tmp_path, dask_client):
     """Dask's workers run single-threaded BLAS, whose modal eigensolution differs from this
     process's in the last bits: the driver's modal analysis is scattered to them, so the runs
     are the same bit for bit."""
-    distributed = pytest.importorskip("dask.distributed")
     config = tiny_config(tmp_path, scenario={"duration_s": 0.1, "turbulence": "severe"},
                          model={"elastic": True, "n_bending_modes": 2, "n_torsion_modes": 1, "n_elements": 200})
     run_montecarlo(config, 3, tmp_path / "serial", seed=5, workers=1, progress=False, plots=False)
-    # the cluster leaves OMP/MKL/OPENBLAS_NUM_THREADS=1 in this process's environment, which would
-    # give later subprocesses (FMU tests) single-threaded BLAS: restore it afterwards
-    with mock.patch.dict(os.environ), \
-            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                     silence_logs=40) as cluster, distributed.Client(cluster) as client:
-        run_montecarlo(config, 3, tmp_path / "dask", seed=5, client=client, progress=False, plots=False)
+    assert os.environ.get("OMP_NUM_THREADS") == OMP_BEFORE  # the cluster's setting not in this process
+    run_montecarlo(config, 3, tmp_path / "dask", seed=5, client=dask_client, progress=False, plots=False)
     assert os.environ.get("OMP_NUM_THREADS") == OMP_BEFORE
     assert _without_timing(tmp_path / "dask") == _without_timing(tmp_path / "serial")
 
 
-def test_c_runtime_on_a_local_dask_cluster_gives_the_same_bytes_as_two_processes(tmp_path):
+def test_c_runtime_on_a_local_dask_cluster_gives_the_same_bytes_as_two_processes(tmp_path, dask_client):
     """The C runtime's turbulent runs: a local Dask cluster of 2 workers, 2 local processes and
     the serial run write the same runs.csv (timing aside). The C export's modal analysis (6 + 3
     modes of the 200-element mesh) travels with the tasks like the Python one: computed by a
     worker with single-threaded BLAS it differs in the last bits, and the runs by ~1e-8."""
-    distributed = pytest.importorskip("dask.distributed")
     config = tiny_config(tmp_path, scenario={"duration_s": 0.1, "turbulence": "severe"},
                          model={"elastic": True, "n_bending_modes": 2, "n_torsion_modes": 1, "n_elements": 200},
                          simulation={**TINY["simulation"], "runtime": "c"})
     run_montecarlo(config, 4, tmp_path / "serial", seed=5, workers=1, progress=False, plots=False)
     run_montecarlo(config, 4, tmp_path / "local2", seed=5, workers=2, progress=False, plots=False)
-    with mock.patch.dict(os.environ), \
-            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                     silence_logs=40) as cluster, distributed.Client(cluster) as client:
-        run_montecarlo(config, 4, tmp_path / "dask", seed=5, client=client, progress=False, plots=False)
-        # a second set on the same client (its scattered modal analysis a key of its own: with a
-        # shared content-hashed key the first set's release lost the second's dependencies)
-        run_montecarlo(config, 4, tmp_path / "dask_again", seed=5, client=client, progress=False, plots=False)
+    run_montecarlo(config, 4, tmp_path / "dask", seed=5, client=dask_client, progress=False, plots=False)
+    # a second set on the same client (its scattered modal analysis a key of its own: with a
+    # shared content-hashed key the first set's release lost the second's dependencies)
+    run_montecarlo(config, 4, tmp_path / "dask_again", seed=5, client=dask_client, progress=False, plots=False)
     assert _without_timing(tmp_path / "dask") == _without_timing(tmp_path / "serial")
     assert _without_timing(tmp_path / "dask_again") == _without_timing(tmp_path / "serial")
     assert _without_timing(tmp_path / "local2") == _without_timing(tmp_path / "serial")
