@@ -40,12 +40,22 @@ def cosim(ssp, overrides, stop_s=4.5):
     return run_snippet(textwrap.dedent(RUN), {"ssp": str(ssp), "overrides": overrides, "stop": stop_s}, timeout=900)
 
 
+@functools.lru_cache(maxsize=1)
+def monolithic_model():
+    """The VariableMassModel ``simulate(scenario_a(), ModelOptions(), variable_mass=True)`` builds
+    (its default burn fractions), built once for both monolithic runs."""
+    from flexvehicle.dynamics import ModelOptions
+    from flexvehicle.simulate import scenario_a, variable_mass_model
+
+    return variable_mass_model(scenario_a(), ModelOptions(), None)
+
+
 def monolithic(input_hold_s):
     from flexvehicle.dynamics import ModelOptions
     from flexvehicle.simulate import scenario_a, simulate
 
     return simulate(scenario_a(), ModelOptions(), variable_mass=True, step_s=2.5e-4, output_interval_s=0.01,
-                    input_hold_s=input_hold_s)
+                    input_hold_s=input_hold_s, variable_model=monolithic_model())
 
 
 def relative_errors(reference, columns, names, rows=None):
