@@ -11,6 +11,7 @@ impulse of a thrust table, the data checks, and scenario A with variable mass on
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import replace
 
@@ -76,6 +77,14 @@ def models(**options):
                                               total_impulse_ns=TOTAL_IMPULSE_NS)
         _MODELS[key] = python, c_variable_model_for(python)
     return _MODELS[key]
+
+
+@functools.lru_cache(maxsize=1)
+def scenario_a_variable_model():
+    """``variable_mass_model(scenario_a(), ModelOptions())``, built once for the scenario A runs."""
+    from flexvehicle.simulate import scenario_a, variable_mass_model
+
+    return variable_mass_model(scenario_a(), dynamics.ModelOptions())
 
 
 def random_fraction(rng, fractions):
@@ -223,10 +232,10 @@ def test_the_data_carry_the_fractions_and_are_checked():
 def test_scenario_a_variable_mass_python_and_c(input_hold_s):
     """Scenario A, elastic, propellant burning: the same divergence (time and reason) on both
     runtimes and every recorded column within 1e-9 of its range (1 ms steps to keep it short)."""
-    from flexvehicle.simulate import scenario_a, simulate, variable_mass_model
+    from flexvehicle.simulate import scenario_a, simulate
 
     options = dynamics.ModelOptions()
-    model = variable_mass_model(scenario_a(), options)
+    model = scenario_a_variable_model()
     settings = dict(step_s=1e-3, output_interval_s=0.01, variable_mass=True, variable_model=model,
                     input_hold_s=input_hold_s)
     python = simulate(scenario_a(), options, **settings)
@@ -264,11 +273,11 @@ def test_closed_loop_variable_mass_python_and_c():
     """The closed loop (autopilot on the gyro of the quasi-steady model at the held fraction) on
     both runtimes: every column within 1e-10 of its range."""
     from flexvehicle.autopilot import AutopilotParameters
-    from flexvehicle.simulate import scenario_a, simulate, variable_mass_model
+    from flexvehicle.simulate import scenario_a, simulate
 
     options = dynamics.ModelOptions()
     settings = dict(step_s=2.5e-4, output_interval_s=0.01, stop_s=0.3, variable_mass=True,
-                    variable_model=variable_mass_model(scenario_a(), options), autopilot=AutopilotParameters())
+                    variable_model=scenario_a_variable_model(), autopilot=AutopilotParameters())
     python = simulate(scenario_a(), options, **settings)
     c = simulate(scenario_a(), options, runtime="c", **settings)
     assert c.table.dtype.names == python.table.dtype.names
