@@ -8,7 +8,9 @@ The Python FMUs are the slow part (they are what the standalone ones replace): b
 each system go through one subprocess per kind, except the Python FMUs' elastic scenario A run,
 which is ``flexcosim run SSP --elastic`` with the same settings (the system's 1 ms step and 10 s
 stop, 0.01 s recording, 10 deg limit): the session's shared run (tests/shared_results.py) that
-test_example_fmpy.py and test_native_host.py read, its CSV exact (``repr`` of every float).
+test_example_fmpy.py and test_native_host.py read, its CSV exact (``repr`` of every float); and
+the closed loop's Python side, run "nominal" of the shared closed-loop run (``--stop 1``, the same
+defaults) that test_example_fmpy.py, test_cosim_closed_loop.py and test_native_host.py read.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import numpy as np
 import pytest
 
 from fmu_support import run_snippet
-from shared_results import flexcosim_run
+from shared_results import closed_loop_run, flexcosim_run
 
 RUNS = """
     from flexcosim.ssp import read_system
@@ -53,19 +55,26 @@ def assert_same(python: dict, standalone: dict) -> float:
     return worst
 
 
-def shared_elastic(fmu_provider, shared_results) -> dict:
-    """The Python FMUs' elastic run of scenario A as :func:`runs` gives it, from the shared
-    ``flexcosim run SSP --elastic`` (the same run_system call: see the module docstring)."""
+def shared_run(completed, out, name: str) -> dict:
+    """Run ``name`` of a shared ``flexcosim run`` (tests/shared_results.py) as :func:`runs` gives it:
+    the same run_system call when the command has the settings :data:`RUNS` uses (see the module
+    docstring), its CSV exact (``repr`` of every float)."""
     import json
 
     from flexvehicle.results import read_csv
 
-    completed, out = flexcosim_run(shared_results, fmu_provider.ssp_path(), "--elastic")
     assert completed.returncode == 0, completed.stderr
-    table, _ = read_csv(out / "elastic.csv")
-    summary = json.loads((out / "summary.json").read_text())["runs"]["elastic"]
-    return {"reason": summary["reason"], "end": float(table["time"][-1]),
+    table, _ = read_csv(out / f"{name}.csv")
+    summary = json.loads((out / "summary.json").read_text())
+    settings = summary["settings"][name]
+    assert (settings["step_s"], settings["output_interval_s"], settings["algorithm"]) == (1e-3, 0.01, "gauss-seidel")
+    return {"reason": summary["runs"][name]["reason"], "end": float(table["time"][-1]),
             "columns": {c: table[c].tolist() for c in table.dtype.names}}
+
+
+def shared_elastic(fmu_provider, shared_results) -> dict:
+    """The Python FMUs' elastic run of scenario A: the shared ``flexcosim run SSP --elastic``."""
+    return shared_run(*flexcosim_run(shared_results, fmu_provider.ssp_path(), "--elastic"), "elastic")
 
 
 def test_scenario_a_rigid_and_elastic_agree_with_the_python_fmus(fmu_provider, standalone_provider, shared_results):
@@ -80,8 +89,10 @@ def test_scenario_a_rigid_and_elastic_agree_with_the_python_fmus(fmu_provider, s
     assert standalone["elastic"]["end"] == pytest.approx(4.307, abs=1e-9)      # the divergence
 
 
-def test_closed_loop_agrees_with_the_python_fmus(fmu_provider, standalone_provider):
+def test_closed_loop_agrees_with_the_python_fmus(fmu_provider, standalone_provider, shared_results):
     standalone = runs(standalone_provider.ssp_path("VehicleA_autopilot"), ("nominal",), 1.0)
-    python = runs(fmu_provider.ssp_path("VehicleA_autopilot"), ("nominal",), 1.0)
+    # the Python FMUs' side: run "nominal" of the session's shared closed-loop flexcosim run (1 s)
+    python = {"nominal": shared_run(*closed_loop_run(shared_results, fmu_provider.ssp_path("VehicleA_autopilot")),
+                                    "nominal")}
     assert_same(python["nominal"], standalone["nominal"])
     assert standalone["nominal"]["end"] == python["nominal"]["end"]
