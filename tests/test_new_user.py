@@ -356,3 +356,19 @@ def test_the_closed_loop_header_shows_the_autopilot_settings_and_overrides(fmu_p
     assert header[2].startswith("autopilot (nominal): rate_gain 0.12, ") and "sample_period 0.001" in header[2]
     record = json.loads((tmp_path / "closed" / "summary.json").read_text())["provenance"]
     assert record["autopilot"]["nominal"]["rate_gain"] == 0.12
+
+
+def test_the_simulate_caption_names_the_burn_and_the_runtime(tmp_path):
+    """The figures' caption (also printed) says whether the propellant burned and which runtime
+    stepped the vehicle, so two figures of scenario A cannot be mistaken for each other."""
+    from cli_support import run_cli
+
+    common = ["simulate", "--elastic", "--stop", "0.01", "--elements", "20"]
+    burning = run_cli("flexvehicle", *common, "--variable-mass", "--out", tmp_path / "burn", cwd=tmp_path)
+    assert burning.returncode == 0, burning.stderr
+    constant = run_cli("flexvehicle", *common, "--out", tmp_path / "constant", cwd=tmp_path)
+    assert constant.returncode == 0, constant.stderr
+    burn_caption, constant_caption = ([line for line in run.stdout.splitlines()
+                                       if line.startswith("flexvehicle simulate (")][-1] for run in (burning, constant))
+    assert "| --variable-mass" in burn_caption and "--runtime python" in burn_caption
+    assert "--variable-mass" not in constant_caption and "--runtime python" in constant_caption

@@ -12,7 +12,8 @@ ORDER = 30
 
 #: The options a figure's caption shows (summary.json records them all).
 CAPTION_OPTIONS = ("--config", "--modes", "--torsion-modes", "--elements", "--stiffness-scale", "--step",
-                   "--input-hold", "--rate-gain", "--roll-gain", "--imu-station", "--notch", "--sample-period")
+                   "--input-hold", "--rate-gain", "--roll-gain", "--imu-station", "--notch", "--sample-period",
+                   "--variable-mass", "--runtime")
 
 
 def register(parser) -> None:
