@@ -279,6 +279,9 @@ int fv_vehicle_run_record_loads(const fv_vehicle_model *model, const fv_vehicle_
 void fv_vehicle_load_quantities(const fv_vehicle_model *model, const double *state, const fv_vehicle_inputs *inputs,
                                 double *derivative, double *forces, double *moments, double *air, double *fx_aero);
 /* the bending and torsion modes at a station (the Hermite and linear shape functions) */
+/* The bending modes 1..n and their slopes at xi in [0, 1] of element e (structure._hermite on the
+ * nodal dofs): shared by the stations of the sensors and of the loads. */
+void fv_vehicle_element_bending(const fv_vehicle_data *data, int e, double xi, int n, double *phi, double *dphi);
 void fv_vehicle_station_modes(const fv_vehicle_data *data, double s, int n, int nt, double *phi, double *dphi,
                               double *theta);
 

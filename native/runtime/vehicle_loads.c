@@ -45,10 +45,9 @@ int fv_vehicle_load_station_setup(const fv_vehicle_model *model, double station,
 {
     const fv_vehicle_data *data = model->data;
     const int n = model->n, nt = model->nt, np = data->n_parts, ne = data->n_elements;
-    const int n_dof = 2 * (ne + 1);
     const double *gx = data->load_gauss, *gw = data->load_gauss + 4;
     double theta_cut[FV_VEHICLE_MAX_TORSION], dphi_cut[FV_VEHICLE_MAX_BENDING];
-    int e, j, i, p, a;
+    int e, j, i, p;
     if (!data->has_loads) {
         (void)snprintf(error, error_size, "the vehicle data carries no internal-load records (export it again)");
         return -1;
@@ -67,30 +66,11 @@ int fv_vehicle_load_station_setup(const fv_vehicle_model *model, double station,
         const double *mass = data->element_mass + 2 * e, *inertia = data->element_roll_inertia + 2 * e;
         for (j = 0; j < 4; ++j) {
             const double s = left + length * gx[j], w = length * gw[j];
-            double xi = (s - data->nodes[e]) / h, xi2, xi3, values[4], slopes[4];
+            double xi = (s - data->nodes[e]) / h;
             double m, ix, x, lever, phi[FV_VEHICLE_MAX_BENDING], dphi[FV_VEHICLE_MAX_BENDING];
             if (xi < 0.0) xi = 0.0;
             if (xi > 1.0) xi = 1.0;
-            xi2 = xi * xi;
-            xi3 = xi * xi * xi;
-            values[0] = 1 - 3 * xi2 + 2 * xi3;
-            values[1] = h * (xi - 2 * xi2 + xi3);
-            values[2] = 3 * xi2 - 2 * xi3;
-            values[3] = h * (xi3 - xi2);
-            slopes[0] = (6 * xi2 - 6 * xi) / h;
-            slopes[1] = 1 - 4 * xi + 3 * xi2;
-            slopes[2] = (6 * xi - 6 * xi2) / h;
-            slopes[3] = 3 * xi2 - 2 * xi;
-            for (i = 0; i < n; ++i) {
-                const double *dofs = data->bending_dofs + (size_t)i * n_dof + 2 * e;
-                double v = 0.0, d = 0.0;
-                for (a = 0; a < 4; ++a) {
-                    v += values[a] * dofs[a];
-                    d += slopes[a] * dofs[a];
-                }
-                phi[i] = v;
-                dphi[i] = d;
-            }
+            fv_vehicle_element_bending(data, e, xi, n, phi, dphi);
             m = mass[0] + (mass[1] - mass[0]) * xi;
             ix = inertia[0] + (inertia[1] - inertia[0]) * xi;
             x = data->cg - s;

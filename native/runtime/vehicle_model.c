@@ -139,18 +139,13 @@ static void locate(const fv_vehicle_data *data, double s, int *element, double *
     *xi = x;
 }
 
-static void station_modes(const fv_vehicle_data *data, double s, int n, int nt, double *phi, double *dphi,
-                          double *theta)
+void fv_vehicle_element_bending(const fv_vehicle_data *data, int e, double xi, int n, double *phi, double *dphi)
 {
-    int e, i, a;
-    double xi, h, xi2, xi3, values[4], slopes[4];
+    int i, a;
     const int n_dof = 2 * (data->n_elements + 1);
-    if (s < 0.0) s = 0.0;
-    if (s > data->length) s = data->length;
-    locate(data, s, &e, &xi);
-    h = data->nodes[e + 1] - data->nodes[e];
-    xi2 = xi * xi;
-    xi3 = xi * xi * xi;
+    const double h = data->nodes[e + 1] - data->nodes[e];
+    const double xi2 = xi * xi, xi3 = xi * xi * xi;
+    double values[4], slopes[4];
     /* structure._hermite */
     values[0] = 1 - 3 * xi2 + 2 * xi3;
     values[1] = h * (xi - 2 * xi2 + xi3);
@@ -170,6 +165,17 @@ static void station_modes(const fv_vehicle_data *data, double s, int n, int nt, 
         phi[i] = p;
         dphi[i] = d;
     }
+}
+
+static void station_modes(const fv_vehicle_data *data, double s, int n, int nt, double *phi, double *dphi,
+                          double *theta)
+{
+    int e, i;
+    double xi;
+    if (s < 0.0) s = 0.0;
+    if (s > data->length) s = data->length;
+    locate(data, s, &e, &xi);
+    fv_vehicle_element_bending(data, e, xi, n, phi, dphi);
     for (i = 0; i < nt; ++i) {
         const double *dofs = data->torsion_dofs + (size_t)i * (data->n_elements + 1);
         theta[i] = dofs[e] * (1.0 - xi) + dofs[e + 1] * xi;
