@@ -3,10 +3,34 @@
 from __future__ import annotations
 
 import os
+import sys
+from pathlib import Path
 
 import pytest
 
 from fmu_support import FmuProvider
+
+#: Where this session's processes keep compiled bytecode: the workers, and every Python the
+#: tests start (CLI runs, fmpy hosts, the FMUs' interpreters) through the inherited environment.
+BYTECODE_CACHE = Path(__file__).resolve().parent.parent / ".pytest_cache" / "pycache"
+
+
+def _cache_bytecode() -> None:
+    """Let the tests' Pythons cache bytecode, outside the source tree.
+
+    Some environments set ``PYTHONDONTWRITEBYTECODE=1`` (the machines this project is developed on do): then every
+    Python the tests start (about 300) compiles the project's modules again, 0.1 s each, and
+    pytest rewrites the test modules in every worker at every run. With the variable removed and
+    ``PYTHONPYCACHEPREFIX`` set, the bytecode goes to ``.pytest_cache/pycache`` (ignored by git),
+    not into ``__pycache__`` folders beside the sources (nor into an FMU's resources: the build
+    leaves those out anyway). An explicit ``PYTHONPYCACHEPREFIX`` is kept."""
+    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+    os.environ.setdefault("PYTHONPYCACHEPREFIX", str(BYTECODE_CACHE))
+    sys.dont_write_bytecode = False
+    sys.pycache_prefix = os.environ["PYTHONPYCACHEPREFIX"]
+
+
+_cache_bytecode()
 
 
 @pytest.fixture(scope="session")
