@@ -165,20 +165,31 @@ def full_build(tmp_path_factory):
 
 
 def test_build_is_deterministic_and_the_guid_comes_from_the_sources(tmp_path, full_build):
-    """Two builds, the whole build and ``--only ThrustAtmosphere``, give the same bytes."""
+    """Two builds, the whole build and ``--only ThrustAtmosphere``, give the same bytes (and so
+    does build/ThrustAtmosphere.fmu, a third build, when ``python build.py`` made it from the
+    current sources: its GUID is the one the sources give).
+
+    The ``--only`` build skips the standalone (C) FMUs (``--no-standalone``, 1.4 s of CPU instead
+    of 7 s): only the pythonfmu ThrustAtmosphere.fmu is compared, and the whole build makes the
+    standalone ones."""
     whole, whole_out = full_build
-    alone = run_build("--out", str(tmp_path / "second"), "--only", "ThrustAtmosphere")
+    alone = run_build("--out", str(tmp_path / "second"), "--only", "ThrustAtmosphere", "--no-standalone")
     outputs = []
     for completed, folder in ((whole, whole_out), (alone, tmp_path / "second")):
         assert completed.returncode == 0, completed.stderr
         assert "built" in completed.stdout and "no problems" in completed.stdout
         outputs.append(folder / "ThrustAtmosphere.fmu")
+    assert not (tmp_path / "second" / "standalone").exists()
     descriptions = [build.read_model_description(path) for path in outputs]
     assert descriptions[0] == descriptions[1]
     assert outputs[0].read_bytes() == outputs[1].read_bytes()
     definition = next(d for d in build.FMU_DEFINITIONS if d.name == "ThrustAtmosphere")
     root = ET.fromstring(descriptions[0])
     assert root.get("guid") == build.guid_for(definition)
+    made_before = ROOT / "build" / "ThrustAtmosphere.fmu"
+    if made_before.is_file() and ET.fromstring(build.read_model_description(made_before)).get("guid") \
+            == build.guid_for(definition):
+        assert made_before.read_bytes() == outputs[0].read_bytes()
     assert "generationDateAndTime" not in root.attrib
     with zipfile.ZipFile(outputs[0]) as archive:
         assert {info.date_time for info in archive.infolist()} == {(1980, 1, 1, 0, 0, 0)}
