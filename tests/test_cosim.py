@@ -1,12 +1,15 @@
 """The flexcosim master against the monolithic simulation, Jacobi against Gauss-Seidel, and the
 rollback of discarded steps (FMUs run only in subprocesses: tests/fmu_support.py).
 
-Scenario A, elastic, first 2 s. The monolithic reference evaluates the atmosphere and the
+Scenario A, elastic, first 1 s. The monolithic reference evaluates the atmosphere and the
 thrust at every RK4 stage (RK4 at 2.5e-4 s); the co-simulation holds them over each
 communication step h (the vehicle sub-steps h with the same 2.5e-4 s RK4), so its error is of
-first order in h. Measured (max over 0..2 s on a 20 ms grid): Gauss-Seidel |d alpha| = 7.5e-9,
-3.8e-9, 1.9e-9 rad at h = 4, 2, 1 ms; Jacobi (the air data lag the altitude by one step, and
-the first step sees the sea-level air of the initialization) 7.6e-5, 4.0e-5, 2.0e-5 rad.
+first order in h. Measured (max over 0..1 s on a 20 ms grid): Gauss-Seidel |d alpha| = 7.5e-9,
+3.8e-9, 1.9e-9 rad at h = 4, 2, 1 ms; Jacobi (the air data lag the altitude by one step)
+2.2e-8, 1.1e-8, 5.6e-9 rad, 3.0 times Gauss-Seidel's. One second is what these properties of
+the master need (the motor burns, the air data change every step, the modes ring): over 0..2 s
+(the earlier length, twice the CPU) the largest errors of alpha, q and zeta_1 were the same
+numbers (they occur in the first second) and every ratio below the same to 0.01.
 """
 
 import textwrap
@@ -19,11 +22,12 @@ from flexvehicle.dynamics import ModelOptions
 from flexvehicle.simulate import scenario_a, simulate
 
 STEPS_S = (4e-3, 2e-3, 1e-3)
-STOP_S = 2.0
+STOP_S = 1.0
 COMPARED = ("alpha", "beta", "q", "r", "zeta_1", "altitude")
 #: Tolerance of the Gauss-Seidel co-simulation at h = 1 ms against the reference that evaluates
-#: the environment at every RK4 stage (2.5x the measured error): [rad] and [rad/s].
-TOLERANCE_1MS = {"alpha": 5e-9, "beta": 5e-9, "q": 5e-8, "r": 5e-8}
+#: the environment at every RK4 stage (2.5 to 3x the error measured over the first second:
+#: 1.9e-9, 9.5e-10 rad, 1.6e-8, 1.2e-8 rad/s): [rad] and [rad/s].
+TOLERANCE_1MS = {"alpha": 5e-9, "beta": 2.5e-9, "q": 5e-8, "r": 3e-8}
 
 
 def snippet(code: str, **args):
@@ -69,7 +73,7 @@ def test_gauss_seidel_is_the_monolithic_input_hold_run(cosim_runs):
     reference = simulate(scenario_a(), ModelOptions(elastic=True), stop_s=STOP_S, input_hold_s=1e-3,
                          output_interval_s=0.02).table
     run = cosim_runs["gauss-seidel 0.001"]
-    assert run["reason"] == "reached the end time 2 s" and run["retries"] == 0
+    assert run["reason"] == f"reached the end time {STOP_S:g} s" and run["retries"] == 0
     for name in COMPARED:
         scale = float(np.max(np.abs(reference[name])))
         assert max_error(run, reference, name) <= 1e-9 * scale, name
