@@ -65,25 +65,35 @@ def test_the_example_reproduces_flexcosim_bit_for_bit(both_runs):
     assert "exceeded the limit 10 deg at t = 4.307 s" in stdout
 
 
+#: Stop time of the rigid comparison [s]: a property of the two masters (the same exchange, the
+#: same floats), not of the flight, so the first 0.5 s suffice: the motor burns (it does so for
+#: 4 s), the air data change with the altitude every step and the rigid body pitches and yaws
+#: from alpha0, beta0. Scenario A's rigid 10 s (bounded) runs in test_standalone_equality.py.
+RIGID_STOP_S = 0.5
+
+
 def test_the_rigid_example_reproduces_flexcosim_bit_for_bit(fmu_provider, tmp_path):
     build = tmp_path / "build"
     build.mkdir()
     for name in ("FlexibleVehicle", "ThrustAtmosphere"):
         (build / f"{name}.fmu").symlink_to(fmu_provider.path(name))
-    example = subprocess.run([sys.executable, str(EXAMPLE), "--build", str(build), "--rigid", "--stop", "2",
-                              "--out", str(tmp_path / "rigid")], capture_output=True, text=True, cwd=tmp_path,
-                             timeout=600)
+    example = subprocess.run([sys.executable, str(EXAMPLE), "--build", str(build), "--rigid", "--stop",
+                              f"{RIGID_STOP_S:g}", "--out", str(tmp_path / "rigid")], capture_output=True, text=True,
+                             cwd=tmp_path, timeout=600)
     assert example.returncode == 0, example.stdout + example.stderr
-    assert "rigid: reached the end time 2 s" in example.stdout
+    assert f"rigid: reached the end time {RIGID_STOP_S:g} s" in example.stdout
     cosim = subprocess.run([sys.executable, "-m", "flexcosim.cli", "run", str(fmu_provider.ssp_path()), "--rigid",
-                            "--stop", "2", "--out", str(tmp_path / "cosim")], capture_output=True, text=True,
-                           cwd=tmp_path, timeout=600)
+                            "--stop", f"{RIGID_STOP_S:g}", "--out", str(tmp_path / "cosim")], capture_output=True,
+                           text=True, cwd=tmp_path, timeout=600)
     assert cosim.returncode == 0, cosim.stderr
     mine, (table, _) = read_example_csv(tmp_path / "rigid.csv"), read_csv(tmp_path / "cosim" / "rigid.csv")
     rows = np.rint(table["time"] / 1e-3).astype(int)
-    assert len(rows) == 201 and len(mine["time"]) == 2001
+    assert len(rows) == 51 and len(mine["time"]) == 501
     for name in COMPARED:
         np.testing.assert_array_equal(mine[name][rows], table[name], err_msg=name)
+    # the rigid vehicle (flexcosim's run carries no bending), and it moved: not a comparison of constants
+    assert not np.any(table["zeta_1"])
+    assert np.ptp(table["alpha"]) > 1e-4 and np.ptp(table["altitude"]) > 0.0
 
 
 def test_the_example_starts_at_scenario_a_and_plots(both_runs):
