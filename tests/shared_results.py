@@ -103,3 +103,23 @@ def closed_loop_run(shared: SharedResults, system, timeout: float = 900):
     """``flexcosim run SYSTEM --run nominal --run forward_gyro --stop 1 --json`` of the closed-loop
     system, once per session (:func:`flexcosim_run`); returns ``(completed, out)``."""
     return flexcosim_run(shared, system, *CLOSED_LOOP_ARGUMENTS, timeout=timeout)
+
+
+# --- tests-a ---
+def snippet_result(shared: SharedResults, code: str, args: dict, files: tuple[str, ...] = ("ssp",),
+                   timeout: float = 300):
+    """``fmu_support.run_snippet(code, args)``, once per session for the same code and arguments.
+
+    ``files`` names the arguments that are paths of input files (the workers' copies differ in
+    path, not in content): the key holds their hash instead of the path, so two workers with the
+    same bytes share the result. Returns what the snippet emitted (JSON: floats exact); a snippet
+    that fails is not kept (the caller gets its AssertionError). Read, never write."""
+    from fmu_support import run_snippet
+
+    keyed = {name: (f"file sha256 {file_hash(value)}" if name in files else value) for name, value in args.items()}
+    key = json.dumps({"snippet": code, "args": keyed}, sort_keys=True)
+
+    def compute(folder: Path) -> None:
+        (folder / "result.json").write_text(json.dumps(run_snippet(code, args, timeout=timeout)))
+
+    return json.loads((shared.folder(key, compute) / "result.json").read_text())
