@@ -57,8 +57,17 @@ def snippet(code: str, **args):
     return run_snippet(textwrap.dedent(code), args, timeout=300)
 
 
+def shared_runs(shared_results, ssp):
+    """:data:`LIBCOSIM` and :data:`FLEXCOSIM` of the system file ``ssp`` to :data:`STOP_S`, once per
+    session (tests/shared_results.snippet_result): (libcosim's result, flexcosim's)."""
+    from shared_results import snippet_result
+
+    args = {"ssp": str(ssp), "stop": STOP_S, "outputs": OUTPUTS}
+    return tuple(snippet_result(shared_results, textwrap.dedent(code), args) for code in (LIBCOSIM, FLEXCOSIM))
+
+
 @pytest.mark.parametrize("variant", ["as built", "stiffness_scale 0.8 in the .ssv"])
-def test_the_ssp_runs_in_libcosim_like_flexcosim_jacobi(fmu_provider, tmp_path, variant):
+def test_the_ssp_runs_in_libcosim_like_flexcosim_jacobi(fmu_provider, tmp_path, variant, shared_results):
     ssp = fmu_provider.ssp_path()
     stiffness = 1.0
     if variant != "as built":   # an SSD directory, which both hosts read too
@@ -66,8 +75,11 @@ def test_the_ssp_runs_in_libcosim_like_flexcosim_jacobi(fmu_provider, tmp_path, 
         ssp = edited_ssp_dir(ssp, tmp_path / "system", {"VehicleA_elastic.ssv": [
             ('name="stiffness_scale" description="factor on EI and GJ"><ssv:Real value="1.0"',
              'name="stiffness_scale" description="factor on EI and GJ"><ssv:Real value="0.8"')]})
-    libcosim = snippet(LIBCOSIM, ssp=str(ssp), stop=STOP_S, outputs=OUTPUTS)
-    flexcosim = snippet(FLEXCOSIM, ssp=str(ssp), stop=STOP_S, outputs=OUTPUTS)
+    if variant == "as built":   # the same two runs test_native_libcosim.py reads (tests/shared_results.py)
+        libcosim, flexcosim = shared_runs(shared_results, ssp)
+    else:
+        libcosim = snippet(LIBCOSIM, ssp=str(ssp), stop=STOP_S, outputs=OUTPUTS)
+        flexcosim = snippet(FLEXCOSIM, ssp=str(ssp), stop=STOP_S, outputs=OUTPUTS)
     assert libcosim["components"] == ["FlexibleVehicle", "ThrustAtmosphere"]
     assert libcosim["elastic"] is True and libcosim["modes"] == 3     # the SSD's binding applied
     assert libcosim["stiffness_scale"] == stiffness
