@@ -17,7 +17,7 @@ import pytest
 
 from fmu_support import ROOT, edited_ssp_dir, has_native_layer, run_snippet
 from native_support import clean_environment, compile_host
-from test_cosim_libcosim import FLEXCOSIM, INPUT_DEPENDENT, LIBCOSIM, OUTPUTS, STOP_S
+from test_cosim_libcosim import INPUT_DEPENDENT, OUTPUTS, STOP_S, shared_runs
 
 
 def libcosimc_library() -> Path:
@@ -30,7 +30,7 @@ def libcosimc_library() -> Path:
     return library
 
 
-def test_libcosimc_from_a_c_program_runs_the_ssp(fmu_provider, tmp_path):
+def test_libcosimc_from_a_c_program_runs_the_ssp(fmu_provider, tmp_path, shared_results):
     import subprocess
 
     ssp = fmu_provider.ssp_path()
@@ -48,10 +48,9 @@ def test_libcosimc_from_a_c_program_runs_the_ssp(fmu_provider, tmp_path):
         ["FlexibleVehicle", "ThrustAtmosphere"]
     native = {line.split()[1]: float(line.split()[2]) for line in lines if line.startswith("value ")}
 
-    in_python = run_snippet(textwrap.dedent(LIBCOSIM), {"ssp": str(ssp), "stop": STOP_S, "outputs": OUTPUTS},
-                            timeout=300)
-    flexcosim = run_snippet(textwrap.dedent(FLEXCOSIM), {"ssp": str(ssp), "stop": STOP_S, "outputs": OUTPUTS},
-                            timeout=300)
+    # libcosim in Python and flexcosim on the same system: the runs test_cosim_libcosim.py
+    # compares ("as built"), computed once per session (tests/shared_results.py)
+    in_python, flexcosim = shared_runs(shared_results, ssp)
     assert native == in_python["values"]                       # bit for bit
     for name in OUTPUTS:     # as in test_cosim_libcosim (which says why the two differ)
         if name in INPUT_DEPENDENT:
