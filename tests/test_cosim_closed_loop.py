@@ -70,13 +70,26 @@ RECORD = ["FlexibleVehicle." + n for n in ("alpha", "beta", "q", "r", "zeta_1", 
     ["Autopilot." + n for n in ("fin_pitch", "fin_yaw", "fin_roll", "fin_pitch_command")]
 
 
-def test_gauss_seidel_is_the_monolithic_closed_loop_run(ssp):
+#: Flight time of the short flexcosim runs below [s].
+SHORT_STOP_S = 0.3
+
+
+@pytest.fixture(scope="module")
+def short_runs(ssp):
+    """The 0.3 s runs two tests below read, in one subprocess: run "forward_gyro" with
+    Gauss-Seidel, and the system's default run with Jacobi and with Gauss-Seidel (record:
+    :data:`RECORD`, which holds every column both tests read; recording does not change a run)."""
+    return snippet(RUN, ssp=str(ssp), stop=SHORT_STOP_S, interval=0.01, record=RECORD,
+                   cases={"forward": ["forward_gyro", "gauss-seidel", {}], "jacobi": [None, "jacobi", {}],
+                          "gauss-seidel": [None, "gauss-seidel", {}]})
+
+
+def test_gauss_seidel_is_the_monolithic_closed_loop_run(short_runs):
     """flexcosim's Gauss-Seidel through the three FMUs is the monolithic closed-loop simulation
     in input-hold mode (same exchange: fin positions of t_n held by the vehicle, gyro of t_n to
     the autopilot), to round-off."""
-    stop = 0.3
-    cosim = snippet(RUN, ssp=str(ssp), stop=stop, interval=0.01, record=RECORD,
-                    cases={"forward": ["forward_gyro", "gauss-seidel", {}]})["forward"]
+    stop = SHORT_STOP_S
+    cosim = short_runs["forward"]
     assert cosim["reason"] == "reached the end time 0.3 s" and cosim["retries"] == 0
     params = autopilot.AutopilotParameters(rate_gain_s=0.2, roll_gain_s=0.05)
     reference = simulate(scenario_a(), ModelOptions(imu_station_m=1.0), stop_s=stop, input_hold_s=1e-3,
@@ -111,14 +124,14 @@ LIBCOSIM = """
 """
 
 
-def test_the_three_fmu_ssp_runs_in_libcosim_like_flexcosim_jacobi(ssp):
-    stop = 0.3
+def test_the_three_fmu_ssp_runs_in_libcosim_like_flexcosim_jacobi(ssp, short_runs):
+    stop = SHORT_STOP_S
     outputs = {"FlexibleVehicle": ["alpha", "q", "zeta_1", "eta_1", "imu_q", "imu_station"],
                "Autopilot": ["fin_pitch", "fin_yaw", "fin_pitch_command", "rate_gain"]}
     libcosim = snippet(LIBCOSIM, ssp=str(ssp), stop=stop, outputs=outputs)
     record = [f"{c}.{n}" for c, names in outputs.items() for n in names if n not in ("imu_station", "rate_gain")]
-    flexcosim = snippet(RUN, ssp=str(ssp), stop=stop, interval=0.01, record=record,
-                        cases={"jacobi": [None, "jacobi", {}], "gauss-seidel": [None, "gauss-seidel", {}]})
+    assert set(record) <= set(RECORD)
+    flexcosim = short_runs                 # its "jacobi" and "gauss-seidel" runs, to SHORT_STOP_S
     assert libcosim["components"] == ["Autopilot", "FlexibleVehicle", "ThrustAtmosphere"]
     values = libcosim["values"]
     assert values["FlexibleVehicle.imu_station"] == 5.2 and values["Autopilot.rate_gain"] == 0.1  # bindings
