@@ -18,6 +18,7 @@ import pytest
 
 from cli_support import run_cli
 from fmu_support import ROOT, edited_ssp_dir
+from shared_results import file_hash, flexcosim_run
 from flexvehicle.dynamics import ModelOptions
 from flexvehicle.results import read_csv
 from flexvehicle.simulate import scenario_a, simulate
@@ -54,10 +55,14 @@ def ssp(fmu_provider):
 
 @pytest.fixture(scope="module")
 def default_run(ssp, tmp_path_factory):
-    out = tmp_path_factory.mktemp("cli") / "default"
-    completed = flexcosim("run", ssp, "--stop", STOP_S, "--out", out, "--json")
+    """``flexcosim run --stop 0.3 --json`` in a folder holding build/VehicleA.ssp: the default
+    system and the default --out (results/cosim), checked in test_run_writes_csv_plots_..."""
+    here = tmp_path_factory.mktemp("cli")
+    (here / "build").mkdir()
+    (here / "build" / "VehicleA.ssp").symlink_to(ssp)
+    completed = flexcosim("run", "--stop", STOP_S, "--json", cwd=here)
     assert completed.returncode == 0, completed.stderr
-    return out, json.loads(completed.stdout)
+    return here / "results" / "cosim", json.loads(completed.stdout)
 
 
 def monolithic(elastic: bool, stop_s: float, **kwargs):
@@ -69,7 +74,7 @@ def test_the_console_script_is_declared():
     assert scripts["flexcosim"] == "flexcosim.cli:main"
 
 
-def test_run_writes_csv_plots_and_the_flexvehicle_summary(default_run):
+def test_run_writes_csv_plots_and_the_flexvehicle_summary(default_run, ssp):
     out, document = default_run
     assert list(document) == ["runs"] and list(document["runs"]) == ["rigid", "elastic"]
     for label in ("rigid", "elastic"):
@@ -96,16 +101,23 @@ def test_run_writes_csv_plots_and_the_flexvehicle_summary(default_run):
     settings = saved["settings"]["rigid"]
     assert settings["algorithm"] == "gauss-seidel" and settings["step_s"] == 1e-3
     assert settings["parameters"]["FlexibleVehicle"]["elastic"] is False
-    assert not list(out.parent.glob(".default.partial-*"))
+    assert not list(out.parent.glob(".cosim.partial-*"))
+    # the defaults: the system build/VehicleA.ssp of the current folder, --out results/cosim
+    record = saved["provenance"]
+    assert record["system"] == "build/VehicleA.ssp" and record["system_sha256"] == file_hash(ssp)
+    assert sorted(p.name for p in out.parent.parent.iterdir()) == ["build", "results"]
+    assert sorted(p.name for p in out.parent.iterdir()) == ["cosim"]
 
 
-def test_the_elastic_vehicle_diverges_like_the_monolithic_run(ssp, tmp_path):
-    (tmp_path / "build").mkdir()
-    (tmp_path / "build" / "VehicleA.ssp").symlink_to(ssp)     # the default system, default --out
-    completed = flexcosim("run", "--elastic", "--stop", 5, cwd=tmp_path)
+def test_the_elastic_vehicle_diverges_like_the_monolithic_run(ssp, shared_results):
+    """``flexcosim run SSP --elastic``: the session's one shared run (tests/shared_results.py, also
+    read by test_example_fmpy.py, test_native_host.py and test_standalone_equality.py; read, never
+    written), to its divergence at 4.3 s (the default stop 10 s: the run ends at the divergence,
+    as it did with --stop 5). The default system and --out are checked on the fixture default_run."""
+    completed, out = flexcosim_run(shared_results, ssp, "--elastic")
     assert completed.returncode == 0, completed.stderr
     assert "diverged" in completed.stdout and "yes" in completed.stdout.split("diverged")[1].splitlines()[0]
-    summary = json.loads((tmp_path / "results" / "cosim" / "summary.json").read_text())["runs"]["elastic"]
+    summary = json.loads((out / "summary.json").read_text())["runs"]["elastic"]
     reference = monolithic(True, 5.0).summary()
     assert reference["diverged"] and summary["diverged"]
     assert summary["t_divergence"] == pytest.approx(reference["t_divergence"], abs=1e-12)
