@@ -96,12 +96,29 @@ def test_vehicle_unstable_without_the_autopilot(tmp_path, capsys):
     assert (out / "mode1_margin_vs_station.png").is_file()
 
 
-def test_requirements_table_for_the_default_case(tmp_path, capsys):
+@pytest.fixture(scope="module")
+def default_case(tmp_path_factory):
+    """``flexvehicle ase --imu-station 1.0 --stations 0 --export models.npz --json``, once for the
+    two tests that read it (the requirements table and the .npz export): ``(out, export, summary)``.
+    --export only adds the file; the analysis and summary are those of the run without it."""
+    import contextlib
+    import io
+
+    folder = tmp_path_factory.mktemp("ase_default")
+    out, export = folder / "ase", folder / "models.npz"
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        code = main(["ase", "--imu-station", "1.0", "--stations", "0", "--out", str(out), "--export", str(export),
+                     "--json"])
+    assert code == 0
+    return out, export, json.loads(printed.getvalue())
+
+
+def test_requirements_table_for_the_default_case(tmp_path, capsys, default_case):
     """Issue 18's default case (gyro at 1.0 m, K = 0.05 s, the co-simulation's fin hold): mode 1 is
     phase-stabilized with 43.8 deg at 25.5 Hz, short of 60 deg; a 40 deg requirement passes it."""
+    shared_out, _, summary = default_case
     out = tmp_path / "ase"
-    assert main(["ase", "--imu-station", "1.0", "--stations", "0", "--out", str(out), "--json"]) == 0
-    summary = json.loads(capsys.readouterr().out)
     rows = {(row["band"], row["margin"]): row for row in summary["requirements"]["rows"]}
     mode1 = rows[("bending 1", "phase")]
     assert mode1["stabilization"] == "phase" and mode1["required"] == 60.0 and mode1["passed"] is False
@@ -110,7 +127,7 @@ def test_requirements_table_for_the_default_case(tmp_path, capsys):
     assert rows[("rigid", "gain")]["passed"] is True and rows[("rigid", "gain")]["value"] == pytest.approx(31.8, abs=0.1)
     assert rows[("bending 2", "gain")]["stabilization"] == "gain" and rows[("bending 2", "gain")]["required"] == 8.0
     assert summary["requirements"]["all_passed"] is False
-    assert (out / "nichols.png").stat().st_size > 20_000
+    assert (shared_out / "nichols.png").stat().st_size > 20_000
     assert main(["ase", "--imu-station", "1.0", "--stations", "0", "--out", str(out), "--require-structural", "8",
                  "40"]) == 0
     text = capsys.readouterr().out
@@ -139,15 +156,18 @@ def test_sweep_finds_the_stable_window_along_scenario_a(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("suffix", [".npz", ".mat"])
-def test_export_loads_into_python_control_with_the_same_margins(tmp_path, capsys, suffix):
+def test_export_loads_into_python_control_with_the_same_margins(tmp_path, capsys, suffix, request):
     import control
     import numpy as np
 
-    path = tmp_path / f"models{suffix}"
-    out = tmp_path / "ase"
-    assert main(["ase", "--imu-station", "1.0", "--stations", "0", "--out", str(out), "--export", str(path),
-                 "--json"]) == 0
-    summary = json.loads(capsys.readouterr().out)
+    if suffix == ".npz":      # the module's one run of the default case with --export models.npz
+        _, path, summary = request.getfixturevalue("default_case")
+    else:
+        path = tmp_path / f"models{suffix}"
+        out = tmp_path / "ase"
+        assert main(["ase", "--imu-station", "1.0", "--stations", "0", "--out", str(out), "--export", str(path),
+                     "--json"]) == 0
+        summary = json.loads(capsys.readouterr().out)
     if suffix == ".npz":
         data = dict(np.load(path))
         names = [str(n) for n in data["plant_states"]]
