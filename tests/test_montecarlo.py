@@ -14,6 +14,7 @@ import sys
 import numpy as np
 import pytest
 
+from cli_support import run_cli
 from flexvehicle import montecarlo
 from flexvehicle.errors import InputError
 from flexvehicle.montecarlo import (QUANTITIES, clopper_pearson, config_from_data, draw_inputs, load_config,
@@ -292,8 +293,9 @@ def test_cli_bad_input_exits_2_and_leaves_nothing(tmp_path):
     for arguments, text in (([str(config), "--runs", "3"], "missing std"),
                             ([str(tmp_path / "none.json"), "--runs", "3"], "does not exist"),
                             ([str(config), "--runs", "0"], "--runs 0: must be >= 1")):
-        completed = subprocess.run([sys.executable, "-m", "flexvehicle", "montecarlo", *arguments, "--out", str(out)],
-                                   capture_output=True, text=True, timeout=120)
+        # refusals before any run: in this process (tests/cli_support.py, the subprocess's exit code
+        # and output); test_cli_json_summary runs the command in a subprocess
+        completed = run_cli("flexvehicle", "montecarlo", *arguments, "--out", str(out), timeout=120)
         assert completed.returncode == 2, completed.stderr
         lines = completed.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("flexvehicle montecarlo: error:") and text in lines[0]
