@@ -681,11 +681,9 @@ def test_ctrl_c_on_a_parallel_stability_sweep_is_one_line(tmp_path):
     import signal
     import time
 
-    # without the time-domain method table 9 takes a second; the boundary sweep is the parallel part.
-    # One bending mode per plane and no torsion mode: the interruption is what is tested, not the
-    # figures, and the smaller model makes table 9 and each sweep point cheaper
+    # without the time-domain method table 9 takes a second; the boundary sweep is the parallel part
     process = subprocess.Popen([*FLEXVEHICLE, "stability", "--workers", "2", "--methods", "quasi-static,eigen",
-                                "--modes", "1", "--torsion-modes", "0", "--out", str(tmp_path / "out")],
+                                "--out", str(tmp_path / "out")],
                                cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                start_new_session=True)
     started = []
