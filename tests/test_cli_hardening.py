@@ -464,12 +464,24 @@ def test_flexcosim_time_grid_errors(tmp_path, ssp, arguments, message):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_flexcosim_times_are_the_grid_values(tmp_path, ssp):
-    completed = run(FLEXCOSIM, "run", ssp, "--rigid", "--stop", "0.7", "--out", "out", "--json", cwd=tmp_path)
+def test_flexcosim_times_are_the_grid_values(fmu_provider, shared_results):
+    """The master's recorded times are the grid values k / 100, not sums of 0.01 (0.07, not
+    0.07000000000000001), up to the stop time exactly. Read on the session's one closed-loop
+    ``flexcosim run`` (tests/shared_results.py: ``--run nominal --run forward_gyro --stop 1
+    --json``, 1 ms steps recorded every 10 ms; read, never written): its 101 times cover as
+    many accumulated-sum mismatches as 0.7 s did, and no FMU is loaded for this test alone."""
+    from shared_results import CLOSED_LOOP_ARGUMENTS, closed_loop_run
+
+    assert "--stop" in CLOSED_LOOP_ARGUMENTS and CLOSED_LOOP_ARGUMENTS[CLOSED_LOOP_ARGUMENTS.index("--stop") + 1] == "1"
+    completed, out = closed_loop_run(shared_results, fmu_provider.ssp_path("VehicleA_autopilot"))
     assert completed.returncode == 0, completed.stderr
-    assert json.loads(completed.stdout)["runs"]["rigid"]["t_end"] == 0.7
-    table, _ = read_csv(tmp_path / "out" / "rigid.csv")
-    assert table["time"].tolist() == [float(f"{k / 100}") for k in range(71)]
+    runs = json.loads(completed.stdout)["runs"]
+    grid = [float(f"{k / 100}") for k in range(101)]
+    assert sum(0.01 * k != value for k, value in enumerate(grid)) == 10     # the property is exercised (0.7 s: 6)
+    for label in ("nominal", "forward_gyro"):
+        assert runs[label]["t_end"] == 1.0
+        table, _ = read_csv(out / f"{label}.csv")
+        assert table["time"].tolist() == grid, label
 
 
 # ----------------------------------------------------------------------------- messages
