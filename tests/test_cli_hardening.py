@@ -10,7 +10,7 @@ start-up per call. In subprocesses, as users run them: the signal tests (SIGINT,
 the exit status they leave), the two concurrent runs into one folder, ``build.py``, anything
 that loads an FMU (the flexcosim runs; the FMUs' parameter messages, one after the other in one
 fresh interpreter) and one whole run of ``simulate``, ``modes``, ``fit`` and ``flexcosim run``
-each.
+each (the flexcosim run: the session's shared closed-loop run, tests/shared_results.py).
 """
 
 from __future__ import annotations
