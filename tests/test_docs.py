@@ -189,11 +189,41 @@ def _run(block: Block, folder: Path) -> None:
             found = _program(words)
             if found:
                 _parse(*found, block.where())
+        if _run_in_process(block, folder):
+            return
         command = ["bash", "-e", "-o", "pipefail", "-c", block.code]
     completed = subprocess.run(command, capture_output=True, text=True, cwd=folder,
                                env=_environment(folder), timeout=600)
     assert completed.returncode == 0, (f"{block.where()} failed (exit {completed.returncode}):\n"
                                        f"{block.code}\n{completed.stdout[-2000:]}\n{completed.stderr[-2000:]}")
+
+
+#: What keeps a bash block in bash: shell syntax beyond plain command lines and ``&&`` / ``;``.
+_SHELL = re.compile(r"[|<>$`(){}*?~]|\|\||^\s*\w+=", re.MULTILINE)
+
+
+def _run_in_process(block: Block, folder: Path) -> bool:
+    """Run a bash block of ``flexvehicle`` command lines only in this process, one command after
+    the other as ``bash -e`` would (tests/cli_support.py's :func:`run_cli`: the console script's
+    entry point, the same exit code and output, in the page's folder and environment); a
+    subprocess costs 0.5-0.8 s of start-up per command. Returns False, running nothing, for any
+    other block: shell syntax, ``flexcosim`` (it loads FMUs), ``--version`` / ``--help`` and
+    ``python -m`` (their start-up is what they show); those run in bash. The console scripts
+    themselves run as installed in tests/test_new_user.py and in the blocks bash runs."""
+    from cli_support import run_cli
+
+    commands = _commands(block.code)
+    if not commands or _SHELL.search(re.sub(r"#.*", "", block.code)):
+        return False
+    if any(words[0] != "flexvehicle" or {"--version", "--help", "-h"} & set(words) for words in commands):
+        return False
+    environment = _environment(folder)
+    for words in commands:
+        completed = run_cli("flexvehicle", *words[1:], cwd=folder, env=environment, timeout=600)
+        assert completed.returncode == 0, (f"{block.where()}: `{' '.join(words)}` failed (exit "
+                                           f"{completed.returncode}):\n{completed.stdout[-2000:]}\n"
+                                           f"{completed.stderr[-2000:]}")
+    return True
 
 
 @pytest.mark.parametrize("page", PAGES, ids=[str(p.relative_to(ROOT)) for p in PAGES])
