@@ -669,6 +669,7 @@ class FlexibleVehicleModel:
             theta_fin = theta_nose = np.zeros(0)
         self.theta_fin = theta_fin
         self._theta_fin_list = theta_fin.tolist()
+        self._gamma_dot_start = self.layout.gamma_dot.start
         self.theta_nose = theta_nose
         roll_forcing = np.zeros(shape)
         roll_forcing[rg, c_one] = theta_fin / gen_inertia if nt else 0.0
@@ -691,6 +692,7 @@ class FlexibleVehicleModel:
         placed[0, 2 * n + np.arange(n), ced] = 1.0
         placed[0, 4 * n + np.arange(nt), cgd] = 1.0
         self._n_rows = n_el + 4
+        self._n_elastic = n_el
         self._stack = placed.reshape(-1, self.n_y)
         if n:
             phi_nose, _ = modal.bending_at(np.array([0.0]))
@@ -798,10 +800,13 @@ class FlexibleVehicleModel:
         vn = x[3] - inputs.wind_north_m_s
         ve = x[4] - inputs.wind_east_m_s
         vd = x[5] - inputs.wind_down_m_s
-        # v_body = C_B^I^T v_inertial (eq. 61 transposed)
-        u = (a * a + b * b - c * c - d * d) * vn + 2.0 * (a * d + b * c) * ve + 2.0 * (b * d - a * c) * vd
-        v = 2.0 * (b * c - a * d) * vn + (a * a - b * b + c * c - d * d) * ve + 2.0 * (a * b + c * d) * vd
-        w = 2.0 * (a * c + b * d) * vn + 2.0 * (c * d - a * b) * ve + (a * a - b * b - c * c + d * d) * vd
+        # v_body = C_B^I^T v_inertial (eq. 61 transposed); each product of two Euler parameters
+        # is formed once and used in the two elements that hold it
+        aa, bb, cc, dd = a * a, b * b, c * c, d * d
+        ab, ac, ad, bc, bd, cd = a * b, a * c, a * d, b * c, b * d, c * d
+        u = (aa + bb - cc - dd) * vn + 2.0 * (ad + bc) * ve + 2.0 * (bd - ac) * vd
+        v = 2.0 * (bc - ad) * vn + (aa - bb + cc - dd) * ve + 2.0 * (ab + cd) * vd
+        w = 2.0 * (ac + bd) * vn + 2.0 * (cd - ab) * ve + (aa - bb - cc + dd) * vd
         speed = math.sqrt(u * u + v * v + w * w)
         alpha = math.atan2(w, u)
         beta = math.asin(v / speed) if speed > 0.0 else 0.0
@@ -813,38 +818,43 @@ class FlexibleVehicleModel:
         """Air data, rigid-body forces and moments, p_dot, the elastic derivative (with the four
         increments Fy, Fz, My, Mz last), the vector y of the term matrices, and Fx."""
         air = self._air_data(x_list, inputs)
-        alpha, beta, speed, mach, qbar = air.alpha_rad, air.beta_rad, air.airspeed_m_s, air.mach, air.dynamic_pressure_pa
+        _, _, _, speed, alpha, beta, mach, qbar = air
         p, q, r = x_list[10], x_list[11], x_list[12]
         ca, cy, cn, cl, cm, cnn = self.aero.coefficients(alpha, beta, mach, inputs.motor_on)
+        reference_length = self.reference_length_m
         qs = qbar * self.reference_area_m2
-        qsd = qs * self.reference_length_m
+        qsd = qs * reference_length
         fx_aero = -qs * ca
-        layout = self.layout
         twist_rate_fin = 0.0
-        if layout.n_torsion:
-            first = layout.gamma_dot.start
-            for j, theta in enumerate(self._theta_fin_list):
+        theta_fin_list = self._theta_fin_list  # empty without torsion modes
+        if theta_fin_list:
+            first = self._gamma_dot_start
+            for j, theta in enumerate(theta_fin_list):
                 twist_rate_fin += theta * float(state[first + j])
         inv_speed = 1.0 / speed
-        roll_damping = qsd * self.roll_damping_clp * (p + twist_rate_fin) * self.reference_length_m * 0.5 * inv_speed
+        roll_damping = qsd * self.roll_damping_clp * (p + twist_rate_fin) * reference_length * 0.5 * inv_speed
         mx = qsd * cl + roll_damping
         fins = inputs.fin_pitch_rad != 0.0 or inputs.fin_yaw_rad != 0.0 or inputs.fin_roll_rad != 0.0
         if fins:
             fin_fy, fin_fz, fin_mx = self.fin_loads(qbar, inputs)
             mx += fin_mx
         p_dot = mx / self.inertia_roll_kg_m2
-        weights = self.lift_part_weights(mach)
-        qr = q * r
-        coefficients = [1.0]
-        coefficients += [qs * weight for weight in weights]
-        coefficients += [qs * weight * inv_speed for weight in weights]
+        qs_weights = [qs * weight for weight in self.lift_part_weights(mach)]
         thrust_axial = inputs.thrust_n * self.thrust_direction[0]
-        coefficients += [thrust_axial, fx_aero, p, p * p + q * q, p * p + r * r, qr + p_dot, qr - p_dot,
-                         p * p + 0.5 * (q * q + r * r), mx]
-        n_el = layout.size - 13
+        pp, qq, rr, qr = p * p, q * q, r * r, q * r
+        # the coefficient of every term matrix: 1, qbar S w_p, qbar S w_p / V (formed as (qbar S w_p) (1 / V)),
+        # T d_x, Fx, then the gyroscopic ones and Mx
+        coefficients = [1.0, *qs_weights, *[qs_weight * inv_speed for qs_weight in qs_weights],
+                        thrust_axial, fx_aero, p, pp + qq, pp + rr, qr + p_dot, qr - p_dot,
+                        pp + 0.5 * (qq + rr), mx]
+        n_el = self._n_elastic
         y = np.empty(self.n_y)
         y[:n_el] = state[13:]
-        y[n_el:] = (alpha, beta, q, r, 1.0)
+        y[n_el] = alpha
+        y[n_el + 1] = beta
+        y[n_el + 2] = q
+        y[n_el + 3] = r
+        y[n_el + 4] = 1.0
         out = np.asarray(coefficients) @ (self._stack @ y).reshape(self._n_terms, self._n_rows)
         d_fy, d_fz, d_my, d_mz = out[-4:].tolist()
         if fins:  # the fin force at its station: rigid body (moment arm x(s_fin)) and modes
@@ -852,7 +862,7 @@ class FlexibleVehicleModel:
             d_fz += fin_fz
             d_my -= self.fin_arm_m * fin_fz
             d_mz += self.fin_arm_m * fin_fy
-            n = layout.n_bending
+            n = self.layout.n_bending
             if n:
                 out[n:2 * n] += fin_fz * self._fin_modal_gain
                 out[3 * n:4 * n] += fin_fy * self._fin_modal_gain
@@ -863,7 +873,7 @@ class FlexibleVehicleModel:
             d_fz += thrust_fz
             d_my -= self.nozzle_arm_m * thrust_fz
             d_mz += self.nozzle_arm_m * thrust_fy
-            n = layout.n_bending
+            n = self.layout.n_bending
             if n:
                 out[n:2 * n] += thrust_fz * self._nozzle_modal_gain
                 out[3 * n:4 * n] += thrust_fy * self._nozzle_modal_gain
@@ -902,25 +912,24 @@ class FlexibleVehicleModel:
         fx, fy, fz = forces
         _, my, mz = moments
         inv_m = 1.0 / self.mass_kg
-        # C_B^I F_B / m + g (eqs. 60, 64)
-        an = ((a * a + b * b - c * c - d * d) * fx + 2.0 * (b * c - a * d) * fy + 2.0 * (a * c + b * d) * fz) * inv_m
-        ae = (2.0 * (a * d + b * c) * fx + (a * a - b * b + c * c - d * d) * fy + 2.0 * (c * d - a * b) * fz) * inv_m
-        ad = (2.0 * (b * d - a * c) * fx + 2.0 * (a * b + c * d) * fy + (a * a - b * b - c * c + d * d) * fz) * inv_m
-        ad += self.gravity_m_s2
+        # C_B^I F_B / m + g (eqs. 60, 64); each product of two Euler parameters formed once
+        aa, bb, cc, dd = a * a, b * b, c * c, d * d
+        ab, ac, ad, bc, bd, cd = a * b, a * c, a * d, b * c, b * d, c * d
+        accel_north = ((aa + bb - cc - dd) * fx + 2.0 * (bc - ad) * fy + 2.0 * (ac + bd) * fz) * inv_m
+        accel_east = (2.0 * (ad + bc) * fx + (aa - bb + cc - dd) * fy + 2.0 * (cd - ab) * fz) * inv_m
+        accel_down = (2.0 * (bd - ac) * fx + 2.0 * (ab + cd) * fy + (aa - bb - cc + dd) * fz) * inv_m
+        accel_down += self.gravity_m_s2
         inertia = self.inertia_pitch_kg_m2
         delta_inertia = self.inertia_roll_kg_m2 - inertia
         q_dot = (my - delta_inertia * p * r) / inertia
         r_dot = (mz + delta_inertia * p * q) / inertia
-        derivative = np.empty(self.layout.size)
-        derivative[0:3] = state[3:6]
-        derivative[3:13] = (
-            an, ae, ad,
-            -0.5 * (b * p + c * q + d * r), 0.5 * (a * p + c * r - d * q),
-            0.5 * (a * q - b * r + d * p), 0.5 * (a * r + b * q - c * p),
-            p_dot, q_dot, r_dot,
-        )
-        derivative[13:] = out[:-4]
-        return derivative
+        # velocity (the position's derivative), acceleration, quaternion rate, angular
+        # acceleration, then the elastic derivative: one array
+        rigid = [x[3], x[4], x[5], accel_north, accel_east, accel_down,
+                 -0.5 * (b * p + c * q + d * r), 0.5 * (a * p + c * r - d * q),
+                 0.5 * (a * q - b * r + d * p), 0.5 * (a * r + b * q - c * p),
+                 p_dot, q_dot, r_dot]
+        return np.concatenate((rigid, out[:-4]))
 
     def outputs(self, state: np.ndarray, inputs: FlightInputs) -> dict[str, float]:
         """Derived outputs of SPEC section 8 for a state (the FMU's outputs).
