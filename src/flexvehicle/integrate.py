@@ -123,6 +123,8 @@ def rk4_step_across_breakpoints(fun: Callable[[float, np.ndarray, int], np.ndarr
     tolerance = 1e-9 * abs(h)
     first = bisect.bisect_left(breakpoints, t - tolerance)
     last = bisect.bisect_right(breakpoints, t_end + tolerance)
+    if first == last:  # no jump near the step (most steps): one piece
+        return _rk4_piece(fun, t, t, y, t_end, t_end)
     nearby = breakpoints[first:last]
     ends = [b for b in nearby if t + tolerance < b < t_end - tolerance] + [t_end]
     at_end = [b for b in nearby if abs(b - t_end) <= tolerance]
@@ -130,18 +132,22 @@ def rk4_step_across_breakpoints(fun: Callable[[float, np.ndarray, int], np.ndarr
     at_start = [b for b in nearby if abs(b - t) <= tolerance]
     start, start_time = t, (at_start[0] if at_start else t)
     for piece_end, evaluation_time in zip(ends, end_times):
-        early, late = start + 0.25 * (piece_end - start), start + 0.75 * (piece_end - start)
-
-        def piece(time, state, start_time=start_time, evaluation_time=evaluation_time, early=early, late=late):
-            if time > late:  # the stage at the end of the piece
-                return fun(evaluation_time, state, -1)
-            if time < early:  # the stage at its start
-                return fun(start_time, state, 1)
-            return fun(time, state, 0)
-
-        y = rk4_step(piece, start, y, piece_end - start)
+        y = _rk4_piece(fun, start, start_time, y, piece_end, evaluation_time)
         start = start_time = piece_end
     return y
+
+
+def _rk4_piece(fun, start, start_time, y, piece_end, evaluation_time):
+    """One RK4 step from ``start`` to ``piece_end`` (the arithmetic of :func:`rk4_step`, h =
+    piece_end - start) whose first stage is ``fun(start_time, y, +1)``, last stage
+    ``fun(evaluation_time, ., -1)`` and middle stages ``fun(start + h/2, ., 0)``."""
+    h = piece_end - start
+    half = 0.5 * h
+    k1 = fun(start_time, y, 1)
+    k2 = fun(start + half, y + half * k1, 0)
+    k3 = fun(start + half, y + half * k2, 0)
+    k4 = fun(evaluation_time, y + h * k3, -1)
+    return y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
 
 
 def renormalize_quaternion(state: np.ndarray, quaternion_slice: slice = slice(6, 10)) -> np.ndarray:
