@@ -99,6 +99,13 @@ LAYER_BASE_TEMPERATURE_K, LAYER_BASE_PRESSURE_PA = _layer_base_values()
 _LAYER_EXPONENT = tuple(_HYDROSTATIC_CONSTANT / lapse if lapse else 0.0
                         for lapse in LAYER_LAPSE_RATE_K_M)
 
+# Per layer (H_b, L_b, T_b, P_b, exponent) in one tuple for the scalar path, and the speed of
+# sound's constant gamma R* (its product is the first the formula forms, so the same bits).
+_LAYERS = tuple(zip(LAYER_BASE_GEOPOTENTIAL_M, LAYER_LAPSE_RATE_K_M, LAYER_BASE_TEMPERATURE_K,
+                    LAYER_BASE_PRESSURE_PA, _LAYER_EXPONENT))
+_GAMMA_GAS_CONSTANT = HEAT_CAPACITY_RATIO * GAS_CONSTANT_J_MOL_K
+_RATIO_START_M = MOLAR_MASS_RATIO_ALTITUDE_M[0]
+
 _H_BASE = np.array(LAYER_BASE_GEOPOTENTIAL_M)
 _LAPSE = np.array(LAYER_LAPSE_RATE_K_M)
 _T_BASE = np.array(LAYER_BASE_TEMPERATURE_K)
@@ -183,18 +190,14 @@ def us1976_scalar(altitude_m: float, temperature_offset_k: float = 0.0) -> Atmos
     offset = (_check_temperature_offset(temperature_offset_k)
               if temperature_offset_k != 0.0 else 0.0)
     h = EARTH_RADIUS_M * z / (EARTH_RADIUS_M + z)
-    layer = bisect.bisect_right(LAYER_BASE_GEOPOTENTIAL_M, h) - 1
-    h_base = LAYER_BASE_GEOPOTENTIAL_M[layer]
-    lapse = LAYER_LAPSE_RATE_K_M[layer]
-    t_base = LAYER_BASE_TEMPERATURE_K[layer]
-    p_base = LAYER_BASE_PRESSURE_PA[layer]
+    h_base, lapse, t_base, p_base, exponent = _LAYERS[bisect.bisect_right(LAYER_BASE_GEOPOTENTIAL_M, h) - 1]
     t_molecular = t_base + lapse * (h - h_base)
     if lapse == 0.0:
         pressure = p_base * math.exp(-_HYDROSTATIC_CONSTANT * (h - h_base) / t_base)
     else:
-        pressure = p_base * math.pow(t_base / t_molecular, _LAYER_EXPONENT[layer])
-    if z > MOLAR_MASS_RATIO_ALTITUDE_M[0]:
-        index = min(int((z - MOLAR_MASS_RATIO_ALTITUDE_M[0]) // 500.0), len(MOLAR_MASS_RATIO) - 2)
+        pressure = p_base * math.pow(t_base / t_molecular, exponent)
+    if z > _RATIO_START_M:
+        index = min(int((z - _RATIO_START_M) // 500.0), len(MOLAR_MASS_RATIO) - 2)
         fraction = (z - MOLAR_MASS_RATIO_ALTITUDE_M[index]) / 500.0
         ratio = MOLAR_MASS_RATIO[index] + fraction * (MOLAR_MASS_RATIO[index + 1]
                                                       - MOLAR_MASS_RATIO[index])
@@ -203,8 +206,7 @@ def us1976_scalar(altitude_m: float, temperature_offset_k: float = 0.0) -> Atmos
     temperature = t_molecular * ratio + offset
     molar_mass = MOLAR_MASS_SEA_LEVEL_KG_MOL * ratio
     density = pressure * molar_mass / (GAS_CONSTANT_J_MOL_K * temperature)
-    speed_of_sound = math.sqrt(HEAT_CAPACITY_RATIO * GAS_CONSTANT_J_MOL_K * temperature
-                               / molar_mass)
+    speed_of_sound = math.sqrt(_GAMMA_GAS_CONSTANT * temperature / molar_mass)
     return Atmosphere(temperature, pressure, density, speed_of_sound)
 
 

@@ -369,9 +369,9 @@ class Environment:
         ``side`` -1 (+1) takes the thrust just before (after) ``t_s``, its limit from the left
         (right), see :meth:`ThrustCurve.thrust_n_scalar`; the motor state follows that thrust.
         """
-        air = atmosphere.us1976_scalar(altitude_m, self.temperature_offset_k)
+        _, _, density, speed_of_sound = atmosphere.us1976_scalar(altitude_m, self.temperature_offset_k)
         thrust_n = self.thrust_curve.thrust_n_scalar(t_s, side)
-        return FlightInputs(thrust_n, thrust_n > 0.0, air.density, air.speed_of_sound, *self.wind_ned_m_s)
+        return FlightInputs(thrust_n, thrust_n > 0.0, density, speed_of_sound, *self.wind_ned_m_s)
 
 
 def scenario_environment(scenario: Scenario, vehicle) -> Environment:
@@ -975,7 +975,7 @@ def simulate(
             t = t_start
             break
         t = t_next
-        if not np.all(np.isfinite(state)):
+        if not np.isfinite(state).all():
             diverged, reason = True, f"state became non-finite at t = {t:.6g} s"
             break
         if field is not None:  # the wind at t_next, held over the next interval
