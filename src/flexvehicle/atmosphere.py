@@ -207,7 +207,8 @@ def us1976_scalar(altitude_m: float, temperature_offset_k: float = 0.0) -> Atmos
     molar_mass = MOLAR_MASS_SEA_LEVEL_KG_MOL * ratio
     density = pressure * molar_mass / (GAS_CONSTANT_J_MOL_K * temperature)
     speed_of_sound = math.sqrt(_GAMMA_GAS_CONSTANT * temperature / molar_mass)
-    return Atmosphere(temperature, pressure, density, speed_of_sound)
+    # Atmosphere(...) without the NamedTuple's Python-level __new__ (every field given)
+    return tuple.__new__(Atmosphere, (temperature, pressure, density, speed_of_sound))
 
 
 def us1976(altitude_m, temperature_offset_k: float = 0.0) -> Atmosphere:

@@ -515,6 +515,9 @@ class FlexibleVehicleModel:
         self._fixed_centroid_moment = sum(fraction * parts[index].centroid_m for index, fraction in self._fixed)
         self._centroid_1 = parts[free[0]].centroid_m
         self._centroid_2 = parts[free[1]].centroid_m
+        # the per-call constants of lift_part_weights, formed once (the same operations)
+        self._free_fraction = 1.0 - self._fixed_fraction_sum
+        self._centroid_span = self._centroid_2 - self._centroid_1
 
     def lift_part_weights(self, mach: float) -> list[float]:
         """Weights w_p [1/rad] of the lift-shape parts at a Mach number (SPEC section 6).
@@ -525,12 +528,13 @@ class FlexibleVehicleModel:
         """
         cn_alpha, static_margin = self.aero.lift_slope_and_margin(mach)
         cp_station = self.cg_station_m + static_margin * self.reference_length_m
-        free_total = cn_alpha * (1.0 - self._fixed_fraction_sum)
+        free_total = cn_alpha * self._free_fraction
         free_moment = cn_alpha * (cp_station - self._fixed_centroid_moment)
-        w2 = (free_moment - free_total * self._centroid_1) / (self._centroid_2 - self._centroid_1)
+        w2 = (free_moment - free_total * self._centroid_1) / self._centroid_span
         weights = [0.0] * len(self.lift_parts)
-        weights[self._free_parts[0]] = free_total - w2
-        weights[self._free_parts[1]] = w2
+        first, second = self._free_parts
+        weights[first] = free_total - w2
+        weights[second] = w2
         for index, fraction in self._fixed:
             weights[index] = fraction * cn_alpha
         return weights
@@ -812,7 +816,8 @@ class FlexibleVehicleModel:
         beta = math.asin(v / speed) if speed > 0.0 else 0.0
         mach = speed / inputs.speed_of_sound_m_s
         qbar = 0.5 * inputs.air_density_kg_m3 * speed * speed
-        return AirData(u, v, w, speed, alpha, beta, mach, qbar)
+        # AirData(...) without the NamedTuple's Python-level __new__ (every field given)
+        return tuple.__new__(AirData, (u, v, w, speed, alpha, beta, mach, qbar))
 
     def _loads(self, x_list, state, inputs):
         """Air data, rigid-body forces and moments, p_dot, the elastic derivative (with the four
@@ -839,14 +844,18 @@ class FlexibleVehicleModel:
             fin_fy, fin_fz, fin_mx = self.fin_loads(qbar, inputs)
             mx += fin_mx
         p_dot = mx / self.inertia_roll_kg_m2
-        qs_weights = [qs * weight for weight in self.lift_part_weights(mach)]
         thrust_axial = inputs.thrust_n * self.thrust_direction[0]
         pp, qq, rr, qr = p * p, q * q, r * r, q * r
-        # the coefficient of every term matrix: 1, qbar S w_p, qbar S w_p / V (formed as (qbar S w_p) (1 / V)),
-        # T d_x, Fx, then the gyroscopic ones and Mx
-        coefficients = [1.0, *qs_weights, *[qs_weight * inv_speed for qs_weight in qs_weights],
-                        thrust_axial, fx_aero, p, pp + qq, pp + rr, qr + p_dot, qr - p_dot,
-                        pp + 0.5 * (qq + rr), mx]
+        # the coefficient of every term matrix, in their order: 1, qbar S w_p, qbar S w_p / V
+        # (formed as (qbar S w_p) (1 / V)), T d_x, Fx, then the gyroscopic ones and Mx
+        coefficients = [1.0]
+        rate_coefficients = []
+        for weight in self.lift_part_weights(mach):
+            qs_weight = qs * weight
+            coefficients.append(qs_weight)
+            rate_coefficients.append(qs_weight * inv_speed)
+        coefficients += rate_coefficients
+        coefficients += (thrust_axial, fx_aero, p, pp + qq, pp + rr, qr + p_dot, qr - p_dot, pp + 0.5 * (qq + rr), mx)
         n_el = self._n_elastic
         y = np.empty(self.n_y)
         y[:n_el] = state[13:]
