@@ -864,7 +864,9 @@ class FlexibleVehicleModel:
         y[n_el + 2] = q
         y[n_el + 3] = r
         y[n_el + 4] = 1.0
-        out = np.asarray(coefficients) @ (self._stack @ y).reshape(self._n_terms, self._n_rows)
+        # c @ (stack @ y) as ndarray.dot: the same BLAS matrix-vector products as the @ operator
+        # (the same bits), without the matmul ufunc's dispatch
+        out = np.asarray(coefficients).dot(self._stack.dot(y).reshape(self._n_terms, self._n_rows))
         d_fy, d_fz, d_my, d_mz = out[-4:].tolist()
         if fins:  # the fin force at its station: rigid body (moment arm x(s_fin)) and modes
             d_fy += fin_fy

@@ -153,7 +153,7 @@ def _rk4_piece(fun, start, start_time, y, piece_end, evaluation_time):
 def renormalize_quaternion(state: np.ndarray, quaternion_slice: slice = slice(6, 10)) -> np.ndarray:
     """Divide the quaternion block of ``state`` by its norm, in place (eq. 63); returns state."""
     block = state[quaternion_slice]
-    block /= math.sqrt(float(block @ block))
+    block /= math.sqrt(float(block.dot(block)))
     return state
 
 

@@ -277,7 +277,7 @@ class VariableMassModel:
                 # zeta_dd has -(q r + p_dot) eta, eta_dd has -(q r - p_dot) zeta (gyroscopic terms);
                 # out is the new array of this call's _loads
                 if self._gyro is not None:  # (-eta, +zeta) exactly, times delta_p_dot, added
-                    out += delta_p_dot * (self._gyro @ state)
+                    out += delta_p_dot * self._gyro.dot(state)  # ndarray.dot: the @ product, less dispatch
                 p_dot += delta_p_dot
         return model, air, forces, moments, p_dot, out
 
