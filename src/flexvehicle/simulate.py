@@ -371,7 +371,11 @@ class Environment:
         """
         _, _, density, speed_of_sound = atmosphere.us1976_scalar(altitude_m, self.temperature_offset_k)
         thrust_n = self.thrust_curve.thrust_n_scalar(t_s, side)
-        return FlightInputs(thrust_n, thrust_n > 0.0, density, speed_of_sound, *self.wind_ned_m_s)
+        # FlightInputs(...) without the NamedTuple's Python-level __new__: every field given, the
+        # three wind components and the fins at zero
+        north, east, down = self.wind_ned_m_s
+        return tuple.__new__(FlightInputs, (thrust_n, thrust_n > 0.0, density, speed_of_sound, north, east, down,
+                                            0.0, 0.0, 0.0))
 
 
 def scenario_environment(scenario: Scenario, vehicle) -> Environment:
