@@ -868,10 +868,14 @@ def test_simulate_on_the_c_runtime_closed_loop_and_divergence_reason():
 
 
 def test_cli_simulate_runtime_c_writes_the_same_csv(tmp_path):
+    """``simulate --runtime c`` writes the Python run's CSV and the same files. 40 elements: the
+    same code paths (the CLI, the model's export to the C runtime, every output file) without
+    the default 200 elements' modal analyses (0.2-0.6 s of CPU each, three of them; 40 elements:
+    0.02 s); the default element count flies on the C runtime in the tests above."""
     from flexvehicle.cli import main
 
     for runtime in ("python", "c"):
-        assert main(["simulate", "--elastic", "--stop", "0.1", "--runtime", runtime,
+        assert main(["simulate", "--elastic", "--stop", "0.1", "--elements", "40", "--runtime", runtime,
                      "--out", str(tmp_path / runtime)]) == 0
     python_lines = (tmp_path / "python" / "elastic.csv").read_text().splitlines()
     c_lines = (tmp_path / "c" / "elastic.csv").read_text().splitlines()
