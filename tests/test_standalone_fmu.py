@@ -160,8 +160,9 @@ def test_two_vehicles_in_two_threads_give_the_single_result(standalone_provider,
 SIMULATE = """
     from fmpy import simulate_fmu
     names = ["altitude", "alpha", "q", "zeta_1", "mach"]
-    emit({key: {n: simulate_fmu(path, stop_time=0.05, step_size=0.001, output=names)[n].tolist() for n in names}
-          for key, path in ARGS["fmus"].items()})
+    results = {key: simulate_fmu(path, stop_time=0.05, step_size=0.001, output=names)
+               for key, path in ARGS["fmus"].items()}   # one simulation per FMU, all the outputs
+    emit({key: {n: result[n].tolist() for n in names} for key, result in results.items()})
 """
 
 
