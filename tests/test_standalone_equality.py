@@ -5,7 +5,8 @@ at the zero crossings), and the elastic vehicle diverges at the same time, 4.307
 6). Measured here: the rigid run bit for bit, the elastic one within 3e-13.
 
 The Python FMUs are the slow part (they are what the standalone ones replace): both runs of
-each system go through one subprocess per kind, except the Python FMUs' elastic scenario A run,
+each system go through one subprocess per kind (the Python FMUs' rigid run to 5 s, past the
+burn-out: :data:`PYTHON_RIGID_STOP_S`), except the Python FMUs' elastic scenario A run,
 which is ``flexcosim run SSP --elastic`` with the same settings (the system's 1 ms step and 10 s
 stop, 0.01 s recording, 10 deg limit): the session's shared run (tests/shared_results.py) that
 test_example_fmpy.py and test_native_host.py read, its CSV exact (``repr`` of every float); and
@@ -77,14 +78,30 @@ def shared_elastic(fmu_provider, shared_results) -> dict:
     return shared_run(*flexcosim_run(shared_results, fmu_provider.ssp_path(), "--elastic"), "elastic")
 
 
+#: The Python FMUs' rigid run stops here, 1 s past the motor's burn-out at 4.0 s (as
+#: tests/test_runtime_vehicle.py's rigid run): the same code paths as the whole 10 s (burn,
+#: burn-out, coast), at half the cost of the test's slowest part; the standalone one flies the
+#: 10 s (the rigid vehicle stays bounded, SPEC section 6: tests/test_simulate.py checks it).
+PYTHON_RIGID_STOP_S = 5.0
+
+
+def first_rows(run: dict, end_s: float) -> dict:
+    """``run`` up to ``end_s`` (its rows at t <= end_s)."""
+    count = int(np.searchsorted(np.asarray(run["columns"]["time"]), end_s + 1e-9))
+    return {"reason": run["reason"], "end": run["columns"]["time"][count - 1],
+            "columns": {name: values[:count] for name, values in run["columns"].items()}}
+
+
 def test_scenario_a_rigid_and_elastic_agree_with_the_python_fmus(fmu_provider, standalone_provider, shared_results):
     standalone = runs(standalone_provider.ssp_path(), ("rigid", "elastic"), 10.0)
-    python = runs(fmu_provider.ssp_path(), ("rigid",), 10.0)
+    python = runs(fmu_provider.ssp_path(), ("rigid",), PYTHON_RIGID_STOP_S)
     python["elastic"] = shared_elastic(fmu_provider, shared_results)
-    for name in ("rigid", "elastic"):
-        assert_same(python[name], standalone[name])
-        assert standalone[name]["reason"] == python[name]["reason"]
-    assert python["rigid"]["end"] == standalone["rigid"]["end"] == 10.0
+    assert_same(python["rigid"], first_rows(standalone["rigid"], PYTHON_RIGID_STOP_S))
+    assert python["rigid"]["end"] == PYTHON_RIGID_STOP_S and standalone["rigid"]["end"] == 10.0
+    assert python["rigid"]["reason"] == "reached the end time 5 s"
+    assert standalone["rigid"]["reason"] == "reached the end time 10 s"
+    assert_same(python["elastic"], standalone["elastic"])
+    assert standalone["elastic"]["reason"] == python["elastic"]["reason"]
     assert python["elastic"]["end"] == pytest.approx(4.307, abs=1e-9)
     assert standalone["elastic"]["end"] == pytest.approx(4.307, abs=1e-9)      # the divergence
 
