@@ -319,10 +319,20 @@ def burn_loads(fmu_provider, standalone_provider):
             "standalone": load_readings(standalone_provider.path("FlexibleVehicle"))}
 
 
+@functools.lru_cache(maxsize=None)
+def station_recorder(station):
+    """LoadRecorder with fractions (the quasi-steady models of the Python FMU's model) at one
+    station, built once per station (0.2 s each; its ``loads`` is a pure function of its arguments)."""
+    from flexvehicle import loads
+
+    model = python_fmu_model()
+    return loads.LoadRecorder(model.models, [station], fractions=model.fractions)
+
+
 def recorded_loads(reading, station):
     """LoadRecorder with fractions (the quasi-steady models of the Python FMU's model) on the
     state, current inputs and burned fraction an FMU reports."""
-    from flexvehicle import dynamics, loads
+    from flexvehicle import dynamics
 
     model = python_fmu_model()
     names = list(model.layout.names)
@@ -330,8 +340,7 @@ def recorded_loads(reading, station):
     state = np.array([reading[name] for name in names], dtype=float)
     state[2] = -state[2]
     inputs = dynamics.FlightInputs(*[float(v) for v in dict(FMU_INPUTS, fin_pitch=-0.02).values()])
-    recorder = loads.LoadRecorder(model.models, [station], fractions=model.fractions)
-    return recorder.loads(state, inputs, reading["burned_fraction"]), state, inputs
+    return station_recorder(station).loads(state, inputs, reading["burned_fraction"]), state, inputs
 
 
 @pytest.mark.parametrize("kind", ["python", "standalone"])
