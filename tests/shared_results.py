@@ -103,3 +103,30 @@ def closed_loop_run(shared: SharedResults, system, timeout: float = 900):
     """``flexcosim run SYSTEM --run nominal --run forward_gyro --stop 1 --json`` of the closed-loop
     system, once per session (:func:`flexcosim_run`); returns ``(completed, out)``."""
     return flexcosim_run(shared, system, *CLOSED_LOOP_ARGUMENTS, timeout=timeout)
+
+
+# --- tests-b ---
+import functools  # noqa: E402
+
+
+@functools.lru_cache(maxsize=None)
+def _vehicle_a_model(options):
+    from flexvehicle.dynamics import build_model
+    from flexvehicle.vehicle import vehicle_a
+
+    return build_model(vehicle_a(), None, options)
+
+
+def scenario_model(scenario=None, options=None):
+    """The model ``simulate(scenario, options)`` builds for itself (flexvehicle.simulate.scenario_model
+    of the scenario's effective options), built once per process for equal options: pass it as
+    ``simulate(..., model=...)`` to skip a modal analysis (0.2-0.6 s of CPU at 200 elements) that an
+    earlier run of the same file already made. Only for the embedded vehicle A without an
+    aerodynamic model file (what the cache key covers); the model is not changed by a run."""
+    from flexvehicle.dynamics import ModelOptions
+    from flexvehicle.simulate import scenario_a, scenario_options
+
+    scenario = (scenario or scenario_a()).validated()
+    if scenario.vehicle_file or scenario.aero_model_file:
+        raise ValueError("scenario_model caches vehicle A without an aerodynamic model file only")
+    return _vehicle_a_model(scenario_options(scenario, options or ModelOptions()))
