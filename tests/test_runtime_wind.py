@@ -19,6 +19,7 @@ import pytest
 
 from flexvehicle import dynamics
 from flexvehicle.turbulence import WindField, WindSettings
+from shared_results import scenario_model
 
 wind = pytest.importorskip("flexvehicle.runtime.wind")
 try:
@@ -89,6 +90,9 @@ def assert_tables_agree(actual, expected, tolerance=1e-10):
         assert float(np.max(np.abs(actual[name] - expected[name]))) <= tolerance * scale, name
 
 
+# The Python runs take their model from tests/shared_results.scenario_model: the model simulate
+# builds for itself, built once per options for this file (a 200-element modal analysis each);
+# the C runs build theirs as usual (from the cached export).
 SCENARIOS = {
     "moderate": dict(turbulence=2, turbulence_seed=3),
     "severe_and_gust": dict(turbulence=3, turbulence_seed=11, gust_amplitude_m_s=15.0, gust_length_m=150.0,
@@ -103,7 +107,8 @@ def test_turbulent_flight_on_the_c_runtime_gives_the_python_results(name, elasti
 
     scenario = replace(scenario_a(), **SCENARIOS[name])
     options = dynamics.ModelOptions(elastic=elastic)
-    python = simulate(scenario, options, stop_s=0.6, step_s=5e-4, output_interval_s=5e-3)
+    python = simulate(scenario, options, stop_s=0.6, step_s=5e-4, output_interval_s=5e-3,
+                      model=scenario_model(scenario, options))  # built once per options
     c_run = simulate(scenario, options, stop_s=0.6, step_s=5e-4, output_interval_s=5e-3, runtime="c")
     assert_tables_agree(c_run.table, python.table)
     for column in ("wind_north", "wind_east", "wind_down", "turbulence_u", "turbulence_v", "turbulence_w"):
@@ -131,7 +136,8 @@ def test_turbulent_divergence_stops_both_runtimes_at_the_same_step():
 
     scenario = replace(scenario_a(), turbulence=3, turbulence_seed=2, alpha_limit_deg=1.02)
     options = dynamics.ModelOptions(elastic=False)
-    python = simulate(scenario, options, stop_s=2.0, step_s=1e-3, output_interval_s=1e-2)
+    python = simulate(scenario, options, stop_s=2.0, step_s=1e-3, output_interval_s=1e-2,
+                      model=scenario_model(scenario, options))
     c_run = simulate(scenario, options, stop_s=2.0, step_s=1e-3, output_interval_s=1e-2, runtime="c")
     assert python.diverged and "exceeded the limit" in python.reason
     assert (c_run.t_end_s, c_run.reason) == (python.t_end_s, python.reason)
@@ -145,7 +151,7 @@ def test_turbulent_closed_loop_on_the_c_runtime():
 
     scenario = replace(scenario_a(), turbulence=2, turbulence_seed=9)
     autopilot = AutopilotParameters(rate_gain_s=0.05, sample_period_s=1e-3)
-    python = simulate(scenario, stop_s=0.2, autopilot=autopilot)
+    python = simulate(scenario, stop_s=0.2, autopilot=autopilot, model=scenario_model(scenario))
     c_run = simulate(scenario, stop_s=0.2, autopilot=autopilot, runtime="c")
     assert_tables_agree(c_run.table, python.table)
 
