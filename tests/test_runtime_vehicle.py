@@ -22,6 +22,7 @@ import pytest
 from flexvehicle import dynamics, runtime_data
 from flexvehicle.atmosphere import us1976_scalar
 from flexvehicle.errors import InputError
+from shared_results import scenario_model
 
 runtime = pytest.importorskip("flexvehicle.runtime.vehicle")
 try:
@@ -817,7 +818,8 @@ def test_scenario_a_through_the_c_model_class_equals_the_python_fmu(resources, e
     from flexvehicle.simulate import scenario_a, simulate
 
     rows, diverged_at = gauss_seidel_scenario_a(resources, elastic, stop_s)
-    run = simulate(scenario_a(), dynamics.ModelOptions(elastic=elastic), input_hold_s=1e-3, stop_s=stop_s)
+    options = dynamics.ModelOptions(elastic=elastic)
+    run = simulate(scenario_a(), options, input_hold_s=1e-3, stop_s=stop_s, model=scenario_model(None, options))
     compare_with_monolithic(rows, run)
     if elastic:
         assert run.diverged and diverged_at == run.t_end_s
@@ -827,6 +829,9 @@ def test_scenario_a_through_the_c_model_class_equals_the_python_fmu(resources, e
 
 
 # --------------------------------------------------------------------------- simulate --runtime c
+# The Python runs here and in test_scenario_a_through_the_c_model_class_equals_the_python_fmu take
+# their model from tests/shared_results.scenario_model: the model simulate builds for itself,
+# built once per options for this file (two 200-element modal analyses instead of six).
 def assert_tables_agree(actual, expected, tolerance=1e-10):
     assert actual.dtype.names == expected.dtype.names
     assert len(actual) == len(expected)
@@ -842,7 +847,7 @@ def test_simulate_on_the_c_runtime_gives_the_python_results(elastic):
 
     scenario = Scenario(initial=scenario_a().initial, duration_s=10.0, ignition_time_s=-3.5)  # burn-out at 0.5 s
     options = dynamics.ModelOptions(elastic=elastic)
-    python = simulate(scenario, options, stop_s=0.8)
+    python = simulate(scenario, options, stop_s=0.8, model=scenario_model(scenario, options))
     c_run = simulate(scenario, options, stop_s=0.8, runtime="c")
     assert_tables_agree(c_run.table, python.table)
     assert (c_run.diverged, c_run.t_end_s, c_run.reason) == (python.diverged, python.t_end_s, python.reason)
@@ -856,12 +861,12 @@ def test_simulate_on_the_c_runtime_closed_loop_and_divergence_reason():
     from flexvehicle.simulate import scenario_a, simulate
 
     autopilot = AutopilotParameters(rate_gain_s=0.05, sample_period_s=1e-3)
-    python = simulate(scenario_a(), stop_s=0.3, autopilot=autopilot)
+    python = simulate(scenario_a(), stop_s=0.3, autopilot=autopilot, model=scenario_model())
     c_run = simulate(scenario_a(), stop_s=0.3, autopilot=autopilot, runtime="c")
     assert_tables_agree(c_run.table, python.table)
     # a tight alpha limit stops both runs at the same step with the same message
     scenario = replace(scenario_a(), alpha_limit_deg=0.9)
-    python = simulate(scenario, stop_s=1.0)
+    python = simulate(scenario, stop_s=1.0, model=scenario_model(scenario))
     c_run = simulate(scenario, stop_s=1.0, runtime="c")
     assert python.diverged and (c_run.t_end_s, c_run.reason) == (python.t_end_s, python.reason)
     assert_tables_agree(c_run.table, python.table)
