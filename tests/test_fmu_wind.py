@@ -14,6 +14,7 @@ import pytest
 from flexvehicle.simulate import scenario_a, simulate
 from flexvehicle.turbulence import WindField, WindSettings
 from fmu_support import FMI_DISCARD, FMI_OK, run_snippet
+from shared_results import scenario_model
 
 
 def snippet(code: str, **args):
@@ -164,9 +165,10 @@ def test_ssp_gust_run_is_the_monolithic_gust_flight(fmu_provider):
     from dataclasses import replace
 
     gusty = replace(scenario_a(), gust_amplitude_m_s=15.0, gust_length_m=100.0, gust_start_m=150.0)
-    reference = simulate(gusty, stop_s=stop, input_hold_s=1e-3, output_interval_s=0.01).table
+    model = scenario_model(gusty)  # one modal analysis for both runs (the same vehicle and options)
+    reference = simulate(gusty, stop_s=stop, input_hold_s=1e-3, output_interval_s=0.01, model=model).table
     assert np.max(reference["turbulence_w"]) == pytest.approx(15.0, rel=1e-2)  # sampled every 10 m
-    calm = simulate(scenario_a(), stop_s=stop, input_hold_s=1e-3, output_interval_s=0.01).table
+    calm = simulate(scenario_a(), stop_s=stop, input_hold_s=1e-3, output_interval_s=0.01, model=model).table
     excursion = np.max(np.abs(reference["alpha"] - calm["alpha"]))
     assert excursion > math.radians(0.3)  # the gust moves alpha
     for name in ("turbulence_w", "wind_down", "alpha", "beta", "airspeed"):
