@@ -145,23 +145,28 @@ def test_rollback_and_serialized_state_reproduce_steps_bit_for_bit(vehicle_fmu):
 BAD_INPUTS = """
     results = {}
     good = {"thrust": 0.0, "motor_on": False, "air_density": 1.2, "speed_of_sound": 340.0}
+    driver = FmuDriver(ARGS["fmu"], "bad-inputs")   # one instance takes every case in turn
+    driver.initialize(0.0, inputs=good)
+    t = 0.0
     for label, name, value in ARGS["cases"]:
-        driver = FmuDriver(ARGS["fmu"], label)
-        driver.initialize(0.0, inputs=good)
         count = len(driver.messages)
         driver.set(name, value)
-        step = driver.do_step(0.0, 0.001)
+        step = driver.do_step(t, 0.001)
         messages = [m[2] for m in driver.messages_since(count)]
         driver.set(name, good.get(name, 0.0))
-        recovered = driver.do_step(0.0, 0.001)
+        recovered = driver.do_step(t, 0.001)   # the discarded step again
+        t += 0.001
         alpha = driver.get("alpha")
-        driver.close()
         results[label] = {"step": step, "messages": messages, "recovered": recovered, "alpha": alpha}
+    driver.close()
     emit(results)
 """
 
 
 def test_bad_inputs_are_discarded_with_a_message_and_the_host_survives(vehicle_fmu):
+    """Each bad input is discarded with a message naming it, and the same instance then steps on
+    (one instance for all the cases: each case starts from where the last one recovered, so the
+    instance survives them all in a row; one model build instead of one per case)."""
     cases = [("nan-thrust", "thrust", math.nan), ("inf-density", "air_density", math.inf),
              ("zero-density", "air_density", 0.0), ("negative-sound", "speed_of_sound", -340.0),
              ("nan-wind", "wind_east", math.nan)]
