@@ -14,6 +14,7 @@ import pytest
 from fmu_support import FMI_DISCARD, FMI_ERROR, FMI_OK, has_native_layer, run_snippet
 from flexvehicle.dynamics import StateLayout
 from flexvehicle.simulate import scenario_a, simulate
+from shared_results import scenario_model  # the model simulate builds, once per process and options
 
 STATE_OUTPUTS = list(StateLayout(3, 1).names)
 STATE_OUTPUTS[2] = "altitude"  # the FMU reports altitude = -down
@@ -93,8 +94,9 @@ def test_fmu_loop_reproduces_the_monolithic_input_hold_run(vehicle_fmu, atmosphe
                      environment=ENVIRONMENT, outputs=outputs)
     from flexvehicle.dynamics import ModelOptions
 
-    reference = simulate(scenario_a(), ModelOptions(elastic=elastic), stop_s=step * n_steps,
-                         input_hold_s=step, output_interval_s=step * n_steps).table[-1]
+    options = ModelOptions(elastic=elastic)
+    reference = simulate(scenario_a(), options, stop_s=step * n_steps, input_hold_s=step,
+                         output_interval_s=step * n_steps, model=scenario_model(None, options)).table[-1]
     for name in outputs:
         expected = reference[name]
         assert abs(result[name] - expected) <= 1e-9 * max(abs(expected), 1e-12), name
