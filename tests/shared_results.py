@@ -130,3 +130,15 @@ def scenario_model(scenario=None, options=None):
     if scenario.vehicle_file or scenario.aero_model_file:
         raise ValueError("scenario_model caches vehicle A without an aerodynamic model file only")
     return _vehicle_a_model(scenario_options(scenario, options or ModelOptions()))
+
+
+@functools.lru_cache(maxsize=1)
+def scenario_a_variable_model():
+    """``variable_mass_model(scenario_a(), ModelOptions())`` (flexvehicle.simulate: the default
+    burned fractions), the VariableMassModel ``simulate(scenario_a(), variable_mass=True)`` builds,
+    built once per process (five 200-element modal analyses) for test_fmu_variable_mass.py and
+    test_runtime_variable_mass.py; pass it as ``variable_model=``."""
+    from flexvehicle.dynamics import ModelOptions
+    from flexvehicle.simulate import scenario_a, variable_mass_model
+
+    return variable_mass_model(scenario_a(), ModelOptions(), None)
