@@ -11,7 +11,6 @@ impulse of a thrust table, the data checks, and scenario A with variable mass on
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import replace
 
@@ -79,12 +78,12 @@ def models(**options):
     return _MODELS[key]
 
 
-@functools.lru_cache(maxsize=1)
 def scenario_a_variable_model():
-    """``variable_mass_model(scenario_a(), ModelOptions())``, built once for the scenario A runs."""
-    from flexvehicle.simulate import scenario_a, variable_mass_model
+    """``variable_mass_model(scenario_a(), ModelOptions())``, built once for the scenario A runs
+    (and the process's other files: tests/shared_results.scenario_a_variable_model)."""
+    from shared_results import scenario_a_variable_model as shared
 
-    return variable_mass_model(scenario_a(), dynamics.ModelOptions())
+    return shared()
 
 
 def random_fraction(rng, fractions):
