@@ -40,14 +40,13 @@ def cosim(ssp, overrides, stop_s=4.5):
     return run_snippet(textwrap.dedent(RUN), {"ssp": str(ssp), "overrides": overrides, "stop": stop_s}, timeout=900)
 
 
-@functools.lru_cache(maxsize=1)
 def monolithic_model():
     """The VariableMassModel ``simulate(scenario_a(), ModelOptions(), variable_mass=True)`` builds
-    (its default burn fractions), built once for both monolithic runs."""
-    from flexvehicle.dynamics import ModelOptions
-    from flexvehicle.simulate import scenario_a, variable_mass_model
+    (its default burn fractions), built once for both monolithic runs (and the process's other
+    files: tests/shared_results.scenario_a_variable_model)."""
+    from shared_results import scenario_a_variable_model
 
-    return variable_mass_model(scenario_a(), ModelOptions(), None)
+    return scenario_a_variable_model()
 
 
 def monolithic(input_hold_s):
