@@ -72,8 +72,13 @@ def models(**options):
     """(Python VariableMassModel, its C counterpart) of vehicle A with its propellant, cached."""
     key = tuple(sorted(options.items()))
     if key not in _MODELS:
-        python = propellant.VariableMassModel(vehicle.vehicle_a_propellant(), None, dynamics.ModelOptions(**options),
-                                              total_impulse_ns=TOTAL_IMPULSE_NS)
+        if not options:  # the same arguments as scenario A's burn model: that one (five modal analyses)
+            python = scenario_a_variable_model()
+            assert python.total_impulse_ns == TOTAL_IMPULSE_NS  # built with aero=None (the default) as well
+            assert python.options == dynamics.ModelOptions()
+        else:
+            python = propellant.VariableMassModel(vehicle.vehicle_a_propellant(), None,
+                                                  dynamics.ModelOptions(**options), total_impulse_ns=TOTAL_IMPULSE_NS)
         _MODELS[key] = python, c_variable_model_for(python)
     return _MODELS[key]
 
