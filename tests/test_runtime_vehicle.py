@@ -44,7 +44,7 @@ def derivative_groups(layout):
 
 @pytest.fixture(scope="module")
 def export_model():
-    return runtime_data.build_export_model()
+    return runtime_data.build_export_model(modal=modal_6_3())  # the modal analysis it makes itself
 
 
 @pytest.fixture(scope="module")
@@ -54,11 +54,12 @@ def data(export_model):
 
 @functools.lru_cache(maxsize=1)
 def modal_6_3():
-    """The modal analysis build_model makes for every mode count (6 + 3 modes, truncated)."""
-    from flexvehicle.structure import modal_analysis
+    """The modal analysis build_model makes for every mode count (6 + 3 modes, truncated):
+    ``modal_analysis(vehicle_a(), 6, 3, 200)``, the one the C runtime's export computes and caches
+    (flexvehicle.runtime.vehicle.export_modal), shared with it and with :func:`export_model`."""
     from flexvehicle.vehicle import vehicle_a
 
-    return modal_analysis(vehicle_a(), dynamics.MAX_BENDING_MODES, dynamics.MAX_TORSION_MODES, 200)
+    return runtime.export_modal(vehicle_a(), 200)
 
 
 def python_model(**options):
