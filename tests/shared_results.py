@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import functools
 import hashlib
 import json
 import os
@@ -123,3 +124,39 @@ def snippet_result(shared: SharedResults, code: str, args: dict, files: tuple[st
         (folder / "result.json").write_text(json.dumps(run_snippet(code, args, timeout=timeout)))
 
     return json.loads((shared.folder(key, compute) / "result.json").read_text())
+
+
+# --- tests-b ---
+@functools.lru_cache(maxsize=None)
+def _vehicle_a_model(options):
+    from flexvehicle.dynamics import build_model
+    from flexvehicle.vehicle import vehicle_a
+
+    return build_model(vehicle_a(), None, options)
+
+
+def scenario_model(scenario=None, options=None):
+    """The model ``simulate(scenario, options)`` builds for itself (flexvehicle.simulate.scenario_model
+    of the scenario's effective options), built once per process for equal options: pass it as
+    ``simulate(..., model=...)`` to skip a modal analysis (0.2-0.6 s of CPU at 200 elements) that an
+    earlier run of the same file already made. Only for the embedded vehicle A without an
+    aerodynamic model file (what the cache key covers); the model is not changed by a run."""
+    from flexvehicle.dynamics import ModelOptions
+    from flexvehicle.simulate import scenario_a, scenario_options
+
+    scenario = (scenario or scenario_a()).validated()
+    if scenario.vehicle_file or scenario.aero_model_file:
+        raise ValueError("scenario_model caches vehicle A without an aerodynamic model file only")
+    return _vehicle_a_model(scenario_options(scenario, options or ModelOptions()))
+
+
+@functools.lru_cache(maxsize=1)
+def scenario_a_variable_model():
+    """``variable_mass_model(scenario_a(), ModelOptions())`` (flexvehicle.simulate: the default
+    burned fractions), the VariableMassModel ``simulate(scenario_a(), variable_mass=True)`` builds,
+    built once per process (five 200-element modal analyses) for test_fmu_variable_mass.py and
+    test_runtime_variable_mass.py; pass it as ``variable_model=``."""
+    from flexvehicle.dynamics import ModelOptions
+    from flexvehicle.simulate import scenario_a, variable_mass_model
+
+    return variable_mass_model(scenario_a(), ModelOptions(), None)

@@ -40,14 +40,13 @@ def cosim(ssp, overrides, stop_s=4.5):
     return run_snippet(textwrap.dedent(RUN), {"ssp": str(ssp), "overrides": overrides, "stop": stop_s}, timeout=900)
 
 
-@functools.lru_cache(maxsize=1)
 def monolithic_model():
     """The VariableMassModel ``simulate(scenario_a(), ModelOptions(), variable_mass=True)`` builds
-    (its default burn fractions), built once for both monolithic runs."""
-    from flexvehicle.dynamics import ModelOptions
-    from flexvehicle.simulate import scenario_a, variable_mass_model
+    (its default burn fractions), built once for both monolithic runs (and the process's other
+    files: tests/shared_results.scenario_a_variable_model)."""
+    from shared_results import scenario_a_variable_model
 
-    return variable_mass_model(scenario_a(), ModelOptions(), None)
+    return scenario_a_variable_model()
 
 
 def monolithic(input_hold_s):
@@ -319,10 +318,20 @@ def burn_loads(fmu_provider, standalone_provider):
             "standalone": load_readings(standalone_provider.path("FlexibleVehicle"))}
 
 
+@functools.lru_cache(maxsize=None)
+def station_recorder(station):
+    """LoadRecorder with fractions (the quasi-steady models of the Python FMU's model) at one
+    station, built once per station (0.2 s each; its ``loads`` is a pure function of its arguments)."""
+    from flexvehicle import loads
+
+    model = python_fmu_model()
+    return loads.LoadRecorder(model.models, [station], fractions=model.fractions)
+
+
 def recorded_loads(reading, station):
     """LoadRecorder with fractions (the quasi-steady models of the Python FMU's model) on the
     state, current inputs and burned fraction an FMU reports."""
-    from flexvehicle import dynamics, loads
+    from flexvehicle import dynamics
 
     model = python_fmu_model()
     names = list(model.layout.names)
@@ -330,8 +339,7 @@ def recorded_loads(reading, station):
     state = np.array([reading[name] for name in names], dtype=float)
     state[2] = -state[2]
     inputs = dynamics.FlightInputs(*[float(v) for v in dict(FMU_INPUTS, fin_pitch=-0.02).values()])
-    recorder = loads.LoadRecorder(model.models, [station], fractions=model.fractions)
-    return recorder.loads(state, inputs, reading["burned_fraction"]), state, inputs
+    return station_recorder(station).loads(state, inputs, reading["burned_fraction"]), state, inputs
 
 
 @pytest.mark.parametrize("kind", ["python", "standalone"])

@@ -14,6 +14,7 @@ import pytest
 from fmu_support import FMI_DISCARD, FMI_ERROR, FMI_OK, has_native_layer, run_snippet
 from flexvehicle.dynamics import StateLayout
 from flexvehicle.simulate import scenario_a, simulate
+from shared_results import scenario_model  # the model simulate builds, once per process and options
 
 STATE_OUTPUTS = list(StateLayout(3, 1).names)
 STATE_OUTPUTS[2] = "altitude"  # the FMU reports altitude = -down
@@ -93,8 +94,9 @@ def test_fmu_loop_reproduces_the_monolithic_input_hold_run(vehicle_fmu, atmosphe
                      environment=ENVIRONMENT, outputs=outputs)
     from flexvehicle.dynamics import ModelOptions
 
-    reference = simulate(scenario_a(), ModelOptions(elastic=elastic), stop_s=step * n_steps,
-                         input_hold_s=step, output_interval_s=step * n_steps).table[-1]
+    options = ModelOptions(elastic=elastic)
+    reference = simulate(scenario_a(), options, stop_s=step * n_steps, input_hold_s=step,
+                         output_interval_s=step * n_steps, model=scenario_model(None, options)).table[-1]
     for name in outputs:
         expected = reference[name]
         assert abs(result[name] - expected) <= 1e-9 * max(abs(expected), 1e-12), name
@@ -145,23 +147,28 @@ def test_rollback_and_serialized_state_reproduce_steps_bit_for_bit(vehicle_fmu):
 BAD_INPUTS = """
     results = {}
     good = {"thrust": 0.0, "motor_on": False, "air_density": 1.2, "speed_of_sound": 340.0}
+    driver = FmuDriver(ARGS["fmu"], "bad-inputs")   # one instance takes every case in turn
+    driver.initialize(0.0, inputs=good)
+    t = 0.0
     for label, name, value in ARGS["cases"]:
-        driver = FmuDriver(ARGS["fmu"], label)
-        driver.initialize(0.0, inputs=good)
         count = len(driver.messages)
         driver.set(name, value)
-        step = driver.do_step(0.0, 0.001)
+        step = driver.do_step(t, 0.001)
         messages = [m[2] for m in driver.messages_since(count)]
         driver.set(name, good.get(name, 0.0))
-        recovered = driver.do_step(0.0, 0.001)
+        recovered = driver.do_step(t, 0.001)   # the discarded step again
+        t += 0.001
         alpha = driver.get("alpha")
-        driver.close()
         results[label] = {"step": step, "messages": messages, "recovered": recovered, "alpha": alpha}
+    driver.close()
     emit(results)
 """
 
 
 def test_bad_inputs_are_discarded_with_a_message_and_the_host_survives(vehicle_fmu):
+    """Each bad input is discarded with a message naming it, and the same instance then steps on
+    (one instance for all the cases: each case starts from where the last one recovered, so the
+    instance survives them all in a row; one model build instead of one per case)."""
     cases = [("nan-thrust", "thrust", math.nan), ("inf-density", "air_density", math.inf),
              ("zero-density", "air_density", 0.0), ("negative-sound", "speed_of_sound", -340.0),
              ("nan-wind", "wind_east", math.nan)]

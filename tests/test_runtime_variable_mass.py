@@ -11,7 +11,6 @@ impulse of a thrust table, the data checks, and scenario A with variable mass on
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import replace
 
@@ -73,18 +72,23 @@ def models(**options):
     """(Python VariableMassModel, its C counterpart) of vehicle A with its propellant, cached."""
     key = tuple(sorted(options.items()))
     if key not in _MODELS:
-        python = propellant.VariableMassModel(vehicle.vehicle_a_propellant(), None, dynamics.ModelOptions(**options),
-                                              total_impulse_ns=TOTAL_IMPULSE_NS)
+        if not options:  # the same arguments as scenario A's burn model: that one (five modal analyses)
+            python = scenario_a_variable_model()
+            assert python.total_impulse_ns == TOTAL_IMPULSE_NS  # built with aero=None (the default) as well
+            assert python.options == dynamics.ModelOptions()
+        else:
+            python = propellant.VariableMassModel(vehicle.vehicle_a_propellant(), None,
+                                                  dynamics.ModelOptions(**options), total_impulse_ns=TOTAL_IMPULSE_NS)
         _MODELS[key] = python, c_variable_model_for(python)
     return _MODELS[key]
 
 
-@functools.lru_cache(maxsize=1)
 def scenario_a_variable_model():
-    """``variable_mass_model(scenario_a(), ModelOptions())``, built once for the scenario A runs."""
-    from flexvehicle.simulate import scenario_a, variable_mass_model
+    """``variable_mass_model(scenario_a(), ModelOptions())``, built once for the scenario A runs
+    (and the process's other files: tests/shared_results.scenario_a_variable_model)."""
+    from shared_results import scenario_a_variable_model as shared
 
-    return variable_mass_model(scenario_a(), dynamics.ModelOptions())
+    return shared()
 
 
 def random_fraction(rng, fractions):
@@ -251,11 +255,17 @@ def test_scenario_a_variable_mass_python_and_c(input_hold_s):
 
 
 def test_cli_runtime_c_flies_the_burn(tmp_path):
+    """``simulate --variable-mass --runtime c`` writes the Python run's CSV. 40 elements: the same
+    code paths (the CLI options, the quasi-steady models of every burned fraction, their export to
+    the C runtime), at a fiftieth of the cost of the default 200 elements' eigenproblems, which
+    were most of this test's time (twice 5 fractions, and the export's own models); the default
+    element count flies on the C runtime in the tests above."""
     from flexvehicle.cli import main
 
     for runtime_name in ("python", "c"):
         assert main(["simulate", "--rigid", "--stop", "0.2", "--step", "1e-3", "--output-interval", "0.05",
-                     "--variable-mass", "--runtime", runtime_name, "--out", str(tmp_path / runtime_name)]) == 0
+                     "--elements", "40", "--variable-mass", "--runtime", runtime_name,
+                     "--out", str(tmp_path / runtime_name)]) == 0
     tables = []
     for name in ("python", "c"):
         path = tmp_path / name / "rigid.csv"

@@ -22,6 +22,7 @@ import pytest
 from flexvehicle import dynamics, runtime_data
 from flexvehicle.atmosphere import us1976_scalar
 from flexvehicle.errors import InputError
+from shared_results import scenario_model
 
 runtime = pytest.importorskip("flexvehicle.runtime.vehicle")
 try:
@@ -43,7 +44,7 @@ def derivative_groups(layout):
 
 @pytest.fixture(scope="module")
 def export_model():
-    return runtime_data.build_export_model()
+    return runtime_data.build_export_model(modal=modal_6_3())  # the modal analysis it makes itself
 
 
 @pytest.fixture(scope="module")
@@ -53,11 +54,12 @@ def data(export_model):
 
 @functools.lru_cache(maxsize=1)
 def modal_6_3():
-    """The modal analysis build_model makes for every mode count (6 + 3 modes, truncated)."""
-    from flexvehicle.structure import modal_analysis
+    """The modal analysis build_model makes for every mode count (6 + 3 modes, truncated):
+    ``modal_analysis(vehicle_a(), 6, 3, 200)``, the one the C runtime's export computes and caches
+    (flexvehicle.runtime.vehicle.export_modal), shared with it and with :func:`export_model`."""
     from flexvehicle.vehicle import vehicle_a
 
-    return modal_analysis(vehicle_a(), dynamics.MAX_BENDING_MODES, dynamics.MAX_TORSION_MODES, 200)
+    return runtime.export_modal(vehicle_a(), 200)
 
 
 def python_model(**options):
@@ -817,7 +819,8 @@ def test_scenario_a_through_the_c_model_class_equals_the_python_fmu(resources, e
     from flexvehicle.simulate import scenario_a, simulate
 
     rows, diverged_at = gauss_seidel_scenario_a(resources, elastic, stop_s)
-    run = simulate(scenario_a(), dynamics.ModelOptions(elastic=elastic), input_hold_s=1e-3, stop_s=stop_s)
+    options = dynamics.ModelOptions(elastic=elastic)
+    run = simulate(scenario_a(), options, input_hold_s=1e-3, stop_s=stop_s, model=scenario_model(None, options))
     compare_with_monolithic(rows, run)
     if elastic:
         assert run.diverged and diverged_at == run.t_end_s
@@ -827,6 +830,9 @@ def test_scenario_a_through_the_c_model_class_equals_the_python_fmu(resources, e
 
 
 # --------------------------------------------------------------------------- simulate --runtime c
+# The Python runs here and in test_scenario_a_through_the_c_model_class_equals_the_python_fmu take
+# their model from tests/shared_results.scenario_model: the model simulate builds for itself,
+# built once per options for this file (two 200-element modal analyses instead of six).
 def assert_tables_agree(actual, expected, tolerance=1e-10):
     assert actual.dtype.names == expected.dtype.names
     assert len(actual) == len(expected)
@@ -842,7 +848,7 @@ def test_simulate_on_the_c_runtime_gives_the_python_results(elastic):
 
     scenario = Scenario(initial=scenario_a().initial, duration_s=10.0, ignition_time_s=-3.5)  # burn-out at 0.5 s
     options = dynamics.ModelOptions(elastic=elastic)
-    python = simulate(scenario, options, stop_s=0.8)
+    python = simulate(scenario, options, stop_s=0.8, model=scenario_model(scenario, options))
     c_run = simulate(scenario, options, stop_s=0.8, runtime="c")
     assert_tables_agree(c_run.table, python.table)
     assert (c_run.diverged, c_run.t_end_s, c_run.reason) == (python.diverged, python.t_end_s, python.reason)
@@ -856,22 +862,26 @@ def test_simulate_on_the_c_runtime_closed_loop_and_divergence_reason():
     from flexvehicle.simulate import scenario_a, simulate
 
     autopilot = AutopilotParameters(rate_gain_s=0.05, sample_period_s=1e-3)
-    python = simulate(scenario_a(), stop_s=0.3, autopilot=autopilot)
+    python = simulate(scenario_a(), stop_s=0.3, autopilot=autopilot, model=scenario_model())
     c_run = simulate(scenario_a(), stop_s=0.3, autopilot=autopilot, runtime="c")
     assert_tables_agree(c_run.table, python.table)
     # a tight alpha limit stops both runs at the same step with the same message
     scenario = replace(scenario_a(), alpha_limit_deg=0.9)
-    python = simulate(scenario, stop_s=1.0)
+    python = simulate(scenario, stop_s=1.0, model=scenario_model(scenario))
     c_run = simulate(scenario, stop_s=1.0, runtime="c")
     assert python.diverged and (c_run.t_end_s, c_run.reason) == (python.t_end_s, python.reason)
     assert_tables_agree(c_run.table, python.table)
 
 
 def test_cli_simulate_runtime_c_writes_the_same_csv(tmp_path):
+    """``simulate --runtime c`` writes the Python run's CSV and the same files. 40 elements: the
+    same code paths (the CLI, the model's export to the C runtime, every output file) without
+    the default 200 elements' modal analyses (0.2-0.6 s of CPU each, three of them; 40 elements:
+    0.02 s); the default element count flies on the C runtime in the tests above."""
     from flexvehicle.cli import main
 
     for runtime in ("python", "c"):
-        assert main(["simulate", "--elastic", "--stop", "0.1", "--runtime", runtime,
+        assert main(["simulate", "--elastic", "--stop", "0.1", "--elements", "40", "--runtime", runtime,
                      "--out", str(tmp_path / runtime)]) == 0
     python_lines = (tmp_path / "python" / "elastic.csv").read_text().splitlines()
     c_lines = (tmp_path / "c" / "elastic.csv").read_text().splitlines()
