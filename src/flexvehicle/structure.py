@@ -4,8 +4,8 @@ Bending, eq. (5): (EI phi'')'' = omega^2 m phi, identical in both planes (axisym
 solved with Hermite cubic beam elements (nodal deflection and slope d/ds). Torsion, eq. (7):
 (GJ theta')' = -psi^2 i_x theta (i_x = rho J, the roll inertia per length), solved with linear
 elements. Both use consistent mass matrices, free-free ends, and the symmetric generalized
-eigensolver ``scipy.linalg.eigh(K, M, subset_by_index=...)`` for only the modes asked for. The
-two rigid bending modes (translation, rotation) and the rigid torsion mode are checked to be
+eigensolver ``scipy.linalg.eigh(K, M, subset_by_index=...)`` for only the modes asked for, on
+one BLAS thread (:func:`one_blas_thread`). The two rigid bending modes (translation, rotation) and the rigid torsion mode are checked to be
 near zero and dropped; the elastic modes are made exactly M-orthogonal to them (mean axes:
 int m phi ds = 0 and int m x phi ds = 0).
 
@@ -24,6 +24,7 @@ Mass properties come from the translational mass distribution, without section r
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 
@@ -224,6 +225,27 @@ def _assemble(element_matrices: np.ndarray, dofs: np.ndarray, n_dof: int) -> np.
     return matrix
 
 
+def one_blas_thread():
+    """A context in which BLAS and LAPACK run on one thread (``threadpoolctl``).
+
+    The modal analysis runs there for two reasons. Its last bits depend on how many threads the
+    BLAS splits the dense eigensolver over, so without it the modes (and every result after them)
+    differed between a 2-core and an 8-core machine, between a process whose environment sets
+    ``OMP_NUM_THREADS=1`` (Dask's workers) and one that doesn't, and between the data a
+    standalone FMU was built with and a Python FMU's own analysis. And the matrices are small
+    (about 400 x 400 for 200 elements): on one thread the analysis takes 0.03 s of CPU, while
+    OpenBLAS's threads spinning against other busy processes (parallel sweeps, Monte Carlo
+    workers, a co-simulation's other FMUs) took 0.2-0.5 s. Without ``threadpoolctl`` (a Python
+    FMU in a host whose Python lacks it) the BLAS keeps its own thread count, and the results
+    may differ from the package's in the last bits.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def _solve_free_free(stiffness, mass, rigid, n_modes: int, label: str):
     """Lowest ``n_modes`` elastic eigenvectors of K v = lambda M v after the rigid ones.
 
@@ -242,9 +264,10 @@ def _solve_free_free(stiffness, mass, rigid, n_modes: int, label: str):
         raise InputError(f"{label}: the stiffness or mass matrix overflows; check the magnitudes of "
                          "the distributed properties")
     try:
-        eigenvalues, vectors = scipy.linalg.eigh(
-            stiffness, mass, subset_by_index=[0, n_rigid + n_modes - 1], check_finite=False
-        )
+        with one_blas_thread():
+            eigenvalues, vectors = scipy.linalg.eigh(
+                stiffness, mass, subset_by_index=[0, n_rigid + n_modes - 1], check_finite=False
+            )
     except (np.linalg.LinAlgError, ValueError) as error:
         raise InputError(f"{label}: the eigenproblem has no solution ({' '.join(str(error).split())}); "
                          "check the distributed properties (the mass must be positive)") from None
