@@ -255,16 +255,13 @@ def test_scenario_a_variable_mass_python_and_c(input_hold_s):
 
 
 def test_cli_runtime_c_flies_the_burn(tmp_path):
-    """``simulate --variable-mass --runtime c`` writes the Python run's CSV. 40 elements: the same
-    code paths (the CLI options, the quasi-steady models of every burned fraction, their export to
-    the C runtime), at a fiftieth of the cost of the default 200 elements' eigenproblems, which
-    were most of this test's time (twice 5 fractions, and the export's own models); the default
-    element count flies on the C runtime in the tests above."""
+    """``simulate --variable-mass --runtime c`` writes the Python run's CSV. The ``--runtime c``
+    run is the command of the loads-and-propellant manual page's quick check, as written there."""
     from flexvehicle.cli import main
 
     for runtime_name in ("python", "c"):
         assert main(["simulate", "--rigid", "--stop", "0.2", "--step", "1e-3", "--output-interval", "0.05",
-                     "--elements", "40", "--variable-mass", "--runtime", runtime_name,
+                     "--variable-mass", "--runtime", runtime_name,
                      "--out", str(tmp_path / runtime_name)]) == 0
     tables = []
     for name in ("python", "c"):
