@@ -403,3 +403,21 @@ def test_zero_modes_give_empty_arrays():
     assert model.phi_q.shape == (0, 200) and model.theta_q.shape == (0, 200)
     assert model.mass_kg == pytest.approx(1099.0)
     assert model.geometric_stiffness(np.ones(200)).shape == (0, 0)
+
+
+def test_modes_do_not_depend_on_the_blas_thread_count(monkeypatch):
+    """The eigensolver runs on one BLAS thread (structure.one_blas_thread), so the modes are the
+    same bits whatever the process's thread count; measured without it, 1 and 2 threads differed
+    by 1e-8 in the mode slopes of vehicle A."""
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+
+    def analysis_bits():
+        modal = modal_analysis(vehicle_a(), n_bending=3, n_torsion=1, n_elements=200)
+        return [np.asarray(getattr(modal, name)).tobytes() for name in
+                ("bending_omega_rad_s", "torsion_omega_rad_s", "phi_q", "dphi_q")]
+
+    results = []
+    for threads in (1, 2):
+        with threadpoolctl.threadpool_limits(limits=threads, user_api="blas"):
+            results.append(analysis_bits())
+    assert results[0] == results[1]
