@@ -33,6 +33,20 @@ def _cache_bytecode() -> None:
 _cache_bytecode()
 
 
+def _one_blas_thread_per_worker() -> None:
+    """Run the BLAS of every worker and of every process it starts on one thread.
+
+    ``-n auto`` already puts one worker on each core; OpenBLAS's own threads on top of that (two
+    per process on 2 cores) spin against the other worker and made the dense linear algebra
+    (GANAM fits of 1e5 points, the stability Jacobians) cost several times its single-thread CPU.
+    The modal analysis runs on one thread anyway (``flexvehicle.structure.one_blas_thread``), so
+    no result depends on this. A value already set is kept."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+_one_blas_thread_per_worker()
+
+
 @pytest.fixture(scope="session")
 def fmu_provider(tmp_path_factory) -> FmuProvider:
     """Built FMUs: ``build/*.fmu`` when up to date with the sources, else built once per session."""
