@@ -399,3 +399,28 @@ def test_burning_loads_vanish_at_the_free_ends(kind, burn_loads):
         scale = max(abs(burn_loads[kind]["4.2"][0][name]) for name in LOAD_OUTPUTS)
         for name in LOAD_OUTPUTS:
             assert abs(reading[name] - at_end[name]) <= 1e-10 * scale, (name, reading[name], at_end[name])
+
+
+TWO_RUNS = """
+    from flexcosim.ssp import read_system
+    from flexcosim.runner import run_system
+    results = []
+    with read_system(ARGS["ssp"]) as system:
+        for name in ("rigid", "elastic"):
+            run = run_system(system, name, stop_s=0.1, step_s=1e-3, output_interval_s=0.05, overrides=ARGS["overrides"])
+            results.append({"reason": run.reason, "end": float(run.table["time"][-1]),
+                            "burned": float(run.table["burned_fraction"][-1])})
+    emit(results)
+"""
+
+
+def test_a_second_run_in_one_process_burns_too(fmu_provider):
+    """``flexcosim run --param FlexibleVehicle.variable_mass=true`` flies rigid, then elastic, in
+    one process. The Python FMU's bundled package stays imported from the first run's extraction
+    folder, which is removed after that run; vehicle A's propellant file used to be read from there
+    at each instantiation, so the second run failed with "vehicle_a_propellant.json: not found"."""
+    completed = run_snippet(textwrap.dedent(TWO_RUNS), {"ssp": str(fmu_provider.ssp_path()), "overrides": BURN},
+                            timeout=300)
+    assert [run["end"] for run in completed] == [pytest.approx(0.1), pytest.approx(0.1)], completed
+    # the motor delivers 90 kN of the 3.6e5 N s impulse: 0.1 s burns 2.5 % of the propellant
+    assert [run["burned"] for run in completed] == [pytest.approx(0.025, rel=1e-3)] * 2

@@ -575,6 +575,9 @@ _VEHICLE_A_DATA = json.loads(VEHICLE_A_PATH.read_text(encoding="utf-8"))
 
 
 VEHICLE_A_PROPELLANT_PATH = _DATA_DIR / "vehicle_a_propellant.json"
+#: Read at import like :data:`_VEHICLE_A_DATA`: a FlexibleVehicle FMU whose first instance's
+#: extracted files are gone (flexcosim's second run, a host that re-extracts) still builds it.
+_VEHICLE_A_PROPELLANT_DATA = json.loads(VEHICLE_A_PROPELLANT_PATH.read_text(encoding="utf-8"))
 
 
 def vehicle_a_propellant() -> Vehicle:
@@ -582,7 +585,8 @@ def vehicle_a_propellant() -> Vehicle:
     143 kg grain (13.0 % of 1099 kg) over the motor section [4.0, 9.4] m, burning uniformly.
     At burned fraction 0 its mass distribution is vehicle A's."""
     path = VEHICLE_A_PROPELLANT_PATH
-    return load_vehicle(path)
+    return _build_vehicle(copy.deepcopy(_VEHICLE_A_PROPELLANT_DATA), path.parent, f"vehicle file {str(path)!r}",
+                          str(path))
 
 
 @functools.lru_cache(maxsize=1)
