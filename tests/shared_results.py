@@ -106,7 +106,6 @@ def closed_loop_run(shared: SharedResults, system, timeout: float = 900):
     return flexcosim_run(shared, system, *CLOSED_LOOP_ARGUMENTS, timeout=timeout)
 
 
-# --- tests-a ---
 def snippet_result(shared: SharedResults, code: str, args: dict, files: tuple[str, ...] = ("ssp",),
                    timeout: float = 300):
     """``fmu_support.run_snippet(code, args)``, once per session for the same code and arguments.
@@ -126,7 +125,8 @@ def snippet_result(shared: SharedResults, code: str, args: dict, files: tuple[st
     return json.loads((shared.folder(key, compute) / "result.json").read_text())
 
 
-# --- tests-b ---
+# Models built once per process (not per session: a model does not pickle cheaply), for the
+# files that one worker runs.
 @functools.lru_cache(maxsize=None)
 def _vehicle_a_model(options):
     from flexvehicle.dynamics import build_model
