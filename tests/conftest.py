@@ -102,19 +102,20 @@ def shared_results(tmp_path_factory):
     return SharedResults(base / "shared-results")
 
 
-#: The test files that cost most, slowest first (CPU seconds of a whole run on 2 cores, with
-#: their subprocesses; remeasure with ``pytest --durations=0`` when they change much). The
+#: The test files that cost most, slowest first (wall seconds of each file in a whole run on 2
+#: cores, measured 2026-12-20; remeasure with ``pytest --durations=0`` when they change much). The
 #: workers of ``-n auto --dist loadfile --no-loadscope-reorder`` take files in collection order,
 #: so with the slow files first the last files handed out are short ones and both workers finish
 #: within a second or two of each other; a file not listed keeps its place after these.
 SLOWEST_FIRST = (
-    "test_docs.py", "test_native_host.py", "test_cli_hardening.py", "test_example_fmpy.py",
-    "test_cli_ase.py", "test_fmu_variable_mass.py", "test_cli_cosim.py", "test_standalone_fmu.py",
-    "test_cosim_closed_loop.py", "test_simulate.py", "test_new_user.py", "test_build.py",
-    "test_runtime_vehicle.py", "test_fmu_vehicle.py", "test_native_libcosim.py", "test_cosim.py",
-    "test_montecarlo.py", "test_runtime_variable_mass.py", "test_cli_stability.py",
-    "test_untrusted_input.py", "test_standalone_equality.py", "test_runtime_parts.py",
-    "test_stability_time_domain.py", "test_hostile_input.py", "test_native_status.py",
+    "test_native_host.py", "test_docs.py", "test_cli_hardening.py", "test_standalone_fmu.py",
+    "test_cli_ase.py", "test_fmu_variable_mass.py", "test_example_fmpy.py", "test_simulate.py",
+    "test_cli_cosim.py", "test_new_user.py", "test_build.py", "test_runtime_vehicle.py",
+    "test_cosim_closed_loop.py", "test_cli_stability.py", "test_untrusted_input.py",
+    "test_native_libcosim.py", "test_montecarlo.py", "test_runtime_variable_mass.py",
+    "test_runtime_parts.py", "test_fmu_vehicle.py", "test_cosim.py", "test_stability_time_domain.py",
+    "test_cli_simulate_closed_loop.py", "test_fmu_wind.py", "test_hostile_input.py",
+    "test_standalone_equality.py",
 )
 
 
