@@ -421,3 +421,18 @@ def test_modes_do_not_depend_on_the_blas_thread_count(monkeypatch):
         with threadpoolctl.threadpool_limits(limits=threads, user_api="blas"):
             results.append(analysis_bits())
     assert results[0] == results[1]
+
+
+def test_without_threadpoolctl_the_analysis_still_runs(monkeypatch):
+    """A Python FMU in a host whose Python lacks threadpoolctl: the analysis runs on the BLAS's
+    own threads (same modes to round-off), it does not fail."""
+    import sys
+
+    from flexvehicle import structure
+
+    pinned = modal_analysis(vehicle_a(), n_bending=2, n_torsion=1, n_elements=60)
+    monkeypatch.setitem(sys.modules, "threadpoolctl", None)  # import threadpoolctl -> ImportError
+    assert structure.one_blas_thread().__class__.__name__ == "nullcontext"
+    unpinned = modal_analysis(vehicle_a(), n_bending=2, n_torsion=1, n_elements=60)
+    np.testing.assert_allclose(unpinned.bending_omega_rad_s, pinned.bending_omega_rad_s, rtol=1e-12)
+    np.testing.assert_allclose(unpinned.phi_q, pinned.phi_q, rtol=0, atol=1e-7)
