@@ -6,6 +6,7 @@ The test model ("FvTestModel", a first-order lag y' = (gain u - y) / tau integra
 sub-steps) exercises the entry layers without the flexvehicle models: its modelDescription is
 written here in the form build.py gives the Python FMUs, and build_standalone turns it into
 the standalone FMUs exactly as it does for FlexibleVehicle, ThrustAtmosphere and Autopilot.
+Also :func:`assert_tables_agree`, the comparison of a C-runtime run's table with Python's.
 """
 
 from __future__ import annotations
@@ -231,3 +232,15 @@ class StandaloneProvider:
         built = build.build_ssp(dataclasses.replace(definition, name=f"{name}_standalone"), fmus, out)
         self._paths[key] = built.path
         return built.path
+
+
+def assert_tables_agree(actual, expected, tolerance=1e-10):
+    """Two recorded tables (structured arrays) with the same columns and rows, every column of
+    ``actual`` within ``tolerance`` of the largest magnitude of that column of ``expected``."""
+    import numpy as np
+
+    assert actual.dtype.names == expected.dtype.names
+    assert len(actual) == len(expected)
+    for name in expected.dtype.names:
+        scale = max(float(np.max(np.abs(expected[name]))), 1e-300)
+        assert float(np.max(np.abs(actual[name] - expected[name]))) <= tolerance * scale, name

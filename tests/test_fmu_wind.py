@@ -146,6 +146,30 @@ RUN = """
 """
 
 
+#: The "gust" run of the turbulence systems, shortened: the gust at 150-250 m of flown distance.
+GUST_STOP_S = 0.5
+GUST_OVERRIDES = {"Wind.gust_start": 150.0, "Wind.gust_length": 100.0}
+GUST_RECORD = (["FlexibleVehicle." + n for n in ("alpha", "beta", "airspeed")]
+               + ["Wind." + n for n in ("wind_down", "turbulence_w")])
+
+
+def gust_cosimulation(ssp):
+    """The "gust" run of a turbulence system through flexcosim, recorded every 10 ms, with the
+    checks both kinds of FMU share (the runs the system names, the whole flight)."""
+    cosim = snippet(RUN, ssp=str(ssp), run="gust", stop=GUST_STOP_S, interval=0.01, record=GUST_RECORD,
+                    overrides=GUST_OVERRIDES)
+    assert cosim["runs"] == ["moderate", "severe", "gust"]
+    assert cosim["reason"] == "reached the end time 0.5 s"
+    return cosim
+
+
+def gust_scenario():
+    """Scenario A with the gust of :data:`GUST_OVERRIDES` (15 m/s, the system's amplitude)."""
+    from dataclasses import replace
+
+    return replace(scenario_a(), gust_amplitude_m_s=15.0, gust_length_m=100.0, gust_start_m=150.0)
+
+
 def test_ssp_gust_run_is_the_monolithic_gust_flight(fmu_provider):
     """build/VehicleA_turbulence.ssp, run "gust" (15 m/s vertical; here d_m = 100 m from 150 m of
     flown distance, to keep the flight short):
@@ -154,21 +178,13 @@ def test_ssp_gust_run_is_the_monolithic_gust_flight(fmu_provider):
     direct feedthrough, the vehicle gets the wind of t_n and the Wind the vehicle's airspeed
     and angles of t_n), bit for bit."""
     ssp = fmu_provider.ssp_path("VehicleA_turbulence")
-    stop = 0.5
-    overrides = {"Wind.gust_start": 150.0, "Wind.gust_length": 100.0}
-    record = ["FlexibleVehicle." + n for n in ("alpha", "beta", "airspeed")] + \
-             ["Wind." + n for n in ("wind_down", "turbulence_w")]
-    cosim = snippet(RUN, ssp=str(ssp), run="gust", stop=stop, interval=0.01, record=record, overrides=overrides)
-    assert cosim["runs"] == ["moderate", "severe", "gust"]
+    cosim = gust_cosimulation(ssp)
     assert cosim["components"] == ["FlexibleVehicle", "ThrustAtmosphere", "Wind"]
-    assert cosim["reason"] == "reached the end time 0.5 s"
-    from dataclasses import replace
-
-    gusty = replace(scenario_a(), gust_amplitude_m_s=15.0, gust_length_m=100.0, gust_start_m=150.0)
+    gusty = gust_scenario()
     model = scenario_model(gusty)  # one modal analysis for both runs (the same vehicle and options)
-    reference = simulate(gusty, stop_s=stop, input_hold_s=1e-3, output_interval_s=0.01, model=model).table
+    reference = simulate(gusty, stop_s=GUST_STOP_S, input_hold_s=1e-3, output_interval_s=0.01, model=model).table
     assert np.max(reference["turbulence_w"]) == pytest.approx(15.0, rel=1e-2)  # sampled every 10 m
-    calm = simulate(scenario_a(), stop_s=stop, input_hold_s=1e-3, output_interval_s=0.01, model=model).table
+    calm = simulate(scenario_a(), stop_s=GUST_STOP_S, input_hold_s=1e-3, output_interval_s=0.01, model=model).table
     excursion = np.max(np.abs(reference["alpha"] - calm["alpha"]))
     assert excursion > math.radians(0.3)  # the gust moves alpha
     for name in ("turbulence_w", "wind_down", "alpha", "beta", "airspeed"):
@@ -181,17 +197,9 @@ def test_standalone_ssp_gust_run_is_the_monolithic_gust_flight(standalone_provid
     no randomness in a gust), every recorded value within 1e-9 of its column's scale; the
     "moderate" run flies a field of its own (the standalone Wind's generator) of the right size."""
     ssp = standalone_provider.ssp_path("VehicleA_turbulence")
-    stop = 0.5
-    overrides = {"Wind.gust_start": 150.0, "Wind.gust_length": 100.0}
-    record = ["FlexibleVehicle." + n for n in ("alpha", "beta", "airspeed")] + \
-             ["Wind." + n for n in ("wind_down", "turbulence_w")]
-    cosim = snippet(RUN, ssp=str(ssp), run="gust", stop=stop, interval=0.01, record=record, overrides=overrides)
-    assert cosim["runs"] == ["moderate", "severe", "gust"]
-    assert cosim["reason"] == "reached the end time 0.5 s"
-    from dataclasses import replace
-
-    gusty = replace(scenario_a(), gust_amplitude_m_s=15.0, gust_length_m=100.0, gust_start_m=150.0)
-    reference = simulate(gusty, stop_s=stop, input_hold_s=1e-3, output_interval_s=0.01, runtime="c").table
+    cosim = gust_cosimulation(ssp)
+    gusty = gust_scenario()
+    reference = simulate(gusty, stop_s=GUST_STOP_S, input_hold_s=1e-3, output_interval_s=0.01, runtime="c").table
     for name in ("turbulence_w", "wind_down", "alpha", "beta", "airspeed"):
         scale = float(np.max(np.abs(reference[name])))
         assert float(np.max(np.abs(np.asarray(cosim[name]) - reference[name]))) <= 1e-9 * scale, name

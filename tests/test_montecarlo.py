@@ -209,6 +209,19 @@ def test_bad_configuration_is_one_line(tmp_path, change, text):
     assert "\n" not in str(error.value) and str(error.value).startswith("config mc.json")
 
 
+def assert_same_outcomes(runs_c, runs_python):
+    """Row by row, every recorded value of the C runs equals the Python runs' to 1e-9 relative
+    (NaN where Python's is NaN; the elapsed time and the reason's wording aside)."""
+    for row_python, row_c in zip(runs_python, runs_c):
+        for name, value in row_python.items():
+            if name in ("elapsed_s", "reason"):
+                continue
+            if isinstance(value, float) and math.isfinite(value):
+                assert row_c[name] == pytest.approx(value, rel=1e-9, abs=1e-12), name
+            else:
+                assert row_c[name] == value or (value != value and row_c[name] != row_c[name]), name
+
+
 def test_c_runtime_flies_the_same_runs_as_the_python_runtime(tmp_path):
     """The C runtime (SPEC section 11) on the same drawn runs: every outcome as the Python
     simulator's to 1e-9 relative (the C right-hand side agrees to round-off; the C runtime's own
@@ -223,14 +236,7 @@ def test_c_runtime_flies_the_same_runs_as_the_python_runtime(tmp_path):
     assert c.runtime == "c"
     runs_python = run_montecarlo(python, 3, tmp_path / "py", seed=5, workers=1, progress=False, plots=False).rows
     runs_c = run_montecarlo(c, 3, tmp_path / "c", seed=5, workers=1, progress=False, plots=False).rows
-    for row_python, row_c in zip(runs_python, runs_c):
-        for name, value in row_python.items():
-            if name in ("elapsed_s", "reason"):
-                continue
-            if isinstance(value, float) and math.isfinite(value):
-                assert row_c[name] == pytest.approx(value, rel=1e-9, abs=1e-12), name
-            else:
-                assert row_c[name] == value or (value != value and row_c[name] != row_c[name]), name
+    assert_same_outcomes(runs_c, runs_python)
 
 
 #: Thrust misalignment and CG offset (flexvehicle.dynamics): dispersed like the others.
@@ -276,14 +282,7 @@ def test_c_runtime_flies_the_same_turbulent_runs(tmp_path):
     runs_python = run_montecarlo(python, 3, tmp_path / "py", seed=5, workers=1, progress=False, plots=False).rows
     runs_c = run_montecarlo(c, 3, tmp_path / "c", seed=5, workers=1, progress=False, plots=False).rows
     assert {row["turbulence"] for row in runs_c} != {0}
-    for row_python, row_c in zip(runs_python, runs_c):
-        for name, value in row_python.items():
-            if name in ("elapsed_s", "reason"):
-                continue
-            if isinstance(value, float) and math.isfinite(value):
-                assert row_c[name] == pytest.approx(value, rel=1e-9, abs=1e-12), name
-            else:
-                assert row_c[name] == value or (value != value and row_c[name] != row_c[name]), name
+    assert_same_outcomes(runs_c, runs_python)
 
 
 def test_cli_bad_input_exits_2_and_leaves_nothing(tmp_path):

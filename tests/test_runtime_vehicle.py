@@ -23,6 +23,7 @@ from flexvehicle import dynamics, runtime_data
 from flexvehicle.atmosphere import us1976_scalar
 from flexvehicle.errors import InputError
 from shared_results import scenario_model
+from standalone_support import assert_tables_agree
 
 runtime = pytest.importorskip("flexvehicle.runtime.vehicle")
 try:
@@ -833,14 +834,6 @@ def test_scenario_a_through_the_c_model_class_equals_the_python_fmu(resources, e
 # The Python runs here and in test_scenario_a_through_the_c_model_class_equals_the_python_fmu take
 # their model from tests/shared_results.scenario_model: the model simulate builds for itself,
 # built once per options for this file (two 200-element modal analyses instead of six).
-def assert_tables_agree(actual, expected, tolerance=1e-10):
-    assert actual.dtype.names == expected.dtype.names
-    assert len(actual) == len(expected)
-    for name in expected.dtype.names:
-        scale = max(float(np.max(np.abs(expected[name]))), 1e-300)
-        assert float(np.max(np.abs(actual[name] - expected[name]))) <= tolerance * scale, name
-
-
 @pytest.mark.parametrize("elastic", [True, False])
 def test_simulate_on_the_c_runtime_gives_the_python_results(elastic):
     """Default mode: atmosphere and thrust at every RK4 stage, the steps split at burn-out."""

@@ -20,6 +20,7 @@ import pytest
 from flexvehicle import dynamics
 from flexvehicle.turbulence import WindField, WindSettings
 from shared_results import scenario_model
+from standalone_support import assert_tables_agree
 
 wind = pytest.importorskip("flexvehicle.runtime.wind")
 try:
@@ -80,14 +81,6 @@ def test_refused_advance_leaves_the_field_unchanged():
     for distance, altitude in ((-1.0, 100.0), (float("nan"), 100.0), (float("inf"), 100.0), (1.0, float("nan"))):
         assert c.advance(distance, altitude, np.ones(5)) == -1
     assert (c.path_components(), c.struct.distance) == before
-
-
-def assert_tables_agree(actual, expected, tolerance=1e-10):
-    assert actual.dtype.names == expected.dtype.names
-    assert len(actual) == len(expected)
-    for name in expected.dtype.names:
-        scale = max(float(np.max(np.abs(expected[name]))), 1e-300)
-        assert float(np.max(np.abs(actual[name] - expected[name]))) <= tolerance * scale, name
 
 
 # The Python runs take their model from tests/shared_results.scenario_model: the model simulate
