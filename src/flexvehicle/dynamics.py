@@ -871,23 +871,15 @@ class FlexibleVehicleModel:
         if fins:  # the fin force at its station: rigid body (moment arm x(s_fin)) and modes
             d_fy += fin_fy
             d_fz += fin_fz
-            d_my -= self.fin_arm_m * fin_fz
-            d_mz += self.fin_arm_m * fin_fy
-            n = self.layout.n_bending
-            if n:
-                out[n:2 * n] += fin_fz * self._fin_modal_gain
-                out[3 * n:4 * n] += fin_fy * self._fin_modal_gain
+            d_my, d_mz = self._add_lateral_point_force(out, d_my, d_mz, fin_fy, fin_fz, self.fin_arm_m,
+                                                       self._fin_modal_gain)
         if self.thrust_misaligned:  # the thrust's lateral components at the nozzle: rigid body and modes
             _, dy, dz = self.thrust_direction
             thrust_fy, thrust_fz = inputs.thrust_n * dy, inputs.thrust_n * dz
             d_fy += thrust_fy
             d_fz += thrust_fz
-            d_my -= self.nozzle_arm_m * thrust_fz
-            d_mz += self.nozzle_arm_m * thrust_fy
-            n = self.layout.n_bending
-            if n:
-                out[n:2 * n] += thrust_fz * self._nozzle_modal_gain
-                out[3 * n:4 * n] += thrust_fy * self._nozzle_modal_gain
+            d_my, d_mz = self._add_lateral_point_force(out, d_my, d_mz, thrust_fy, thrust_fz, self.nozzle_arm_m,
+                                                       self._nozzle_modal_gain)
         fx = thrust_axial + fx_aero
         if self.cg_offset:  # the axial loads act on the body axis, (-y_cg, -z_cg) from the CG
             d_my -= self.cg_offset_m[1] * fx
@@ -895,6 +887,18 @@ class FlexibleVehicleModel:
         forces = (fx, qs * cy + d_fy, -qs * cn + d_fz)
         moments = (mx, qsd * cm + d_my, qsd * cnn + d_mz)
         return air, forces, moments, p_dot, out, y, fx_aero
+
+    def _add_lateral_point_force(self, out, my_n_m, mz_n_m, fy_n, fz_n, arm_m, modal_gain):
+        """A lateral force (``fy_n``, ``fz_n``) [N] at one station (a fin, the nozzle): its
+        generalized forces ``modal_gain * F`` (the mode values there over the generalized masses,
+        1/kg) added to the modal rows of ``out`` in place, and the moments about the CG
+        ``(my_n_m - arm_m fz_n, mz_n_m + arm_m fy_n)`` [N m] returned (``arm_m`` = x of the
+        station [m])."""
+        n = self.layout.n_bending
+        if n:
+            out[n:2 * n] += fz_n * modal_gain
+            out[3 * n:4 * n] += fy_n * modal_gain
+        return my_n_m - arm_m * fz_n, mz_n_m + arm_m * fy_n
 
     def rhs(self, t: float, state: np.ndarray, inputs: FlightInputs) -> np.ndarray:
         """Time derivative of the state (SPEC section 4).
