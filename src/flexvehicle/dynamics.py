@@ -918,10 +918,12 @@ class FlexibleVehicleModel:
         """
         x = state[:13].tolist()
         _, forces, moments, p_dot, out, _, _ = self._loads(x, state, inputs)
-        return self._derivative(x, state, forces, moments, p_dot, out)
+        return self._derivative(x, forces, moments, p_dot, out)
 
-    def _derivative(self, x, state, forces, moments, p_dot, out):
-        """The state derivative from the loads of :meth:`_loads` (rigid body, kinematics, modes)."""
+    def _derivative(self, x, forces, moments, p_dot, out):
+        """The state derivative from the loads of :meth:`_loads` (rigid body, kinematics, modes);
+        ``x`` holds the state's first 13 entries as floats (its velocity, ``x[3:6]``, is the
+        position's derivative)."""
         a, b, c, d = x[6], x[7], x[8], x[9]
         p, q, r = x[10], x[11], x[12]
         fx, fy, fz = forces
@@ -971,7 +973,7 @@ class FlexibleVehicleModel:
         state = np.asarray(state, dtype=float)
         x = state[:13].tolist()
         air, forces, moments, p_dot, out, y, fx_aero = self._loads(x, state, inputs)
-        derivative = self._derivative(x, state, forces, moments, p_dot, out)
+        derivative = self._derivative(x, forces, moments, p_dot, out)
         layout = self.layout
         yaw, pitch, roll = quat.to_euler_321(x[6:10])
         n = layout.n_bending

@@ -233,7 +233,7 @@ class LoadModel:
         state = np.asarray(state, dtype=float)
         xl = state[:13].tolist()
         air, forces, moments, p_dot, out, y, fx_aero = model._loads(xl, state, inputs)
-        derivative = model._derivative(xl, state, forces, moments, p_dot, out)
+        derivative = model._derivative(xl, forces, moments, p_dot, out)
         _, cy, cn, _, cm, cnn = model.aero.coefficients(air.alpha_rad, air.beta_rad, air.mach, inputs.motor_on)
         qs = air.dynamic_pressure_pa * model.reference_area_m2
         qsd = qs * model.reference_length_m

@@ -288,7 +288,7 @@ class VariableMassModel:
         ``burn_rate_per_s`` = df/dt when given (0 once the propellant is gone)."""
         x = state[:13].tolist()
         model, _, forces, moments, p_dot, out = self._terms(x, state, inputs, burned_fraction, burn_rate_per_s)
-        return model._derivative(x, state, forces, moments, p_dot, out)
+        return model._derivative(x, forces, moments, p_dot, out)
 
     def step(self, t: float, state: np.ndarray, h: float, inputs: FlightInputs, burned_fraction: float,
              burn_rate_per_s: float) -> np.ndarray:
